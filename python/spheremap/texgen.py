@@ -1,0 +1,215 @@
+"""Sphere-map texture coordinates: GL_SPHERE_MAP texgen and its inverse."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays, _core
+
+__all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
+
+
+def _texcoords(
+    positions: ArrayLike,
+    normals: ArrayLike,
+    precision: str,
+    out: Optional[np.ndarray],
+    modelview: Optional[np.ndarray],
+    frame: Optional[np.ndarray],
+) -> NDArray[np.floating]:
+    precision = _arrays.check_precision(precision)
+    p = _arrays.as_real_array("positions", positions)
+    n = _arrays.as_real_array("normals", normals)
+    _arrays.check_trailing("positions", p, 3)
+    _arrays.check_trailing("normals", n, 3)
+    lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
+    dtype = _arrays.float_type(p, n)
+    res, buf = _arrays.output(out, lead + (2,), dtype)
+    _core.sphere_texcoords(
+        _arrays.rows(p, lead, 3, dtype), _arrays.rows(n, lead, 3, dtype), buf, precision, modelview, frame
+    )
+    return _arrays.finish(res, buf)
+
+
+def sphere_texcoords(
+    positions: ArrayLike,
+    normals: ArrayLike,
+    modelview: Optional[ArrayLike] = None,
+    *,
+    precision: str = "exact",
+    out: Optional[np.ndarray] = None,
+) -> NDArray[np.floating]:
+    """GL_SPHERE_MAP texture coordinates (s, t) of vertices.
+
+    For each vertex, as OpenGL defines it in eye space: ``u`` is the unit
+    vector from the eye (the origin) to the vertex, ``n`` the unit normal,
+    ``r = u - 2 (n . u) n`` the reflection, and
+    ``s = rx / m + 1/2``, ``t = ry / m + 1/2`` with
+    ``m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2)``. ``t = 0`` is the bottom of the
+    sphere-map image. The kernels evaluate an algebraically equal form that
+    does not lose accuracy near the rim of the map (``docs/accuracy.md``).
+
+    Parameters
+    ----------
+    positions, normals : array_like, shape (..., 3)
+        Vertex positions and normals; leading shapes broadcast. Any layout
+        and any real dtype. Normals need not be unit length.
+    modelview : array_like, shape (4, 4), optional
+        Object-to-eye matrix in numpy's convention (column vectors,
+        ``eye = M @ [x, y, z, 1]``); it must be affine (last row 0, 0, 0, 1)
+        with an invertible upper 3x3. Positions go through it, normals
+        through the inverse transpose of its upper 3x3 and are renormalised,
+        as GL does with GL_NORMALIZE. ``None`` means the inputs are in eye
+        space.
+    precision : {"exact", "fast", "approx"}
+        How square roots are taken: IEEE ``sqrt`` and division; the hardware
+        reciprocal-square-root estimate with one Newton step; or the
+        estimate alone.
+    out : ndarray, shape (..., 2), optional
+        Filled with the result and returned. Must have the result's shape
+        and dtype.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        (s, t) per vertex: float32 for float32 (and smaller) input, float64
+        for float64 or integer input, computed in that type.
+
+    Notes
+    -----
+    Accuracy, as the largest distance in (s, t) from the exactly rounded
+    result over all finite float32 inputs in eye space (the tests check
+    each bound on random, silhouette, near-rim and extreme-magnitude data,
+    against a float64 reference and a 50-digit one):
+
+    * ``"exact"``: 1.5e-6
+    * ``"fast"``: 5e-6
+    * ``"approx"``: 4.9e-4 (half a texel of a 1024-texel map)
+
+    float64 input is computed in float64 with IEEE arithmetic in every mode;
+    its error is below 1e-14 except within 1e-6 radians of the singular
+    direction, where it grows as ``4e-16 / angle``.
+
+    With a modelview, the transform's own float32 rounding adds an error
+    proportional to its condition (``|M| |p| / |M p|``).
+
+    Special cases, the same in every mode:
+
+    * the rim singularity (``r = (0, 0, -1)``, reached at silhouettes):
+      the rim point in the direction of the eye-space normal's (x, y), the
+      limit as the surface turns toward the viewer, never NaN or the centre;
+    * a zero normal reflects nothing: ``r = u``;
+    * a vertex at the eye is taken to lie straight ahead, ``u = (0, 0, -1)``;
+    * a vector with an infinite component is replaced by its limiting
+      direction (infinite components become +-1, finite ones 0);
+    * NaN in a vertex's position or normal gives NaN in that vertex only.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import sphere_texcoords
+    >>> p = np.array([[0.0, 0.0, -5.0]], dtype=np.float32)
+    >>> sphere_texcoords(p, [[0.0, 0.0, 1.0]])  # facing the viewer: centre
+    array([[0.5, 0.5]], dtype=float32)
+    >>> sphere_texcoords(p, [[1.0, 0.0, 0.0]])  # silhouette: rim, along n
+    array([[1. , 0.5]], dtype=float32)
+    """
+    mv = None if modelview is None else _arrays.matrix("modelview", modelview)
+    return _texcoords(positions, normals, precision, out, mv, None)
+
+
+def sphere_texcoords_object(
+    positions: ArrayLike,
+    normals: ArrayLike,
+    eye: ArrayLike,
+    frame: Optional[ArrayLike] = None,
+    *,
+    precision: str = "exact",
+    out: Optional[np.ndarray] = None,
+) -> NDArray[np.floating]:
+    """Sphere-map coordinates computed in object space, as the seed engine does.
+
+    The view vector runs from ``eye`` (the eye's position in object space)
+    to each vertex; the reflection is formed there and multiplied by
+    ``frame`` before the sphere-map index. For a modelview ``M = [R | t]``
+    with orthonormal ``R``, ``eye = -R.T @ t`` and ``frame = R`` give the
+    same result as ``sphere_texcoords(positions, normals, M)`` (a rotation
+    commutes with reflection). A ``frame`` with scale or shear is applied to
+    the reflected vector, as the seed does, which is not GL's result.
+
+    Parameters
+    ----------
+    positions, normals : array_like, shape (..., 3)
+        Object-space vertices and normals (normals need not be unit length).
+    eye : array_like, shape (3,) or broadcastable to positions
+        The eye point in object space.
+    frame : array_like, shape (3, 3) or (4, 4), optional
+        Rotation into the viewing frame applied to the reflection (the
+        upper 3x3 of a 4x4 is used). Default: identity.
+    precision, out
+        As for :func:`sphere_texcoords`, with the same bounds.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import sphere_texcoords_object
+    >>> sphere_texcoords_object([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]], eye=[0.0, 0.0, 5.0])
+    array([[0.5, 0.5]])
+    """
+    e = _arrays.as_real_array("eye", eye)
+    _arrays.check_trailing("eye", e, 3)
+    p = _arrays.as_real_array("positions", positions)
+    _arrays.check_trailing("positions", p, 3)
+    f = None
+    if frame is not None:
+        f = _arrays.matrix("frame", frame, ((3, 3), (4, 4)))[:3, :3].copy()
+    dtype = _arrays.float_type(p, _arrays.as_real_array("normals", normals))
+    # The subtraction is done in float64 and rounded once, so the view
+    # vector is as accurate as the input type allows.
+    moved = (p.astype(np.float64) - e.astype(np.float64)).astype(dtype)
+    return _texcoords(moved, normals, precision, out, None, f)
+
+
+def sphere_directions(st: ArrayLike, *, out: Optional[np.ndarray] = None) -> NDArray[np.floating]:
+    """Unit reflection directions of sphere-map coordinates: the inverse map.
+
+    With ``x = 2s - 1`` and ``y = 2t - 1`` inside the unit disk,
+    ``z = sqrt(1 - x^2 - y^2)`` is the mirror sphere's normal and the
+    direction is ``(2zx, 2zy, 1 - 2(x^2 + y^2))``, so that
+    ``sphere_texcoords`` of a surface reflecting along it returns (s, t)
+    again. Points outside the disk, and NaN, give NaN. Computed in float64
+    and rounded once: within 1 ulp per component, plus the conditioning of
+    the map itself near the rim.
+
+    Parameters
+    ----------
+    st : array_like, shape (..., 2)
+        Texture coordinates.
+    out : ndarray, shape (..., 3), optional
+        Filled with the result and returned.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+
+    Examples
+    --------
+    >>> from spheremap import sphere_directions
+    >>> sphere_directions([[0.5, 0.5], [1.0, 0.5]])
+    array([[ 0.,  0.,  1.],
+           [ 0.,  0., -1.]])
+    """
+    a = _arrays.as_real_array("st", st)
+    _arrays.check_trailing("st", a, 2)
+    dtype = _arrays.float_type(a)
+    lead = a.shape[:-1]
+    res, buf = _arrays.output(out, lead + (3,), dtype)
+    _core.sphere_directions_into(_arrays.rows(a, lead, 2, dtype), buf)
+    return _arrays.finish(res, buf)

@@ -1,0 +1,52 @@
+"""The thread pool and instruction set the kernels run on."""
+
+from __future__ import annotations
+
+from typing import List
+
+from . import _arrays, _core
+
+__all__ = ["set_num_threads", "get_num_threads", "isa", "supported_isas"]
+
+
+def set_num_threads(n: int) -> None:
+    """Set how many threads the kernels use; 0 restores the default.
+
+    The default is the environment variable ``SPHEREMAP_NUM_THREADS`` if set,
+    else the number of cores. Inputs of fewer than 65536 items always run on
+    the calling thread. The pool is spheremap's own and does not affect other
+    libraries' thread pools.
+
+    Examples
+    --------
+    >>> import spheremap
+    >>> spheremap.set_num_threads(1)
+    >>> spheremap.get_num_threads()
+    1
+    >>> spheremap.set_num_threads(0)
+    """
+    count = _arrays.index("n", n)
+    if count < 0:
+        raise ValueError(f"n must be a non-negative integer, got {count}")
+    if count > 4096:
+        raise ValueError(f"n must be at most 4096 threads, got {count}")
+    _core.set_num_threads(count)
+
+
+def get_num_threads() -> int:
+    """The number of threads the kernels use."""
+    return int(_core.get_num_threads())
+
+
+def isa() -> str:
+    """The instruction set chosen at run time: ``"avx512"``, ``"avx2"``, ``"sse2"`` or ``"scalar"``.
+
+    The widest one the CPU supports, unless the environment variable
+    ``SPHEREMAP_ISA`` names a narrower one (read once, at first use).
+    """
+    return str(_core.isa())
+
+
+def supported_isas() -> List[str]:
+    """Every instruction set this CPU can run, narrowest first."""
+    return list(_core.supported_isas())

@@ -1,0 +1,568 @@
+//! GL_SPHERE_MAP texture coordinates for whole vertex arrays.
+//!
+//! # The formulation
+//!
+//! OpenGL normalises the eye-to-vertex vector u and the normal n, reflects,
+//! `r = u - 2 (n.u) n`, and indexes with `m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2)`.
+//! Near the rim (r close to (0, 0, -1)) that last step divides two small
+//! numbers, and any error in the length of r, such as a fast reciprocal
+//! square root leaves in u or n, lands in `rz + 1` and is amplified without
+//! bound. This kernel computes the same function differently:
+//!
+//! * `r = p |n|^2 - 2 (n.p) n` from the unnormalised position p and normal
+//!   n. It equals `|p| |n|^2` times GL's r, and needs no square root.
+//! * With `L = |r|` the index is `(s, t) = 1/2 + (rx, ry) / m'` where
+//!   `m' = 2 sqrt(2 L (L + rz))`, invariant to the length of r. `L + rz` is
+//!   formed without cancellation: as is for `rz >= 0`, and as
+//!   `(rx^2 + ry^2) / (L - rz)` for `rz < 0`. Written as
+//!   `1 / m' = A / sqrt(B)` there is one square root and one division (exact
+//!   mode) or one reciprocal square root (fast and approx modes).
+//!
+//! An error in L (the only approximate square root besides the last one)
+//! then changes `1/m'` by at most a quarter of its own relative size near the
+//! rim, instead of growing there. `docs/accuracy.md` has the bound.
+//!
+//! # Lanes that leave the fast path
+//!
+//! The vector code assumes finite inputs of moderate size, and, for float32,
+//! a reflection at least a small angle away from the singular direction: in
+//! that thin ring around the rim the float32 rounding of r itself (not the
+//! square roots) would exceed the exact mode's bound. Every lane that fails
+//! those checks is recomputed by [`texcoord_f64`], in float64 with the
+//! special cases applied: NaN propagation, infinite and extreme magnitudes,
+//! a vertex at the eye, a zero normal, and the singularity itself. On real
+//! meshes that is a small fraction of the vertices (the benchmark counts it).
+
+use crate::simd::{scalar::Scalar, Elem, Isa, Simd};
+
+/// How the square roots of a kernel are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// IEEE square root and division.
+    Exact,
+    /// The hardware reciprocal-square-root estimate refined by one Newton step.
+    Fast,
+    /// The hardware estimate alone.
+    Approx,
+}
+
+impl Precision {
+    /// Parses `"exact"`, `"fast"` or `"approx"`.
+    pub fn from_name(name: &str) -> Option<Precision> {
+        match name {
+            "exact" => Some(Precision::Exact),
+            "fast" => Some(Precision::Fast),
+            "approx" => Some(Precision::Approx),
+            _ => None,
+        }
+    }
+}
+
+const EXACT: u8 = 0;
+const FAST: u8 = 1;
+const APPROX: u8 = 2;
+
+fn mode_of(p: Precision) -> u8 {
+    match p {
+        Precision::Exact => EXACT,
+        Precision::Fast => FAST,
+        Precision::Approx => APPROX,
+    }
+}
+
+/// A 3x3 matrix, row-major: `y_i = sum_j m[i][j] x_j`.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// Object space to eye space: an affine map for positions and the normal
+/// matrix (inverse transpose of its linear part) for normals.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeFromObject {
+    pub linear: Mat3,
+    pub translation: [f64; 3],
+    pub normal: Mat3,
+}
+
+/// What [`sphere_texcoords`] computes besides the eye-space default.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Texgen {
+    pub precision: Precision,
+    /// Positions and normals are transformed by this first (GL's modelview).
+    pub transform: Option<EyeFromObject>,
+    /// The reflection is multiplied by this before the index (the seed's
+    /// object-space form rotates it into the viewing frame so).
+    pub frame: Option<Mat3>,
+}
+
+impl Texgen {
+    pub fn eye_space(precision: Precision) -> Self {
+        Texgen { precision, transform: None, frame: None }
+    }
+}
+
+/// Element-type constants of the fast path.
+trait Limits: Elem {
+    /// Smallest and largest |n|^2 and |r|^2 the vector code accepts; inside
+    /// them no intermediate overflows or underflows into subnormals.
+    const SQ_MIN: f64;
+    const SQ_MAX: f64;
+    /// Lanes with `rz < 0` and `rx^2 + ry^2 <= RIM_TAU2 * |r|^2` go to the
+    /// float64 path.
+    const RIM_TAU2: f64;
+}
+
+impl Limits for f32 {
+    const SQ_MIN: f64 = 9.094947017729282e-13; // 2^-40
+    const SQ_MAX: f64 = 1099511627776.0; // 2^40
+    // (1/16)^2: at that distance from the singular direction the float32
+    // rounding of r moves (s, t) by at most about 7e-7 (docs/accuracy.md),
+    // inside the exact mode's 1.5e-6. The accuracy tests probe the boundary.
+    const RIM_TAU2: f64 = 0.00390625;
+}
+
+impl Limits for f64 {
+    const SQ_MIN: f64 = 3.8735877171680485e-121; // 2^-400
+    const SQ_MAX: f64 = 2.5822498780869086e+120; // 2^400
+    // float64 has no wider type to fall back to; only the singular lanes
+    // themselves (rx = ry = 0) leave the fast path.
+    const RIM_TAU2: f64 = 0.0;
+}
+
+struct Consts<S: Simd> {
+    zero: S::V,
+    half: S::V,
+    one: S::V,
+    three_halves: S::V,
+    two: S::V,
+    sq_min: S::V,
+    sq_max: S::V,
+    rim_tau2: S::V,
+    linear: [[S::V; 3]; 3],
+    translation: [S::V; 3],
+    normal: [[S::V; 3]; 3],
+    frame: [[S::V; 3]; 3],
+}
+
+#[inline(always)]
+fn splat_mat<S: Simd>(s: S, m: &Mat3) -> [[S::V; 3]; 3] {
+    m.map(|row| row.map(|x| s.splat(S::E::from_f64(x))))
+}
+
+const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+impl<S: Simd> Consts<S>
+where
+    S::E: Limits,
+{
+    #[inline(always)]
+    fn new(s: S, g: &Texgen) -> Self {
+        let c = |x: f64| s.splat(S::E::from_f64(x));
+        let xf = g.transform.unwrap_or(EyeFromObject {
+            linear: IDENTITY,
+            translation: [0.0; 3],
+            normal: IDENTITY,
+        });
+        Consts {
+            zero: c(0.0),
+            half: c(0.5),
+            one: c(1.0),
+            three_halves: c(1.5),
+            two: c(2.0),
+            sq_min: c(S::E::SQ_MIN),
+            sq_max: c(S::E::SQ_MAX),
+            rim_tau2: c(S::E::RIM_TAU2),
+            linear: splat_mat(s, &xf.linear),
+            translation: xf.translation.map(|x| s.splat(S::E::from_f64(x))),
+            normal: splat_mat(s, &xf.normal),
+            frame: splat_mat(s, &g.frame.unwrap_or(IDENTITY)),
+        }
+    }
+}
+
+/// `m v (+ t)` on lanes.
+#[inline(always)]
+fn mat_vec<S: Simd>(s: S, m: &[[S::V; 3]; 3], v: [S::V; 3], t: Option<&[S::V; 3]>) -> [S::V; 3] {
+    core::array::from_fn(|i| {
+        let acc = match t {
+            Some(t) => s.mul_add(m[i][0], v[0], t[i]),
+            None => s.mul(m[i][0], v[0]),
+        };
+        s.mul_add(m[i][2], v[2], s.mul_add(m[i][1], v[1], acc))
+    })
+}
+
+/// `1 / sqrt(x)` for positive normal x, by mode.
+#[inline(always)]
+pub(crate) fn rsqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, half: S::V, one: S::V, three_halves: S::V) -> S::V {
+    match MODE {
+        EXACT => s.div(one, s.sqrt(x)),
+        FAST => {
+            // One Newton step: y (3/2 - x y^2 / 2).
+            let y = s.rsqrt_estimate(x);
+            let hxy = s.mul(s.mul(half, x), y);
+            s.mul(y, s.neg_mul_add(hxy, y, three_halves))
+        }
+        _ => s.rsqrt_estimate(x),
+    }
+}
+
+/// `sqrt(x)` for positive normal x, by mode.
+#[inline(always)]
+fn sqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, k: &Consts<S>) -> S::V {
+    match MODE {
+        EXACT => s.sqrt(x),
+        _ => s.mul(x, rsqrt_mode::<S, MODE>(s, x, k.half, k.one, k.three_halves)),
+    }
+}
+
+/// One vector of vertices. Returns the lanes the fast path could not vouch
+/// for (bit i for lane i), which the caller recomputes in float64.
+#[inline(always)]
+fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
+    s: S,
+    k: &Consts<S>,
+    p: &[S::E],
+    n: &[S::E],
+    out: &mut [S::E],
+) -> u32 {
+    let mut pv = s.load_xyz(p);
+    let mut nv = s.load_xyz(n);
+    if XF {
+        pv = mat_vec(s, &k.linear, pv, Some(&k.translation));
+        nv = mat_vec(s, &k.normal, nv, None);
+    }
+    let [px, py, pz] = pv;
+    let [nx, ny, nz] = nv;
+    let nn = s.mul_add(nz, nz, s.mul_add(ny, ny, s.mul(nx, nx)));
+    let d = s.mul_add(nz, pz, s.mul_add(ny, py, s.mul(nx, px)));
+    let d2 = s.add(d, d);
+    let mut r = [
+        s.neg_mul_add(d2, nx, s.mul(px, nn)),
+        s.neg_mul_add(d2, ny, s.mul(py, nn)),
+        s.neg_mul_add(d2, nz, s.mul(pz, nn)),
+    ];
+    if FRAME {
+        r = mat_vec(s, &k.frame, r, None);
+    }
+    let [rx, ry, rz] = r;
+    let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
+    let r2 = s.mul_add(rz, rz, rho2);
+
+    let in_range = s.and(
+        s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)),
+        s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
+    );
+    let front = s.ge(rz, k.zero);
+    let off_rim = s.or(front, s.gt(rho2, s.mul(k.rim_tau2, r2)));
+    let ok = s.and(in_range, off_rim);
+
+    let len = sqrt_mode::<S, MODE>(s, r2, k);
+    let len_minus_rz = s.sub(len, rz);
+    let a = s.select(front, k.one, len_minus_rz);
+    let b = s.mul(
+        s.mul(k.two, len),
+        s.select(front, s.add(len, rz), s.mul(rho2, len_minus_rz)),
+    );
+    let inv_m = match MODE {
+        EXACT => s.div(a, s.sqrt(b)),
+        _ => s.mul(a, rsqrt_mode::<S, MODE>(s, b, k.half, k.one, k.three_halves)),
+    };
+    let half_inv_m = s.mul(k.half, inv_m);
+    s.store_st(out, s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half));
+
+    let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
+    !s.bits(ok) & lanes_mask
+}
+
+/// A benign vertex for padding the last partial vector.
+const PAD_P: [f64; 3] = [0.0, 0.0, -1.0];
+const PAD_N: [f64; 3] = [0.0, 0.0, 1.0];
+
+#[inline(always)]
+fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
+    s: S,
+    g: &Texgen,
+    p: &[S::E],
+    n: &[S::E],
+    out: &mut [S::E],
+) where
+    S::E: Limits,
+{
+    let k = Consts::<S>::new(s, g);
+    let lanes = S::LANES;
+    let count = out.len() / 2;
+    let full = count / lanes * lanes;
+    let fix = |p: &[S::E], n: &[S::E], out: &mut [S::E], mut lanes_bad: u32| {
+        while lanes_bad != 0 {
+            let i = lanes_bad.trailing_zeros() as usize;
+            lanes_bad &= lanes_bad - 1;
+            let st = texcoord_f64(
+                core::array::from_fn(|c| p[3 * i + c].to_f64()),
+                core::array::from_fn(|c| n[3 * i + c].to_f64()),
+                g,
+            );
+            out[2 * i] = S::E::from_f64(st[0]);
+            out[2 * i + 1] = S::E::from_f64(st[1]);
+        }
+    };
+    for ((p, n), out) in p[..3 * full]
+        .chunks_exact(3 * lanes)
+        .zip(n[..3 * full].chunks_exact(3 * lanes))
+        .zip(out[..2 * full].chunks_exact_mut(2 * lanes))
+    {
+        let bad = block::<S, MODE, XF, FRAME>(s, &k, p, n, out);
+        if bad != 0 {
+            fix(p, n, out, bad);
+        }
+    }
+    let rest = count - full;
+    if rest > 0 {
+        let mut pb = [S::E::default(); 48];
+        let mut nb = [S::E::default(); 48];
+        let mut ob = [S::E::default(); 32];
+        for i in 0..lanes {
+            for c in 0..3 {
+                pb[3 * i + c] = if i < rest { p[3 * (full + i) + c] } else { S::E::from_f64(PAD_P[c]) };
+                nb[3 * i + c] = if i < rest { n[3 * (full + i) + c] } else { S::E::from_f64(PAD_N[c]) };
+            }
+        }
+        let bad = block::<S, MODE, XF, FRAME>(s, &k, &pb, &nb, &mut ob) & ((1u32 << rest) - 1);
+        fix(&pb, &nb, &mut ob, bad);
+        out[2 * full..].copy_from_slice(&ob[..2 * rest]);
+    }
+}
+
+#[inline(always)]
+fn run_any<S: Simd>(s: S, g: &Texgen, p: &[S::E], n: &[S::E], out: &mut [S::E])
+where
+    S::E: Limits,
+{
+    macro_rules! go {
+        ($mode:expr) => {
+            match (g.transform.is_some(), g.frame.is_some()) {
+                (false, false) => run::<S, $mode, false, false>(s, g, p, n, out),
+                (true, false) => run::<S, $mode, true, false>(s, g, p, n, out),
+                (false, true) => run::<S, $mode, false, true>(s, g, p, n, out),
+                (true, true) => run::<S, $mode, true, true>(s, g, p, n, out),
+            }
+        };
+    }
+    match mode_of(g.precision) {
+        EXACT => go!(EXACT),
+        FAST => go!(FAST),
+        _ => go!(APPROX),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86_entry {
+    use super::*;
+    use crate::simd::x86::{Avx2, Avx512, Sse2};
+
+    pub fn sse2(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+        run_any(Sse2::new(), g, p, n, out)
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub fn avx2(t: Avx2, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+        run_any(t, g, p, n, out)
+    }
+
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub fn avx512(t: Avx512, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+        run_any(t, g, p, n, out)
+    }
+}
+
+/// Sphere-map texture coordinates of float32 xyz triples, on one thread.
+///
+/// `p` and `n` hold `count` xyz triples, `out` receives `count` (s, t) pairs.
+///
+/// # Panics
+/// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
+pub fn sphere_texcoords_f32_on(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+    check_lengths(p.len(), n.len(), out.len());
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => match crate::simd::x86::Avx512::new() {
+            // SAFETY: the token proves the CPU has AVX-512F, AVX2 and FMA,
+            // the features `avx512` is compiled for.
+            Some(t) => unsafe { x86_entry::avx512(t, g, p, n, out) },
+            None => panic!("AVX-512 is not available on this CPU"),
+        },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => match crate::simd::x86::Avx2::new() {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            Some(t) => unsafe { x86_entry::avx2(t, g, p, n, out) },
+            None => panic!("AVX2 is not available on this CPU"),
+        },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Sse2 => x86_entry::sse2(g, p, n, out),
+        _ => run_any(Scalar::<f32>::new(), g, p, n, out),
+    }
+}
+
+/// Sphere-map texture coordinates of float64 xyz triples, on one thread.
+///
+/// # Panics
+/// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
+pub fn sphere_texcoords_f64_serial(g: &Texgen, p: &[f64], n: &[f64], out: &mut [f64]) {
+    check_lengths(p.len(), n.len(), out.len());
+    run_any(Scalar::<f64>::new(), g, p, n, out)
+}
+
+fn check_lengths(p: usize, n: usize, out: usize) {
+    assert!(
+        out % 2 == 0 && p == out / 2 * 3 && n == p,
+        "sphere_texcoords: {p} position and {n} normal elements for {out} output elements"
+    );
+}
+
+/// Sphere-map texture coordinates of float32 vertices, on the active
+/// instruction set and the shared thread pool.
+///
+/// # Panics
+/// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
+pub fn sphere_texcoords_f32(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+    check_lengths(p.len(), n.len(), out.len());
+    let isa = Isa::active();
+    crate::parallel::zip3(p, 3, n, 3, out, 2, |p, n, out| sphere_texcoords_f32_on(isa, g, p, n, out));
+}
+
+/// Sphere-map texture coordinates of float64 vertices, on the shared pool.
+///
+/// # Panics
+/// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
+pub fn sphere_texcoords_f64(g: &Texgen, p: &[f64], n: &[f64], out: &mut [f64]) {
+    check_lengths(p.len(), n.len(), out.len());
+    crate::parallel::zip3(p, 3, n, 3, out, 2, |p, n, out| sphere_texcoords_f64_serial(g, p, n, out));
+}
+
+// ---------------------------------------------------------------------------
+// The float64 path: every special case, and the lanes near the rim.
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn apply(m: &Mat3, v: [f64; 3]) -> [f64; 3] {
+    core::array::from_fn(|i| dot(m[i], v))
+}
+
+/// If a component is infinite (and none is NaN), the vector's limiting
+/// direction: infinite components become +-1, finite ones 0.
+pub(crate) fn limit_direction(v: [f64; 3]) -> ([f64; 3], bool) {
+    if v.iter().any(|x| x.is_nan()) || !v.iter().any(|x| x.is_infinite()) {
+        return (v, false);
+    }
+    (v.map(|x| if x.is_infinite() { x.signum() } else { 0.0 }), true)
+}
+
+/// Scales by a power of two (exactly) so the largest component is in [1, 2).
+/// Zero and non-finite vectors are returned as they are.
+pub(crate) fn rescale(v: [f64; 3]) -> [f64; 3] {
+    let big = v[0].abs().max(v[1].abs()).max(v[2].abs());
+    if big == 0.0 || !big.is_finite() {
+        return v;
+    }
+    let e = frexp_exponent(big);
+    v.map(|x| ldexp(x, 1 - e))
+}
+
+/// The exponent e with `x = f * 2^e`, `0.5 <= f < 1`, for finite nonzero x.
+fn frexp_exponent(x: f64) -> i32 {
+    let bits = x.abs().to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    if biased == 0 {
+        // Subnormal: scale into the normal range first.
+        frexp_exponent(x * f64::from_bits(0x4350_0000_0000_0000)) - 54 // 2^54
+    } else {
+        biased - 1022
+    }
+}
+
+/// `x * 2^e`, exact while the result is normal, applied in steps so that no
+/// factor overflows.
+fn ldexp(mut x: f64, mut e: i32) -> f64 {
+    while e > 1000 {
+        x *= f64::from_bits(((1023 + 1000) as u64) << 52);
+        e -= 1000;
+    }
+    while e < -1000 {
+        x *= f64::from_bits(((1023 - 1000) as u64) << 52);
+        e += 1000;
+    }
+    x * f64::from_bits(((1023 + e) as u64) << 52)
+}
+
+/// The eye-space position, eye-space normal and their reflection
+/// `p |n|^2 - 2 (n.p) n`, with the documented special cases.
+fn reflection_f64(p: [f64; 3], n: [f64; 3], g: &Texgen) -> ([f64; 3], [f64; 3]) {
+    let (p_dir, p_inf) = limit_direction(p);
+    let (n_dir, _) = limit_direction(n);
+    let (mut pe, mut ne) = (rescale(p_dir), rescale(n_dir));
+    if let Some(xf) = &g.transform {
+        // A position at infinity keeps its direction and loses the translation.
+        let moved = if p_inf {
+            apply(&xf.linear, p_dir)
+        } else {
+            let (q, t) = (apply(&xf.linear, p), xf.translation);
+            [q[0] + t[0], q[1] + t[1], q[2] + t[2]]
+        };
+        pe = rescale(limit_direction(moved).0);
+        ne = rescale(limit_direction(apply(&xf.normal, ne)).0);
+    }
+    if pe.iter().all(|&x| x == 0.0) {
+        // A vertex at the eye is taken to lie straight ahead.
+        pe = [0.0, 0.0, -1.0];
+    }
+    let nn = dot(ne, ne);
+    let r = if nn == 0.0 {
+        // A zero normal reflects nothing: the view ray goes straight on.
+        pe
+    } else {
+        let d2 = 2.0 * dot(ne, pe);
+        core::array::from_fn(|i| pe[i] * nn - d2 * ne[i])
+    };
+    (r, ne)
+}
+
+/// (s, t) for one vertex, computed in float64 with every special case.
+///
+/// This is the scalar definition of the kernel's result; the vector code
+/// must agree with it within the precision mode's bound.
+pub fn texcoord_f64(p: [f64; 3], n: [f64; 3], g: &Texgen) -> [f64; 2] {
+    if p.iter().chain(n.iter()).any(|x| x.is_nan()) {
+        return [f64::NAN; 2];
+    }
+    let (mut r, mut n_view) = reflection_f64(p, n, g);
+    if let Some(f) = &g.frame {
+        r = apply(f, r);
+        n_view = apply(f, n_view);
+    }
+    index_f64(r, n_view)
+}
+
+/// The stable sphere-map index of an unnormalised reflection, in float64.
+pub(crate) fn index_f64(r: [f64; 3], n_view: [f64; 3]) -> [f64; 2] {
+    let [rx, ry, rz] = rescale(r);
+    if !(rx.is_finite() && ry.is_finite() && rz.is_finite()) {
+        return [f64::NAN; 2];
+    }
+    let rho2 = rx * rx + ry * ry;
+    let len = (rho2 + rz * rz).sqrt();
+    let plus = if rz >= 0.0 { len + rz } else { rho2 / (len - rz) };
+    let m = 2.0 * (2.0 * len * plus).sqrt();
+    if m > 0.0 {
+        return [0.5 + rx / m, 0.5 + ry / m];
+    }
+    // r points straight away from the viewer: return the rim point in the
+    // direction of the eye-space normal's xy, the limit as the surface
+    // turns toward the viewer (docs/accuracy.md).
+    let [nx, ny, _] = rescale(n_view);
+    let norm = nx.hypot(ny);
+    if norm > 0.0 {
+        [0.5 + 0.5 * nx / norm, 0.5 + 0.5 * ny / norm]
+    } else {
+        [1.0, 0.5]
+    }
+}

@@ -1,0 +1,23 @@
+//! spheremap: GL_SPHERE_MAP texture coordinates on the CPU.
+//!
+//! What lives where:
+//!
+//! * [`simd`]: the [`simd::Simd`] trait the batch kernels are written
+//!   against, its backends (portable scalar; SSE2, AVX2+FMA and AVX-512 on
+//!   x86-64) and the run-time choice among them ([`simd::Isa`]).
+//! * [`kernels`]: the batch kernels on plain slices: the sphere-map index
+//!   ([`kernels::texgen`]), reciprocal square root, normalisation and
+//!   reflection, and the matrix helpers.
+//! * [`parallel`]: the crate's own thread pool and how work is split.
+//! * `python` (feature `python`): the only module that knows about Python;
+//!   it converts numpy arrays to slices, releases the GIL and maps errors.
+//!
+//! The core has no Python dependency: `cargo test` runs it without an
+//! interpreter.
+
+pub mod kernels;
+pub mod parallel;
+pub mod simd;
+
+#[cfg(feature = "python")]
+mod python;

@@ -1,0 +1,417 @@
+//! The Python bindings: the only module that knows about Python.
+//!
+//! It turns numpy arrays into slices, checks every length against every
+//! other before any kernel runs, releases the GIL around the kernel, and
+//! turns errors into Python exceptions. The Python package in front of it
+//! (`python/spheremap`) has already converted dtypes and layouts, so these
+//! functions take C-contiguous float32 or float64 arrays only and say so
+//! when handed anything else.
+
+use crate::kernels::{rsqrt, texgen, transform, vector};
+use crate::kernels::texgen::{Precision, Texgen};
+use crate::simd::Isa;
+use numpy::{PyReadonlyArrayDyn, PyReadwriteArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+fn precision(name: &str) -> PyResult<Precision> {
+    Precision::from_name(name).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "precision must be one of 'exact', 'fast', 'approx', got {name:?}"
+        ))
+    })
+}
+
+fn isa_arg(name: Option<&str>) -> PyResult<Isa> {
+    match name {
+        None => Ok(Isa::active()),
+        Some(n) => {
+            let isa = Isa::from_name(n).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "isa must be one of 'scalar', 'sse2', 'avx2', 'avx512', got {n:?}"
+                ))
+            })?;
+            if !isa.supported() {
+                return Err(PyValueError::new_err(format!("isa {n:?} is not supported by this CPU")));
+            }
+            Ok(isa)
+        }
+    }
+}
+
+fn mat4(name: &str, m: &Bound<'_, PyAny>) -> PyResult<transform::Mat4> {
+    let a: PyReadonlyArrayDyn<'_, f64> = m
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be a float64 numpy array")))?;
+    if a.shape() != [4, 4] {
+        return Err(PyValueError::new_err(format!(
+            "{name} must be a 4x4 matrix, got shape {:?}",
+            a.shape()
+        )));
+    }
+    let v = a.as_array();
+    Ok(core::array::from_fn(|i| core::array::from_fn(|j| v[[i, j]])))
+}
+
+fn mat3(name: &str, m: &Bound<'_, PyAny>) -> PyResult<texgen::Mat3> {
+    let a: PyReadonlyArrayDyn<'_, f64> = m
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be a float64 numpy array")))?;
+    if a.shape() != [3, 3] {
+        return Err(PyValueError::new_err(format!(
+            "{name} must be a 3x3 matrix, got shape {:?}",
+            a.shape()
+        )));
+    }
+    let v = a.as_array();
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name} has a NaN or infinite entry")));
+    }
+    Ok(core::array::from_fn(|i| core::array::from_fn(|j| v[[i, j]])))
+}
+
+fn matrix_error(name: &str, e: transform::MatrixError) -> PyErr {
+    PyValueError::new_err(format!("{name} {e}"))
+}
+
+/// Read-only contiguous view of a float array, or a `TypeError` naming it.
+fn view<'py, T: numpy::Element>(name: &str, a: &'py PyReadonlyArrayDyn<'py, T>) -> PyResult<&'py [T]> {
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
+}
+
+fn view_mut<'a, 'py, T: numpy::Element>(
+    name: &str,
+    a: &'a mut PyReadwriteArrayDyn<'py, T>,
+) -> PyResult<&'a mut [T]> {
+    a.as_slice_mut()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
+}
+
+fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
+    if got != want {
+        return Err(PyValueError::new_err(format!(
+            "{name} has {got} elements, expected {want}"
+        )));
+    }
+    Ok(())
+}
+
+/// Element types the kernels take, tried in order.
+enum Float<'py> {
+    F32(PyReadonlyArrayDyn<'py, f32>),
+    F64(PyReadonlyArrayDyn<'py, f64>),
+}
+
+fn float_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<Float<'py>> {
+    if let Ok(x) = a.extract::<PyReadonlyArrayDyn<'py, f32>>() {
+        return Ok(Float::F32(x));
+    }
+    if let Ok(x) = a.extract::<PyReadonlyArrayDyn<'py, f64>>() {
+        return Ok(Float::F64(x));
+    }
+    Err(PyTypeError::new_err(format!(
+        "{name} must be a float32 or float64 numpy array"
+    )))
+}
+
+fn borrow_error(name: &str) -> PyErr {
+    PyValueError::new_err(format!(
+        "{name} must be a writeable array of the input dtype that does not overlap the inputs"
+    ))
+}
+
+/// The instruction set the kernels use.
+#[pyfunction]
+fn isa() -> &'static str {
+    Isa::active().name()
+}
+
+/// Every instruction set this CPU can run, narrowest first.
+#[pyfunction]
+fn supported_isas() -> Vec<&'static str> {
+    Isa::all_supported().into_iter().map(Isa::name).collect()
+}
+
+#[pyfunction]
+fn set_num_threads(n: i64) -> PyResult<()> {
+    if n < 0 {
+        return Err(PyValueError::new_err(format!("n must be a non-negative integer, got {n}")));
+    }
+    crate::parallel::set_num_threads(n as usize).map_err(PyValueError::new_err)
+}
+
+#[pyfunction]
+fn get_num_threads() -> usize {
+    crate::parallel::num_threads()
+}
+
+/// Sphere-map coordinates of `(count, 3)` positions and normals into `(count, 2)` out.
+#[pyfunction]
+#[pyo3(signature = (positions, normals, out, precision_name, modelview=None, frame=None, isa_name=None))]
+#[allow(clippy::too_many_arguments)]
+fn sphere_texcoords(
+    py: Python<'_>,
+    positions: &Bound<'_, PyAny>,
+    normals: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    precision_name: &str,
+    modelview: Option<&Bound<'_, PyAny>>,
+    frame: Option<&Bound<'_, PyAny>>,
+    isa_name: Option<&str>,
+) -> PyResult<()> {
+    let transform = match modelview {
+        Some(m) => Some(transform::eye_from_object(&mat4("modelview", m)?).map_err(|e| matrix_error("modelview", e))?),
+        None => None,
+    };
+    let frame = frame.map(|f| mat3("frame", f)).transpose()?;
+    let g = Texgen { precision: precision(precision_name)?, transform, frame };
+    let isa = isa_arg(isa_name)?;
+    match (float_array("positions", positions)?, float_array("normals", normals)?) {
+        (Float::F32(p), Float::F32(n)) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (p, n, o) = (view("positions", &p)?, view("normals", &n)?, view_mut("out", &mut o)?);
+            check_len("normals", n.len(), p.len())?;
+            check_len("out", o.len(), p.len() / 3 * 2)?;
+            check_len("positions", p.len() % 3, 0)?;
+            py.detach(|| {
+                if isa_name.is_some() {
+                    texgen::sphere_texcoords_f32_on(isa, &g, p, n, o)
+                } else {
+                    texgen::sphere_texcoords_f32(&g, p, n, o)
+                }
+            });
+            Ok(())
+        }
+        (Float::F64(p), Float::F64(n)) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (p, n, o) = (view("positions", &p)?, view("normals", &n)?, view_mut("out", &mut o)?);
+            check_len("normals", n.len(), p.len())?;
+            check_len("out", o.len(), p.len() / 3 * 2)?;
+            check_len("positions", p.len() % 3, 0)?;
+            py.detach(|| texgen::sphere_texcoords_f64(&g, p, n, o));
+            Ok(())
+        }
+        _ => Err(PyTypeError::new_err("positions and normals must have the same dtype")),
+    }
+}
+
+#[pyfunction]
+#[pyo3(signature = (x, out, precision_name, isa_name=None))]
+fn rsqrt_into(
+    py: Python<'_>,
+    x: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    precision_name: &str,
+    isa_name: Option<&str>,
+) -> PyResult<()> {
+    let p = precision(precision_name)?;
+    let isa = isa_arg(isa_name)?;
+    match float_array("x", x)? {
+        Float::F32(x) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (x, o) = (view("x", &x)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), x.len())?;
+            py.detach(|| {
+                if isa_name.is_some() {
+                    rsqrt::rsqrt_f32_on(isa, p, x, o)
+                } else {
+                    rsqrt::rsqrt_f32(p, x, o)
+                }
+            });
+        }
+        Float::F64(x) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (x, o) = (view("x", &x)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), x.len())?;
+            py.detach(|| rsqrt::rsqrt_f64_slice(x, o));
+        }
+    }
+    Ok(())
+}
+
+#[pyfunction]
+#[pyo3(signature = (v, out, precision_name, isa_name=None))]
+fn normalize_into(
+    py: Python<'_>,
+    v: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    precision_name: &str,
+    isa_name: Option<&str>,
+) -> PyResult<()> {
+    let p = precision(precision_name)?;
+    let isa = isa_arg(isa_name)?;
+    match float_array("v", v)? {
+        Float::F32(v) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (v, o) = (view("v", &v)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), v.len())?;
+            check_len("v", v.len() % 3, 0)?;
+            py.detach(|| {
+                if isa_name.is_some() {
+                    vector::normalize_f32_on(isa, p, v, o)
+                } else {
+                    vector::normalize_f32(p, v, o)
+                }
+            });
+        }
+        Float::F64(v) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (v, o) = (view("v", &v)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), v.len())?;
+            check_len("v", v.len() % 3, 0)?;
+            py.detach(|| vector::normalize_f64_slice(v, o));
+        }
+    }
+    Ok(())
+}
+
+#[pyfunction]
+#[pyo3(signature = (incident, normal, out, isa_name=None))]
+fn reflect_into(
+    py: Python<'_>,
+    incident: &Bound<'_, PyAny>,
+    normal: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    isa_name: Option<&str>,
+) -> PyResult<()> {
+    let isa = isa_arg(isa_name)?;
+    match (float_array("incident", incident)?, float_array("normal", normal)?) {
+        (Float::F32(i), Float::F32(n)) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (i, n, o) = (view("incident", &i)?, view("normal", &n)?, view_mut("out", &mut o)?);
+            check_len("normal", n.len(), i.len())?;
+            check_len("out", o.len(), i.len())?;
+            check_len("incident", i.len() % 3, 0)?;
+            py.detach(|| {
+                if isa_name.is_some() {
+                    vector::reflect_f32_on(isa, i, n, o)
+                } else {
+                    vector::reflect_f32(i, n, o)
+                }
+            });
+            Ok(())
+        }
+        (Float::F64(i), Float::F64(n)) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (i, n, o) = (view("incident", &i)?, view("normal", &n)?, view_mut("out", &mut o)?);
+            check_len("normal", n.len(), i.len())?;
+            check_len("out", o.len(), i.len())?;
+            check_len("incident", i.len() % 3, 0)?;
+            py.detach(|| vector::reflect_f64_slice(i, n, o));
+            Ok(())
+        }
+        _ => Err(PyTypeError::new_err("incident and normal must have the same dtype")),
+    }
+}
+
+/// The normal matrix of a 4x4 float64 matrix, as a nested list (row-major).
+#[pyfunction]
+fn normal_matrix(m: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
+    let n = transform::normal_matrix(&mat4("m", m)?).map_err(|e| matrix_error("m", e))?;
+    Ok(n.iter().map(|r| r.to_vec()).collect())
+}
+
+#[pyfunction]
+fn transform_points_into(
+    py: Python<'_>,
+    m: &Bound<'_, PyAny>,
+    p: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+) -> PyResult<()> {
+    let m4 = mat4("m", m)?;
+    if m4.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err("m has a NaN or infinite entry"));
+    }
+    if m4[3] != [0.0, 0.0, 0.0, 1.0] {
+        return Err(matrix_error("m", transform::MatrixError::NotAffine));
+    }
+    let xf = texgen::EyeFromObject {
+        linear: core::array::from_fn(|i| core::array::from_fn(|j| m4[i][j])),
+        translation: [m4[0][3], m4[1][3], m4[2][3]],
+        normal: [[0.0; 3]; 3],
+    };
+    match float_array("p", p)? {
+        Float::F32(p) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (p, o) = (view("p", &p)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), p.len())?;
+            check_len("p", p.len() % 3, 0)?;
+            py.detach(|| transform::transform_points(&xf, p, o));
+        }
+        Float::F64(p) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (p, o) = (view("p", &p)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), p.len())?;
+            check_len("p", p.len() % 3, 0)?;
+            py.detach(|| transform::transform_points(&xf, p, o));
+        }
+    }
+    Ok(())
+}
+
+#[pyfunction]
+fn transform_normals_into(
+    py: Python<'_>,
+    m: &Bound<'_, PyAny>,
+    n: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    renormalize: bool,
+) -> PyResult<()> {
+    let nm = transform::normal_matrix(&mat4("m", m)?).map_err(|e| matrix_error("m", e))?;
+    match float_array("n", n)? {
+        Float::F32(n) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (n, o) = (view("n", &n)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), n.len())?;
+            check_len("n", n.len() % 3, 0)?;
+            py.detach(|| transform::transform_normals(&nm, renormalize, n, o));
+        }
+        Float::F64(n) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (n, o) = (view("n", &n)?, view_mut("out", &mut o)?);
+            check_len("out", o.len(), n.len())?;
+            check_len("n", n.len() % 3, 0)?;
+            py.detach(|| transform::transform_normals(&nm, renormalize, n, o));
+        }
+    }
+    Ok(())
+}
+
+#[pyfunction]
+fn sphere_directions_into(py: Python<'_>, st: &Bound<'_, PyAny>, out: &Bound<'_, PyAny>) -> PyResult<()> {
+    match float_array("st", st)? {
+        Float::F32(st) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
+            let (st, o) = (view("st", &st)?, view_mut("out", &mut o)?);
+            check_len("st", st.len() % 2, 0)?;
+            check_len("out", o.len(), st.len() / 2 * 3)?;
+            py.detach(|| transform::sphere_directions(st, o));
+        }
+        Float::F64(st) => {
+            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
+            let (st, o) = (view("st", &st)?, view_mut("out", &mut o)?);
+            check_len("st", st.len() % 2, 0)?;
+            check_len("out", o.len(), st.len() / 2 * 3)?;
+            py.detach(|| transform::sphere_directions(st, o));
+        }
+    }
+    Ok(())
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(isa, m)?)?;
+    m.add_function(wrap_pyfunction!(supported_isas, m)?)?;
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(sphere_texcoords, m)?)?;
+    m.add_function(wrap_pyfunction!(rsqrt_into, m)?)?;
+    m.add_function(wrap_pyfunction!(normalize_into, m)?)?;
+    m.add_function(wrap_pyfunction!(reflect_into, m)?)?;
+    m.add_function(wrap_pyfunction!(normal_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(transform_points_into, m)?)?;
+    m.add_function(wrap_pyfunction!(transform_normals_into, m)?)?;
+    m.add_function(wrap_pyfunction!(sphere_directions_into, m)?)?;
+    Ok(())
+}

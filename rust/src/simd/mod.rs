@@ -1,0 +1,223 @@
+//! Lanes of floats, and the choice of instruction set at run time.
+//!
+//! The batch kernels are written once, generic over [`Simd`]: a zero-sized
+//! token whose methods are the handful of operations the kernels need. Each
+//! backend (`scalar`, `x86`) implements the trait for its vector type; a
+//! token for an x86 extension can only be made after the CPU reported the
+//! extension, which is what makes the intrinsics behind its methods sound.
+//!
+//! The wheel is compiled for the x86-64 baseline (SSE2). [`Isa::detected`]
+//! picks the widest extension present when the process first asks, and each
+//! kernel's entry point calls a `#[target_feature]` copy of the generic body
+//! for it, so the body is compiled once per instruction set and its operations
+//! inline into real vector instructions.
+
+pub mod scalar;
+#[cfg(target_arch = "x86_64")]
+pub mod x86;
+
+use std::sync::OnceLock;
+
+/// A floating-point element type the kernels compute in.
+pub trait Elem: Copy + Send + Sync + PartialOrd + Default + core::fmt::Debug + 'static {
+    /// The largest lane count of any backend, for stack buffers.
+    const MAX_LANES: usize = 16;
+    /// Converts from `f64`, rounding to nearest.
+    fn from_f64(x: f64) -> Self;
+    /// Converts to `f64` exactly.
+    fn to_f64(self) -> f64;
+}
+
+impl Elem for f32 {
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Elem for f64 {
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+/// The operations a batch kernel needs, on `LANES` elements at once.
+///
+/// Every method is `#[inline(always)]` in every backend: the generic kernel
+/// bodies are only fast once they are inlined into a `#[target_feature]`
+/// function, where the intrinsics become single instructions.
+pub trait Simd: Copy + Send + Sync + 'static {
+    /// The element type.
+    type E: Elem;
+    /// A vector of `LANES` elements.
+    type V: Copy;
+    /// The result of a lane-wise comparison.
+    type M: Copy;
+    /// Elements per vector.
+    const LANES: usize;
+
+    fn splat(self, x: Self::E) -> Self::V;
+    fn add(self, a: Self::V, b: Self::V) -> Self::V;
+    fn sub(self, a: Self::V, b: Self::V) -> Self::V;
+    fn mul(self, a: Self::V, b: Self::V) -> Self::V;
+    fn div(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a * b + c`, fused (one rounding) where the backend has FMA.
+    fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// `c - a * b`, fused where the backend has FMA.
+    fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// IEEE square root (correctly rounded).
+    fn sqrt(self, a: Self::V) -> Self::V;
+    /// The hardware's reciprocal-square-root estimate. Only called on
+    /// positive normal numbers. Backends without one return `1 / sqrt(a)`.
+    fn rsqrt_estimate(self, a: Self::V) -> Self::V;
+    fn abs(self, a: Self::V) -> Self::V;
+    fn max(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a >= b`, false where either is NaN.
+    fn ge(self, a: Self::V, b: Self::V) -> Self::M;
+    /// `a <= b`, false where either is NaN.
+    fn le(self, a: Self::V, b: Self::V) -> Self::M;
+    /// `a > b`, false where either is NaN.
+    fn gt(self, a: Self::V, b: Self::V) -> Self::M;
+    fn and(self, a: Self::M, b: Self::M) -> Self::M;
+    fn or(self, a: Self::M, b: Self::M) -> Self::M;
+    /// `a` where `m` is set, `b` elsewhere.
+    fn select(self, m: Self::M, a: Self::V, b: Self::V) -> Self::V;
+    /// Bit `i` set where lane `i` of `m` is set.
+    fn bits(self, m: Self::M) -> u32;
+
+    /// Loads `LANES` consecutive elements. `src.len()` must be at least `LANES`.
+    fn load(self, src: &[Self::E]) -> Self::V;
+    /// Stores `LANES` consecutive elements. `dst.len()` must be at least `LANES`.
+    fn store(self, dst: &mut [Self::E], v: Self::V);
+
+    /// Loads `LANES` xyz triples (`3 * LANES` elements) as three vectors x, y, z.
+    #[inline(always)]
+    fn load_xyz(self, src: &[Self::E]) -> [Self::V; 3] {
+        let src = &src[..3 * Self::LANES];
+        let mut soa = [[Self::E::default(); 16]; 3];
+        for i in 0..Self::LANES {
+            for c in 0..3 {
+                soa[c][i] = src[3 * i + c];
+            }
+        }
+        [self.load(&soa[0]), self.load(&soa[1]), self.load(&soa[2])]
+    }
+
+    /// Stores three vectors as `LANES` interleaved xyz triples.
+    #[inline(always)]
+    fn store_xyz(self, dst: &mut [Self::E], v: [Self::V; 3]) {
+        let dst = &mut dst[..3 * Self::LANES];
+        let mut soa = [[Self::E::default(); 16]; 3];
+        for c in 0..3 {
+            self.store(&mut soa[c], v[c]);
+        }
+        for i in 0..Self::LANES {
+            for c in 0..3 {
+                dst[3 * i + c] = soa[c][i];
+            }
+        }
+    }
+
+    /// Stores two vectors as `LANES` interleaved (s, t) pairs.
+    #[inline(always)]
+    fn store_st(self, dst: &mut [Self::E], s: Self::V, t: Self::V) {
+        let dst = &mut dst[..2 * Self::LANES];
+        let mut soa = [[Self::E::default(); 16]; 2];
+        self.store(&mut soa[0], s);
+        self.store(&mut soa[1], t);
+        for i in 0..Self::LANES {
+            dst[2 * i] = soa[0][i];
+            dst[2 * i + 1] = soa[1][i];
+        }
+    }
+}
+
+/// An instruction set a kernel can run on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Isa {
+    /// Portable Rust, one element at a time (any architecture).
+    Scalar,
+    /// x86-64 baseline: 4 lanes, no FMA.
+    Sse2,
+    /// AVX2 with FMA: 8 lanes.
+    Avx2,
+    /// AVX-512F: 16 lanes.
+    Avx512,
+}
+
+impl Isa {
+    /// The name used by `SPHEREMAP_ISA` and reported by the Python `isa()`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Scalar => "scalar",
+            Isa::Sse2 => "sse2",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+
+    /// Parses a name as written by [`Isa::name`].
+    pub fn from_name(name: &str) -> Option<Isa> {
+        match name.trim().to_ascii_lowercase().as_str() {
+            "scalar" => Some(Isa::Scalar),
+            "sse2" => Some(Isa::Sse2),
+            "avx2" => Some(Isa::Avx2),
+            "avx512" => Some(Isa::Avx512),
+            _ => None,
+        }
+    }
+
+    /// Whether this CPU can run code for `self`.
+    pub fn supported(self) -> bool {
+        match self {
+            Isa::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Sse2 => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => x86::Avx2::new().is_some(),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => x86::Avx512::new().is_some(),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest instruction set this CPU supports.
+    pub fn best() -> Isa {
+        [Isa::Avx512, Isa::Avx2, Isa::Sse2]
+            .into_iter()
+            .find(|isa| isa.supported())
+            .unwrap_or(Isa::Scalar)
+    }
+
+    /// The instruction set in use: the best one, or a narrower one named by
+    /// the environment variable `SPHEREMAP_ISA` (read once; a name the CPU
+    /// cannot run, or an unknown name, is ignored).
+    pub fn active() -> Isa {
+        static ACTIVE: OnceLock<Isa> = OnceLock::new();
+        *ACTIVE.get_or_init(|| {
+            std::env::var("SPHEREMAP_ISA")
+                .ok()
+                .and_then(|name| Isa::from_name(&name))
+                .filter(|isa| isa.supported())
+                .unwrap_or_else(Isa::best)
+        })
+    }
+
+    /// Every instruction set this CPU supports, narrowest first.
+    pub fn all_supported() -> Vec<Isa> {
+        [Isa::Scalar, Isa::Sse2, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|isa| isa.supported())
+            .collect()
+    }
+}

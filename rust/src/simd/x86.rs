@@ -1,0 +1,445 @@
+//! x86-64 backends: SSE2 (the baseline), AVX2 with FMA, and AVX-512F.
+//!
+//! Each backend is a zero-sized token. `Sse2` is always available on x86-64;
+//! `Avx2::new` and `Avx512::new` return `None` unless the CPU reports the
+//! features, so holding a token proves the instructions behind its methods
+//! exist. That proof is the `SAFETY` argument of every `unsafe` block here:
+//! the intrinsics are `unsafe` only because they require those features.
+//! Loads and stores go through slices whose length is checked first.
+
+use super::Simd;
+use core::arch::x86_64::*;
+
+/// SSE2: 4 lanes of f32, separate multiply and add (no FMA).
+#[derive(Clone, Copy, Debug)]
+pub struct Sse2(());
+
+impl Sse2 {
+    pub fn new() -> Self {
+        Sse2(())
+    }
+}
+
+impl Default for Sse2 {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// AVX2 and FMA: 8 lanes of f32.
+#[derive(Clone, Copy, Debug)]
+pub struct Avx2(());
+
+impl Avx2 {
+    pub fn new() -> Option<Self> {
+        (is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")).then_some(Avx2(()))
+    }
+}
+
+/// AVX-512F: 16 lanes of f32, comparisons into mask registers.
+#[derive(Clone, Copy, Debug)]
+pub struct Avx512(());
+
+impl Avx512 {
+    pub fn new() -> Option<Self> {
+        (is_x86_feature_detected!("avx512f")
+            && is_x86_feature_detected!("avx2")
+            && is_x86_feature_detected!("fma"))
+        .then_some(Avx512(()))
+    }
+}
+
+const fn shuf(z: u32, y: u32, x: u32, w: u32) -> i32 {
+    ((z << 6) | (y << 4) | (x << 2) | w) as i32
+}
+
+impl Simd for Sse2 {
+    type E = f32;
+    type V = __m128;
+    type M = __m128;
+    const LANES: usize = 4;
+
+    // SAFETY (whole impl): SSE2 is part of the x86-64 baseline, so these
+    // intrinsics are always available; pointer accesses stay within slices
+    // whose length was checked just before.
+    #[inline(always)]
+    fn splat(self, x: f32) -> __m128 {
+        unsafe { _mm_set1_ps(x) }
+    }
+    #[inline(always)]
+    fn add(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_add_ps(a, b) }
+    }
+    #[inline(always)]
+    fn sub(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_sub_ps(a, b) }
+    }
+    #[inline(always)]
+    fn mul(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_mul_ps(a, b) }
+    }
+    #[inline(always)]
+    fn div(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_div_ps(a, b) }
+    }
+    #[inline(always)]
+    fn mul_add(self, a: __m128, b: __m128, c: __m128) -> __m128 {
+        unsafe { _mm_add_ps(_mm_mul_ps(a, b), c) }
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, a: __m128, b: __m128, c: __m128) -> __m128 {
+        unsafe { _mm_sub_ps(c, _mm_mul_ps(a, b)) }
+    }
+    #[inline(always)]
+    fn sqrt(self, a: __m128) -> __m128 {
+        unsafe { _mm_sqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self, a: __m128) -> __m128 {
+        unsafe { _mm_rsqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn abs(self, a: __m128) -> __m128 {
+        unsafe { _mm_andnot_ps(_mm_set1_ps(-0.0), a) }
+    }
+    #[inline(always)]
+    fn max(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_max_ps(a, b) }
+    }
+    #[inline(always)]
+    fn ge(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_cmpge_ps(a, b) }
+    }
+    #[inline(always)]
+    fn le(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_cmple_ps(a, b) }
+    }
+    #[inline(always)]
+    fn gt(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_cmpgt_ps(a, b) }
+    }
+    #[inline(always)]
+    fn and(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_and_ps(a, b) }
+    }
+    #[inline(always)]
+    fn or(self, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_or_ps(a, b) }
+    }
+    #[inline(always)]
+    fn select(self, m: __m128, a: __m128, b: __m128) -> __m128 {
+        unsafe { _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b)) }
+    }
+    #[inline(always)]
+    fn bits(self, m: __m128) -> u32 {
+        unsafe { _mm_movemask_ps(m) as u32 }
+    }
+    #[inline(always)]
+    fn load(self, src: &[f32]) -> __m128 {
+        let src = &src[..4];
+        unsafe { _mm_loadu_ps(src.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(self, dst: &mut [f32], v: __m128) {
+        let dst = &mut dst[..4];
+        unsafe { _mm_storeu_ps(dst.as_mut_ptr(), v) }
+    }
+    #[inline(always)]
+    fn load_xyz(self, src: &[f32]) -> [__m128; 3] {
+        let src = &src[..12];
+        unsafe {
+            // a = x0 y0 z0 x1, b = y1 z1 x2 y2, c = z2 x3 y3 z3
+            let a = _mm_loadu_ps(src.as_ptr());
+            let b = _mm_loadu_ps(src.as_ptr().add(4));
+            let c = _mm_loadu_ps(src.as_ptr().add(8));
+            let x = _mm_shuffle_ps::<{ shuf(2, 0, 1, 0) }>(
+                _mm_shuffle_ps::<{ shuf(0, 2, 3, 0) }>(a, b),
+                _mm_shuffle_ps::<{ shuf(0, 1, 0, 2) }>(b, c),
+            );
+            let y = _mm_shuffle_ps::<{ shuf(2, 0, 2, 0) }>(
+                _mm_shuffle_ps::<{ shuf(0, 0, 0, 1) }>(a, b),
+                _mm_shuffle_ps::<{ shuf(0, 2, 0, 3) }>(b, c),
+            );
+            let z = _mm_shuffle_ps::<{ shuf(1, 0, 2, 0) }>(
+                _mm_shuffle_ps::<{ shuf(0, 1, 0, 2) }>(a, b),
+                _mm_shuffle_ps::<{ shuf(3, 0, 3, 0) }>(c, c),
+            );
+            [x, y, z]
+        }
+    }
+    #[inline(always)]
+    fn store_st(self, dst: &mut [f32], s: __m128, t: __m128) {
+        let dst = &mut dst[..8];
+        unsafe {
+            _mm_storeu_ps(dst.as_mut_ptr(), _mm_unpacklo_ps(s, t));
+            _mm_storeu_ps(dst.as_mut_ptr().add(4), _mm_unpackhi_ps(s, t));
+        }
+    }
+}
+
+impl Simd for Avx2 {
+    type E = f32;
+    type V = __m256;
+    type M = __m256;
+    const LANES: usize = 8;
+
+    // SAFETY (whole impl): an `Avx2` token exists only after the CPU reported
+    // AVX2 and FMA (`Avx2::new`); pointer accesses stay within slices whose
+    // length was checked just before.
+    #[inline(always)]
+    fn splat(self, x: f32) -> __m256 {
+        unsafe { _mm256_set1_ps(x) }
+    }
+    #[inline(always)]
+    fn add(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_add_ps(a, b) }
+    }
+    #[inline(always)]
+    fn sub(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_sub_ps(a, b) }
+    }
+    #[inline(always)]
+    fn mul(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_mul_ps(a, b) }
+    }
+    #[inline(always)]
+    fn div(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_div_ps(a, b) }
+    }
+    #[inline(always)]
+    fn mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+        unsafe { _mm256_fmadd_ps(a, b, c) }
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+        unsafe { _mm256_fnmadd_ps(a, b, c) }
+    }
+    #[inline(always)]
+    fn sqrt(self, a: __m256) -> __m256 {
+        unsafe { _mm256_sqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self, a: __m256) -> __m256 {
+        unsafe { _mm256_rsqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn abs(self, a: __m256) -> __m256 {
+        unsafe { _mm256_andnot_ps(_mm256_set1_ps(-0.0), a) }
+    }
+    #[inline(always)]
+    fn max(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_max_ps(a, b) }
+    }
+    #[inline(always)]
+    fn ge(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_cmp_ps::<_CMP_GE_OQ>(a, b) }
+    }
+    #[inline(always)]
+    fn le(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_cmp_ps::<_CMP_LE_OQ>(a, b) }
+    }
+    #[inline(always)]
+    fn gt(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(a, b) }
+    }
+    #[inline(always)]
+    fn and(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_and_ps(a, b) }
+    }
+    #[inline(always)]
+    fn or(self, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_or_ps(a, b) }
+    }
+    #[inline(always)]
+    fn select(self, m: __m256, a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_blendv_ps(b, a, m) }
+    }
+    #[inline(always)]
+    fn bits(self, m: __m256) -> u32 {
+        unsafe { _mm256_movemask_ps(m) as u32 }
+    }
+    #[inline(always)]
+    fn load(self, src: &[f32]) -> __m256 {
+        let src = &src[..8];
+        unsafe { _mm256_loadu_ps(src.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(self, dst: &mut [f32], v: __m256) {
+        let dst = &mut dst[..8];
+        unsafe { _mm256_storeu_ps(dst.as_mut_ptr(), v) }
+    }
+    #[inline(always)]
+    fn load_xyz(self, src: &[f32]) -> [__m256; 3] {
+        let src = &src[..24];
+        unsafe {
+            let a = _mm256_loadu_ps(src.as_ptr());
+            let b = _mm256_loadu_ps(src.as_ptr().add(8));
+            let c = _mm256_loadu_ps(src.as_ptr().add(16));
+            // Blend so each lane holds one wanted component, then permute
+            // the lanes into vertex order. Lane i of a, b, c holds element
+            // i, 8 + i, 16 + i; x_k sits at 3k, y_k at 3k + 1, z_k at 3k + 2.
+            let xm = _mm256_blend_ps::<0b0010_0100>(_mm256_blend_ps::<0b1001_0010>(a, b), c);
+            let ym = _mm256_blend_ps::<0b0100_1001>(_mm256_blend_ps::<0b0010_0100>(a, b), c);
+            let zm = _mm256_blend_ps::<0b1001_0010>(_mm256_blend_ps::<0b0100_1001>(a, b), c);
+            let x = _mm256_permutevar8x32_ps(xm, _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5));
+            let y = _mm256_permutevar8x32_ps(ym, _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6));
+            let z = _mm256_permutevar8x32_ps(zm, _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
+            [x, y, z]
+        }
+    }
+    #[inline(always)]
+    fn store_st(self, dst: &mut [f32], s: __m256, t: __m256) {
+        let dst = &mut dst[..16];
+        unsafe {
+            let lo = _mm256_unpacklo_ps(s, t); // s0 t0 s1 t1 | s4 t4 s5 t5
+            let hi = _mm256_unpackhi_ps(s, t); // s2 t2 s3 t3 | s6 t6 s7 t7
+            _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_permute2f128_ps::<0x20>(lo, hi));
+            _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_permute2f128_ps::<0x31>(lo, hi));
+        }
+    }
+}
+
+/// Permutation indices for `_mm512_permutex2var_ps`: lane i of the result
+/// takes element `idx[i]` of the 32-element concatenation (a, b).
+macro_rules! idx16 {
+    ($($i:expr),*) => { _mm512_setr_epi32($($i),*) };
+}
+
+impl Simd for Avx512 {
+    type E = f32;
+    type V = __m512;
+    type M = __mmask16;
+    const LANES: usize = 16;
+
+    // SAFETY (whole impl): an `Avx512` token exists only after the CPU
+    // reported AVX-512F, AVX2 and FMA (`Avx512::new`); pointer accesses stay
+    // within slices whose length was checked just before.
+    #[inline(always)]
+    fn splat(self, x: f32) -> __m512 {
+        unsafe { _mm512_set1_ps(x) }
+    }
+    #[inline(always)]
+    fn add(self, a: __m512, b: __m512) -> __m512 {
+        unsafe { _mm512_add_ps(a, b) }
+    }
+    #[inline(always)]
+    fn sub(self, a: __m512, b: __m512) -> __m512 {
+        unsafe { _mm512_sub_ps(a, b) }
+    }
+    #[inline(always)]
+    fn mul(self, a: __m512, b: __m512) -> __m512 {
+        unsafe { _mm512_mul_ps(a, b) }
+    }
+    #[inline(always)]
+    fn div(self, a: __m512, b: __m512) -> __m512 {
+        unsafe { _mm512_div_ps(a, b) }
+    }
+    #[inline(always)]
+    fn mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+        unsafe { _mm512_fmadd_ps(a, b, c) }
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+        unsafe { _mm512_fnmadd_ps(a, b, c) }
+    }
+    #[inline(always)]
+    fn sqrt(self, a: __m512) -> __m512 {
+        unsafe { _mm512_sqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self, a: __m512) -> __m512 {
+        unsafe { _mm512_rsqrt14_ps(a) }
+    }
+    #[inline(always)]
+    fn abs(self, a: __m512) -> __m512 {
+        unsafe { _mm512_abs_ps(a) }
+    }
+    #[inline(always)]
+    fn max(self, a: __m512, b: __m512) -> __m512 {
+        unsafe { _mm512_max_ps(a, b) }
+    }
+    #[inline(always)]
+    fn ge(self, a: __m512, b: __m512) -> __mmask16 {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_GE_OQ>(a, b) }
+    }
+    #[inline(always)]
+    fn le(self, a: __m512, b: __m512) -> __mmask16 {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) }
+    }
+    #[inline(always)]
+    fn gt(self, a: __m512, b: __m512) -> __mmask16 {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b) }
+    }
+    #[inline(always)]
+    fn and(self, a: __mmask16, b: __mmask16) -> __mmask16 {
+        a & b
+    }
+    #[inline(always)]
+    fn or(self, a: __mmask16, b: __mmask16) -> __mmask16 {
+        a | b
+    }
+    #[inline(always)]
+    fn select(self, m: __mmask16, a: __m512, b: __m512) -> __m512 {
+        unsafe { _mm512_mask_blend_ps(m, b, a) }
+    }
+    #[inline(always)]
+    fn bits(self, m: __mmask16) -> u32 {
+        m as u32
+    }
+    #[inline(always)]
+    fn load(self, src: &[f32]) -> __m512 {
+        let src = &src[..16];
+        unsafe { _mm512_loadu_ps(src.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(self, dst: &mut [f32], v: __m512) {
+        let dst = &mut dst[..16];
+        unsafe { _mm512_storeu_ps(dst.as_mut_ptr(), v) }
+    }
+    #[inline(always)]
+    fn load_xyz(self, src: &[f32]) -> [__m512; 3] {
+        let src = &src[..48];
+        unsafe {
+            let a = _mm512_loadu_ps(src.as_ptr());
+            let b = _mm512_loadu_ps(src.as_ptr().add(16));
+            let c = _mm512_loadu_ps(src.as_ptr().add(32));
+            // Component c of vertex k sits at element 3k + c of the 48. The
+            // first permute collects those below 32 from (a, b); the second
+            // keeps them and fills the rest from c (indices 16.. pick c).
+            let x = _mm512_permutex2var_ps(
+                _mm512_permutex2var_ps(a, idx16!(0, 3, 6, 9, 12, 15, 18, 21, 24, 27, 30, 0, 0, 0, 0, 0), b),
+                idx16!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 17, 20, 23, 26, 29),
+                c,
+            );
+            let y = _mm512_permutex2var_ps(
+                _mm512_permutex2var_ps(a, idx16!(1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 0, 0, 0, 0, 0), b),
+                idx16!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 18, 21, 24, 27, 30),
+                c,
+            );
+            let z = _mm512_permutex2var_ps(
+                _mm512_permutex2var_ps(a, idx16!(2, 5, 8, 11, 14, 17, 20, 23, 26, 29, 0, 0, 0, 0, 0, 0), b),
+                idx16!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 16, 19, 22, 25, 28, 31),
+                c,
+            );
+            [x, y, z]
+        }
+    }
+    #[inline(always)]
+    fn store_st(self, dst: &mut [f32], s: __m512, t: __m512) {
+        let dst = &mut dst[..32];
+        unsafe {
+            let lo = _mm512_permutex2var_ps(
+                s,
+                idx16!(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23),
+                t,
+            );
+            let hi = _mm512_permutex2var_ps(
+                s,
+                idx16!(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31),
+                t,
+            );
+            _mm512_storeu_ps(dst.as_mut_ptr(), lo);
+            _mm512_storeu_ps(dst.as_mut_ptr().add(16), hi);
+        }
+    }
+}
