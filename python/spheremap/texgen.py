@@ -111,11 +111,11 @@ def sphere_texcoords(
     --------
     >>> import numpy as np
     >>> from spheremap import sphere_texcoords
-    >>> p = np.array([[0.0, 0.0, -5.0]], dtype=np.float32)
-    >>> sphere_texcoords(p, [[0.0, 0.0, 1.0]])  # facing the viewer: centre
-    array([[0.5, 0.5]], dtype=float32)
-    >>> sphere_texcoords(p, [[1.0, 0.0, 0.0]])  # silhouette: rim, along n
-    array([[1. , 0.5]], dtype=float32)
+    >>> p = np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -5.0]], dtype=np.float32)
+    >>> n = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], dtype=np.float32)
+    >>> sphere_texcoords(p, n)  # facing the viewer: centre; silhouette: rim, along n
+    array([[0.5, 0.5],
+           [1. , 0.5]], dtype=float32)
     """
     mv = None if modelview is None else _arrays.matrix("modelview", modelview)
     return _texcoords(positions, normals, precision, out, mv, None)

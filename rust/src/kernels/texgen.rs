@@ -20,18 +20,22 @@
 //!
 //! An error in L (the only approximate square root besides the last one)
 //! then changes `1/m'` by at most a quarter of its own relative size near the
-//! rim, instead of growing there. `docs/accuracy.md` has the bound.
+//! rim, instead of growing there.
 //!
-//! # Lanes that leave the fast path
+//! The reflection itself is formed in float64 from the float32 inputs: near
+//! the rim its terms cancel, and in float32 the rounding left behind would
+//! turn the direction of `(rx, ry)` by an amount that grows without bound.
+//! Rounded to float32 once formed, each component is within half an ulp of
+//! itself, and the rest of the index is products, quotients, square roots
+//! and like-signed sums. `docs/accuracy.md` has the bounds.
 //!
-//! The vector code assumes finite inputs of moderate size, and, for float32,
-//! a reflection at least a small angle away from the singular direction: in
-//! that thin ring around the rim the float32 rounding of r itself (not the
-//! square roots) would exceed the exact mode's bound. Every lane that fails
-//! those checks is recomputed by [`texcoord_f64`], in float64 with the
+//! # Lanes that leave the vector path
+//!
+//! The vector code assumes finite inputs of moderate size and a reflection
+//! not at (or within underflow of) the singular direction. Every lane that
+//! fails those checks is recomputed by [`texcoord_f64`], in float64 with the
 //! special cases applied: NaN propagation, infinite and extreme magnitudes,
-//! a vertex at the eye, a zero normal, and the singularity itself. On real
-//! meshes that is a small fraction of the vertices (the benchmark counts it).
+//! a vertex at the eye, a zero normal, and the singularity itself.
 
 use crate::simd::{scalar::Scalar, Elem, Isa, Simd};
 
@@ -105,26 +109,26 @@ trait Limits: Elem {
     /// them no intermediate overflows or underflows into subnormals.
     const SQ_MIN: f64;
     const SQ_MAX: f64;
-    /// Lanes with `rz < 0` and `rx^2 + ry^2 <= RIM_TAU2 * |r|^2` go to the
-    /// float64 path.
-    const RIM_TAU2: f64;
+    /// Lanes with `rz < 0` and `rx^2 + ry^2 < RIM_MIN` go to the float64
+    /// path: below it `rx^2 + ry^2` and the index's `B` would underflow.
+    const RIM_MIN: f64;
 }
 
 impl Limits for f32 {
     const SQ_MIN: f64 = 9.094947017729282e-13; // 2^-40
     const SQ_MAX: f64 = 1099511627776.0; // 2^40
-    // (1/16)^2: at that distance from the singular direction the float32
-    // rounding of r moves (s, t) by at most about 7e-7 (docs/accuracy.md),
-    // inside the exact mode's 1.5e-6. The accuracy tests probe the boundary.
-    const RIM_TAU2: f64 = 0.00390625;
+    // r is formed in float64, so its direction is accurate to a float32
+    // rounding however close it is to the singular one: only lanes at (or
+    // within underflow of) the singularity leave the fast path.
+    const RIM_MIN: f64 = 8.271806125530277e-25; // 2^-80
 }
 
 impl Limits for f64 {
     const SQ_MIN: f64 = 3.8735877171680485e-121; // 2^-400
     const SQ_MAX: f64 = 2.5822498780869086e+120; // 2^400
-    // float64 has no wider type to fall back to; only the singular lanes
-    // themselves (rx = ry = 0) leave the fast path.
-    const RIM_TAU2: f64 = 0.0;
+    // float64 has no wider type to fall back to; only lanes at (or within
+    // underflow of) the singularity leave the fast path.
+    const RIM_MIN: f64 = 2.4099198651028841e-181; // 2^-600
 }
 
 struct Consts<S: Simd> {
@@ -135,16 +139,16 @@ struct Consts<S: Simd> {
     two: S::V,
     sq_min: S::V,
     sq_max: S::V,
-    rim_tau2: S::V,
-    linear: [[S::V; 3]; 3],
-    translation: [S::V; 3],
-    normal: [[S::V; 3]; 3],
-    frame: [[S::V; 3]; 3],
+    rim_min: S::V,
+    linear: [[S::W; 3]; 3],
+    translation: [S::W; 3],
+    normal: [[S::W; 3]; 3],
+    frame: [[S::W; 3]; 3],
 }
 
 #[inline(always)]
-fn splat_mat<S: Simd>(s: S, m: &Mat3) -> [[S::V; 3]; 3] {
-    m.map(|row| row.map(|x| s.splat(S::E::from_f64(x))))
+fn splat_mat<S: Simd>(s: S, m: &Mat3) -> [[S::W; 3]; 3] {
+    m.map(|row| row.map(|x| s.wsplat(x)))
 }
 
 const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -169,25 +173,56 @@ where
             two: c(2.0),
             sq_min: c(S::E::SQ_MIN),
             sq_max: c(S::E::SQ_MAX),
-            rim_tau2: c(S::E::RIM_TAU2),
+            rim_min: c(S::E::RIM_MIN),
             linear: splat_mat(s, &xf.linear),
-            translation: xf.translation.map(|x| s.splat(S::E::from_f64(x))),
+            translation: xf.translation.map(|x| s.wsplat(x)),
             normal: splat_mat(s, &xf.normal),
             frame: splat_mat(s, &g.frame.unwrap_or(IDENTITY)),
         }
     }
 }
 
-/// `m v (+ t)` on lanes.
+/// `m v (+ t)` on float64 lanes. (Written out: closures holding vector
+/// operations are not reliably inlined into the `#[target_feature]` caller,
+/// and a vector operation that is not inlined costs a function call.)
 #[inline(always)]
-fn mat_vec<S: Simd>(s: S, m: &[[S::V; 3]; 3], v: [S::V; 3], t: Option<&[S::V; 3]>) -> [S::V; 3] {
-    core::array::from_fn(|i| {
+fn mat_vec<S: Simd>(s: S, m: &[[S::W; 3]; 3], v: [S::W; 3], t: Option<&[S::W; 3]>) -> [S::W; 3] {
+    let mut out = [v[0]; 3];
+    for i in 0..3 {
         let acc = match t {
-            Some(t) => s.mul_add(m[i][0], v[0], t[i]),
-            None => s.mul(m[i][0], v[0]),
+            Some(t) => s.wmul_add(m[i][0], v[0], t[i]),
+            None => s.wmul(m[i][0], v[0]),
         };
-        s.mul_add(m[i][2], v[2], s.mul_add(m[i][1], v[1], acc))
-    })
+        out[i] = s.wmul_add(m[i][2], v[2], s.wmul_add(m[i][1], v[1], acc));
+    }
+    out
+}
+
+/// The eye-space reflection `p |n|^2 - 2 (n.p) n` and `|n|^2` of one
+/// float64 part of the lanes (after the modelview and frame, if any).
+#[inline(always)]
+fn reflect_wide<S: Simd, const XF: bool, const FRAME: bool>(
+    s: S,
+    k: &Consts<S>,
+    mut p: [S::W; 3],
+    mut n: [S::W; 3],
+) -> ([S::W; 3], S::W) {
+    if XF {
+        p = mat_vec(s, &k.linear, p, Some(&k.translation));
+        n = mat_vec(s, &k.normal, n, None);
+    }
+    let nn = s.wmul_add(n[2], n[2], s.wmul_add(n[1], n[1], s.wmul(n[0], n[0])));
+    let d = s.wmul_add(n[2], p[2], s.wmul_add(n[1], p[1], s.wmul(n[0], p[0])));
+    let d2 = s.wadd(d, d);
+    let mut r = [
+        s.wneg_mul_add(d2, n[0], s.wmul(p[0], nn)),
+        s.wneg_mul_add(d2, n[1], s.wmul(p[1], nn)),
+        s.wneg_mul_add(d2, n[2], s.wmul(p[2], nn)),
+    ];
+    if FRAME {
+        r = mat_vec(s, &k.frame, r, None);
+    }
+    (r, nn)
 }
 
 /// `1 / sqrt(x)` for positive normal x, by mode.
@@ -215,7 +250,9 @@ fn sqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, k: &Consts<S>) -> S::V {
 }
 
 /// One vector of vertices. Returns the lanes the fast path could not vouch
-/// for (bit i for lane i), which the caller recomputes in float64.
+/// for (bit i for lane i), which the caller recomputes in float64, and
+/// among them those whose inputs were out of the ordinary (non-finite,
+/// zero or extreme), which need the special-case rules.
 #[inline(always)]
 fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s: S,
@@ -223,27 +260,22 @@ fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     p: &[S::E],
     n: &[S::E],
     out: &mut [S::E],
-) -> u32 {
-    let mut pv = s.load_xyz(p);
-    let mut nv = s.load_xyz(n);
-    if XF {
-        pv = mat_vec(s, &k.linear, pv, Some(&k.translation));
-        nv = mat_vec(s, &k.normal, nv, None);
-    }
-    let [px, py, pz] = pv;
-    let [nx, ny, nz] = nv;
-    let nn = s.mul_add(nz, nz, s.mul_add(ny, ny, s.mul(nx, nx)));
-    let d = s.mul_add(nz, pz, s.mul_add(ny, py, s.mul(nx, px)));
-    let d2 = s.add(d, d);
-    let mut r = [
-        s.neg_mul_add(d2, nx, s.mul(px, nn)),
-        s.neg_mul_add(d2, ny, s.mul(py, nn)),
-        s.neg_mul_add(d2, nz, s.mul(pz, nn)),
-    ];
-    if FRAME {
-        r = mat_vec(s, &k.frame, r, None);
-    }
-    let [rx, ry, rz] = r;
+) -> (u32, u32) {
+    // The reflection is formed in float64: its components come out with a
+    // relative error of one float32 rounding each, however much the terms
+    // cancel. That cancellation is what happens near the rim, and in float32
+    // it would leave an absolute error of a few ulps of |r| in a vector much
+    // shorter than |r| (docs/accuracy.md).
+    let (r_lo, nn_lo) = reflect_wide::<S, XF, FRAME>(s, k, s.load_xyz_wide(p, 0), s.load_xyz_wide(n, 0));
+    let (r_hi, nn_hi) = if S::PARTS == 2 {
+        reflect_wide::<S, XF, FRAME>(s, k, s.load_xyz_wide(p, 1), s.load_xyz_wide(n, 1))
+    } else {
+        (r_lo, nn_lo)
+    };
+    let rx = s.narrow([r_lo[0], r_hi[0]]);
+    let ry = s.narrow([r_lo[1], r_hi[1]]);
+    let rz = s.narrow([r_lo[2], r_hi[2]]);
+    let nn = s.narrow([nn_lo, nn_hi]);
     let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
     let r2 = s.mul_add(rz, rz, rho2);
 
@@ -252,7 +284,7 @@ fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
     );
     let front = s.ge(rz, k.zero);
-    let off_rim = s.or(front, s.gt(rho2, s.mul(k.rim_tau2, r2)));
+    let off_rim = s.or(front, s.ge(rho2, k.rim_min));
     let ok = s.and(in_range, off_rim);
 
     let len = sqrt_mode::<S, MODE>(s, r2, k);
@@ -270,7 +302,7 @@ fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s.store_st(out, s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half));
 
     let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
-    !s.bits(ok) & lanes_mask
+    (!s.bits(ok) & lanes_mask, !s.bits(in_range) & lanes_mask)
 }
 
 /// A benign vertex for padding the last partial vector.
@@ -291,15 +323,17 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     let lanes = S::LANES;
     let count = out.len() / 2;
     let full = count / lanes * lanes;
-    let fix = |p: &[S::E], n: &[S::E], out: &mut [S::E], mut lanes_bad: u32| {
+    let fix = |p: &[S::E], n: &[S::E], out: &mut [S::E], (mut lanes_bad, special): (u32, u32)| {
         while lanes_bad != 0 {
             let i = lanes_bad.trailing_zeros() as usize;
             lanes_bad &= lanes_bad - 1;
-            let st = texcoord_f64(
-                core::array::from_fn(|c| p[3 * i + c].to_f64()),
-                core::array::from_fn(|c| n[3 * i + c].to_f64()),
-                g,
-            );
+            let pi = core::array::from_fn(|c| p[3 * i + c].to_f64());
+            let ni = core::array::from_fn(|c| n[3 * i + c].to_f64());
+            let st = if special & (1 << i) != 0 {
+                texcoord_f64(pi, ni, g)
+            } else {
+                texcoord_f64_ordinary(pi, ni, g)
+            };
             out[2 * i] = S::E::from_f64(st[0]);
             out[2 * i + 1] = S::E::from_f64(st[1]);
         }
@@ -310,7 +344,7 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         .zip(out[..2 * full].chunks_exact_mut(2 * lanes))
     {
         let bad = block::<S, MODE, XF, FRAME>(s, &k, p, n, out);
-        if bad != 0 {
+        if bad.0 != 0 {
             fix(p, n, out, bad);
         }
     }
@@ -325,8 +359,8 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
                 nb[3 * i + c] = if i < rest { n[3 * (full + i) + c] } else { S::E::from_f64(PAD_N[c]) };
             }
         }
-        let bad = block::<S, MODE, XF, FRAME>(s, &k, &pb, &nb, &mut ob) & ((1u32 << rest) - 1);
-        fix(&pb, &nb, &mut ob, bad);
+        let (bad, special) = block::<S, MODE, XF, FRAME>(s, &k, &pb, &nb, &mut ob);
+        fix(&pb, &nb, &mut ob, (bad & ((1u32 << rest) - 1), special));
         out[2 * full..].copy_from_slice(&ob[..2 * rest]);
     }
 }
@@ -540,6 +574,36 @@ pub fn texcoord_f64(p: [f64; 3], n: [f64; 3], g: &Texgen) -> [f64; 2] {
         n_view = apply(f, n_view);
     }
     index_f64(r, n_view)
+}
+
+/// [`texcoord_f64`] for inputs the vector path found finite and of moderate
+/// size, whose reflection is merely close to the singular direction: the
+/// same arithmetic without the special-case rules, which cost more than the
+/// arithmetic itself. It still defers to [`index_f64`]'s singular branch.
+fn texcoord_f64_ordinary(p: [f64; 3], n: [f64; 3], g: &Texgen) -> [f64; 2] {
+    let (mut p, mut n) = (p, n);
+    if let Some(xf) = &g.transform {
+        let q = apply(&xf.linear, p);
+        p = core::array::from_fn(|i| q[i] + xf.translation[i]);
+        n = apply(&xf.normal, n);
+    }
+    let nn = dot(n, n);
+    let d2 = 2.0 * dot(n, p);
+    let mut r: [f64; 3] = core::array::from_fn(|i| p[i] * nn - d2 * n[i]);
+    if let Some(f) = &g.frame {
+        r = apply(f, r);
+        n = apply(f, n);
+    }
+    let [rx, ry, rz] = r;
+    let rho2 = rx * rx + ry * ry;
+    let len = (rho2 + rz * rz).sqrt();
+    let plus = if rz >= 0.0 { len + rz } else { rho2 / (len - rz) };
+    let m = 2.0 * (2.0 * len * plus).sqrt();
+    if m > 0.0 {
+        [0.5 + rx / m, 0.5 + ry / m]
+    } else {
+        index_f64(r, n)
+    }
 }
 
 /// The stable sphere-map index of an unnormalised reflection, in float64.

@@ -64,6 +64,24 @@ pub trait Simd: Copy + Send + Sync + 'static {
     type M: Copy;
     /// Elements per vector.
     const LANES: usize;
+    /// A float64 vector holding half of a `V`'s lanes (all of them for the
+    /// scalar backends), for the steps that need float64 intermediates.
+    type W: Copy;
+    /// How many `W` a `V` widens into: 2, or 1 for the scalar backends.
+    const PARTS: usize;
+
+    /// The lanes of `v` as float64, low half first (`[all, unused]` when
+    /// `PARTS == 1`).
+    fn widen(self, v: Self::V) -> [Self::W; 2];
+    /// The inverse of [`Simd::widen`], rounding to nearest.
+    fn narrow(self, w: [Self::W; 2]) -> Self::V;
+    fn wsplat(self, x: f64) -> Self::W;
+    fn wadd(self, a: Self::W, b: Self::W) -> Self::W;
+    fn wmul(self, a: Self::W, b: Self::W) -> Self::W;
+    /// `a * b + c` in float64, fused where the backend has FMA.
+    fn wmul_add(self, a: Self::W, b: Self::W, c: Self::W) -> Self::W;
+    /// `c - a * b` in float64, fused where the backend has FMA.
+    fn wneg_mul_add(self, a: Self::W, b: Self::W, c: Self::W) -> Self::W;
 
     fn splat(self, x: Self::E) -> Self::V;
     fn add(self, a: Self::V, b: Self::V) -> Self::V;
@@ -110,6 +128,15 @@ pub trait Simd: Copy + Send + Sync + 'static {
             }
         }
         [self.load(&soa[0]), self.load(&soa[1]), self.load(&soa[2])]
+    }
+
+    /// Loads the xyz triples of one float64 part of a vector (`part` 0: the
+    /// first `LANES / PARTS` triples of `src`, 1: the rest) as float64
+    /// vectors: `widen` of `load_xyz`, which backends may do in fewer steps.
+    #[inline(always)]
+    fn load_xyz_wide(self, src: &[Self::E], part: usize) -> [Self::W; 3] {
+        let [x, y, z] = self.load_xyz(src);
+        [self.widen(x)[part], self.widen(y)[part], self.widen(z)[part]]
     }
 
     /// Stores three vectors as `LANES` interleaved xyz triples.

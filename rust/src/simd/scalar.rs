@@ -22,6 +22,37 @@ macro_rules! scalar_simd {
             type V = $t;
             type M = bool;
             const LANES: usize = 1;
+            type W = f64;
+            const PARTS: usize = 1;
+
+            #[inline(always)]
+            fn widen(self, v: $t) -> [f64; 2] {
+                [v as f64, 0.0]
+            }
+            #[inline(always)]
+            fn narrow(self, w: [f64; 2]) -> $t {
+                w[0] as $t
+            }
+            #[inline(always)]
+            fn wsplat(self, x: f64) -> f64 {
+                x
+            }
+            #[inline(always)]
+            fn wadd(self, a: f64, b: f64) -> f64 {
+                a + b
+            }
+            #[inline(always)]
+            fn wmul(self, a: f64, b: f64) -> f64 {
+                a * b
+            }
+            #[inline(always)]
+            fn wmul_add(self, a: f64, b: f64, c: f64) -> f64 {
+                a.mul_add(b, c)
+            }
+            #[inline(always)]
+            fn wneg_mul_add(self, a: f64, b: f64, c: f64) -> f64 {
+                (-a).mul_add(b, c)
+            }
 
             #[inline(always)]
             fn splat(self, x: $t) -> $t {

@@ -58,6 +58,37 @@ impl Simd for Sse2 {
     type V = __m128;
     type M = __m128;
     const LANES: usize = 4;
+    type W = __m128d;
+    const PARTS: usize = 2;
+
+    #[inline(always)]
+    fn widen(self, v: __m128) -> [__m128d; 2] {
+        unsafe { [_mm_cvtps_pd(v), _mm_cvtps_pd(_mm_movehl_ps(v, v))] }
+    }
+    #[inline(always)]
+    fn narrow(self, w: [__m128d; 2]) -> __m128 {
+        unsafe { _mm_movelh_ps(_mm_cvtpd_ps(w[0]), _mm_cvtpd_ps(w[1])) }
+    }
+    #[inline(always)]
+    fn wsplat(self, x: f64) -> __m128d {
+        unsafe { _mm_set1_pd(x) }
+    }
+    #[inline(always)]
+    fn wadd(self, a: __m128d, b: __m128d) -> __m128d {
+        unsafe { _mm_add_pd(a, b) }
+    }
+    #[inline(always)]
+    fn wmul(self, a: __m128d, b: __m128d) -> __m128d {
+        unsafe { _mm_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    fn wmul_add(self, a: __m128d, b: __m128d, c: __m128d) -> __m128d {
+        unsafe { _mm_add_pd(_mm_mul_pd(a, b), c) }
+    }
+    #[inline(always)]
+    fn wneg_mul_add(self, a: __m128d, b: __m128d, c: __m128d) -> __m128d {
+        unsafe { _mm_sub_pd(c, _mm_mul_pd(a, b)) }
+    }
 
     // SAFETY (whole impl): SSE2 is part of the x86-64 baseline, so these
     // intrinsics are always available; pointer accesses stay within slices
@@ -182,6 +213,37 @@ impl Simd for Avx2 {
     type V = __m256;
     type M = __m256;
     const LANES: usize = 8;
+    type W = __m256d;
+    const PARTS: usize = 2;
+
+    #[inline(always)]
+    fn widen(self, v: __m256) -> [__m256d; 2] {
+        unsafe { [_mm256_cvtps_pd(_mm256_castps256_ps128(v)), _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v))] }
+    }
+    #[inline(always)]
+    fn narrow(self, w: [__m256d; 2]) -> __m256 {
+        unsafe { _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm256_cvtpd_ps(w[0])), _mm256_cvtpd_ps(w[1])) }
+    }
+    #[inline(always)]
+    fn wsplat(self, x: f64) -> __m256d {
+        unsafe { _mm256_set1_pd(x) }
+    }
+    #[inline(always)]
+    fn wadd(self, a: __m256d, b: __m256d) -> __m256d {
+        unsafe { _mm256_add_pd(a, b) }
+    }
+    #[inline(always)]
+    fn wmul(self, a: __m256d, b: __m256d) -> __m256d {
+        unsafe { _mm256_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    fn wmul_add(self, a: __m256d, b: __m256d, c: __m256d) -> __m256d {
+        unsafe { _mm256_fmadd_pd(a, b, c) }
+    }
+    #[inline(always)]
+    fn wneg_mul_add(self, a: __m256d, b: __m256d, c: __m256d) -> __m256d {
+        unsafe { _mm256_fnmadd_pd(a, b, c) }
+    }
 
     // SAFETY (whole impl): an `Avx2` token exists only after the CPU reported
     // AVX2 and FMA (`Avx2::new`); pointer accesses stay within slices whose
@@ -297,6 +359,21 @@ impl Simd for Avx2 {
             _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_permute2f128_ps::<0x31>(lo, hi));
         }
     }
+    #[inline(always)]
+    fn load_xyz_wide(self, src: &[f32], part: usize) -> [__m256d; 3] {
+        // Four triples, converted while loading, then blended and permuted
+        // into x, y, z: lane i of a, b, c holds element i, 4 + i, 8 + i.
+        let src = &src[12 * part..12 * part + 12];
+        unsafe {
+            let a = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr()));
+            let b = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr().add(4)));
+            let c = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr().add(8)));
+            let x = _mm256_permute4x64_pd::<0x6C>(_mm256_blend_pd::<0b0010>(_mm256_blend_pd::<0b0100>(a, b), c));
+            let y = _mm256_permute4x64_pd::<0xB1>(_mm256_blend_pd::<0b0100>(_mm256_blend_pd::<0b1001>(a, b), c));
+            let z = _mm256_permute4x64_pd::<0xC6>(_mm256_blend_pd::<0b1001>(_mm256_blend_pd::<0b0010>(a, b), c));
+            [x, y, z]
+        }
+    }
 }
 
 /// Permutation indices for `_mm512_permutex2var_ps`: lane i of the result
@@ -310,6 +387,44 @@ impl Simd for Avx512 {
     type V = __m512;
     type M = __mmask16;
     const LANES: usize = 16;
+    type W = __m512d;
+    const PARTS: usize = 2;
+
+    #[inline(always)]
+    fn widen(self, v: __m512) -> [__m512d; 2] {
+        unsafe {
+            let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(v)));
+            [_mm512_cvtps_pd(_mm512_castps512_ps256(v)), _mm512_cvtps_pd(hi)]
+        }
+    }
+    #[inline(always)]
+    fn narrow(self, w: [__m512d; 2]) -> __m512 {
+        unsafe {
+            let lo = _mm512_castpd256_pd512(_mm256_castps_pd(_mm512_cvtpd_ps(w[0])));
+            let hi = _mm256_castps_pd(_mm512_cvtpd_ps(w[1]));
+            _mm512_castpd_ps(_mm512_insertf64x4::<1>(lo, hi))
+        }
+    }
+    #[inline(always)]
+    fn wsplat(self, x: f64) -> __m512d {
+        unsafe { _mm512_set1_pd(x) }
+    }
+    #[inline(always)]
+    fn wadd(self, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_add_pd(a, b) }
+    }
+    #[inline(always)]
+    fn wmul(self, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    fn wmul_add(self, a: __m512d, b: __m512d, c: __m512d) -> __m512d {
+        unsafe { _mm512_fmadd_pd(a, b, c) }
+    }
+    #[inline(always)]
+    fn wneg_mul_add(self, a: __m512d, b: __m512d, c: __m512d) -> __m512d {
+        unsafe { _mm512_fnmadd_pd(a, b, c) }
+    }
 
     // SAFETY (whole impl): an `Avx512` token exists only after the CPU
     // reported AVX-512F, AVX2 and FMA (`Avx512::new`); pointer accesses stay
@@ -419,6 +534,34 @@ impl Simd for Avx512 {
             let z = _mm512_permutex2var_ps(
                 _mm512_permutex2var_ps(a, idx16!(2, 5, 8, 11, 14, 17, 20, 23, 26, 29, 0, 0, 0, 0, 0, 0), b),
                 idx16!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 16, 19, 22, 25, 28, 31),
+                c,
+            );
+            [x, y, z]
+        }
+    }
+    #[inline(always)]
+    fn load_xyz_wide(self, src: &[f32], part: usize) -> [__m512d; 3] {
+        // Eight triples, converted while loading (elements 0-7, 8-15,
+        // 16-23 of the part), then gathered by two permutes per component
+        // as in `load_xyz`; indices 8.. of the second permute pick from c.
+        let src = &src[24 * part..24 * part + 24];
+        unsafe {
+            let a = _mm512_cvtps_pd(_mm256_loadu_ps(src.as_ptr()));
+            let b = _mm512_cvtps_pd(_mm256_loadu_ps(src.as_ptr().add(8)));
+            let c = _mm512_cvtps_pd(_mm256_loadu_ps(src.as_ptr().add(16)));
+            let x = _mm512_permutex2var_pd(
+                _mm512_permutex2var_pd(a, _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), b),
+                _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13),
+                c,
+            );
+            let y = _mm512_permutex2var_pd(
+                _mm512_permutex2var_pd(a, _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), b),
+                _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14),
+                c,
+            );
+            let z = _mm512_permutex2var_pd(
+                _mm512_permutex2var_pd(a, _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), b),
+                _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15),
                 c,
             );
             [x, y, z]

@@ -1,0 +1,41 @@
+"""The compiled core. Called by the public modules with validated, C-contiguous arrays."""
+
+from typing import List, Optional
+
+import numpy as np
+
+__all__ = [
+    "get_num_threads",
+    "isa",
+    "normal_matrix",
+    "normalize_into",
+    "reflect_into",
+    "rsqrt_into",
+    "set_num_threads",
+    "sphere_directions_into",
+    "sphere_texcoords",
+    "supported_isas",
+    "transform_normals_into",
+    "transform_points_into",
+]
+
+def isa() -> str: ...
+def supported_isas() -> List[str]: ...
+def set_num_threads(n: int) -> None: ...
+def get_num_threads() -> int: ...
+def sphere_texcoords(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    out: np.ndarray,
+    precision_name: str,
+    modelview: Optional[np.ndarray] = None,
+    frame: Optional[np.ndarray] = None,
+    isa_name: Optional[str] = None,
+) -> None: ...
+def rsqrt_into(x: np.ndarray, out: np.ndarray, precision_name: str, isa_name: Optional[str] = None) -> None: ...
+def normalize_into(v: np.ndarray, out: np.ndarray, precision_name: str, isa_name: Optional[str] = None) -> None: ...
+def reflect_into(incident: np.ndarray, normal: np.ndarray, out: np.ndarray, isa_name: Optional[str] = None) -> None: ...
+def normal_matrix(m: np.ndarray) -> List[List[float]]: ...
+def transform_points_into(m: np.ndarray, p: np.ndarray, out: np.ndarray) -> None: ...
+def transform_normals_into(m: np.ndarray, n: np.ndarray, out: np.ndarray, renormalize: bool) -> None: ...
+def sphere_directions_into(st: np.ndarray, out: np.ndarray) -> None: ...

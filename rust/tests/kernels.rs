@@ -1,0 +1,235 @@
+//! The core without Python: every instruction set against the float64
+//! definition, the shuffles of each backend, and the matrix helpers.
+
+use proptest::prelude::*;
+use spheremap::kernels::texgen::{self, Precision, Texgen};
+use spheremap::kernels::{rsqrt, transform, vector};
+use spheremap::simd::Isa;
+
+/// The exact mode's bound on float32 input (see the Python docstring).
+const EXACT_BOUND: f64 = 1.5e-6;
+const FAST_BOUND: f64 = 5e-6;
+const APPROX_BOUND: f64 = 4.9e-4;
+
+fn bound(p: Precision) -> f64 {
+    match p {
+        Precision::Exact => EXACT_BOUND,
+        Precision::Fast => FAST_BOUND,
+        Precision::Approx => APPROX_BOUND,
+    }
+}
+
+/// A small deterministic generator, so failures reproduce.
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+    fn signed(&mut self) -> f64 {
+        2.0 * self.next() - 1.0
+    }
+}
+
+/// Vertices in front of the eye; a third with normals close to the
+/// bisector of the view ray and +z, which puts the reflection near the rim.
+fn scene(count: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
+    let mut rng = Lcg(seed);
+    let (mut p, mut n) = (Vec::new(), Vec::new());
+    for i in 0..count {
+        let v = [rng.signed(), rng.signed(), -0.2 - rng.next() * 5.0];
+        let mut m = [rng.signed(), rng.signed(), rng.signed()];
+        if i % 3 == 0 {
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let tilt = 10f64.powf(-1.0 - 7.0 * rng.next());
+            m = [v[0] / len + tilt * rng.signed(), v[1] / len + tilt * rng.signed(), v[2] / len + 1.0];
+        }
+        p.extend(v.map(|x| x as f32));
+        n.extend(m.map(|x| x as f32));
+    }
+    (p, n)
+}
+
+fn reference(p: &[f32], n: &[f32], g: &Texgen) -> Vec<f64> {
+    p.chunks(3)
+        .zip(n.chunks(3))
+        .flat_map(|(p, n)| {
+            texgen::texcoord_f64([p[0] as f64, p[1] as f64, p[2] as f64], [n[0] as f64, n[1] as f64, n[2] as f64], g)
+        })
+        .collect()
+}
+
+fn max_err(a: &[f32], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(&a, &b)| (a as f64 - b).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn every_isa_and_mode_is_within_its_bound() {
+    // 1001 vertices: not a multiple of any lane count, so the padded tail runs too.
+    let (p, n) = scene(1001, 7);
+    for isa in Isa::all_supported() {
+        for precision in [Precision::Exact, Precision::Fast, Precision::Approx] {
+            let g = Texgen::eye_space(precision);
+            let want = reference(&p, &n, &g);
+            let mut out = vec![0f32; 2 * 1001];
+            texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+            let err = max_err(&out, &want);
+            assert!(err <= bound(precision), "{isa:?} {precision:?}: error {err:e}");
+        }
+    }
+}
+
+#[test]
+fn avx2_and_avx512_exact_agree_bit_for_bit() {
+    // Both use FMA and IEEE sqrt/div in the same order, so they must agree.
+    let (p, n) = scene(4096, 11);
+    let g = Texgen::eye_space(Precision::Exact);
+    let isas: Vec<Isa> = Isa::all_supported().into_iter().filter(|i| *i >= Isa::Avx2).collect();
+    let runs: Vec<Vec<f32>> = isas
+        .iter()
+        .map(|&isa| {
+            let mut out = vec![0f32; 2 * 4096];
+            texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+            out
+        })
+        .collect();
+    for w in runs.windows(2) {
+        assert!(w[0].iter().zip(&w[1]).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+}
+
+#[test]
+fn lanes_keep_their_vertex() {
+    // Each vertex gets a distinct, exactly known answer: a vertex straight
+    // ahead with normal (c, s, 0) is at the silhouette and maps to the rim
+    // point (1 + c, 1 + s) / 2. A wrong shuffle in any backend moves answers
+    // between lanes.
+    let count = 16 * 5 + 7;
+    let mut p = Vec::new();
+    let mut n = Vec::new();
+    for i in 0..count {
+        let a = i as f64 * 0.37;
+        p.extend([0.0f32, 0.0, -1.0 - i as f32]);
+        // Tilted a little toward the viewer, so the fast path computes it.
+        n.extend([a.cos() as f32, a.sin() as f32, 0.5]);
+    }
+    let g = Texgen::eye_space(Precision::Exact);
+    let want = reference(&p, &n, &g);
+    for isa in Isa::all_supported() {
+        let mut out = vec![0f32; 2 * count];
+        texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+        assert!(max_err(&out, &want) < EXACT_BOUND, "{isa:?}");
+    }
+}
+
+#[test]
+fn singularity_gives_the_rim_point_along_the_normal() {
+    let g = Texgen::eye_space(Precision::Exact);
+    let st = texgen::texcoord_f64([0.0, 0.0, -1.0], [0.0, -1.0, 0.0], &g);
+    assert_eq!(st, [0.5, 0.0]);
+    for isa in Isa::all_supported() {
+        let mut out = [0f32; 2];
+        texgen::sphere_texcoords_f32_on(isa, &g, &[0.0, 0.0, -3.0], &[1.0, 0.0, 0.0], &mut out);
+        assert_eq!(out, [1.0, 0.5], "{isa:?}");
+    }
+}
+
+#[test]
+fn nan_stays_in_its_vertex() {
+    let (mut p, n) = scene(40, 3);
+    p[3 * 17 + 1] = f32::NAN;
+    let g = Texgen::eye_space(Precision::Fast);
+    for isa in Isa::all_supported() {
+        let mut out = vec![0f32; 80];
+        texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+        for (i, st) in out.chunks(2).enumerate() {
+            assert_eq!(st[0].is_nan() && st[1].is_nan(), i == 17, "{isa:?} vertex {i}");
+        }
+    }
+}
+
+#[test]
+fn modelview_matches_transforming_first() {
+    let (p, n) = scene(500, 5);
+    // Rotation about y, non-uniform scale, shear, translation.
+    let m: transform::Mat4 = [
+        [0.8, 0.3, -0.6, 0.2],
+        [0.0, 2.0, 0.1, -0.3],
+        [0.6, 0.0, 0.8, -4.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let xf = transform::eye_from_object(&m).unwrap();
+    let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
+    let want = reference(&p, &n, &g);
+    let mut out = vec![0f32; 1000];
+    texgen::sphere_texcoords_f32(&g, &p, &n, &mut out);
+    // The float32 transform adds its own rounding, a few ulps of |M||p|.
+    assert!(max_err(&out, &want) < 4.0 * EXACT_BOUND);
+}
+
+#[test]
+fn singular_and_projective_matrices_are_refused() {
+    let mut m: transform::Mat4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+    assert_eq!(transform::normal_matrix(&m), Err(transform::MatrixError::Singular));
+    m[2][2] = 1.0;
+    m[3][2] = -1.0;
+    assert_eq!(transform::eye_from_object(&m), Err(transform::MatrixError::NotAffine));
+    m[0][0] = f64::NAN;
+    assert_eq!(transform::normal_matrix(&m), Err(transform::MatrixError::NotFinite));
+}
+
+#[test]
+fn rsqrt_special_values_match_in_every_mode() {
+    let x = [0.0f32, -0.0, f32::INFINITY, -1.0, f32::NAN, 1e-45, 1e-40, f32::MAX, 4.0];
+    for isa in Isa::all_supported() {
+        for p in [Precision::Exact, Precision::Fast, Precision::Approx] {
+            let mut out = [0f32; 9];
+            rsqrt::rsqrt_f32_on(isa, p, &x, &mut out);
+            assert_eq!(out[0], f32::INFINITY);
+            assert_eq!(out[1], f32::NEG_INFINITY);
+            assert_eq!(out[2], 0.0);
+            assert!(out[3].is_nan() && out[4].is_nan());
+            // Subnormals take the float64 path: accurate in every mode.
+            for i in 5..7 {
+                let want = 1.0 / (x[i] as f64).sqrt();
+                assert!(((out[i] as f64 - want) / want).abs() < 1.2e-7, "{isa:?} {p:?} {}", x[i]);
+            }
+            let want = 1.0 / (f32::MAX as f64).sqrt();
+            assert!(((out[7] as f64 - want) / want).abs() < 3.7e-4, "{isa:?} {p:?} MAX");
+            assert!((out[8] - 0.5).abs() < 2e-4);
+        }
+    }
+}
+
+proptest! {
+    #[test]
+    fn normalize_gives_unit_vectors(x in -1e30f32..1e30, y in -1e30f32..1e30, z in -1e30f32..1e30, scale in -100i32..100) {
+        let s = 2f32.powi(scale / 2);
+        let v = [x * s, y * s, z * s];
+        prop_assume!(v.iter().all(|c| c.is_finite()) && v.iter().any(|&c| c != 0.0));
+        for isa in Isa::all_supported() {
+            let mut out = [0f32; 3];
+            vector::normalize_f32_on(isa, Precision::Exact, &v, &mut out);
+            let len: f64 = out.iter().map(|&c| (c as f64) * (c as f64)).sum::<f64>().sqrt();
+            prop_assert!((len - 1.0).abs() < 5e-7, "{:?} {:?} -> {:?}", isa, v, out);
+        }
+    }
+
+    #[test]
+    fn vector_paths_match_the_definition(px in -10f32..10.0, py in -10f32..10.0, pz in -20f32..-0.01,
+                                         nx in -1f32..1.0, ny in -1f32..1.0, nz in -1f32..1.0, len in -20i32..20) {
+        let s = 2f32.powi(len);
+        let p = [px, py, pz];
+        let n = [nx * s, ny * s, nz * s];
+        for precision in [Precision::Exact, Precision::Fast, Precision::Approx] {
+            let g = Texgen::eye_space(precision);
+            let want = reference(&p, &n, &g);
+            for isa in Isa::all_supported() {
+                let mut out = [0f32; 2];
+                texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+                prop_assert!(max_err(&out, &want) <= bound(precision), "{:?} {:?} {:?} {:?}", isa, precision, p, n);
+            }
+        }
+    }
+}
