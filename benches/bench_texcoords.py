@@ -70,6 +70,51 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+class OtherLoad:
+    """CPU time other processes (and the hypervisor, as steal) took while we measured.
+
+    On a shared 2-core machine a concurrent build takes a core, and a 2-thread
+    run then waits at every barrier for a time slice: the figure collapses by
+    orders of magnitude. This makes such rows visible instead of plausible.
+    """
+
+    TICK_S = 1.0 / os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 0.01
+
+    def __init__(self) -> None:
+        self.start = self._sample()
+
+    @classmethod
+    def _sample(cls) -> Optional[tuple[float, float, float]]:
+        try:
+            ticks = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+        except (OSError, ValueError):
+            return None
+        idle = ticks[3] + ticks[4]  # idle + iowait
+        busy = sum(ticks[:8]) - idle  # user..steal; guest time is already inside user
+        t = os.times()
+        return time.perf_counter(), busy * cls.TICK_S, t.user + t.system
+
+    def cores(self) -> float:
+        """Average number of cores busy with other work since construction."""
+        end = self._sample()
+        if self.start is None or end is None or end[0] <= self.start[0]:
+            return math.nan
+        wall, busy, own = (e - s for e, s in zip(end, self.start))
+        return max(0.0, (busy - own) / wall)
+
+
+def wait_for_idle(limit_s: float, threshold: float = 0.25) -> float:
+    """Wait up to limit_s for other processes to leave the cores; returns their load."""
+    deadline = time.perf_counter() + limit_s
+    while True:
+        meter = OtherLoad()
+        time.sleep(0.5)
+        load = meter.cores()
+        if not load > threshold or time.perf_counter() >= deadline:
+            return load
+        log(f"  waiting for the machine to go idle (other load {load:.2f} cores)")
+
+
 # --------------------------------------------------------------------------- #
 # Machine description
 # --------------------------------------------------------------------------- #
@@ -475,6 +520,7 @@ class Row:
     mvert: list[float]
     err: Optional[float]
     group_threads: int          # rows measured together share ratio baselines
+    other_load: float           # cores busy with other processes meanwhile
 
     @property
     def median(self) -> float:
@@ -496,6 +542,7 @@ def calibrate(time_calls: Callable[[int], int], min_time_s: float) -> int:
 def run_group(n: int, threads: int, contenders: list[Contender], pos: np.ndarray, nrm: np.ndarray,
               ref: tuple[np.ndarray, np.ndarray], repeat: int, min_time_s: float,
               notes: list[str]) -> list[Row]:
+    t_group = time.perf_counter()
     prepared = []
     for c in contenders:
         try:
@@ -510,13 +557,16 @@ def run_group(n: int, threads: int, contenders: list[Contender], pos: np.ndarray
         prepared.append((c, p, k, err, []))
 
     # Interleaved (A B C A B C ...), so drift on a shared machine hits all alike.
+    meter = OtherLoad()
     for r in range(repeat):
         log(f"  N={fmt_n(n)} threads={threads}: repeat {r + 1}/{repeat}")
         for c, p, k, err, samples in prepared:
             time.sleep(SETTLE_S)
             ns = p.time_calls(k)
             samples.append(n * k * 1e3 / ns)  # Mvert/s
-    return [Row(n, threads if c.threaded else None, c, p.timing, samples, err, threads)
+    load = meter.cores()
+    log(f"  N={fmt_n(n)} threads={threads}: {time.perf_counter() - t_group:.0f} s, other load {load:.2f} cores")
+    return [Row(n, threads if c.threaded else None, c, p.timing, samples, err, threads, load)
             for c, p, k, err, samples in prepared]
 
 
@@ -539,7 +589,7 @@ def fmt_err(x: Optional[float]) -> str:
 
 def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
     header = ["N", "threads", "contender", "timing", "Mvert/s", "min-max", "GB/s",
-              "x C loop", "% roofline", "max err", "hard max err"]
+              "x C loop", "% roofline", "max err", "hard max err", "other load"]
     body = []
     for _, group in itertools.groupby(rows, key=lambda r: (r.n, r.group_threads)):
         group = list(group)
@@ -560,6 +610,7 @@ def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
                 fmt_err(r.err),
                 fmt_err(max(r.contender.hard_errors.values(), default=None))
                 if r.contender.computes and r.contender.hard_errors else "-",
+                f"{r.other_load:.2f}",
             ])
     return header, body
 
@@ -603,6 +654,9 @@ def parse_args() -> argparse.Namespace:
                     help="~20 s smoke run: sizes 1e4,1e6, 5 measurements of 0.05 s (rough figures)")
     ap.add_argument("--only", help="comma list of contender keys to run "
                     "(sm-exact,sm-fast,sm-approx,c,c-inc,c-literal,stream,numba,numpy)")
+    ap.add_argument("--wait-idle", type=float, default=0.0, metavar="SECONDS",
+                    help="before each size/threads group, wait up to this long for other "
+                    "processes to leave the cores (default 0: do not wait)")
     ap.add_argument("--seed", type=int, default=20240613)
     args = ap.parse_args()
     args.sizes = parse_list(args.sizes, int) if args.sizes else (
@@ -730,7 +784,13 @@ def report(args, info: dict[str, str], rows: list[Row], contenders: list[Contend
         f"the call inside C. The C loops are called through ctypes for N <= {CTYPES_MAX_N:,}.",
         "threads 1*: a single-threaded contender, run once per N.",
         "max err: against the float64 reference on the benchmark data; hard max err: worst hard-case category.",
+        "other load: cores busy with other processes (and hypervisor steal) while that N/threads group ran.",
     ]
+    busy = sorted({(fmt_n(r.n), r.group_threads) for r in rows if r.other_load > 0.25})
+    if busy:
+        notes = notes + ["other processes took > 0.25 core during " + ", ".join(f"N={n}/{t} thr" for n, t in busy)
+                         + ": those figures are not clean (2-thread ones suffer most); "
+                         "rerun on an idle machine or with --wait-idle"]
     if args.markdown:
         print("Machine and run:\n")
         for k, v in info.items():
@@ -799,6 +859,8 @@ def main() -> int:
         for i, threads in enumerate(args.threads):
             group = [c for c in contenders
                      if (c.threaded or i == 0) and (c.sizes is None or c.sizes(n))]
+            if args.wait_idle > 0:
+                wait_for_idle(args.wait_idle)
             rows += run_group(n, threads, group, pos, nrm, ref, args.repeat, args.min_time, notes)
     info["run"] = (f"sizes {','.join(fmt_n(s) for s in args.sizes)}; threads {','.join(map(str, args.threads))}; "
                    f"{args.repeat} interleaved measurements of >= {args.min_time:g} s per contender; "

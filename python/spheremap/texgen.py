@@ -11,6 +11,8 @@ from . import _arrays, _core
 
 __all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
 
+_KERNEL_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
 
 def _texcoords(
     positions: ArrayLike,
@@ -117,8 +119,38 @@ def sphere_texcoords(
     array([[0.5, 0.5],
            [1. , 0.5]], dtype=float32)
     """
-    mv = None if modelview is None else _arrays.matrix("modelview", modelview)
-    return _texcoords(positions, normals, precision, out, mv, None)
+    # Fast path for what the kernel takes as it is: (N, 3) C-contiguous
+    # arrays of one float dtype. A 1e4-vertex call takes about 20 us, so the
+    # general argument handling below (about 6 us) would cost a quarter of it.
+    if (
+        type(positions) is np.ndarray
+        and type(normals) is np.ndarray
+        and positions.ndim == 2
+        and positions.shape == normals.shape
+        and positions.shape[1] == 3
+        and positions.dtype in _KERNEL_DTYPES
+        and normals.dtype == positions.dtype
+        and positions.flags.c_contiguous
+        and normals.flags.c_contiguous
+    ):
+        shape = (positions.shape[0], 2)
+        if out is None:
+            out = np.empty(shape, dtype=positions.dtype)
+        elif not (
+            type(out) is np.ndarray
+            and out.shape == shape
+            and out.dtype == positions.dtype
+            and out.flags.c_contiguous
+        ):
+            return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
+        # The kernel checks the precision name and that out is writeable.
+        _core.sphere_texcoords(positions, normals, out, precision, _modelview(modelview), None)
+        return out
+    return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
+
+
+def _modelview(modelview: Optional[ArrayLike]) -> Optional[np.ndarray]:
+    return None if modelview is None else _arrays.matrix("modelview", modelview)
 
 
 def sphere_texcoords_object(
