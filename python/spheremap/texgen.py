@@ -82,21 +82,26 @@ def sphere_texcoords(
 
     Notes
     -----
-    Accuracy, as the largest distance in (s, t) from the exactly rounded
-    result over all finite float32 inputs in eye space (the tests check
-    each bound on random, silhouette, near-rim and extreme-magnitude data,
-    against a float64 reference and a 50-digit one):
+    Accuracy: the largest error in s or t against the exact result, over all
+    finite float32 inputs, the rim included (``docs/accuracy.md`` derives
+    the bounds; the tests check them on random, silhouette, near-rim and
+    extreme-magnitude data against a float64 and a 50-digit reference, on
+    every instruction set):
 
-    * ``"exact"``: 1.5e-6
-    * ``"fast"``: 5e-6
-    * ``"approx"``: 4.9e-4 (half a texel of a 1024-texel map)
+    * ``"exact"``: 4e-7
+    * ``"fast"``: 1e-6
+    * ``"approx"``: 3.8e-4, under half a texel of a 1024-texel map (the
+      SSE2 and AVX2 estimate; AVX-512's is about six times better)
 
-    float64 input is computed in float64 with IEEE arithmetic in every mode;
-    its error is below 1e-14 except within 1e-6 radians of the singular
-    direction, where it grows as ``4e-16 / angle``.
+    Within 1e-7 radians of the singular direction (see below) the float64
+    rounding of the reflection adds up to ``3.3e-16 / angle`` to each.
 
-    With a modelview, the transform's own float32 rounding adds an error
-    proportional to its condition (``|M| |p| / |M p|``).
+    The reflection is formed in float64 (from the float32 inputs, exactly
+    converted) and so is the modelview transform, so these bounds hold with
+    a modelview too. float64 input is computed in float64 with IEEE
+    arithmetic in every mode: within 1e-14, except that within 1e-2
+    radians of the singular direction the error grows as
+    ``4e-16 / angle``.
 
     Special cases, the same in every mode:
 

@@ -7,9 +7,9 @@ use spheremap::kernels::{rsqrt, transform, vector};
 use spheremap::simd::Isa;
 
 /// The exact mode's bound on float32 input (see the Python docstring).
-const EXACT_BOUND: f64 = 1.5e-6;
-const FAST_BOUND: f64 = 5e-6;
-const APPROX_BOUND: f64 = 4.9e-4;
+const EXACT_BOUND: f64 = 4e-7;
+const FAST_BOUND: f64 = 1e-6;
+const APPROX_BOUND: f64 = 3.8e-4;
 
 fn bound(p: Precision) -> f64 {
     match p {
@@ -164,8 +164,8 @@ fn modelview_matches_transforming_first() {
     let want = reference(&p, &n, &g);
     let mut out = vec![0f32; 1000];
     texgen::sphere_texcoords_f32(&g, &p, &n, &mut out);
-    // The float32 transform adds its own rounding, a few ulps of |M||p|.
-    assert!(max_err(&out, &want) < 4.0 * EXACT_BOUND);
+    // The kernel transforms in float64, so the eye-space bound holds.
+    assert!(max_err(&out, &want) < EXACT_BOUND);
 }
 
 #[test]
