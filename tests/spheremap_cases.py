@@ -24,8 +24,24 @@ from spheremap import reference as ref
 ISAS: Tuple[str, ...] = tuple(_core.supported_isas())
 MODES: Tuple[str, ...] = ("exact", "fast", "approx")
 
-# Max abs distance in s or t from the exactly rounded result (texgen.py docstring).
-TEXCOORD_BOUND: Dict[str, float] = {"exact": 1.5e-6, "fast": 5e-6, "approx": 4.9e-4}
+# Largest error in s or t against the exact result, float32 input (sphere_texcoords
+# docstring, as of a1aa123; the task brief's older 1.5e-6 / 5e-6 / 4.9e-4 are looser).
+TEXCOORD_BOUND: Dict[str, float] = {"exact": 4e-7, "fast": 1e-6, "approx": 3.8e-4}
+# "Within 1e-7 radians of the singular direction the float64 rounding of the
+# reflection adds up to 3.3e-16 / angle to each."
+NEAR_SINGULAR_ANGLE = 1e-7
+NEAR_SINGULAR_GROWTH = 3.3e-16
+# "AVX-512's [estimate] is about six times better": taken as 3.8e-4 / 6.
+APPROX_AVX512_BOUND = TEXCOORD_BOUND["approx"] / 6
+
+
+def texcoord_bound(mode: str, theta, isa: str = "") -> np.ndarray:
+    """The documented float32 bound at angle theta (rad) from the singular direction."""
+    base = APPROX_AVX512_BOUND if (mode == "approx" and isa == "avx512") else TEXCOORD_BOUND[mode]
+    theta = np.asarray(theta, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        extra = np.where(theta < NEAR_SINGULAR_ANGLE, NEAR_SINGULAR_GROWTH / theta, 0.0)
+    return base + extra
 
 # The kernel's float64 fallback ring: rz < 0 and rx^2 + ry^2 <= |r|^2 / 256,
 # i.e. within asin(1/16) of the singular direction (0, 0, -1).
@@ -82,7 +98,7 @@ def describe_worst(err: np.ndarray, p: np.ndarray, n: np.ndarray, got: np.ndarra
     theta = float(rim_angle(p[i], n[i]))
     return (
         f"worst vertex #{i} of {len(err)}: error {err[i]:.4g}; "
-        f"p = np.float32({[float(x) for x in p[i]]}), n = np.float32({[float(x) for x in n[i]]}); "
+        f"p = np.array({[float(x) for x in p[i]]}, np.{p.dtype}), n = np.array({[float(x) for x in n[i]]}, np.{n.dtype}); "
         f"kernel {[float(x) for x in got[i]]}, oracle {[float(x) for x in want[i]]}; "
         f"angle to (0,0,-1) {theta:.6g} rad; {int((err > 0).sum())} vertices with error > 0"
     )
@@ -316,12 +332,51 @@ def ds_off_axis(s, count):
     return u * _distance(s, count), nrm * s.loguniform(1e-3, 1e3, count)[:, None]
 
 
+# Off-axis vertices whose reflection is exactly (0, 0, -L): p = (a, 0, -b) with
+# a^2 + b^2 = c^2 and n along u + (0, 0, 1), i.e. (a, 0, c - b).
+PYTHAGOREAN_SINGULAR = ((3.0, 4.0, 1.0), (5.0, 12.0, 1.0), (8.0, 15.0, 2.0), (20.0, 21.0, 8.0))
+
+
+def ds_rim_threshold(s, count):
+    """Reflections 1e-21..1e-3 rad from (0, 0, -1), straddling the vector path's rho^2 >= 2^-80 limit.
+
+    Half on the axis: p = (0, 0, -1), a silhouette normal tilted by
+    c = 2^U(-70, -10) rad toward or away from the viewer (in float32 the
+    reflection then has rho = |p| |n|^2 sin 2c exactly enough). Half off the
+    axis: the exactly singular Pythagorean configurations with the normal's
+    zero component set to a tiny delta (representable at any size), in the
+    xz or yz plane, mirrored at random. Both scaled by powers of two so that
+    rho^2 spans 2^-80 from both sides.
+    """
+    on_axis = (s.uniform(0.0, 1.0, count) < 0.5)[:, None]
+    # on-axis silhouettes
+    phi = s.uniform(0.0, 2 * math.pi, count)
+    tilt = np.exp2(s.uniform(-70.0, -10.0, count)) * s.sign(count)
+    n_axis = np.stack([np.cos(phi) * np.cos(tilt), np.sin(phi) * np.cos(tilt), np.sin(tilt)], axis=-1)
+    p_axis = np.tile([0.0, 0.0, -1.0], (count, 1))
+    # off-axis exact singularities, perturbed
+    fam = np.array(PYTHAGOREAN_SINGULAR)[s.integers(0, len(PYTHAGOREAN_SINGULAR) - 1, count)]
+    a, b, nz = fam[:, 0], fam[:, 1], fam[:, 2]
+    mirror = s.sign(count)
+    delta = np.exp2(s.uniform(-70.0, -10.0, count)) * s.sign(count) * np.hypot(a, nz)
+    zeros = np.zeros(count)
+    p_off = np.stack([mirror * a, zeros, -b], axis=-1)
+    n_off = np.stack([-mirror * a, delta, -nz], axis=-1)
+    swap = (s.uniform(0.0, 1.0, count) < 0.5)[:, None]
+    p_off = np.where(swap, p_off[:, [1, 0, 2]], p_off)
+    n_off = np.where(swap, n_off[:, [1, 0, 2]], n_off)
+    p = np.where(on_axis, p_axis, p_off)
+    n = np.where(on_axis, n_axis, n_off)
+    return np.ldexp(p, s.integers(-12, 12, count)[:, None]), np.ldexp(n, s.integers(-12, 12, count)[:, None])
+
+
 DATASETS: Dict[str, Callable] = {
     "random_unit": ds_random_unit,
     "random_scaled": ds_random_scaled,
     "silhouette": ds_silhouette,
     "near_rim": ds_near_rim,
     "ring_boundary": ds_ring_boundary,
+    "rim_threshold": ds_rim_threshold,
     "scaled_pow2": ds_scaled_pow2,
     "subnormal": ds_subnormal,
     "wide_range": ds_wide_range,
@@ -351,5 +406,12 @@ def make(name: str, count: int = DEFAULT_COUNT, seed: int = 20240601) -> Tuple[n
 @functools.lru_cache(maxsize=None)
 def make_oracle(name: str, count: int = DEFAULT_COUNT) -> np.ndarray:
     out = oracle(*make(name, count))
+    out.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def make_theta(name: str, count: int = DEFAULT_COUNT) -> np.ndarray:
+    out = rim_angle(*make(name, count))
     out.flags.writeable = False
     return out

@@ -88,11 +88,15 @@ def rsqrt(x: object) -> np.ndarray:
 
 
 def normalize(v: object) -> np.ndarray:
-    """Unit vectors along v; zero vectors stay zero, infinite ones become their limit."""
-    v = _rescale(_limit_direction(_vec3(v, "v")))
+    """Unit vectors along v; zero vectors stay zero, infinite ones become their
+    limit, a NaN component makes the vector NaN."""
+    v = _vec3(v, "v")
+    has_nan = np.isnan(v).any(axis=-1)[..., None]
+    v = _rescale(_limit_direction(v))
     length = np.sqrt(_dot(v, v))[..., None]
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(length > 0, v / np.where(length > 0, length, 1.0), v)
+        unit = np.where(length > 0, v / np.where(length > 0, length, 1.0), v)
+    return np.where(has_nan, np.nan, unit)
 
 
 def reflect(incident: object, normal: object) -> np.ndarray:
@@ -101,11 +105,13 @@ def reflect(incident: object, normal: object) -> np.ndarray:
     The normal need not be unit length; a zero normal reflects nothing.
     """
     i = _vec3(incident, "incident")
-    n = _rescale(_limit_direction(_vec3(normal, "normal")))
+    n = _vec3(normal, "normal")
+    has_nan = (np.isnan(i).any(axis=-1) | np.isnan(n).any(axis=-1))[..., None]
+    n = _rescale(_limit_direction(n))
     nn = _dot(n, n)
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.where(nn > 0, 2.0 * _dot(n, i) / np.where(nn > 0, nn, 1.0), 0.0)
-    return i - k[..., None] * n
+    return np.where(has_nan, np.nan, i - k[..., None] * n)
 
 
 def normal_matrix(m: object) -> np.ndarray:
@@ -114,10 +120,18 @@ def normal_matrix(m: object) -> np.ndarray:
     if arr.shape not in ((4, 4), (3, 3)):
         raise ValueError(f"m must be a 4x4 or 3x3 matrix, got shape {arr.shape}")
     a = arr[:3, :3]
-    det = np.linalg.det(a)
-    if not np.isfinite(det) or det == 0.0:
+    if not np.isfinite(a).all():
+        raise ValueError("m has a NaN or infinite entry")
+    big = np.abs(a).max()
+    if big == 0:
         raise ValueError("m is singular: its upper 3x3 has no inverse")
-    return np.linalg.inv(a).T
+    # A power-of-two scale keeps the determinant in range; the test is relative.
+    scale = 2.0 ** -np.floor(np.log2(big))
+    scaled = a * scale
+    det = np.linalg.det(scaled)
+    if not abs(det) > 1e-14 * np.prod(np.linalg.norm(scaled, axis=1)):
+        raise ValueError("m is singular: its upper 3x3 has no inverse")
+    return np.linalg.inv(scaled).T * scale
 
 
 def transform_points(m: object, p: object) -> np.ndarray:

@@ -77,8 +77,10 @@ def sphere_texcoords(
     Returns
     -------
     ndarray, shape (..., 2)
-        (s, t) per vertex: float32 for float32 (and smaller) input, float64
-        for float64 or integer input, computed in that type.
+        (s, t) per vertex, computed in the dtype numpy's promotion of the
+        inputs with float32 gives: float32 for float32, float16, bool and
+        8- or 16-bit integers; float64 for float64 and 32- or 64-bit
+        integers.
 
     Notes
     -----
@@ -148,8 +150,10 @@ def sphere_texcoords(
             and out.flags.c_contiguous
         ):
             return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
-        # The kernel checks the precision name and that out is writeable.
-        _core.sphere_texcoords(positions, normals, out, precision, _modelview(modelview), None)
+        # The kernel checks that out is writeable and does not overlap.
+        _core.sphere_texcoords(
+            positions, normals, out, _arrays.check_precision(precision), _modelview(modelview), None
+        )
         return out
     return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
 
@@ -204,6 +208,7 @@ def sphere_texcoords_object(
     _arrays.check_trailing("eye", e, 3)
     p = _arrays.as_real_array("positions", positions)
     _arrays.check_trailing("positions", p, 3)
+    _arrays.broadcast_lead(("positions", "eye"), (p, e))
     f = None
     if frame is not None:
         f = _arrays.matrix("frame", frame, ((3, 3), (4, 4)))[:3, :3].copy()

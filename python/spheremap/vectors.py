@@ -29,7 +29,9 @@ def rsqrt(x: ArrayLike, *, precision: str = "exact", out: Optional[np.ndarray] =
     Returns
     -------
     ndarray
-        float32 for float32 input, float64 for float64 or integer input.
+        In the dtype numpy's promotion of the input with float32 gives:
+        float32 for float32, float16, bool and 8- or 16-bit integers; float64
+        for float64 and 32- or 64-bit integers.
 
     Notes
     -----
@@ -83,7 +85,8 @@ def normalize(v: ArrayLike, *, precision: str = "exact", out: Optional[np.ndarra
     AVX-512). Vectors of any magnitude are handled, from subnormal to the
     largest float, without overflow. A zero vector stays zero; a vector with
     an infinite component becomes its limiting direction (infinite
-    components become +-1, finite ones 0, then normalised); NaN stays NaN.
+    components become +-1, finite ones 0, then normalised); a NaN component
+    makes the whole vector NaN.
 
     Examples
     --------
@@ -106,7 +109,9 @@ def reflect(incident: ArrayLike, normal: ArrayLike, *, out: Optional[np.ndarray]
 
     ``r = i - 2 (n . i) / (n . n) n``: the normal need not be unit length
     (for unit normals this is GLSL's ``reflect(i, n)``), and a zero normal
-    reflects nothing (``r = i``). The result has the length of ``i``.
+    reflects nothing (``r = i``). The result has the length of ``i``. A NaN
+    in either vector makes the result NaN; an infinite normal is replaced by
+    its limiting direction.
 
     Parameters
     ----------

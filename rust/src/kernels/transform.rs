@@ -52,13 +52,22 @@ pub fn normal_matrix(m: &Mat4) -> Result<Mat3, MatrixError> {
     if m.iter().flatten().any(|x| !x.is_finite()) {
         return Err(MatrixError::NotFinite);
     }
+    // Scale by a power of two (exactly) so the largest entry is near 1: the
+    // determinant of a matrix with entries of 1e-110 would underflow, and
+    // the test below is meant to be relative. inverse(c A) = inverse(A) / c.
     let a = upper3(m);
-    let det = a.determinant();
-    let scale = a.row(0).length() * a.row(1).length() * a.row(2).length();
-    if !(det.abs() > 1e-14 * scale) {
+    let big = a.to_cols_array().iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
+    if big == 0.0 {
         return Err(MatrixError::Singular);
     }
-    let n = a.inverse().transpose();
+    let scale = 2f64.powi(-(big.log2().floor() as i32));
+    let scaled = a * scale;
+    let det = scaled.determinant();
+    let rows_len = scaled.row(0).length() * scaled.row(1).length() * scaled.row(2).length();
+    if !(det.abs() > 1e-14 * rows_len) {
+        return Err(MatrixError::Singular);
+    }
+    let n = scaled.inverse().transpose() * scale;
     if !n.is_finite() {
         return Err(MatrixError::Singular);
     }

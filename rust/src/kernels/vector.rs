@@ -21,9 +21,13 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// The unit vector along v, in float64: zero stays zero, NaN stays NaN, a
-/// vector with an infinite component becomes its limiting direction.
+/// The unit vector along v, in float64: zero stays zero, a NaN component
+/// makes the whole vector NaN, a vector with an infinite component becomes
+/// its limiting direction.
 pub fn normalize_f64(v: [f64; 3]) -> [f64; 3] {
+    if v.iter().any(|x| x.is_nan()) {
+        return [f64::NAN; 3];
+    }
     let v = rescale(limit_direction(v).0);
     let len = dot(v, v).sqrt();
     if len > 0.0 {
@@ -33,8 +37,12 @@ pub fn normalize_f64(v: [f64; 3]) -> [f64; 3] {
     }
 }
 
-/// `i - 2 (n.i) / (n.n) n` in float64; a zero normal reflects nothing.
+/// `i - 2 (n.i) / (n.n) n` in float64; a zero normal reflects nothing, a
+/// NaN in either vector makes the result NaN.
 pub fn reflect_f64(i: [f64; 3], n: [f64; 3]) -> [f64; 3] {
+    if i.iter().chain(n.iter()).any(|x| x.is_nan()) {
+        return [f64::NAN; 3];
+    }
     let n = rescale(limit_direction(n).0);
     let nn = dot(n, n);
     if nn == 0.0 {
