@@ -105,22 +105,32 @@ impl Texgen {
 
 /// Element-type constants of the fast path.
 trait Limits: Elem {
-    /// Smallest and largest |n|^2 and |r|^2 the vector code accepts; inside
-    /// them no intermediate overflows or underflows into subnormals.
+    /// Smallest and largest |r|^2 (and, where checked, |n|^2) the vector
+    /// code accepts; inside them no intermediate overflows or underflows
+    /// into subnormals.
     const SQ_MIN: f64;
     const SQ_MAX: f64;
     /// Lanes with `rz < 0` and `rx^2 + ry^2 < RIM_MIN` go to the float64
     /// path: below it `rx^2 + ry^2` and the index's `B` would underflow.
     const RIM_MIN: f64;
+    /// Whether |n|^2 must be range-checked too. For float32 input the
+    /// reflection is formed in float64, where |n|^2 of any float32 normal is
+    /// a normal number and nothing overflows, so checking |r|^2 suffices
+    /// (a zero, NaN or infinite input shows up there). float64 input could
+    /// make |n|^2 subnormal while |r|^2 looks ordinary.
+    const CHECK_NORMAL: bool;
 }
 
 impl Limits for f32 {
-    const SQ_MIN: f64 = 9.094947017729282e-13; // 2^-40
-    const SQ_MAX: f64 = 1099511627776.0; // 2^40
+    // With |r| in [2^-23, 2^30] the index's B (at most 4 |r|^4, at least
+    // 2 |r|^2 RIM_MIN) stays a normal float32 number.
+    const SQ_MIN: f64 = 1.4210854715202004e-14; // 2^-46
+    const SQ_MAX: f64 = 1.152921504606847e18; // 2^60
     // r is formed in float64, so its direction is accurate to a float32
     // rounding however close it is to the singular one: only lanes at (or
     // within underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 8.271806125530277e-25; // 2^-80
+    const CHECK_NORMAL: bool = false;
 }
 
 impl Limits for f64 {
@@ -129,6 +139,7 @@ impl Limits for f64 {
     // float64 has no wider type to fall back to; only lanes at (or within
     // underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 2.4099198651028841e-181; // 2^-600
+    const CHECK_NORMAL: bool = true;
 }
 
 struct Consts<S: Simd> {
@@ -260,29 +271,30 @@ fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     p: &[S::E],
     n: &[S::E],
     out: &mut [S::E],
-) -> (u32, u32) {
+) -> (u32, u32)
+where
+    S::E: Limits,
+{
     // The reflection is formed in float64: its components come out with a
     // relative error of one float32 rounding each, however much the terms
     // cancel. That cancellation is what happens near the rim, and in float32
     // it would leave an absolute error of a few ulps of |r| in a vector much
     // shorter than |r| (docs/accuracy.md).
-    let (r_lo, nn_lo) = reflect_wide::<S, XF, FRAME>(s, k, s.load_xyz_wide(p, 0), s.load_xyz_wide(n, 0));
-    let (r_hi, nn_hi) = if S::PARTS == 2 {
-        reflect_wide::<S, XF, FRAME>(s, k, s.load_xyz_wide(p, 1), s.load_xyz_wide(n, 1))
-    } else {
-        (r_lo, nn_lo)
-    };
+    let [p_lo, p_hi] = s.load_xyz_wide(p);
+    let [n_lo, n_hi] = s.load_xyz_wide(n);
+    let (r_lo, nn_lo) = reflect_wide::<S, XF, FRAME>(s, k, p_lo, n_lo);
+    let (r_hi, nn_hi) = if S::PARTS == 2 { reflect_wide::<S, XF, FRAME>(s, k, p_hi, n_hi) } else { (r_lo, nn_lo) };
     let rx = s.narrow([r_lo[0], r_hi[0]]);
     let ry = s.narrow([r_lo[1], r_hi[1]]);
     let rz = s.narrow([r_lo[2], r_hi[2]]);
-    let nn = s.narrow([nn_lo, nn_hi]);
     let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
     let r2 = s.mul_add(rz, rz, rho2);
 
-    let in_range = s.and(
-        s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)),
-        s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
-    );
+    let mut in_range = s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max));
+    if S::E::CHECK_NORMAL {
+        let nn = s.narrow([nn_lo, nn_hi]);
+        in_range = s.and(in_range, s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)));
+    }
     let front = s.ge(rz, k.zero);
     let off_rim = s.or(front, s.ge(rho2, k.rim_min));
     let ok = s.and(in_range, off_rim);

@@ -130,13 +130,14 @@ pub trait Simd: Copy + Send + Sync + 'static {
         [self.load(&soa[0]), self.load(&soa[1]), self.load(&soa[2])]
     }
 
-    /// Loads the xyz triples of one float64 part of a vector (`part` 0: the
-    /// first `LANES / PARTS` triples of `src`, 1: the rest) as float64
-    /// vectors: `widen` of `load_xyz`, which backends may do in fewer steps.
+    /// Loads `LANES` xyz triples as float64 vectors, `PARTS` of them per
+    /// component: `[part][component]`, part 0 holding the first triples.
+    /// The default is `widen` of `load_xyz`; backends may do it in fewer steps.
     #[inline(always)]
-    fn load_xyz_wide(self, src: &[Self::E], part: usize) -> [Self::W; 3] {
+    fn load_xyz_wide(self, src: &[Self::E]) -> [[Self::W; 3]; 2] {
         let [x, y, z] = self.load_xyz(src);
-        [self.widen(x)[part], self.widen(y)[part], self.widen(z)[part]]
+        let (x, y, z) = (self.widen(x), self.widen(y), self.widen(z));
+        [[x[0], y[0], z[0]], [x[1], y[1], z[1]]]
     }
 
     /// Stores three vectors as `LANES` interleaved xyz triples.

@@ -359,20 +359,39 @@ impl Simd for Avx2 {
             _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_permute2f128_ps::<0x31>(lo, hi));
         }
     }
+    // Measured against the default (`load_xyz` in float32, then widen):
+    // 452 against 412 Mvert/s in the sphere-map kernel. On AVX-512 it is the
+    // other way round (619 against 538 for the float64 permutes), so that
+    // backend keeps the default.
     #[inline(always)]
-    fn load_xyz_wide(self, src: &[f32], part: usize) -> [__m256d; 3] {
-        // Four triples, converted while loading, then blended and permuted
-        // into x, y, z: lane i of a, b, c holds element i, 4 + i, 8 + i.
-        let src = &src[12 * part..12 * part + 12];
-        unsafe {
-            let a = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr()));
-            let b = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr().add(4)));
-            let c = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr().add(8)));
-            let x = _mm256_permute4x64_pd::<0x6C>(_mm256_blend_pd::<0b0010>(_mm256_blend_pd::<0b0100>(a, b), c));
-            let y = _mm256_permute4x64_pd::<0xB1>(_mm256_blend_pd::<0b0100>(_mm256_blend_pd::<0b1001>(a, b), c));
-            let z = _mm256_permute4x64_pd::<0xC6>(_mm256_blend_pd::<0b1001>(_mm256_blend_pd::<0b0010>(a, b), c));
-            [x, y, z]
-        }
+    fn load_xyz_wide(self, src: &[f32]) -> [[__m256d; 3]; 2] {
+        // Four triples at a time, converted while loading, then blended and
+        // permuted into x, y, z: lane i of a, b, c holds element i, 4 + i, 8 + i.
+        let src = &src[..24];
+        // SAFETY: the token proves AVX2; each call reads 12 elements of `src`.
+        unsafe { [avx2_xyz4_wide(&src[..12]), avx2_xyz4_wide(&src[12..])] }
+    }
+}
+
+/// Four xyz triples (`src.len() >= 12`) as float64 x, y, z vectors.
+///
+/// A free function rather than a closure in `load_xyz_wide`: the closure was
+/// not inlined into the `#[target_feature]` kernel and ran 12 times slower.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[inline(always)]
+unsafe fn avx2_xyz4_wide(src: &[f32]) -> [__m256d; 3] {
+    let src = &src[..12];
+    // SAFETY: the caller guarantees AVX2; the loads stay within `src`.
+    unsafe {
+        let a = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr()));
+        let b = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr().add(4)));
+        let c = _mm256_cvtps_pd(_mm_loadu_ps(src.as_ptr().add(8)));
+        let x = _mm256_permute4x64_pd::<0x6C>(_mm256_blend_pd::<0b0010>(_mm256_blend_pd::<0b0100>(a, b), c));
+        let y = _mm256_permute4x64_pd::<0xB1>(_mm256_blend_pd::<0b0100>(_mm256_blend_pd::<0b1001>(a, b), c));
+        let z = _mm256_permute4x64_pd::<0xC6>(_mm256_blend_pd::<0b1001>(_mm256_blend_pd::<0b0010>(a, b), c));
+        [x, y, z]
     }
 }
 
@@ -534,34 +553,6 @@ impl Simd for Avx512 {
             let z = _mm512_permutex2var_ps(
                 _mm512_permutex2var_ps(a, idx16!(2, 5, 8, 11, 14, 17, 20, 23, 26, 29, 0, 0, 0, 0, 0, 0), b),
                 idx16!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 16, 19, 22, 25, 28, 31),
-                c,
-            );
-            [x, y, z]
-        }
-    }
-    #[inline(always)]
-    fn load_xyz_wide(self, src: &[f32], part: usize) -> [__m512d; 3] {
-        // Eight triples, converted while loading (elements 0-7, 8-15,
-        // 16-23 of the part), then gathered by two permutes per component
-        // as in `load_xyz`; indices 8.. of the second permute pick from c.
-        let src = &src[24 * part..24 * part + 24];
-        unsafe {
-            let a = _mm512_cvtps_pd(_mm256_loadu_ps(src.as_ptr()));
-            let b = _mm512_cvtps_pd(_mm256_loadu_ps(src.as_ptr().add(8)));
-            let c = _mm512_cvtps_pd(_mm256_loadu_ps(src.as_ptr().add(16)));
-            let x = _mm512_permutex2var_pd(
-                _mm512_permutex2var_pd(a, _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), b),
-                _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13),
-                c,
-            );
-            let y = _mm512_permutex2var_pd(
-                _mm512_permutex2var_pd(a, _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), b),
-                _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14),
-                c,
-            );
-            let z = _mm512_permutex2var_pd(
-                _mm512_permutex2var_pd(a, _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), b),
-                _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15),
                 c,
             );
             [x, y, z]
