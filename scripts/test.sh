@@ -26,5 +26,14 @@ PY=${PYTHON:-python3}
 .venv/bin/python -m pip install -q -e ".[test]"
 
 cargo test --release --quiet
+# The portable path must keep building for other architectures; only x86-64
+# can run the tests here, so aarch64 is compiled (lib and tests), not run.
+if rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu \
+    || rustup target add aarch64-unknown-linux-gnu >/dev/null 2>&1; then
+    cargo check --quiet --target aarch64-unknown-linux-gnu --tests
+    echo "aarch64: the crate and its tests compile"
+else
+    echo "aarch64: target not installable here, cross-compile check not run"
+fi
 .venv/bin/python -m pytest -q "$@"
 .venv/bin/python -m mypy.stubtest spheremap
