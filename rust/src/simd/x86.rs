@@ -63,30 +63,37 @@ impl Simd for Sse2 {
 
     #[inline(always)]
     fn widen(self, v: __m128) -> [__m128d; 2] {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { [_mm_cvtps_pd(v), _mm_cvtps_pd(_mm_movehl_ps(v, v))] }
     }
     #[inline(always)]
     fn narrow(self, w: [__m128d; 2]) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_movelh_ps(_mm_cvtpd_ps(w[0]), _mm_cvtpd_ps(w[1])) }
     }
     #[inline(always)]
     fn wsplat(self, x: f64) -> __m128d {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_set1_pd(x) }
     }
     #[inline(always)]
     fn wadd(self, a: __m128d, b: __m128d) -> __m128d {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_add_pd(a, b) }
     }
     #[inline(always)]
     fn wmul(self, a: __m128d, b: __m128d) -> __m128d {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_mul_pd(a, b) }
     }
     #[inline(always)]
     fn wmul_add(self, a: __m128d, b: __m128d, c: __m128d) -> __m128d {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_add_pd(_mm_mul_pd(a, b), c) }
     }
     #[inline(always)]
     fn wneg_mul_add(self, a: __m128d, b: __m128d, c: __m128d) -> __m128d {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_sub_pd(c, _mm_mul_pd(a, b)) }
     }
 
@@ -95,89 +102,110 @@ impl Simd for Sse2 {
     // whose length was checked just before.
     #[inline(always)]
     fn splat(self, x: f32) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_set1_ps(x) }
     }
     #[inline(always)]
     fn add(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_add_ps(a, b) }
     }
     #[inline(always)]
     fn sub(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_sub_ps(a, b) }
     }
     #[inline(always)]
     fn mul(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_mul_ps(a, b) }
     }
     #[inline(always)]
     fn div(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_div_ps(a, b) }
     }
     #[inline(always)]
     fn mul_add(self, a: __m128, b: __m128, c: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_add_ps(_mm_mul_ps(a, b), c) }
     }
     #[inline(always)]
     fn neg_mul_add(self, a: __m128, b: __m128, c: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_sub_ps(c, _mm_mul_ps(a, b)) }
     }
     #[inline(always)]
     fn sqrt(self, a: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_sqrt_ps(a) }
     }
     #[inline(always)]
     fn rsqrt_estimate(self, a: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_rsqrt_ps(a) }
     }
     #[inline(always)]
     fn abs(self, a: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_andnot_ps(_mm_set1_ps(-0.0), a) }
     }
     #[inline(always)]
     fn max(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_max_ps(a, b) }
     }
     #[inline(always)]
     fn ge(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_cmpge_ps(a, b) }
     }
     #[inline(always)]
     fn le(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_cmple_ps(a, b) }
     }
     #[inline(always)]
     fn gt(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_cmpgt_ps(a, b) }
     }
     #[inline(always)]
     fn and(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_and_ps(a, b) }
     }
     #[inline(always)]
     fn or(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_or_ps(a, b) }
     }
     #[inline(always)]
     fn select(self, m: __m128, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b)) }
     }
     #[inline(always)]
     fn bits(self, m: __m128) -> u32 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
         unsafe { _mm_movemask_ps(m) as u32 }
     }
     #[inline(always)]
     fn load(self, src: &[f32]) -> __m128 {
         let src = &src[..4];
+        // SAFETY: SSE2 is part of the x86-64 baseline; the pointers stay within the slice sliced to length just above.
         unsafe { _mm_loadu_ps(src.as_ptr()) }
     }
     #[inline(always)]
     fn store(self, dst: &mut [f32], v: __m128) {
         let dst = &mut dst[..4];
+        // SAFETY: SSE2 is part of the x86-64 baseline; the pointers stay within the slice sliced to length just above.
         unsafe { _mm_storeu_ps(dst.as_mut_ptr(), v) }
     }
     #[inline(always)]
     fn load_xyz(self, src: &[f32]) -> [__m128; 3] {
         let src = &src[..12];
+        // SAFETY: SSE2 is part of the x86-64 baseline; the pointers stay within the slice sliced to length just above.
         unsafe {
             // a = x0 y0 z0 x1, b = y1 z1 x2 y2, c = z2 x3 y3 z3
             let a = _mm_loadu_ps(src.as_ptr());
@@ -201,6 +229,7 @@ impl Simd for Sse2 {
     #[inline(always)]
     fn store_st(self, dst: &mut [f32], s: __m128, t: __m128) {
         let dst = &mut dst[..8];
+        // SAFETY: SSE2 is part of the x86-64 baseline; the pointers stay within the slice sliced to length just above.
         unsafe {
             _mm_storeu_ps(dst.as_mut_ptr(), _mm_unpacklo_ps(s, t));
             _mm_storeu_ps(dst.as_mut_ptr().add(4), _mm_unpackhi_ps(s, t));
@@ -218,30 +247,37 @@ impl Simd for Avx2 {
 
     #[inline(always)]
     fn widen(self, v: __m256) -> [__m256d; 2] {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { [_mm256_cvtps_pd(_mm256_castps256_ps128(v)), _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v))] }
     }
     #[inline(always)]
     fn narrow(self, w: [__m256d; 2]) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm256_cvtpd_ps(w[0])), _mm256_cvtpd_ps(w[1])) }
     }
     #[inline(always)]
     fn wsplat(self, x: f64) -> __m256d {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_set1_pd(x) }
     }
     #[inline(always)]
     fn wadd(self, a: __m256d, b: __m256d) -> __m256d {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_add_pd(a, b) }
     }
     #[inline(always)]
     fn wmul(self, a: __m256d, b: __m256d) -> __m256d {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_mul_pd(a, b) }
     }
     #[inline(always)]
     fn wmul_add(self, a: __m256d, b: __m256d, c: __m256d) -> __m256d {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_fmadd_pd(a, b, c) }
     }
     #[inline(always)]
     fn wneg_mul_add(self, a: __m256d, b: __m256d, c: __m256d) -> __m256d {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_fnmadd_pd(a, b, c) }
     }
 
@@ -250,89 +286,110 @@ impl Simd for Avx2 {
     // length was checked just before.
     #[inline(always)]
     fn splat(self, x: f32) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_set1_ps(x) }
     }
     #[inline(always)]
     fn add(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_add_ps(a, b) }
     }
     #[inline(always)]
     fn sub(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_sub_ps(a, b) }
     }
     #[inline(always)]
     fn mul(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_mul_ps(a, b) }
     }
     #[inline(always)]
     fn div(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_div_ps(a, b) }
     }
     #[inline(always)]
     fn mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_fmadd_ps(a, b, c) }
     }
     #[inline(always)]
     fn neg_mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_fnmadd_ps(a, b, c) }
     }
     #[inline(always)]
     fn sqrt(self, a: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_sqrt_ps(a) }
     }
     #[inline(always)]
     fn rsqrt_estimate(self, a: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_rsqrt_ps(a) }
     }
     #[inline(always)]
     fn abs(self, a: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_andnot_ps(_mm256_set1_ps(-0.0), a) }
     }
     #[inline(always)]
     fn max(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_max_ps(a, b) }
     }
     #[inline(always)]
     fn ge(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_cmp_ps::<_CMP_GE_OQ>(a, b) }
     }
     #[inline(always)]
     fn le(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_cmp_ps::<_CMP_LE_OQ>(a, b) }
     }
     #[inline(always)]
     fn gt(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(a, b) }
     }
     #[inline(always)]
     fn and(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_and_ps(a, b) }
     }
     #[inline(always)]
     fn or(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_or_ps(a, b) }
     }
     #[inline(always)]
     fn select(self, m: __m256, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_blendv_ps(b, a, m) }
     }
     #[inline(always)]
     fn bits(self, m: __m256) -> u32 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_movemask_ps(m) as u32 }
     }
     #[inline(always)]
     fn load(self, src: &[f32]) -> __m256 {
         let src = &src[..8];
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe { _mm256_loadu_ps(src.as_ptr()) }
     }
     #[inline(always)]
     fn store(self, dst: &mut [f32], v: __m256) {
         let dst = &mut dst[..8];
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe { _mm256_storeu_ps(dst.as_mut_ptr(), v) }
     }
     #[inline(always)]
     fn load_xyz(self, src: &[f32]) -> [__m256; 3] {
         let src = &src[..24];
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe {
             let a = _mm256_loadu_ps(src.as_ptr());
             let b = _mm256_loadu_ps(src.as_ptr().add(8));
@@ -352,6 +409,7 @@ impl Simd for Avx2 {
     #[inline(always)]
     fn store_st(self, dst: &mut [f32], s: __m256, t: __m256) {
         let dst = &mut dst[..16];
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe {
             let lo = _mm256_unpacklo_ps(s, t); // s0 t0 s1 t1 | s4 t4 s5 t5
             let hi = _mm256_unpackhi_ps(s, t); // s2 t2 s3 t3 | s6 t6 s7 t7
@@ -411,6 +469,7 @@ impl Simd for Avx512 {
 
     #[inline(always)]
     fn widen(self, v: __m512) -> [__m512d; 2] {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe {
             let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(v)));
             [_mm512_cvtps_pd(_mm512_castps512_ps256(v)), _mm512_cvtps_pd(hi)]
@@ -418,6 +477,7 @@ impl Simd for Avx512 {
     }
     #[inline(always)]
     fn narrow(self, w: [__m512d; 2]) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe {
             let lo = _mm512_castpd256_pd512(_mm256_castps_pd(_mm512_cvtpd_ps(w[0])));
             let hi = _mm256_castps_pd(_mm512_cvtpd_ps(w[1]));
@@ -426,22 +486,27 @@ impl Simd for Avx512 {
     }
     #[inline(always)]
     fn wsplat(self, x: f64) -> __m512d {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_set1_pd(x) }
     }
     #[inline(always)]
     fn wadd(self, a: __m512d, b: __m512d) -> __m512d {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_add_pd(a, b) }
     }
     #[inline(always)]
     fn wmul(self, a: __m512d, b: __m512d) -> __m512d {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_mul_pd(a, b) }
     }
     #[inline(always)]
     fn wmul_add(self, a: __m512d, b: __m512d, c: __m512d) -> __m512d {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_fmadd_pd(a, b, c) }
     }
     #[inline(always)]
     fn wneg_mul_add(self, a: __m512d, b: __m512d, c: __m512d) -> __m512d {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_fnmadd_pd(a, b, c) }
     }
 
@@ -450,58 +515,72 @@ impl Simd for Avx512 {
     // within slices whose length was checked just before.
     #[inline(always)]
     fn splat(self, x: f32) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_set1_ps(x) }
     }
     #[inline(always)]
     fn add(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_add_ps(a, b) }
     }
     #[inline(always)]
     fn sub(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_sub_ps(a, b) }
     }
     #[inline(always)]
     fn mul(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_mul_ps(a, b) }
     }
     #[inline(always)]
     fn div(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_div_ps(a, b) }
     }
     #[inline(always)]
     fn mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_fmadd_ps(a, b, c) }
     }
     #[inline(always)]
     fn neg_mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_fnmadd_ps(a, b, c) }
     }
     #[inline(always)]
     fn sqrt(self, a: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_sqrt_ps(a) }
     }
     #[inline(always)]
     fn rsqrt_estimate(self, a: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_rsqrt14_ps(a) }
     }
     #[inline(always)]
     fn abs(self, a: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_abs_ps(a) }
     }
     #[inline(always)]
     fn max(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_max_ps(a, b) }
     }
     #[inline(always)]
     fn ge(self, a: __m512, b: __m512) -> __mmask16 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_cmp_ps_mask::<_CMP_GE_OQ>(a, b) }
     }
     #[inline(always)]
     fn le(self, a: __m512, b: __m512) -> __mmask16 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) }
     }
     #[inline(always)]
     fn gt(self, a: __m512, b: __m512) -> __mmask16 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b) }
     }
     #[inline(always)]
@@ -514,6 +593,7 @@ impl Simd for Avx512 {
     }
     #[inline(always)]
     fn select(self, m: __mmask16, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe { _mm512_mask_blend_ps(m, b, a) }
     }
     #[inline(always)]
@@ -523,16 +603,19 @@ impl Simd for Avx512 {
     #[inline(always)]
     fn load(self, src: &[f32]) -> __m512 {
         let src = &src[..16];
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe { _mm512_loadu_ps(src.as_ptr()) }
     }
     #[inline(always)]
     fn store(self, dst: &mut [f32], v: __m512) {
         let dst = &mut dst[..16];
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe { _mm512_storeu_ps(dst.as_mut_ptr(), v) }
     }
     #[inline(always)]
     fn load_xyz(self, src: &[f32]) -> [__m512; 3] {
         let src = &src[..48];
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe {
             let a = _mm512_loadu_ps(src.as_ptr());
             let b = _mm512_loadu_ps(src.as_ptr().add(16));
@@ -561,6 +644,7 @@ impl Simd for Avx512 {
     #[inline(always)]
     fn store_st(self, dst: &mut [f32], s: __m512, t: __m512) {
         let dst = &mut dst[..32];
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe {
             let lo = _mm512_permutex2var_ps(
                 s,
