@@ -7,12 +7,14 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.vectors`: ``rsqrt``, ``normalize``, ``reflect``
 * :mod:`spheremap.transforms`: ``normal_matrix``, ``transform_points``,
   ``transform_normals``
+* :mod:`spheremap.render`: ``render``, ``Material``
 * :mod:`spheremap.threads`: ``set_num_threads``, ``get_num_threads``, ``isa``
 
 :mod:`spheremap.reference` holds pure-numpy versions of the same functions,
 the oracle the tests hold the kernels to.
 """
 
+from .render import Material, render
 from .texgen import sphere_directions, sphere_texcoords, sphere_texcoords_object
 from .threads import get_num_threads, isa, set_num_threads, supported_isas
 from .transforms import normal_matrix, transform_normals, transform_points
@@ -34,4 +36,6 @@ __all__ = [
     "get_num_threads",
     "isa",
     "supported_isas",
+    "render",
+    "Material",
 ]

@@ -1,6 +1,6 @@
 """The compiled core. Called by the public modules with validated, C-contiguous arrays."""
 
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -10,6 +10,8 @@ __all__ = [
     "normal_matrix",
     "normalize_into",
     "reflect_into",
+    "render",
+    "render_coverage",
     "rsqrt_into",
     "set_num_threads",
     "sphere_directions_into",
@@ -39,3 +41,30 @@ def normal_matrix(m: np.ndarray) -> List[List[float]]: ...
 def transform_points_into(m: np.ndarray, p: np.ndarray, out: np.ndarray) -> None: ...
 def transform_normals_into(m: np.ndarray, n: np.ndarray, out: np.ndarray, renormalize: bool) -> None: ...
 def sphere_directions_into(st: np.ndarray, out: np.ndarray) -> None: ...
+def render(
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    triangles: np.ndarray,
+    envmap: np.ndarray,
+    modelview: np.ndarray,
+    projection: np.ndarray,
+    width: int,
+    height: int,
+    mode: str,
+    filter: str,
+    background: Tuple[int, int, int],
+    cull: bool,
+    supersample: int,
+    material: Optional[Tuple[float, ...]],
+    return_depth: bool,
+) -> Tuple[np.ndarray, Optional[np.ndarray]]: ...
+def render_coverage(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    modelview: np.ndarray,
+    projection: np.ndarray,
+    width: int,
+    height: int,
+    cull: bool = False,
+    supersample: int = 1,
+) -> np.ndarray: ...

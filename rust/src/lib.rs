@@ -17,6 +17,7 @@
 
 pub mod kernels;
 pub mod parallel;
+pub mod raster;
 pub mod simd;
 
 #[cfg(feature = "python")]

@@ -119,3 +119,40 @@ pub fn zip2<T: Send + Sync, U: Send + Sync>(
 ) {
     zip3(a, a_len, a, a_len, out, out_len, |a, _, out| f(a, out));
 }
+
+/// The pool, whenever more than one thread is configured, regardless of how
+/// much work there is: for callers that size their own tasks (the
+/// rasterizer's tiles) rather than splitting a flat array.
+fn pool_always() -> Option<Arc<rayon::ThreadPool>> {
+    if num_threads() <= 1 {
+        return None;
+    }
+    POOL.read().unwrap_or_else(|e| e.into_inner()).pool.clone()
+}
+
+/// `f(0), f(1), ..., f(tasks - 1)` on the pool, balanced dynamically (a
+/// thread that finishes early takes the next task), results in task order.
+///
+/// On one thread the tasks run in order on the calling thread.
+pub fn map_tasks<T: Send>(tasks: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
+    match pool_always() {
+        None => (0..tasks).map(f).collect(),
+        Some(pool) => pool.install(|| (0..tasks).into_par_iter().map(&f).collect()),
+    }
+}
+
+/// Runs `f(first, chunk)` over consecutive chunks of `chunk` items of
+/// `data` on the pool; `first` is the index of the chunk's first item.
+/// Runs on the calling thread when there are fewer than
+/// [`PARALLEL_MIN_ITEMS`] items.
+pub fn for_each_chunk_mut<T: Send>(data: &mut [T], chunk: usize, f: impl Fn(usize, &mut [T]) + Sync + Send) {
+    let chunk = chunk.max(1);
+    match pool_for(data.len()) {
+        None => f(0, data),
+        Some(pool) => pool.install(|| {
+            data.par_chunks_mut(chunk)
+                .enumerate()
+                .for_each(|(i, c)| f(i * chunk, c));
+        }),
+    }
+}

@@ -10,8 +10,9 @@
 use crate::kernels::{rsqrt, texgen, transform, vector};
 use crate::kernels::texgen::{Precision, Texgen};
 use crate::simd::Isa;
-use numpy::{PyReadonlyArrayDyn, PyReadwriteArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, RenderError, Texels};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyReadwriteArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 fn precision(name: &str) -> PyResult<Precision> {
@@ -399,6 +400,173 @@ fn sphere_directions_into(py: Python<'_>, st: &Bound<'_, PyAny>, out: &Bound<'_,
     Ok(())
 }
 
+fn render_error(e: RenderError) -> PyErr {
+    match e {
+        RenderError::IndexOutOfRange { .. } => PyIndexError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// The sphere map: a (height, width, channels) uint8 or float32 array.
+enum Texture<'py> {
+    U8(PyReadonlyArrayDyn<'py, u8>),
+    F32(PyReadonlyArrayDyn<'py, f32>),
+}
+
+fn texture_array<'py>(a: &Bound<'py, PyAny>) -> PyResult<Texture<'py>> {
+    if let Ok(x) = a.extract::<PyReadonlyArrayDyn<'py, u8>>() {
+        return Ok(Texture::U8(x));
+    }
+    if let Ok(x) = a.extract::<PyReadonlyArrayDyn<'py, f32>>() {
+        return Ok(Texture::F32(x));
+    }
+    Err(PyTypeError::new_err("envmap must be a uint8 or float32 numpy array"))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn f32_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArrayDyn<'py, f32>> {
+    a.extract::<PyReadonlyArrayDyn<'py, f32>>()
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be a float32 numpy array")))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_frame<'py>(
+    py: Python<'py>,
+    positions: &Bound<'py, PyAny>,
+    normals: Option<&Bound<'py, PyAny>>,
+    triangles: &Bound<'py, PyAny>,
+    envmap: Option<&Bound<'py, PyAny>>,
+    modelview: &Bound<'py, PyAny>,
+    projection: &Bound<'py, PyAny>,
+    size: (usize, usize),
+    mode: Mode,
+    filter: &str,
+    background: [u8; 3],
+    cull: bool,
+    supersample: usize,
+    material: Option<[f32; 8]>,
+    depth: bool,
+) -> PyResult<raster::Frame> {
+    let p = f32_array("vertices", positions)?;
+    let n = normals.map(|n| f32_array("normals", n)).transpose()?;
+    let t = triangles
+        .extract::<PyReadonlyArrayDyn<'_, i64>>()
+        .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
+    let filter = Filter::from_name(filter).ok_or_else(|| {
+        PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}"))
+    })?;
+    let options = raster::Options {
+        modelview: mat4("modelview", modelview)?,
+        projection: mat4("projection", projection)?,
+        width: size.0,
+        height: size.1,
+        mode,
+        filter,
+        background,
+        cull_back_faces: cull,
+        supersample,
+        material: material.map(|m| Material {
+            color: [m[0], m[1], m[2]],
+            reflectivity: m[3],
+            light: [m[4], m[5], m[6]],
+            ambient: m[7],
+        }),
+        depth,
+    };
+    let tex = envmap.map(texture_array).transpose()?;
+    let (tw, th, tc) = match &tex {
+        Some(Texture::U8(a)) => texture_shape(a.shape())?,
+        Some(Texture::F32(a)) => texture_shape(a.shape())?,
+        None => (1, 1, 3),
+    };
+    let pv = view("vertices", &p)?;
+    let nv = match &n {
+        Some(n) => view("normals", n)?,
+        None => &[][..],
+    };
+    let tv = view("triangles", &t)?;
+    let white = [255u8; 3];
+    let texels = match &tex {
+        Some(Texture::U8(a)) => Texels::U8(view("envmap", a)?),
+        Some(Texture::F32(a)) => Texels::F32(view("envmap", a)?),
+        None => Texels::U8(&white),
+    };
+    let mesh = Mesh { positions: pv, normals: nv, triangles: tv };
+    let env = EnvMap { width: tw, height: th, channels: tc, texels };
+    py.detach(|| raster::render(&mesh, &env, &options)).map_err(render_error)
+}
+
+fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
+    match shape {
+        [h, w, c] => Ok((*w, *h, *c)),
+        _ => Err(PyValueError::new_err(format!(
+            "envmap must have shape (height, width, 3 or 4), got {shape:?}"
+        ))),
+    }
+}
+
+/// Renders; returns (image (h, w, 3) uint8, depth (h, w) float32 or None).
+#[pyfunction]
+#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth))]
+#[allow(clippy::too_many_arguments)]
+fn render<'py>(
+    py: Python<'py>,
+    vertices: &Bound<'py, PyAny>,
+    normals: &Bound<'py, PyAny>,
+    triangles: &Bound<'py, PyAny>,
+    envmap: &Bound<'py, PyAny>,
+    modelview: &Bound<'py, PyAny>,
+    projection: &Bound<'py, PyAny>,
+    width: usize,
+    height: usize,
+    mode: &str,
+    filter: &str,
+    background: [u8; 3],
+    cull: bool,
+    supersample: usize,
+    material: Option<[f32; 8]>,
+    return_depth: bool,
+) -> PyResult<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)> {
+    let mode = match Mode::from_name(mode) {
+        Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
+        _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
+    };
+    let f = render_frame(
+        py, vertices, Some(normals), triangles, Some(envmap), modelview, projection, (width, height), mode,
+        filter, background, cull, supersample, material, return_depth,
+    )?;
+    let (w, h) = (f.width, f.height);
+    let image = PyArray1::from_vec(py, f.color).reshape([h, w, 3])?.into_any();
+    let depth = match f.depth {
+        Some(d) => Some(PyArray1::from_vec(py, d).reshape([h, w])?.into_any()),
+        None => None,
+    };
+    Ok((image, depth))
+}
+
+/// Per sample, how many triangles cover it (no depth test): (h * k, w * k) uint32.
+#[pyfunction]
+#[pyo3(signature = (vertices, triangles, modelview, projection, width, height, cull=false, supersample=1))]
+#[allow(clippy::too_many_arguments)]
+fn render_coverage<'py>(
+    py: Python<'py>,
+    vertices: &Bound<'py, PyAny>,
+    triangles: &Bound<'py, PyAny>,
+    modelview: &Bound<'py, PyAny>,
+    projection: &Bound<'py, PyAny>,
+    width: usize,
+    height: usize,
+    cull: bool,
+    supersample: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let f = render_frame(
+        py, vertices, None, triangles, None, modelview, projection, (width, height), Mode::Coverage,
+        "nearest", [0; 3], cull, supersample, None, false,
+    )?;
+    let counts = f.coverage.unwrap_or_default();
+    Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(isa, m)?)?;
@@ -413,5 +581,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(transform_points_into, m)?)?;
     m.add_function(wrap_pyfunction!(transform_normals_into, m)?)?;
     m.add_function(wrap_pyfunction!(sphere_directions_into, m)?)?;
+    m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_function(wrap_pyfunction!(render_coverage, m)?)?;
     Ok(())
 }

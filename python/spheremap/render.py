@@ -1,0 +1,258 @@
+"""Rendering sphere-mapped triangle meshes on the CPU.
+
+The rasterizer lives in the compiled core (``rust/src/raster/``); this
+module checks and converts the arguments and documents the contract.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional, Sequence, Tuple, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays, _core
+
+__all__ = ["render", "Material"]
+
+MODES = ("vertex", "pixel")
+FILTERS = ("nearest", "bilinear")
+
+
+@dataclass(frozen=True)
+class Material:
+    """A simple material mixed with the reflection.
+
+    The colour of a pixel is
+    ``reflectivity * reflection + (1 - reflectivity) * color * diffuse``,
+    with ``diffuse = ambient + (1 - ambient) * max(0, n . light)`` for the
+    unit eye-space normal ``n``: per vertex and interpolated in mode
+    ``"vertex"`` (as GL lighting does), per pixel in mode ``"pixel"``.
+
+    Parameters
+    ----------
+    color : (r, g, b), each in [0, 1]
+        Base colour.
+    reflectivity : float in [0, 1]
+        Share of the sphere-mapped reflection.
+    light : (x, y, z)
+        Direction towards the light, in eye space (need not be unit length).
+    ambient : float in [0, 1]
+        Light that reaches every surface.
+    """
+
+    color: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+    reflectivity: float = 0.5
+    light: Tuple[float, float, float] = (0.0, 0.0, 1.0)
+    ambient: float = 0.2
+
+    def _packed(self) -> Tuple[float, ...]:
+        color = tuple(float(c) for c in self.color)
+        light = tuple(float(c) for c in self.light)
+        if len(color) != 3 or len(light) != 3:
+            raise ValueError("material color and light must have three components")
+        values = color + (float(self.reflectivity),) + light + (float(self.ambient),)
+        if not all(np.isfinite(values)):
+            raise ValueError("material parameters must be finite")
+        return values
+
+
+def _size(size: Any) -> Tuple[int, int]:
+    if np.isscalar(size):
+        width = height = _arrays.index("size", size)
+    else:
+        try:
+            width, height = (_arrays.index("size", s) for s in size)
+        except (TypeError, ValueError):
+            raise TypeError(f"size must be (width, height) integers, got {size!r}") from None
+    if width <= 0 or height <= 0:
+        raise ValueError(f"size must be positive, got {width}x{height}")
+    if width > 1 << 20 or height > 1 << 20:
+        raise ValueError(f"size {width}x{height} is too large (at most 16384 samples a side)")
+    return width, height
+
+
+def _vertices(name: str, a: ArrayLike) -> np.ndarray:
+    arr = _arrays.as_real_array(name, a)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def _triangles(t: ArrayLike, vertex_count: int) -> np.ndarray:
+    arr = np.asarray(t)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"triangles must be an integer array, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (M, 3), got shape {arr.shape}")
+    if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size and arr.max() > np.iinfo(np.int64).max:
+        bad = int(np.argmax((arr > np.iinfo(np.int64).max).any(axis=1)))
+        raise IndexError(f"triangle {bad} has vertex index {int(arr[bad].max())}, outside 0..{vertex_count}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def _envmap(e: ArrayLike) -> np.ndarray:
+    arr = np.asarray(e)
+    if arr.dtype.kind not in "uif" or arr.dtype == np.bool_:
+        raise TypeError(f"envmap must be a uint8 or float array, got dtype {arr.dtype}")
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise ValueError(f"envmap must have shape (H, W, 3) or (H, W, 4), got shape {arr.shape}")
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise ValueError(f"envmap must not be empty, got shape {arr.shape}")
+    if arr.dtype == np.uint8:
+        return np.ascontiguousarray(arr)
+    if arr.dtype.kind == "f":
+        return np.ascontiguousarray(arr, dtype=np.float32)
+    raise TypeError(f"envmap must be uint8 or float in [0, 1], got dtype {arr.dtype}")
+
+
+def _background(b: Any) -> Tuple[int, int, int]:
+    try:
+        values = tuple(float(c) for c in b)
+    except TypeError:
+        raise TypeError(f"background must be (r, g, b), got {b!r}") from None
+    if len(values) != 3 or not all(0 <= c <= 255 for c in values):
+        raise ValueError(f"background must be three values in 0..255, got {b!r}")
+    return tuple(int(round(c)) for c in values)  # type: ignore[return-value]
+
+
+def render(
+    vertices: ArrayLike,
+    normals: ArrayLike,
+    triangles: ArrayLike,
+    envmap: ArrayLike,
+    *,
+    modelview: ArrayLike,
+    projection: ArrayLike,
+    size: Union[int, Sequence[int]],
+    mode: str = "vertex",
+    filter: str = "bilinear",
+    background: Sequence[float] = (0, 0, 0),
+    cull: bool = False,
+    supersample: int = 1,
+    material: Optional[Material] = None,
+    return_depth: bool = False,
+) -> Union[NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]]:
+    """Render a sphere-mapped triangle mesh into an RGB image.
+
+    The scene is drawn as fixed-function OpenGL draws it with
+    ``glTexGen(GL_SPHERE_MAP)``, ``GL_REPLACE``, ``GL_CLAMP_TO_EDGE``, depth
+    test ``GL_LESS`` against a buffer cleared to 1 and the viewport covering
+    the image: pixel centres at half-integers, depth range [0, 1], triangles
+    clipped against the near plane in homogeneous space, fixed-point edge
+    functions with 8 sub-pixel bits and a fill rule under which two
+    triangles sharing an edge never both cover a pixel and never both miss
+    it, and perspective-correct interpolation.
+
+    Parameters
+    ----------
+    vertices, normals : array_like, shape (N, 3)
+        Object-space positions and normals (any real dtype; used as
+        float32). Normals need not be unit length. A vertex with a NaN or
+        infinite coordinate drops the triangles that use it, and no others.
+    triangles : array_like of int, shape (M, 3)
+        Vertex indices. Negative or out-of-range indices raise IndexError
+        naming the triangle.
+    envmap : array_like, shape (H, W, 3) or (H, W, 4)
+        The sphere map, uint8 or float in [0, 1], row 0 at the top (t = 1).
+        A fourth channel is ignored. Only texels whose centres lie inside
+        the map's disk are ever used (see Notes).
+    modelview : array_like, shape (4, 4)
+        Object to eye space in numpy's convention (column vectors,
+        ``eye = M @ [x, y, z, 1]``); affine with an invertible upper 3x3.
+        Normals go through its inverse transpose and are renormalised
+        (``GL_NORMALIZE``).
+    projection : array_like, shape (4, 4)
+        Eye to clip space, as ``glFrustum``/``gluPerspective`` (or
+        ``glOrtho``) build it, same convention.
+    size : (width, height) or int
+        Image size in pixels (an int means a square image).
+    mode : {"vertex", "pixel"}
+        ``"vertex"``: texture coordinates generated per vertex and
+        interpolated, as GL does. ``"pixel"``: the reflection computed for
+        every pixel from the interpolated eye-space position and normal,
+        which removes the smearing of per-vertex interpolation at
+        silhouettes.
+    filter : {"bilinear", "nearest"}
+        ``GL_LINEAR`` or ``GL_NEAREST`` sampling, with GL's texel centres.
+    background : (r, g, b), each in 0..255
+        Colour of pixels no triangle covers.
+    cull : bool
+        Drop back faces (clockwise in window coordinates, GL's default
+        front face being counter-clockwise).
+    supersample : int in 1..16
+        Render ``supersample`` x ``supersample`` samples per pixel and
+        average them (antialiasing).
+    material : Material, optional
+        Mix a base colour and a diffuse term from one directional light with
+        the reflection. Default: the texture replaces the colour.
+    return_depth : bool
+        Also return the depth buffer.
+
+    Returns
+    -------
+    image : ndarray of uint8, shape (height, width, 3)
+        Row 0 is the top of the image.
+    depth : ndarray of float32, shape (height, width)
+        Only with ``return_depth``: window depth in [0, 1], 1 where nothing
+        was drawn, row 0 at the top; with supersampling the nearest depth
+        among each pixel's samples.
+
+    Notes
+    -----
+    Near the rim of the map, GL's bilinear filter blends in texels from
+    outside the map's disk, which hold no reflection. Here bilinear weights
+    are renormalised over the texels inside the disk, and nearest picks the
+    nearest inside texel; deep inside the disk both are exactly GL's.
+
+    With ``mode="vertex"`` the result agrees with Mesa's llvmpipe drawing
+    the same scene (the tests measure coverage and PSNR on several scenes).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import render
+    >>> verts = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
+    >>> norms = np.tile(np.float32([0, 0, 1]), (4, 1))
+    >>> tris = np.array([[0, 1, 2], [0, 2, 3]])
+    >>> env = np.zeros((8, 8, 3), np.uint8); env[...] = (200, 100, 50)
+    >>> mv = np.eye(4); mv[2, 3] = -3.0
+    >>> n, f = 1.0, 10.0  # glFrustum(-1, 1, -1, 1, n, f)
+    >>> proj = np.array([[n, 0, 0, 0], [0, n, 0, 0],
+    ...                  [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)], [0, 0, -1, 0]])
+    >>> image, depth = render(verts, norms, tris, env, modelview=mv, projection=proj,
+    ...                       size=(16, 16), return_depth=True)
+    >>> image.shape, image.dtype
+    ((16, 16, 3), dtype('uint8'))
+    >>> image[8, 8].tolist(), image[0, 0].tolist()  # the quad covers the middle third
+    ([200, 100, 50], [0, 0, 0])
+    >>> bool(depth[8, 8] < 1.0), float(depth[0, 0])
+    (True, 1.0)
+    """
+    if not isinstance(mode, str) or mode not in MODES:
+        raise ValueError(f"mode must be one of 'vertex', 'pixel', got {mode!r}")
+    if not isinstance(filter, str) or filter not in FILTERS:
+        raise ValueError(f"filter must be one of 'nearest', 'bilinear', got {filter!r}")
+    width, height = _size(size)
+    v = _vertices("vertices", vertices)
+    n = _vertices("normals", normals)
+    if v.shape != n.shape:
+        raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
+    t = _triangles(triangles, v.shape[0])
+    env = _envmap(envmap)
+    mv = _arrays.matrix("modelview", modelview)
+    pr = _arrays.matrix("projection", projection)
+    bg = _background(background)
+    k = _arrays.index("supersample", supersample)
+    if not 1 <= k <= 16:
+        raise ValueError(f"supersample must be in 1..16, got {k}")
+    if material is not None and not isinstance(material, Material):
+        raise TypeError(f"material must be a spheremap.Material, got {type(material).__name__}")
+    packed = None if material is None else material._packed()
+    image, depth = _core.render(
+        v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth)
+    )
+    if return_depth:
+        return image, depth
+    return image

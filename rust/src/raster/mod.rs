@@ -1,0 +1,316 @@
+//! A small CPU rasterizer for sphere-mapped triangle meshes.
+//!
+//! # The pipeline, in the order data flows
+//!
+//! 1. [`vertex`]: object space to clip space (`projection * modelview`, in
+//!    float64), each vertex's attributes (mode vertex: GL_SPHERE_MAP
+//!    coordinates from the texgen kernel; mode pixel: eye-space position and
+//!    normal), its outcode against the near plane and the guard band, and
+//!    its window position snapped to 1/256 pixel.
+//! 2. [`clip`]: homogeneous clipping of the few triangles that cross the
+//!    near plane or leave the guard band, before any division by w.
+//! 3. [`tiles`]: triangles binned to 64x64 screen tiles in submission order;
+//!    the tiles are spread over the crate's thread pool.
+//! 4. [`setup`]: per triangle and tile, integer edge functions with the fill
+//!    rule, and the planes that interpolate depth, 1/w and attribute/w.
+//! 5. [`shade`]: each tile's triangles rasterized into its depth and
+//!    attribute buffers, then every covered pixel shaded once:
+//!    perspective-correct attributes, the sphere-map index (per pixel in
+//!    mode pixel, through the same texgen kernel), the texture lookup and the
+//!    material.
+//! 6. [`texture`]: the sphere map as 8-bit texels with its disk mask, and
+//!    the nearest and bilinear lookups.
+//! 7. [`resolve`]: tiles into the frame, supersampled frames box-filtered
+//!    down, rows flipped so that row 0 is the top.
+//!
+//! # Conventions (those of OpenGL, so that Mesa can be the reference)
+//!
+//! Window coordinates have y up and pixel centres at half-integers; the
+//! viewport is the whole image and the depth range [0, 1]. The depth test is
+//! GL_LESS against a buffer cleared to 1. Front faces are counter-clockwise
+//! in window coordinates. Only the output flips rows, at the very end.
+//!
+//! Shading after visibility (step 5) gives what GL gives because nothing in
+//! this pipeline blends: a pixel's colour is the colour of the last fragment
+//! that passed the depth test, and that fragment is the one whose attributes
+//! the tile keeps.
+
+pub mod clip;
+pub mod resolve;
+pub mod setup;
+pub mod shade;
+pub mod texture;
+pub mod tiles;
+pub mod vertex;
+
+use crate::kernels::transform::{Mat4, MatrixError};
+
+/// How the sphere-map coordinates are formed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Per vertex, interpolated across the triangle: fixed-function GL.
+    Vertex,
+    /// Per pixel, from the interpolated eye-space position and normal.
+    Pixel,
+    /// No shading: count how many triangles cover each sample, with no depth
+    /// test (a diagnostic, for testing the fill rule).
+    Coverage,
+}
+
+impl Mode {
+    pub fn from_name(name: &str) -> Option<Mode> {
+        match name {
+            "vertex" => Some(Mode::Vertex),
+            "pixel" => Some(Mode::Pixel),
+            "coverage" => Some(Mode::Coverage),
+            _ => None,
+        }
+    }
+}
+
+/// How the sphere map is sampled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Filter {
+    /// GL_NEAREST: the texel whose square contains the point.
+    Nearest,
+    /// GL_LINEAR: the four texels around the point, weighted by distance
+    /// from their centres.
+    Bilinear,
+}
+
+impl Filter {
+    pub fn from_name(name: &str) -> Option<Filter> {
+        match name {
+            "nearest" => Some(Filter::Nearest),
+            "bilinear" => Some(Filter::Bilinear),
+            _ => None,
+        }
+    }
+}
+
+/// A simple material mixed with the reflection:
+/// `colour = reflectivity * reflection + (1 - reflectivity) * color * diffuse`,
+/// with `diffuse = ambient + (1 - ambient) * max(0, n . light)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Material {
+    /// Base colour, each channel in [0, 1].
+    pub color: [f32; 3],
+    /// Share of the reflection, in [0, 1].
+    pub reflectivity: f32,
+    /// Direction towards the light, in eye space (normalised here).
+    pub light: [f32; 3],
+    /// Light that reaches every surface, in [0, 1].
+    pub ambient: f32,
+}
+
+/// A triangle mesh: float32 xyz triples and triangles of vertex indices.
+#[derive(Clone, Copy, Debug)]
+pub struct Mesh<'a> {
+    pub positions: &'a [f32],
+    pub normals: &'a [f32],
+    /// Three indices per triangle; each must be in `0..vertex count`.
+    pub triangles: &'a [i64],
+}
+
+/// The texels of a sphere map, row-major, row 0 at the top of the image
+/// (t = 1), `channels` per texel (3 or 4; a fourth channel is ignored).
+#[derive(Clone, Copy, Debug)]
+pub enum Texels<'a> {
+    /// 0..=255.
+    U8(&'a [u8]),
+    /// In [0, 1]; values outside are clamped, NaN is refused.
+    F32(&'a [f32]),
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct EnvMap<'a> {
+    pub width: usize,
+    pub height: usize,
+    pub channels: usize,
+    pub texels: Texels<'a>,
+}
+
+/// Everything about a render besides the mesh and the map.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Object to eye space, row-major with column vectors; must be affine
+    /// with an invertible upper 3x3 (the texgen kernel's requirement).
+    pub modelview: Mat4,
+    /// Eye to clip space, as glFrustum or gluPerspective build it (any
+    /// finite matrix).
+    pub projection: Mat4,
+    pub width: usize,
+    pub height: usize,
+    pub mode: Mode,
+    pub filter: Filter,
+    pub background: [u8; 3],
+    /// Drop triangles that are clockwise in window coordinates.
+    pub cull_back_faces: bool,
+    /// Samples per pixel along each axis (1 = no supersampling).
+    pub supersample: usize,
+    pub material: Option<Material>,
+    /// Also return the depth buffer.
+    pub depth: bool,
+}
+
+/// A rendered image.
+#[derive(Clone, Debug, Default)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    /// `height * width * 3` bytes, row 0 at the top (empty in mode coverage).
+    pub color: Vec<u8>,
+    /// Window depth in [0, 1] per pixel, row 0 at the top, 1 where nothing
+    /// was drawn; with supersampling the nearest of the pixel's samples.
+    pub depth: Option<Vec<f32>>,
+    /// Mode coverage only: per sample, how many triangles cover it.
+    pub coverage: Option<Vec<u32>>,
+}
+
+/// Largest width or height in samples (image size times `supersample`):
+/// it keeps the viewport inside the guard band (`vertex::GUARD_PX`).
+pub const MAX_SIDE: usize = 16384;
+/// Largest number of samples in one frame (64 Mi: about 0.5 GB of buffers).
+pub const MAX_SAMPLES: usize = 1 << 26;
+/// Largest supersampling factor.
+pub const MAX_SUPERSAMPLE: usize = 16;
+/// Triangle ids carry a tag bit (`tiles::CLIPPED`), so fewer than 2^31.
+pub const MAX_TRIANGLES: usize = (1 << 31) - 1;
+
+/// Why a render was refused. Nothing is drawn when one is returned.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RenderError {
+    /// `triangles[triangle]` holds an index outside `0..vertices`.
+    IndexOutOfRange { triangle: usize, index: i64, vertices: usize },
+    /// An array has the wrong number of elements.
+    Length { what: &'static str, got: usize, expected: usize },
+    /// The image size or supersampling factor is zero or too large.
+    Size(String),
+    /// The sphere map is empty, of the wrong shape or holds NaN.
+    Texture(String),
+    /// A matrix was refused.
+    Matrix { name: &'static str, error: MatrixError },
+    /// A material parameter is out of range.
+    Material(String),
+}
+
+impl core::fmt::Display for RenderError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RenderError::IndexOutOfRange { triangle, index, vertices } => write!(
+                f,
+                "triangle {triangle} has vertex index {index}, outside 0..{vertices}"
+            ),
+            RenderError::Length { what, got, expected } => {
+                write!(f, "{what} has {got} elements, expected {expected}")
+            }
+            RenderError::Size(s) | RenderError::Texture(s) | RenderError::Material(s) => f.write_str(s),
+            RenderError::Matrix { name, error } => write!(f, "{name} {error}"),
+        }
+    }
+}
+
+impl std::error::Error for RenderError {}
+
+fn check_options(o: &Options) -> Result<(), RenderError> {
+    let k = o.supersample;
+    if o.width == 0 || o.height == 0 {
+        return Err(RenderError::Size(format!(
+            "image size must be positive, got {}x{}",
+            o.width, o.height
+        )));
+    }
+    if k == 0 || k > MAX_SUPERSAMPLE {
+        return Err(RenderError::Size(format!(
+            "supersample must be in 1..={MAX_SUPERSAMPLE}, got {k}"
+        )));
+    }
+    let (w, h) = (o.width.checked_mul(k), o.height.checked_mul(k));
+    match (w, h) {
+        (Some(w), Some(h)) if w <= MAX_SIDE && h <= MAX_SIDE && w * h <= MAX_SAMPLES => Ok(()),
+        _ => Err(RenderError::Size(format!(
+            "image of {}x{} pixels at {k}x{k} samples is too large: at most {MAX_SIDE} samples a side \
+             and {MAX_SAMPLES} in all",
+            o.width, o.height
+        ))),
+    }?;
+    for (name, m) in [("modelview", &o.modelview), ("projection", &o.projection)] {
+        if m.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(RenderError::Matrix { name, error: MatrixError::NotFinite });
+        }
+    }
+    if let Some(m) = &o.material {
+        let unit = |x: f32| (0.0..=1.0).contains(&x);
+        if !m.color.iter().all(|&c| unit(c)) || !unit(m.reflectivity) || !unit(m.ambient) {
+            return Err(RenderError::Material(
+                "material color, reflectivity and ambient must be in [0, 1]".into(),
+            ));
+        }
+        let l2: f32 = m.light.iter().map(|x| x * x).sum();
+        if !(l2.is_finite() && l2 > 0.0) {
+            return Err(RenderError::Material("material light direction must be finite and nonzero".into()));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the mesh: matching lengths, and every index in range.
+///
+/// Returns the number of vertices.
+fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
+    if mesh.positions.len() % 3 != 0 {
+        return Err(RenderError::Length {
+            what: "positions",
+            got: mesh.positions.len(),
+            expected: mesh.positions.len() / 3 * 3,
+        });
+    }
+    let count = mesh.positions.len() / 3;
+    if mode != Mode::Coverage && mesh.normals.len() != mesh.positions.len() {
+        return Err(RenderError::Length { what: "normals", got: mesh.normals.len(), expected: mesh.positions.len() });
+    }
+    if mesh.triangles.len() % 3 != 0 {
+        return Err(RenderError::Length {
+            what: "triangles",
+            got: mesh.triangles.len(),
+            expected: mesh.triangles.len() / 3 * 3,
+        });
+    }
+    if mesh.triangles.len() / 3 > MAX_TRIANGLES {
+        return Err(RenderError::Length { what: "triangles", got: mesh.triangles.len(), expected: 3 * MAX_TRIANGLES });
+    }
+    let bound = count as i64;
+    if let Some(pos) = mesh.triangles.iter().position(|&i| i < 0 || i >= bound) {
+        return Err(RenderError::IndexOutOfRange { triangle: pos / 3, index: mesh.triangles[pos], vertices: count });
+    }
+    Ok(count)
+}
+
+/// Renders a mesh with a sphere map.
+///
+/// # Errors
+/// A [`RenderError`] saying what was wrong with the input; the function
+/// never panics on user input.
+pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderError> {
+    check_options(o)?;
+    check_mesh(mesh, o.mode)?;
+    let texture = match o.mode {
+        Mode::Coverage => None,
+        _ => Some(texture::SphereTexture::new(env, o.filter)?),
+    };
+    let k = o.supersample;
+    let viewport = vertex::Viewport::new(o.width * k, o.height * k);
+    let verts = vertex::process(mesh, o, &viewport)?;
+    let tiling = tiles::Tiling::new(viewport.width, viewport.height);
+    let bins = tiles::bin(mesh.triangles, &verts, &viewport, &tiling, o.cull_back_faces);
+    let job = shade::Job {
+        verts: &verts,
+        bins: &bins,
+        tiling: &tiling,
+        texture: texture.as_ref(),
+        options: o,
+        indices: mesh.triangles,
+    };
+    let tiles_out = crate::parallel::map_tasks(tiling.count(), |t| shade::tile(&job, t));
+    Ok(resolve::frame(&tiles_out, &tiling, o))
+}

@@ -1,0 +1,71 @@
+//! Stage 7: tiles into the output frame.
+//!
+//! Tiles are in samples with GL's rows (bottom first); the output has row 0
+//! at the top. With supersampling each output pixel is the rounded mean of
+//! its `k x k` samples' colours (a box filter) and the nearest of their
+//! depths.
+
+use super::shade::TileOut;
+use super::tiles::Tiling;
+use super::{Frame, Mode, Options};
+
+pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Frame {
+    let (sw, sh) = (tiling.width, tiling.height);
+    let mut f = Frame { width: o.width, height: o.height, ..Frame::default() };
+    if o.mode == Mode::Coverage {
+        let mut count = vec![0u32; sw * sh];
+        for t in tiles {
+            for y in 0..t.height {
+                let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
+                count[row..row + t.width].copy_from_slice(&t.count[y * t.width..(y + 1) * t.width]);
+            }
+        }
+        f.coverage = Some(count);
+        return f;
+    }
+    // Samples, top row first.
+    let mut rgb = vec![0u8; 3 * sw * sh];
+    let mut depth = vec![1.0f32; if o.depth || o.supersample > 1 { sw * sh } else { 0 }];
+    for t in tiles {
+        for y in 0..t.height {
+            let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
+            rgb[3 * row..3 * (row + t.width)].copy_from_slice(&t.rgb[3 * y * t.width..3 * (y + 1) * t.width]);
+            if !depth.is_empty() {
+                depth[row..row + t.width].copy_from_slice(&t.depth[y * t.width..(y + 1) * t.width]);
+            }
+        }
+    }
+    let k = o.supersample;
+    if k == 1 {
+        f.color = rgb;
+        f.depth = o.depth.then_some(depth);
+        return f;
+    }
+    let (w, h) = (o.width, o.height);
+    let mut color = vec![0u8; 3 * w * h];
+    let mut near = vec![1.0f32; w * h];
+    let half = (k * k / 2) as u32;
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = [0u32; 3];
+            let mut z = 1.0f32;
+            for sy in 0..k {
+                let row = (y * k + sy) * sw + x * k;
+                for sx in 0..k {
+                    let s = row + sx;
+                    for c in 0..3 {
+                        acc[c] += rgb[3 * s + c] as u32;
+                    }
+                    z = z.min(depth[s]);
+                }
+            }
+            for c in 0..3 {
+                color[3 * (y * w + x) + c] = ((acc[c] + half) / (k * k) as u32) as u8;
+            }
+            near[y * w + x] = z;
+        }
+    }
+    f.color = color;
+    f.depth = o.depth.then_some(near);
+    f
+}

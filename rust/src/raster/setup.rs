@@ -1,0 +1,164 @@
+//! Stage 4: triangle setup, per triangle and tile.
+//!
+//! # Edge functions and the fill rule
+//!
+//! Vertices arrive snapped to 1/256 pixel with pixel centres at multiples
+//! of 256 ([`super::vertex`]). For a counter-clockwise triangle (in GL's
+//! y-up window coordinates) each directed edge `i -> j` has the integer
+//! edge function `E(X, Y) = (xj - xi)(Y - yi) - (yj - yi)(X - xi)`,
+//! positive on the triangle's side. Coordinates stay below 2^23 (the guard
+//! band), so every `E` is exact in `i64`.
+//!
+//! A sample exactly on an edge (`E = 0`) belongs to exactly one of the two
+//! triangles sharing that edge: the rule counts the edge as inside when it
+//! is a *left* edge (going down, `yj < yi`) or a horizontal edge with the
+//! triangle above it (going right, `xj > xi`). This is the top-left rule of
+//! a y-down frame whose rows are GL's rows in memory order, which is what
+//! Mesa's llvmpipe applies when it draws into a framebuffer object (its
+//! `bottom_edge_rule` is off there); the Mesa conformance tests check the
+//! choice on edges through pixel centres. It is applied by subtracting 1
+//! from `E` on the excluded edges and testing `E >= 0`.
+//!
+//! # Interpolation
+//!
+//! Depth is linear in window space; every other attribute `a` is
+//! interpolated as `a/w` and `1/w`, both linear in window space, and
+//! divided per pixel: perspective-correct. The planes are formed in
+//! float64 from the snapped vertices and stored in float32 relative to the
+//! tile's first pixel, where offsets are below 64 and float32 keeps them
+//! accurate.
+
+use super::tiles::Triangle;
+use super::vertex::{ScreenVertex, MAX_ATTRS, SUBPIXEL_BITS, SUBPIXEL_ONE};
+
+/// Twice the signed area, in (1/256 pixel)^2: positive for counter-clockwise.
+#[inline]
+pub fn area2(v: &[ScreenVertex; 3]) -> i64 {
+    let (x0, y0) = (v[0].x as i64, v[0].y as i64);
+    (v[1].x as i64 - x0) * (v[2].y as i64 - y0) - (v[2].x as i64 - x0) * (v[1].y as i64 - y0)
+}
+
+/// The pixels whose centres can be covered: `(x0, x1, y0, y1)`, inclusive,
+/// within `[lo_x, hi_x) x [lo_y, hi_y)`, or `None` if there are none.
+#[inline]
+pub fn pixel_bounds(v: &[ScreenVertex; 3], lo_x: i64, lo_y: i64, hi_x: i64, hi_y: i64) -> Option<(i64, i64, i64, i64)> {
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (v[0].x, v[0].x, v[0].y, v[0].y);
+    for p in &v[1..] {
+        xmin = xmin.min(p.x);
+        xmax = xmax.max(p.x);
+        ymin = ymin.min(p.y);
+        ymax = ymax.max(p.y);
+    }
+    let ceil = |a: i32| (a as i64 + SUBPIXEL_ONE - 1) >> SUBPIXEL_BITS;
+    let floor = |a: i32| (a as i64) >> SUBPIXEL_BITS;
+    let x0 = ceil(xmin).max(lo_x);
+    let x1 = floor(xmax).min(hi_x - 1);
+    let y0 = ceil(ymin).max(lo_y);
+    let y1 = floor(ymax).min(hi_y - 1);
+    (x0 <= x1 && y0 <= y1).then_some((x0, x1, y0, y1))
+}
+
+/// An edge function over pixel coordinates: at pixel (px, py) its value is
+/// `c + dx * px + dy * py` (fill-rule bias included), inside where >= 0.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Edge {
+    pub c: i64,
+    pub dx: i64,
+    pub dy: i64,
+}
+
+impl Edge {
+    #[inline(always)]
+    pub fn at(&self, px: i64, py: i64) -> i64 {
+        self.c + self.dx * px + self.dy * py
+    }
+}
+
+/// `value + dx * (px - x0) + dy * (py - y0)`, with (x0, y0) the tile's first pixel.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Plane {
+    pub value: f32,
+    pub dx: f32,
+    pub dy: f32,
+}
+
+impl Plane {
+    #[inline(always)]
+    pub fn at(&self, ox: f32, oy: f32) -> f32 {
+        self.dy.mul_add(oy, self.dx.mul_add(ox, self.value))
+    }
+}
+
+/// A triangle set up for one tile.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Setup {
+    pub edges: [Edge; 3],
+    /// Pixel bounds within the tile, inclusive, in frame coordinates.
+    pub x0: i64,
+    pub x1: i64,
+    pub y0: i64,
+    pub y1: i64,
+    pub z: Plane,
+    pub inv_w: Plane,
+    /// `attribute / w` planes.
+    pub attrs: [Plane; MAX_ATTRS],
+}
+
+/// Sets a triangle up for the tile whose pixels are
+/// `[tx, tx + tw) x [ty, ty + th)`. `None` if it covers no pixel centre
+/// there, has zero area, or is a back face while culling.
+pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i64)) -> Option<Setup> {
+    let (tx, ty, tw, th) = tile;
+    let mut area = area2(&tri.v);
+    if area == 0 || (cull && area < 0) {
+        return None;
+    }
+    let mut v = tri.v;
+    let mut a = tri.attrs;
+    if area < 0 {
+        v.swap(1, 2);
+        a.swap(1, 2);
+        area = -area;
+    }
+    let (x0, x1, y0, y1) = pixel_bounds(&v, tx, ty, tx + tw, ty + th)?;
+
+    let mut edges = [Edge::default(); 3];
+    for (e, (i, j)) in edges.iter_mut().zip([(1, 2), (2, 0), (0, 1)]) {
+        let (xi, yi, xj, yj) = (v[i].x as i64, v[i].y as i64, v[j].x as i64, v[j].y as i64);
+        let (ex, ey) = (xj - xi, yj - yi);
+        // E(X, Y) = ex (Y - yi) - ey (X - xi), with X = 256 px, Y = 256 py.
+        let inside_on_edge = ey < 0 || (ey == 0 && ex > 0);
+        e.dx = -ey * SUBPIXEL_ONE;
+        e.dy = ex * SUBPIXEL_ONE;
+        e.c = ey * xi - ex * yi - !inside_on_edge as i64;
+    }
+
+    // Planes, in pixel units, from vertex 0.
+    let one = SUBPIXEL_ONE as f64;
+    let (px0, py0) = (v[0].x as f64 / one, v[0].y as f64 / one);
+    let (dx1, dy1) = ((v[1].x - v[0].x) as f64 / one, (v[1].y - v[0].y) as f64 / one);
+    let (dx2, dy2) = ((v[2].x - v[0].x) as f64 / one, (v[2].y - v[0].y) as f64 / one);
+    let inv_area = one * one / area as f64;
+    let (ox, oy) = (tx as f64 - px0, ty as f64 - py0);
+    let plane = |q: [f64; 3]| {
+        let (d1, d2) = (q[1] - q[0], q[2] - q[0]);
+        let dx = (d1 * dy2 - d2 * dy1) * inv_area;
+        let dy = (d2 * dx1 - d1 * dx2) * inv_area;
+        Plane { value: (q[0] + dx * ox + dy * oy) as f32, dx: dx as f32, dy: dy as f32 }
+    };
+    let iw = [v[0].inv_w as f64, v[1].inv_w as f64, v[2].inv_w as f64];
+    let mut s = Setup {
+        edges,
+        x0,
+        x1,
+        y0,
+        y1,
+        z: plane([v[0].z as f64, v[1].z as f64, v[2].z as f64]),
+        inv_w: plane(iw),
+        attrs: [Plane::default(); MAX_ATTRS],
+    };
+    for k in 0..stride {
+        s.attrs[k] = plane([a[0][k] as f64 * iw[0], a[1][k] as f64 * iw[1], a[2][k] as f64 * iw[2]]);
+    }
+    Some(s)
+}

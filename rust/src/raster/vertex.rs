@@ -1,0 +1,265 @@
+//! Stage 1: vertices from object space to the screen, with their attributes.
+//!
+//! Positions go through `projection * modelview` in float64 and are stored
+//! as float32 clip coordinates; both the unclipped path and the clipper
+//! project from those same float32 values, so a vertex shared by a clipped
+//! and an unclipped triangle snaps to the same point (no crack, no overlap).
+//!
+//! Window coordinates are snapped to 1/256 pixel ([`SUBPIXEL_BITS`], as
+//! llvmpipe does) after moving the pixel centres to integers, and rounded to
+//! nearest, ties to even (llvmpipe's `lrintf`).
+//!
+//! The guard band: vertices must land within [`GUARD_PX`] pixels of the
+//! window origin, or the triangle is clipped to that square first. With
+//! coordinates below 2^15 pixels, fixed-point values are below 2^23 and
+//! every edge-function product below 2^48: exact in `i64`, with room to
+//! spare.
+//!
+//! Attributes, per mode:
+//! * vertex: (s, t) from [`texgen::sphere_texcoords_f32`] (the crate's SIMD
+//!   kernel, GL's normal matrix and renormalisation), and with a material
+//!   the diffuse term, as GL lighting would compute it per vertex;
+//! * pixel: eye-space position and unit eye-space normal, interpolated and
+//!   turned into a reflection per pixel by the shading stage;
+//! * coverage: none.
+
+use super::{Material, Mesh, Mode, Options, RenderError};
+use crate::kernels::texgen::{self, Precision, Texgen};
+use crate::kernels::transform::{self, Mat4};
+use crate::kernels::vector::normalize_f64;
+
+pub const SUBPIXEL_BITS: u32 = 8;
+pub const SUBPIXEL_ONE: i64 = 1 << SUBPIXEL_BITS;
+/// Half the side of the guard band, in pixels (see the module notes).
+pub const GUARD_PX: f64 = 32768.0;
+/// The most attributes a vertex carries (mode pixel: position and normal).
+pub const MAX_ATTRS: usize = 6;
+
+pub const OUT_NEAR: u8 = 1;
+pub const OUT_LEFT: u8 = 2;
+pub const OUT_RIGHT: u8 = 4;
+pub const OUT_BOTTOM: u8 = 8;
+pub const OUT_TOP: u8 = 16;
+/// A NaN or infinity in the vertex's input or clip coordinates: every
+/// triangle using it is dropped.
+pub const OUT_INVALID: u8 = 128;
+
+/// A vertex in window space: fixed-point x and y (1/256 pixel, pixel
+/// centres at multiples of 256), depth in [0, 1] (unclamped) and 1/w.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ScreenVertex {
+    pub x: i32,
+    pub y: i32,
+    pub z: f32,
+    pub inv_w: f32,
+}
+
+/// The viewport (the whole image, in samples) and the guard band in NDC.
+#[derive(Clone, Copy, Debug)]
+pub struct Viewport {
+    pub width: usize,
+    pub height: usize,
+    /// |x_ndc| <= guard_x keeps window x within +-GUARD_PX.
+    pub guard_x: f64,
+    pub guard_y: f64,
+}
+
+impl Viewport {
+    pub fn new(width: usize, height: usize) -> Self {
+        // (g + 1) * size / 2 = GUARD_PX.
+        Viewport {
+            width,
+            height,
+            guard_x: 2.0 * GUARD_PX / width as f64 - 1.0,
+            guard_y: 2.0 * GUARD_PX / height as f64 - 1.0,
+        }
+    }
+
+    /// Which clip planes a clip-space position is outside of.
+    #[inline]
+    pub fn outcode(&self, c: [f64; 4]) -> u8 {
+        let [x, y, z, w] = c;
+        if !(x.is_finite() && y.is_finite() && z.is_finite() && w.is_finite()) {
+            return OUT_INVALID;
+        }
+        let mut code = 0;
+        if z + w < 0.0 {
+            code |= OUT_NEAR;
+        }
+        if self.guard_x * w + x < 0.0 {
+            code |= OUT_LEFT;
+        }
+        if self.guard_x * w - x < 0.0 {
+            code |= OUT_RIGHT;
+        }
+        if self.guard_y * w + y < 0.0 {
+            code |= OUT_BOTTOM;
+        }
+        if self.guard_y * w - y < 0.0 {
+            code |= OUT_TOP;
+        }
+        code
+    }
+
+    /// The window position of a clip-space position inside every plane,
+    /// or `None` if it does not project to a finite point (w = 0).
+    #[inline]
+    pub fn project(&self, c: [f64; 4]) -> Option<ScreenVertex> {
+        let inv_w = 1.0 / c[3];
+        let half_w = 0.5 * self.width as f64;
+        let half_h = 0.5 * self.height as f64;
+        let xw = (c[0] * inv_w + 1.0) * half_w;
+        let yw = (c[1] * inv_w + 1.0) * half_h;
+        let zw = 0.5 * (c[2] * inv_w) + 0.5;
+        let one = SUBPIXEL_ONE as f64;
+        let x = ((xw - 0.5) * one).round_ties_even();
+        let y = ((yw - 0.5) * one).round_ties_even();
+        let lim = (GUARD_PX + 1.0) * one;
+        if !(x.abs() <= lim && y.abs() <= lim && zw.is_finite() && inv_w.is_finite() && inv_w > 0.0) {
+            return None;
+        }
+        Some(ScreenVertex { x: x as i32, y: y as i32, z: zw as f32, inv_w: inv_w as f32 })
+    }
+}
+
+/// A vertex's position after the vertex stage.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Projected {
+    /// Clip coordinates, float32: what both the clipper and `screen` start from.
+    pub clip: [f32; 4],
+    /// Valid only where `outcode == 0`.
+    pub screen: ScreenVertex,
+    pub outcode: u8,
+}
+
+/// What the vertex stage hands on, one entry per vertex.
+pub struct Vertices {
+    pub proj: Vec<Projected>,
+    /// `stride` attributes per vertex.
+    pub attrs: Vec<f32>,
+    pub stride: usize,
+}
+
+impl Vertices {
+    #[inline]
+    pub fn attrs_of(&self, i: usize) -> [f32; MAX_ATTRS] {
+        let mut a = [0.0; MAX_ATTRS];
+        a[..self.stride].copy_from_slice(&self.attrs[i * self.stride..(i + 1) * self.stride]);
+        a
+    }
+}
+
+fn mat4_mul(a: &Mat4, b: &Mat4) -> Mat4 {
+    core::array::from_fn(|i| core::array::from_fn(|j| (0..4).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+/// How many attributes a vertex carries.
+pub fn stride(mode: Mode, material: Option<&Material>) -> usize {
+    match mode {
+        Mode::Vertex => 2 + material.is_some() as usize,
+        Mode::Pixel => 6,
+        Mode::Coverage => 0,
+    }
+}
+
+/// The diffuse factor of a unit normal.
+#[inline]
+pub fn diffuse(m: &Material, light: [f64; 3], n: [f64; 3]) -> f32 {
+    let d = (n[0] * light[0] + n[1] * light[1] + n[2] * light[2]).max(0.0);
+    (m.ambient as f64 + (1.0 - m.ambient as f64) * d) as f32
+}
+
+pub fn unit_light(m: &Material) -> [f64; 3] {
+    normalize_f64(m.light.map(|x| x as f64))
+}
+
+const CHUNK: usize = 1 << 13;
+
+/// Runs the vertex stage.
+pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport) -> Result<Vertices, RenderError> {
+    let count = mesh.positions.len() / 3;
+    let stride = stride(o.mode, o.material.as_ref());
+    let mvp = mat4_mul(&o.projection, &o.modelview);
+    let eye = match o.mode {
+        Mode::Coverage => None,
+        _ => Some(
+            transform::eye_from_object(&o.modelview)
+                .map_err(|error| RenderError::Matrix { name: "modelview", error })?,
+        ),
+    };
+
+    let mut proj = vec![Projected::default(); count];
+    // Positions: clip coordinates, outcodes, window coordinates.
+    crate::parallel::for_each_chunk_mut(&mut proj, CHUNK, |first, rows| {
+        for (k, out) in rows.iter_mut().enumerate() {
+            let i = first + k;
+            let p = &mesh.positions[3 * i..3 * i + 3];
+            let bad_normal =
+                o.mode != Mode::Coverage && mesh.normals[3 * i..3 * i + 3].iter().any(|x| !x.is_finite());
+            let pc: [f64; 4] = core::array::from_fn(|r| {
+                mvp[r][0] * p[0] as f64 + mvp[r][1] * p[1] as f64 + mvp[r][2] * p[2] as f64 + mvp[r][3]
+            });
+            out.clip = pc.map(|x| x as f32);
+            let c64 = out.clip.map(|x| x as f64);
+            let mut code = vp.outcode(c64);
+            if bad_normal || p.iter().any(|x| !x.is_finite()) {
+                code = OUT_INVALID;
+            }
+            if code == 0 {
+                match vp.project(c64) {
+                    Some(v) => out.screen = v,
+                    None => code = OUT_INVALID,
+                }
+            }
+            out.outcode = code;
+        }
+    });
+
+    let mut attrs = vec![0.0f32; count * stride];
+    match (o.mode, eye) {
+        (Mode::Vertex, Some(xf)) => {
+            let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
+            let mut st = vec![0.0f32; 2 * count];
+            texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut st);
+            let light = o.material.as_ref().map(unit_light);
+            crate::parallel::for_each_chunk_mut(&mut attrs, CHUNK * stride, |first, out| {
+                let first = first / stride;
+                for (k, a) in out.chunks_exact_mut(stride).enumerate() {
+                    let i = first + k;
+                    a[0] = st[2 * i];
+                    a[1] = st[2 * i + 1];
+                    if let (Some(m), Some(l)) = (&o.material, light) {
+                        let n = eye_normal(&xf.normal, &mesh.normals[3 * i..3 * i + 3]);
+                        a[2] = diffuse(m, l, n);
+                    }
+                }
+            });
+        }
+        (Mode::Pixel, Some(xf)) => {
+            crate::parallel::for_each_chunk_mut(&mut attrs, CHUNK * stride, |first, out| {
+                let first = first / stride;
+                for (k, a) in out.chunks_exact_mut(stride).enumerate() {
+                    let i = first + k;
+                    let p = &mesh.positions[3 * i..3 * i + 3];
+                    for r in 0..3 {
+                        let l = xf.linear[r];
+                        a[r] = (l[0] * p[0] as f64 + l[1] * p[1] as f64 + l[2] * p[2] as f64 + xf.translation[r]) as f32;
+                    }
+                    let n = eye_normal(&xf.normal, &mesh.normals[3 * i..3 * i + 3]);
+                    for r in 0..3 {
+                        a[3 + r] = n[r] as f32;
+                    }
+                }
+            });
+        }
+        _ => {}
+    }
+    Ok(Vertices { proj, attrs, stride })
+}
+
+/// The unit eye-space normal: the normal matrix, then renormalised (GL_NORMALIZE).
+#[inline]
+fn eye_normal(m: &texgen::Mat3, n: &[f32]) -> [f64; 3] {
+    let n = [n[0] as f64, n[1] as f64, n[2] as f64];
+    normalize_f64(core::array::from_fn(|r| m[r][0] * n[0] + m[r][1] * n[1] + m[r][2] * n[2]))
+}
