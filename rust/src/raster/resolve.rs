@@ -29,7 +29,10 @@ pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Frame {
     for t in tiles {
         for y in 0..t.height {
             let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
-            rgb[3 * row..3 * (row + t.width)].copy_from_slice(&t.rgb[3 * y * t.width..3 * (y + 1) * t.width]);
+            let dst = &mut rgb[3 * row..3 * (row + t.width)];
+            for (d, &p) in dst.chunks_exact_mut(3).zip(&t.rgb[y * t.width..(y + 1) * t.width]) {
+                d.copy_from_slice(&p.to_le_bytes()[..3]);
+            }
             if !depth.is_empty() {
                 depth[row..row + t.width].copy_from_slice(&t.depth[y * t.width..(y + 1) * t.width]);
             }

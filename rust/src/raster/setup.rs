@@ -9,6 +9,8 @@
 //! positive on the triangle's side. Coordinates stay below 2^23 (the guard
 //! band), so every `E` is exact in `i64`.
 //!
+//! Per tile, each edge function is reduced to 32 bits (see [`Edge`]).
+//!
 //! A sample exactly on an edge (`E = 0`) belongs to exactly one of the two
 //! triangles sharing that edge: the rule counts the edge as inside when it
 //! is a *left* edge (going down, `yj < yi`) or a horizontal edge with the
@@ -58,20 +60,23 @@ pub fn pixel_bounds(v: &[ScreenVertex; 3], lo_x: i64, lo_y: i64, hi_x: i64, hi_y
     (x0 <= x1 && y0 <= y1).then_some((x0, x1, y0, y1))
 }
 
-/// An edge function over pixel coordinates: at pixel (px, py) its value is
-/// `c + dx * px + dy * py` (fill-rule bias included), inside where >= 0.
+/// An edge function over the pixels of one tile: at pixel (px, py) of the
+/// bounding box its value is `at_origin + dx * (px - x0) + dy * (py - y0)`,
+/// inside where >= 0.
+///
+/// It is the full-precision edge function divided by 256 and floored
+/// (exact for the sign: see [`setup`]), relative to the box's first pixel;
+/// an edge the whole tile is inside of is stored as zero. Every value it
+/// takes in the tile then fits in `i32` (below `(|dx| + |dy|) * 63`, with
+/// `|dx| + |dy| < 2^25` from the guard band), so the rasterizer can test
+/// eight pixels per AVX2 instruction.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Edge {
-    pub c: i64,
-    pub dx: i64,
-    pub dy: i64,
-}
-
-impl Edge {
-    #[inline(always)]
-    pub fn at(&self, px: i64, py: i64) -> i64 {
-        self.c + self.dx * px + self.dy * py
-    }
+    pub at_origin: i32,
+    pub dx: i32,
+    pub dy: i32,
+    /// `1 / dx` (0 where dx is 0): where a row crosses the edge, roughly.
+    pub inv_dx: f32,
 }
 
 /// `value + dx * (px - x0) + dy * (py - y0)`, with (x0, y0) the tile's first pixel.
@@ -83,9 +88,11 @@ pub struct Plane {
 }
 
 impl Plane {
+    // Not `mul_add`: on the x86-64 baseline, without FMA, that is a call
+    // into a software fma (measured: a fifth of the render time).
     #[inline(always)]
     pub fn at(&self, ox: f32, oy: f32) -> f32 {
-        self.dy.mul_add(oy, self.dx.mul_add(ox, self.value))
+        self.value + self.dx * ox + self.dy * oy
     }
 }
 
@@ -93,7 +100,8 @@ impl Plane {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Setup {
     pub edges: [Edge; 3],
-    /// Pixel bounds within the tile, inclusive, in frame coordinates.
+    /// Pixel bounds within the tile, inclusive, in frame coordinates; the
+    /// edge functions' origin is (x0, y0).
     pub x0: i64,
     pub x1: i64,
     pub y0: i64,
@@ -107,6 +115,7 @@ pub struct Setup {
 /// Sets a triangle up for the tile whose pixels are
 /// `[tx, tx + tw) x [ty, ty + th)`. `None` if it covers no pixel centre
 /// there, has zero area, or is a back face while culling.
+#[inline(always)]
 pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i64)) -> Option<Setup> {
     let (tx, ty, tw, th) = tile;
     let mut area = area2(&tri.v);
@@ -126,11 +135,23 @@ pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i6
     for (e, (i, j)) in edges.iter_mut().zip([(1, 2), (2, 0), (0, 1)]) {
         let (xi, yi, xj, yj) = (v[i].x as i64, v[i].y as i64, v[j].x as i64, v[j].y as i64);
         let (ex, ey) = (xj - xi, yj - yi);
-        // E(X, Y) = ex (Y - yi) - ey (X - xi), with X = 256 px, Y = 256 py.
+        // E(X, Y) = ex (Y - yi) - ey (X - xi) - bias, at X = 256 px, Y = 256 py:
+        // E = 256 (a px + b py) + c, with a = -ey, b = ex. As a px + b py is
+        // an integer, E >= 0 exactly when a px + b py + floor(c / 256) >= 0.
         let inside_on_edge = ey < 0 || (ey == 0 && ex > 0);
-        e.dx = -ey * SUBPIXEL_ONE;
-        e.dy = ex * SUBPIXEL_ONE;
-        e.c = ey * xi - ex * yi - !inside_on_edge as i64;
+        let c = ey * xi - ex * yi - !inside_on_edge as i64;
+        let (a, b, c) = (-ey, ex, c >> SUBPIXEL_BITS);
+        let origin = a * x0 + b * y0 + c;
+        let (w, h) = (x1 - x0, y1 - y0);
+        let lowest = origin + a.min(0) * w + b.min(0) * h;
+        let highest = origin + a.max(0) * w + b.max(0) * h;
+        if highest < 0 {
+            return None;
+        }
+        if lowest < 0 {
+            let inv_dx = if a != 0 { 1.0 / a as f32 } else { 0.0 };
+            *e = Edge { at_origin: origin as i32, dx: a as i32, dy: b as i32, inv_dx };
+        }
     }
 
     // Planes, in pixel units, from vertex 0.

@@ -2,14 +2,16 @@
 //!
 //! # Visibility first
 //!
-//! A tile keeps a depth buffer and one buffer per attribute. Each triangle's
-//! fragments are depth-tested (GL_LESS, depth clamped to [0, 1] as GL
-//! does); a fragment that passes writes its depth and its
-//! perspective-correct attributes. Only when every triangle is in does the
-//! tile shade, once per covered pixel: with no blending the colour GL
-//! leaves in a pixel is the last passing fragment's, and that fragment's
-//! attributes are what the buffers hold. Overdraw then costs a depth test
-//! and a few stores, not a texture lookup.
+//! A tile keeps a depth buffer, a 1/w buffer and one buffer per attribute.
+//! Each triangle's fragments are depth-tested (GL_LESS, depth clamped to
+//! [0, 1] as GL does); a fragment that passes writes its depth, its 1/w and
+//! its attributes divided by w, all linear in window space. Only when every
+//! triangle is in does the tile shade, once per covered pixel, dividing by
+//! 1/w there (perspective correction) and looking the texture up: with no
+//! blending the colour GL leaves in a pixel is the last passing fragment's,
+//! and that fragment's values are what the buffers hold. Overdraw then
+//! costs a depth test and a few stores, not a division and a texture
+//! lookup.
 //!
 //! A pixel is covered exactly when its depth is below 1 (the clear value),
 //! since only a fragment with depth below 1 can pass.
@@ -23,6 +25,17 @@
 //!   SIMD kernel mode vertex uses per vertex, in one call per tile; the
 //!   kernel needs no unit vectors (its index is invariant to their
 //!   lengths), the diffuse term renormalises the normal.
+//!
+//! # Vector code
+//!
+//! The whole tile stage is one function body ([`tile_body`]), compiled for
+//! the x86-64 baseline and again for AVX2 with FMA. Its row loops run in
+//! groups of [`LANES`] with fixed-length inner loops over `i32`/`f32`
+//! lanes, which the compiler turns into single AVX2 instructions (with
+//! byte-wide masks, bounds checks, or a remainder loop over the exact row
+//! length, it kept them scalar and they were a third of the render time).
+//! The texture lookups use explicit AVX2 gathers
+//! ([`SphereTexture::sample8`]).
 
 use super::setup::{setup, Setup};
 use super::texture::SphereTexture;
@@ -48,81 +61,170 @@ pub struct TileOut {
     pub y0: usize,
     pub width: usize,
     pub height: usize,
-    /// RGB per sample (empty in mode coverage).
-    pub rgb: Vec<u8>,
+    /// Per sample `r | g << 8 | b << 16` (empty in mode coverage).
+    pub rgb: Vec<u32>,
     pub depth: Vec<f32>,
     /// Mode coverage only.
     pub count: Vec<u32>,
 }
 
 const AREA: usize = TILE * TILE;
+/// Lanes per step of the row loops: one AVX2 register of `f32` or `i32`.
+const LANES: usize = 8;
 
+/// A tile's buffers, `TILE x TILE`, each with [`LANES`] of slack at the end
+/// so that a row's last group of lanes never leaves the buffer.
 struct Buffers {
     depth: Vec<f32>,
-    /// Attribute k of pixel p at `attrs[k * AREA + p]`.
+    inv_w: Vec<f32>,
+    /// Attribute k (divided by w) of pixel p at `attrs[k * AREA + p]`.
     attrs: Vec<f32>,
     count: Vec<u32>,
 }
 
+/// -1 (all bits set) where all three edge functions are >= 0, else 0.
+#[inline(always)]
+fn inside(s: &Setup, r: [i32; 3], x: i32) -> i32 {
+    let [e0, e1, e2] = s.edges;
+    // The sign bit of the OR is set when any edge function is negative.
+    !(((r[0] + e0.dx * x) | (r[1] + e1.dx * x) | (r[2] + e2.dx * x)) >> 31)
+}
+
+/// The three edge functions at the start of row `py` of the box.
+#[inline(always)]
+fn row_start(s: &Setup, py: i64) -> [i32; 3] {
+    let dy = (py - s.y0) as i32;
+    s.edges.map(|e| e.at_origin + e.dy * dy)
+}
+
+/// Box-relative pixels `lo..=hi` of a row that hold every covered pixel,
+/// from where the row crosses each edge (in float32, widened by a pixel
+/// either way: the exact test is still done per pixel). `None` if the row
+/// is certainly empty.
+#[inline(always)]
+fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (0.0f32, (n - 1) as f32);
+    for (e, &r) in s.edges.iter().zip(&r) {
+        let cross = -(r as f32) * e.inv_dx;
+        if e.dx > 0 {
+            lo = lo.max(cross - 1.0);
+        } else if e.dx < 0 {
+            hi = hi.min(cross + 1.0);
+        } else if r < 0 {
+            return None;
+        }
+    }
+    // Both are finite here; `as` saturates below 0.
+    (lo <= hi).then(|| (lo as usize, hi as usize))
+}
+
 /// Rasterizes one triangle into the tile buffers.
-#[inline]
+///
+/// Row by row, over the part of the row [`row_bounds`] allows, in groups of
+/// [`LANES`]: the exact edge tests (32-bit, [`super::setup::Edge`]), the
+/// depth test and the stores, branch-free. Lanes outside the box are
+/// masked off.
+#[inline(always)]
 fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
-    let [e0, e1, e2] = s.edges;
+    let n = (s.x1 - s.x0 + 1) as usize;
+    let ox = (s.x0 - tx) as f32;
+    let (zdx, iwdx) = (s.z.dx, s.inv_w.dx);
+    let mut adx = [0.0f32; super::vertex::MAX_ATTRS];
+    for k in 0..stride {
+        adx[k] = s.attrs[k].dx;
+    }
     for py in s.y0..=s.y1 {
-        let (mut c0, mut c1, mut c2) = (e0.at(s.x0, py), e1.at(s.x0, py), e2.at(s.x0, py));
+        let r = row_start(s, py);
+        let Some((lo, hi)) = row_bounds(s, r, n) else { continue };
+        let groups = (hi - lo) / LANES + 1;
         let oy = (py - ty) as f32;
-        let row = (py - ty) as usize * TILE;
-        let mut seen = false;
-        for px in s.x0..=s.x1 {
-            if (c0 | c1 | c2) >= 0 {
-                seen = true;
-                let ox = (px - tx) as f32;
-                let p = row + (px - tx) as usize;
-                let z = s.z.at(ox, oy).clamp(0.0, 1.0);
-                if z < b.depth[p] {
-                    b.depth[p] = z;
-                    let w = 1.0 / s.inv_w.at(ox, oy);
-                    for k in 0..stride {
-                        b.attrs[k * AREA + p] = s.attrs[k].at(ox, oy) * w;
-                    }
+        // Everything at the row's first lane, box pixel `lo`.
+        let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize + lo;
+        let x0 = ox + lo as f32;
+        let z0 = s.z.at(x0, oy);
+        let iw0 = s.inv_w.at(x0, oy);
+        let mut a0 = [0.0f32; super::vertex::MAX_ATTRS];
+        for k in 0..stride {
+            a0[k] = s.attrs[k].at(x0, oy);
+        }
+        for g in 0..groups {
+            let p = p0 + g * LANES;
+            let mut pass = [0i32; LANES];
+            {
+                let depth: &mut [f32; LANES] = (&mut b.depth[p..p + LANES]).try_into().unwrap();
+                let iw: &mut [f32; LANES] = (&mut b.inv_w[p..p + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    let i = lo + g * LANES + l;
+                    let f = (g * LANES + l) as f32;
+                    let z = (z0 + zdx * f).max(0.0).min(1.0);
+                    let ok = inside(s, r, i as i32) & -((i < n) as i32) & -((z < depth[l]) as i32);
+                    pass[l] = ok;
+                    depth[l] = if ok != 0 { z } else { depth[l] };
+                    iw[l] = if ok != 0 { iw0 + iwdx * f } else { iw[l] };
                 }
-            } else if seen {
-                // Convex: once past the right side, the row is done.
-                break;
             }
-            c0 += e0.dx;
-            c1 += e1.dx;
-            c2 += e2.dx;
+            if pass == [0; LANES] {
+                continue;
+            }
+            for k in 0..stride {
+                let q = k * AREA + p;
+                let out: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    let v = a0[k] + adx[k] * (g * LANES + l) as f32;
+                    out[l] = if pass[l] != 0 { v } else { out[l] };
+                }
+            }
         }
     }
 }
 
-/// Counts coverage (mode coverage): no depth test.
-#[inline]
+/// Counts coverage (mode coverage): no depth test, the same edge tests,
+/// over the whole box (so the fill-rule tests also check `row_bounds`
+/// against it: see the tests' comparison of both).
+#[inline(always)]
 fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
-    let [e0, e1, e2] = s.edges;
+    let n = (s.x1 - s.x0 + 1) as usize;
     for py in s.y0..=s.y1 {
-        let (mut c0, mut c1, mut c2) = (e0.at(s.x0, py), e1.at(s.x0, py), e2.at(s.x0, py));
-        let row = (py - ty) as usize * TILE;
-        for px in s.x0..=s.x1 {
-            if (c0 | c1 | c2) >= 0 {
-                b.count[row + (px - tx) as usize] += 1;
-            }
-            c0 += e0.dx;
-            c1 += e1.dx;
-            c2 += e2.dx;
+        let r = row_start(s, py);
+        let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize;
+        let bounds = row_bounds(s, r, n);
+        for i in 0..n {
+            let hit = inside(s, r, i as i32) != 0;
+            // A covered pixel outside the bounds would be lost by `raster`.
+            debug_assert!(!hit || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi));
+            b.count[p0 + i] += hit as u32;
         }
     }
 }
 
-/// Renders tile `t`.
+/// Renders tile `t`, on the widest instruction set the CPU has (see the
+/// module notes).
 pub fn tile(job: &Job, t: usize) -> TileOut {
+    #[cfg(target_arch = "x86_64")]
+    if Isa::active() >= Isa::Avx2 {
+        // SAFETY: `Isa::active` only returns instruction sets the CPU
+        // supports, and every set from AVX2 on includes AVX2 and FMA.
+        return unsafe { tile_avx2(job, t) };
+    }
+    tile_body(job, t, false)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tile_avx2(job: &Job, t: usize) -> TileOut {
+    tile_body(job, t, true)
+}
+
+/// `avx2`: the CPU has AVX2 and FMA (the caller checked).
+#[inline(always)]
+fn tile_body(job: &Job, t: usize, avx2: bool) -> TileOut {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = job.verts.stride;
     let mut b = Buffers {
-        depth: vec![1.0; AREA],
-        attrs: vec![0.0; stride * AREA],
+        depth: vec![1.0; AREA + LANES],
+        inv_w: vec![1.0; AREA + LANES],
+        attrs: vec![0.0; stride * AREA + LANES],
         count: if o.mode == Mode::Coverage { vec![0; AREA] } else { Vec::new() },
     };
     let (tx, ty) = (x0 as i64, y0 as i64);
@@ -144,7 +246,7 @@ pub fn tile(job: &Job, t: usize) -> TileOut {
         out.count = compact(&b.count, tw, th);
         return out;
     }
-    out.rgb = shade(job, &b, tw, th);
+    out.rgb = shade(job, &mut b, tw, th, avx2);
     out.depth = compact(&b.depth, tw, th);
     out
 }
@@ -158,69 +260,165 @@ fn compact<T: Copy>(buf: &[T], tw: usize, th: usize) -> Vec<T> {
     v
 }
 
-fn shade(job: &Job, b: &Buffers, tw: usize, th: usize) -> Vec<u8> {
+/// `r | g << 8 | b << 16`.
+#[inline(always)]
+fn pack(c: [u8; 3]) -> u32 {
+    c[0] as u32 | (c[1] as u32) << 8 | (c[2] as u32) << 16
+}
+
+#[inline(always)]
+fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u32> {
     let o = job.options;
     let tex = job.texture.expect("a texture in the shading modes");
-    let bg = o.background;
-    let mut rgb: Vec<u8> = bg.iter().copied().cycle().take(3 * tw * th).collect();
-    // The covered pixels, in tile-buffer indices, and where they go.
-    let mut covered: Vec<(usize, usize)> = Vec::with_capacity(tw * th);
-    for y in 0..th {
-        for x in 0..tw {
-            if b.depth[y * TILE + x] < 1.0 {
-                covered.push((y * TILE + x, y * tw + x));
-            }
-        }
-    }
-    if covered.is_empty() {
+    let background = pack(o.background);
+    let mut rgb = vec![background; tw * th];
+    if !b.depth[..AREA].iter().any(|&z| z < 1.0) {
         return rgb;
     }
-    let n = covered.len();
-    let mut st = vec![0.0f32; 2 * n];
-    let mut diffuse_of = vec![1.0f32; n];
     let light = o.material.as_ref().map(unit_light);
-    match o.mode {
-        Mode::Vertex => {
-            for (k, &(p, _)) in covered.iter().enumerate() {
-                st[2 * k] = b.attrs[p];
-                st[2 * k + 1] = b.attrs[AREA + p];
-                if o.material.is_some() {
-                    diffuse_of[k] = b.attrs[2 * AREA + p];
-                }
+    // Perspective division: (s, t) and the diffuse term of every pixel, in
+    // tile order, into attribute buffers 0, 1 and 2.
+    if o.mode == Mode::Pixel {
+        let covered: Vec<usize> = (0..AREA).filter(|&p| b.depth[p] < 1.0).collect();
+        let n = covered.len();
+        let mut pos = vec![0.0f32; 3 * n];
+        let mut nrm = vec![0.0f32; 3 * n];
+        for (k, &p) in covered.iter().enumerate() {
+            let w = 1.0 / b.inv_w[p];
+            for c in 0..3 {
+                pos[3 * k + c] = b.attrs[c * AREA + p] * w;
+                nrm[3 * k + c] = b.attrs[(3 + c) * AREA + p] * w;
             }
         }
-        _ => {
-            let mut pos = vec![0.0f32; 3 * n];
-            let mut nrm = vec![0.0f32; 3 * n];
-            for (k, &(p, _)) in covered.iter().enumerate() {
-                for c in 0..3 {
-                    pos[3 * k + c] = b.attrs[c * AREA + p];
-                    nrm[3 * k + c] = b.attrs[(3 + c) * AREA + p];
-                }
-            }
-            let g = Texgen::eye_space(Precision::Exact);
-            texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
+        let mut st = vec![0.0f32; 2 * n];
+        let g = Texgen::eye_space(Precision::Exact);
+        texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
+        for (k, &p) in covered.iter().enumerate() {
+            b.attrs[p] = st[2 * k];
+            b.attrs[AREA + p] = st[2 * k + 1];
             if let (Some(m), Some(l)) = (&o.material, light) {
-                for k in 0..n {
-                    let v = [nrm[3 * k] as f64, nrm[3 * k + 1] as f64, nrm[3 * k + 2] as f64];
-                    let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                    let unit = if len > 0.0 { v.map(|x| x / len) } else { v };
-                    diffuse_of[k] = diffuse(m, l, unit);
+                let v = [nrm[3 * k] as f64, nrm[3 * k + 1] as f64, nrm[3 * k + 2] as f64];
+                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let unit = if len > 0.0 { v.map(|x| x / len) } else { v };
+                b.attrs[2 * AREA + p] = diffuse(m, l, unit);
+            }
+        }
+    } else {
+        let used = 2 + o.material.is_some() as usize;
+        for (g, iw) in b.inv_w[..AREA].chunks_exact(LANES).enumerate() {
+            let mut w = [0.0f32; LANES];
+            for l in 0..LANES {
+                // Uncovered pixels hold 1/w = 1 (never 0) and are not used.
+                w[l] = 1.0 / iw[l];
+            }
+            for k in 0..used {
+                let q = k * AREA + g * LANES;
+                let a: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    a[l] *= w[l];
                 }
             }
         }
     }
-    for (k, &(_, q)) in covered.iter().enumerate() {
-        let mut c = tex.sample(st[2 * k], st[2 * k + 1]);
-        if let Some(m) = &o.material {
-            let (r, d) = (m.reflectivity, diffuse_of[k]);
-            for ch in 0..3 {
-                c[ch] = r * c[ch] + (1.0 - r) * 255.0 * m.color[ch] * d;
-            }
+    let s = &b.attrs[..AREA];
+    let t = &b.attrs[AREA..2 * AREA];
+    let d = o.material.is_some().then(|| &b.attrs[2 * AREA..3 * AREA]);
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        for y in 0..th {
+            // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
+            unsafe { shade_row_avx2(tex, o, &b.depth, s, t, d, y, tw, &mut rgb[y * tw..(y + 1) * tw]) };
         }
-        for ch in 0..3 {
-            rgb[3 * q + ch] = (c[ch] + 0.5).clamp(0.0, 255.0) as u8;
+        return rgb;
+    }
+    let _ = avx2;
+    for y in 0..th {
+        for x in 0..tw {
+            let p = y * TILE + x;
+            if b.depth[p] < 1.0 {
+                let c = mix(o, tex.sample(s[p], t[p]), d.map_or(1.0, |d| d[p]));
+                rgb[y * tw + x] = pack(c.map(to_u8));
+            }
         }
     }
     rgb
+}
+
+/// The material's mix of a reflection colour `c` (0..=255) with the
+/// diffuse term `d`.
+#[inline(always)]
+fn mix(o: &Options, mut c: [f32; 3], d: f32) -> [f32; 3] {
+    if let Some(m) = &o.material {
+        let r = m.reflectivity;
+        for ch in 0..3 {
+            c[ch] = r * c[ch] + (1.0 - r) * 255.0 * m.color[ch] * d;
+        }
+    }
+    c
+}
+
+/// One tile row, eight pixels at a time, into `out` (the row's `tw` pixels).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn shade_row_avx2(
+    tex: &SphereTexture,
+    o: &Options,
+    depth: &[f32],
+    s: &[f32],
+    t: &[f32],
+    d: Option<&[f32]>,
+    y: usize,
+    tw: usize,
+    out: &mut [u32],
+) {
+    use core::arch::x86_64::*;
+    let row = y * TILE;
+    let one = _mm256_set1_ps(1.0);
+    let (zero, top) = (_mm256_setzero_ps(), _mm256_set1_ps(255.0));
+    let half = _mm256_set1_ps(0.5);
+    let background = _mm256_set1_epi32(pack(o.background) as i32);
+    let material = o.material.map(|m| {
+        let r = m.reflectivity;
+        let base = m.color.map(|c| _mm256_set1_ps((1.0 - r) * 255.0 * c));
+        (_mm256_set1_ps(r), base)
+    });
+    let mut x = 0;
+    while x < tw {
+        let p = row + x;
+        // Rows are TILE floats long, so 8 lanes from p stay in the buffers.
+        let z = _mm256_loadu_ps(depth[p..p + 8].as_ptr());
+        let covered = _mm256_cmp_ps(z, one, _CMP_LT_OQ);
+        let lanes = (tw - x).min(8);
+        if _mm256_movemask_ps(covered) as u32 & ((1u32 << lanes) - 1) != 0 {
+            let mut c = tex.sample8(_mm256_loadu_ps(s[p..p + 8].as_ptr()), _mm256_loadu_ps(t[p..p + 8].as_ptr()));
+            if let (Some((r, base)), Some(d)) = (material, d) {
+                let dv = _mm256_loadu_ps(d[p..p + 8].as_ptr());
+                for k in 0..3 {
+                    c[k] = _mm256_fmadd_ps(r, c[k], _mm256_mul_ps(base[k], dv));
+                }
+            }
+            // Round as `to_u8` does: clamp, add 1/2, truncate.
+            let byte = |v: __m256| _mm256_cvttps_epi32(_mm256_add_ps(_mm256_min_ps(_mm256_max_ps(v, zero), top), half));
+            let packed = _mm256_or_si256(
+                byte(c[0]),
+                _mm256_or_si256(_mm256_slli_epi32::<8>(byte(c[1])), _mm256_slli_epi32::<16>(byte(c[2]))),
+            );
+            let px = _mm256_blendv_epi8(background, packed, _mm256_castps_si256(covered));
+            let mut lane = [0u32; 8];
+            _mm256_storeu_si256(lane.as_mut_ptr() as *mut __m256i, px);
+            out[x..x + lanes].copy_from_slice(&lane[..lanes]);
+        }
+        x += 8;
+    }
+}
+
+/// Rounds a colour channel in 0..=255 to a byte (NaN gives 0).
+#[inline(always)]
+fn to_u8(x: f32) -> u8 {
+    let x = x.max(0.0).min(255.0) + 0.5;
+    // SAFETY: `max` and `min` return a number (never NaN) in [0, 255], so
+    // x is in [0.5, 255.5] and truncates into 0..=255. The saturating `as`
+    // conversion measured 7% of a render.
+    unsafe { x.to_int_unchecked::<i32>() as u8 }
 }

@@ -39,6 +39,10 @@
 
 use super::{EnvMap, Filter, RenderError, Texels};
 
+/// Most texels a map may have: texel indices stay within `i32` (the AVX2
+/// gathers), and a map this size is already 1 GiB.
+pub const MAX_TEXELS: usize = 1 << 28;
+
 pub struct SphereTexture {
     width: usize,
     height: usize,
@@ -46,6 +50,53 @@ pub struct SphereTexture {
     filter: Filter,
     /// Half a texel, in the units of (s - 1/2, t - 1/2) squared-radius tests.
     inner_radius: f32,
+}
+
+/// `floor(x)` as an integer, saturating (NaN gives 0). Not `f32::floor`,
+/// which the x86-64 baseline (no SSE4.1) compiles to a libm call.
+#[inline(always)]
+fn floor(x: f32) -> i32 {
+    let i = x as i32;
+    i - ((i as f32) > x) as i32
+}
+
+/// `sum_k weights[k] * quad[k]`, all four channels.
+///
+/// With SSE2 (always there on x86-64) one texel is one register: the
+/// scalar version of this took a fifth of a render.
+#[inline(always)]
+fn blend(quad: &[[u8; 4]; 4], weights: [f32; 4]) -> [f32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::*;
+        let word = |q: &[u8; 4]| i32::from_le_bytes(*q);
+        // SAFETY: SSE2 is part of the x86-64 baseline; the store writes the
+        // four floats of `out`.
+        unsafe {
+            let z = _mm_setzero_si128();
+            let q = _mm_set_epi32(word(&quad[3]), word(&quad[2]), word(&quad[1]), word(&quad[0]));
+            let (lo, hi) = (_mm_unpacklo_epi8(q, z), _mm_unpackhi_epi8(q, z));
+            let t0 = _mm_cvtepi32_ps(_mm_unpacklo_epi16(lo, z));
+            let t1 = _mm_cvtepi32_ps(_mm_unpackhi_epi16(lo, z));
+            let t2 = _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, z));
+            let t3 = _mm_cvtepi32_ps(_mm_unpackhi_epi16(hi, z));
+            let a = _mm_add_ps(_mm_mul_ps(t0, _mm_set1_ps(weights[0])), _mm_mul_ps(t1, _mm_set1_ps(weights[1])));
+            let b = _mm_add_ps(_mm_mul_ps(t2, _mm_set1_ps(weights[2])), _mm_mul_ps(t3, _mm_set1_ps(weights[3])));
+            let mut out = [0.0f32; 4];
+            _mm_storeu_ps(out.as_mut_ptr(), _mm_add_ps(a, b));
+            out
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let mut acc = [0.0f32; 4];
+        for (q, wk) in quad.iter().zip(weights) {
+            for c in 0..4 {
+                acc[c] += wk * q[c] as f32;
+            }
+        }
+        acc
+    }
 }
 
 impl SphereTexture {
@@ -57,6 +108,9 @@ impl SphereTexture {
         }
         if ch != 3 && ch != 4 {
             return Err(RenderError::Texture(format!("envmap must have 3 or 4 channels, got {ch}")));
+        }
+        if w.checked_mul(h).is_none_or(|n| n > MAX_TEXELS) {
+            return Err(RenderError::Texture(format!("envmap of {h}x{w} texels is too large (at most {MAX_TEXELS})")));
         }
         let n = w.checked_mul(h).and_then(|x| x.checked_mul(ch));
         let got = match env.texels {
@@ -86,7 +140,7 @@ impl SphereTexture {
                 let at = src_row + i * ch;
                 let rgb: [u8; 3] = match env.texels {
                     Texels::U8(t) => [t[at], t[at + 1], t[at + 2]],
-                    Texels::F32(t) => core::array::from_fn(|c| (t[at + c].clamp(0.0, 1.0) * 255.0).round() as u8),
+                    Texels::F32(t) => core::array::from_fn(|c| (t[at + c].clamp(0.0, 1.0) * 255.0 + 0.5) as u8),
                 };
                 texels[j * w + i] = [rgb[0], rgb[1], rgb[2], 255];
             }
@@ -95,15 +149,18 @@ impl SphereTexture {
         Ok(SphereTexture { width: w, height: h, texels, filter, inner_radius: 0.5 - half_texel })
     }
 
+    /// Texel (i, j), clamped to the image (GL_CLAMP_TO_EDGE).
     #[inline(always)]
     fn texel(&self, i: i32, j: i32) -> [u8; 4] {
         let i = i.clamp(0, self.width as i32 - 1) as usize;
         let j = j.clamp(0, self.height as i32 - 1) as usize;
-        self.texels[j * self.width + i]
+        // In bounds by the clamps; `get` keeps it panic-free without a check
+        // the optimiser could not remove.
+        self.texels.get(j * self.width + i).copied().unwrap_or_default()
     }
 
     /// The colour at (s, t), each channel in 0..=255 (not rounded).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, s: f32, t: f32) -> [f32; 3] {
         // NaN becomes the centre; points beyond the disk move onto it.
         let (mut s, mut t) = (if s.is_nan() { 0.5 } else { s }, if t.is_nan() { 0.5 } else { t });
@@ -114,40 +171,30 @@ impl SphereTexture {
             s = 0.5 + ds * k;
             t = 0.5 + dt * k;
         }
-        let u = s * self.width as f32 - 0.5;
-        let v = t * self.height as f32 - 0.5;
-        let (fi, fj) = (u.floor(), v.floor());
-        let (i, j) = (fi as i32, fj as i32);
-        let (fu, fv) = (u - fi, v - fj);
+        let (w, h) = (self.width as f32, self.height as f32);
+        if self.filter == Filter::Nearest {
+            let q = self.texel(floor(s * w), floor(t * h));
+            if q[3] != 0 {
+                return [q[0] as f32, q[1] as f32, q[2] as f32];
+            }
+        }
+        let u = s * w - 0.5;
+        let v = t * h - 0.5;
+        let (i, j) = (floor(u), floor(v));
+        let (fu, fv) = (u - i as f32, v - j as f32);
         let quad = [self.texel(i, j), self.texel(i + 1, j), self.texel(i, j + 1), self.texel(i + 1, j + 1)];
-        match self.filter {
-            Filter::Bilinear => {
-                let w = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
-                let mut acc = [0.0f32; 4];
-                for (q, wk) in quad.iter().zip(w) {
-                    for c in 0..4 {
-                        acc[c] = wk.mul_add(q[c] as f32, acc[c]);
-                    }
-                }
-                if acc[3] >= 254.999 {
-                    [acc[0], acc[1], acc[2]]
-                } else if acc[3] > 0.0 {
-                    let k = 255.0 / acc[3];
-                    [acc[0] * k, acc[1] * k, acc[2] * k]
-                } else {
-                    self.nearest_inside(&quad, fu, fv)
-                }
-            }
-            Filter::Nearest => {
-                // floor(s * width) is the footprint's corner past the half.
-                let k = (fu >= 0.5) as usize + 2 * (fv >= 0.5) as usize;
-                let q = quad[k];
-                if q[3] != 0 {
-                    [q[0] as f32, q[1] as f32, q[2] as f32]
-                } else {
-                    self.nearest_inside(&quad, fu, fv)
-                }
-            }
+        if self.filter == Filter::Nearest {
+            return self.nearest_inside(&quad, fu, fv);
+        }
+        let weights = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
+        let acc = blend(&quad, weights);
+        if acc[3] >= 254.999 {
+            [acc[0], acc[1], acc[2]]
+        } else if acc[3] > 0.0 {
+            let k = 255.0 / acc[3];
+            [acc[0] * k, acc[1] * k, acc[2] * k]
+        } else {
+            self.nearest_inside(&quad, fu, fv)
         }
     }
 
@@ -167,5 +214,114 @@ impl SphereTexture {
             None => self.texel(self.width as i32 / 2, self.height as i32 / 2),
         };
         [q[0] as f32, q[1] as f32, q[2] as f32]
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Filter, SphereTexture};
+    use core::arch::x86_64::*;
+
+    impl SphereTexture {
+        /// [`SphereTexture::sample`] of eight points: the r, g and b vectors.
+        ///
+        /// The same arithmetic lane by lane (the same clamps, weights and
+        /// renormalisation); a lane that needs the rare paths (the footprint
+        /// wholly outside the disk, or a nearest texel outside it) is
+        /// recomputed by `sample`.
+        #[target_feature(enable = "avx2,fma")]
+        pub unsafe fn sample8(&self, s: __m256, t: __m256) -> [__m256; 3] {
+            let half = _mm256_set1_ps(0.5);
+            // NaN becomes the centre.
+            let mut s = _mm256_blendv_ps(half, s, _mm256_cmp_ps(s, s, _CMP_ORD_Q));
+            let mut t = _mm256_blendv_ps(half, t, _mm256_cmp_ps(t, t, _CMP_ORD_Q));
+            let (ds, dt) = (_mm256_sub_ps(s, half), _mm256_sub_ps(t, half));
+            let r2 = _mm256_add_ps(_mm256_mul_ps(ds, ds), _mm256_mul_ps(dt, dt));
+            let beyond = _mm256_cmp_ps(r2, _mm256_set1_ps(0.25), _CMP_GT_OQ);
+            if _mm256_movemask_ps(beyond) != 0 {
+                let k = _mm256_div_ps(_mm256_set1_ps(self.inner_radius), _mm256_sqrt_ps(r2));
+                s = _mm256_blendv_ps(s, _mm256_add_ps(half, _mm256_mul_ps(ds, k)), beyond);
+                t = _mm256_blendv_ps(t, _mm256_add_ps(half, _mm256_mul_ps(dt, k)), beyond);
+            }
+            let (w, h) = (_mm256_set1_ps(self.width as f32), _mm256_set1_ps(self.height as f32));
+            let max_i = _mm256_set1_epi32(self.width as i32 - 1);
+            let max_j = _mm256_set1_epi32(self.height as i32 - 1);
+            let zero = _mm256_setzero_si256();
+            let clamp = |v: __m256i, hi: __m256i| _mm256_min_epi32(_mm256_max_epi32(v, zero), hi);
+            let row = _mm256_set1_epi32(self.width as i32);
+            let base = self.texels.as_ptr() as *const i32;
+            let byte = _mm256_set1_epi32(0xff);
+            let channel = |q: __m256i, shift: i32| {
+                _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srlv_epi32(q, _mm256_set1_epi32(shift)), byte))
+            };
+            let mut out = [_mm256_setzero_ps(); 3];
+            let mut slow: u32 = 0;
+            if self.filter == Filter::Nearest {
+                let i = clamp(_mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(s, w))), max_i);
+                let j = clamp(_mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(t, h))), max_j);
+                // In bounds: 0 <= j * width + i < width * height (the clamps).
+                let q = _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(_mm256_mullo_epi32(j, row), i));
+                for (c, o) in out.iter_mut().enumerate() {
+                    *o = channel(q, 8 * c as i32);
+                }
+                let alpha = _mm256_srli_epi32::<24>(q);
+                slow = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(alpha, zero))) as u32;
+            } else {
+                let u = _mm256_sub_ps(_mm256_mul_ps(s, w), half);
+                let v = _mm256_sub_ps(_mm256_mul_ps(t, h), half);
+                let (fi, fj) = (_mm256_floor_ps(u), _mm256_floor_ps(v));
+                let (fu, fv) = (_mm256_sub_ps(u, fi), _mm256_sub_ps(v, fj));
+                let (i, j) = (_mm256_cvttps_epi32(fi), _mm256_cvttps_epi32(fj));
+                let one_i = _mm256_set1_epi32(1);
+                let (i0, i1) = (clamp(i, max_i), clamp(_mm256_add_epi32(i, one_i), max_i));
+                let (j0, j1) = (_mm256_mullo_epi32(clamp(j, max_j), row), _mm256_mullo_epi32(clamp(_mm256_add_epi32(j, one_i), max_j), row));
+                let one = _mm256_set1_ps(1.0);
+                let (gu, gv) = (_mm256_sub_ps(one, fu), _mm256_sub_ps(one, fv));
+                let corners = [
+                    (_mm256_add_epi32(j0, i0), _mm256_mul_ps(gu, gv)),
+                    (_mm256_add_epi32(j0, i1), _mm256_mul_ps(fu, gv)),
+                    (_mm256_add_epi32(j1, i0), _mm256_mul_ps(gu, fv)),
+                    (_mm256_add_epi32(j1, i1), _mm256_mul_ps(fu, fv)),
+                ];
+                let mut alpha = _mm256_setzero_ps();
+                for (idx, wk) in corners {
+                    // In bounds by the clamps, as above.
+                    let q = _mm256_i32gather_epi32::<4>(base, idx);
+                    for (c, o) in out.iter_mut().enumerate() {
+                        *o = _mm256_fmadd_ps(wk, channel(q, 8 * c as i32), *o);
+                    }
+                    alpha = _mm256_fmadd_ps(wk, _mm256_cvtepi32_ps(_mm256_srli_epi32::<24>(q)), alpha);
+                }
+                let partial = _mm256_cmp_ps(alpha, _mm256_set1_ps(254.999), _CMP_LT_OQ);
+                if _mm256_movemask_ps(partial) != 0 {
+                    let k = _mm256_div_ps(_mm256_set1_ps(255.0), alpha);
+                    for o in out.iter_mut() {
+                        *o = _mm256_blendv_ps(*o, _mm256_mul_ps(*o, k), partial);
+                    }
+                    let empty = _mm256_cmp_ps(alpha, _mm256_setzero_ps(), _CMP_LE_OQ);
+                    slow = _mm256_movemask_ps(empty) as u32;
+                }
+            }
+            if slow != 0 {
+                let mut lanes = [[0.0f32; 8]; 5];
+                _mm256_storeu_ps(lanes[0].as_mut_ptr(), s);
+                _mm256_storeu_ps(lanes[1].as_mut_ptr(), t);
+                for c in 0..3 {
+                    _mm256_storeu_ps(lanes[2 + c].as_mut_ptr(), out[c]);
+                }
+                while slow != 0 {
+                    let k = slow.trailing_zeros() as usize;
+                    slow &= slow - 1;
+                    let c = self.sample(lanes[0][k], lanes[1][k]);
+                    for ch in 0..3 {
+                        lanes[2 + ch][k] = c[ch];
+                    }
+                }
+                for c in 0..3 {
+                    out[c] = _mm256_loadu_ps(lanes[2 + c].as_ptr());
+                }
+            }
+            out
+        }
     }
 }
