@@ -72,6 +72,9 @@ const AREA: usize = TILE * TILE;
 /// Lanes per step of the row loops: one AVX2 register of `f32` or `i32`.
 const LANES: usize = 8;
 
+const LANE_I32: [i32; LANES] = [0, 1, 2, 3, 4, 5, 6, 7];
+const LANE_F32: [f32; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+
 /// A tile's buffers, `TILE x TILE`, each with [`LANES`] of slack at the end
 /// so that a row's last group of lanes never leaves the buffer.
 struct Buffers {
@@ -149,28 +152,36 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
         }
         for g in 0..groups {
             let p = p0 + g * LANES;
+            // Lane l is box pixel lo + g * LANES + l; offsets as lane
+            // constants, not per-lane conversions (those were 8% of a render).
+            let (first, offset) = ((lo + g * LANES) as i32, (g * LANES) as f32);
+            let left = n as i32 - first;
             let mut pass = [0i32; LANES];
+            let mut any = 0;
             {
                 let depth: &mut [f32; LANES] = (&mut b.depth[p..p + LANES]).try_into().unwrap();
                 let iw: &mut [f32; LANES] = (&mut b.inv_w[p..p + LANES]).try_into().unwrap();
                 for l in 0..LANES {
-                    let i = lo + g * LANES + l;
-                    let f = (g * LANES + l) as f32;
+                    let f = offset + LANE_F32[l];
                     let z = (z0 + zdx * f).max(0.0).min(1.0);
-                    let ok = inside(s, r, i as i32) & -((i < n) as i32) & -((z < depth[l]) as i32);
+                    let in_box = -((LANE_I32[l] < left) as i32);
+                    let ok = inside(s, r, first + LANE_I32[l]) & in_box & -((z < depth[l]) as i32);
                     pass[l] = ok;
+                    any |= ok;
                     depth[l] = if ok != 0 { z } else { depth[l] };
                     iw[l] = if ok != 0 { iw0 + iwdx * f } else { iw[l] };
                 }
             }
-            if pass == [0; LANES] {
+            // (Not `pass == [0; LANES]`, which compiled to eight compares.)
+            if any == 0 {
                 continue;
             }
             for k in 0..stride {
                 let q = k * AREA + p;
                 let out: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
+                let ak = a0[k] + adx[k] * offset;
                 for l in 0..LANES {
-                    let v = a0[k] + adx[k] * (g * LANES + l) as f32;
+                    let v = ak + adx[k] * LANE_F32[l];
                     out[l] = if pass[l] != 0 { v } else { out[l] };
                 }
             }
@@ -279,25 +290,31 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
     // Perspective division: (s, t) and the diffuse term of every pixel, in
     // tile order, into attribute buffers 0, 1 and 2.
     if o.mode == Mode::Pixel {
-        let covered: Vec<usize> = (0..AREA).filter(|&p| b.depth[p] < 1.0).collect();
-        let n = covered.len();
-        let mut pos = vec![0.0f32; 3 * n];
-        let mut nrm = vec![0.0f32; 3 * n];
-        for (k, &p) in covered.iter().enumerate() {
+        // Every pixel of the tile in one kernel call, in tile order (no
+        // list of covered pixels to gather and scatter: that took longer
+        // than the kernel). Uncovered pixels get a benign vertex the
+        // kernel's vector path handles.
+        let mut pos = vec![0.0f32; 3 * AREA];
+        let mut nrm = vec![0.0f32; 3 * AREA];
+        for p in 0..AREA {
+            let covered = b.depth[p] < 1.0;
             let w = 1.0 / b.inv_w[p];
             for c in 0..3 {
-                pos[3 * k + c] = b.attrs[c * AREA + p] * w;
-                nrm[3 * k + c] = b.attrs[(3 + c) * AREA + p] * w;
+                let (pc, nc) = (b.attrs[c * AREA + p] * w, b.attrs[(3 + c) * AREA + p] * w);
+                pos[3 * p + c] = if covered { pc } else { [0.0, 0.0, -1.0][c] };
+                nrm[3 * p + c] = if covered { nc } else { [0.0, 0.0, 1.0][c] };
             }
         }
-        let mut st = vec![0.0f32; 2 * n];
+        let mut st = vec![0.0f32; 2 * AREA];
         let g = Texgen::eye_space(Precision::Exact);
         texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
-        for (k, &p) in covered.iter().enumerate() {
-            b.attrs[p] = st[2 * k];
-            b.attrs[AREA + p] = st[2 * k + 1];
-            if let (Some(m), Some(l)) = (&o.material, light) {
-                let v = [nrm[3 * k] as f64, nrm[3 * k + 1] as f64, nrm[3 * k + 2] as f64];
+        for p in 0..AREA {
+            b.attrs[p] = st[2 * p];
+            b.attrs[AREA + p] = st[2 * p + 1];
+        }
+        if let (Some(m), Some(l)) = (&o.material, light) {
+            for p in (0..AREA).filter(|&p| b.depth[p] < 1.0) {
+                let v = [nrm[3 * p] as f64, nrm[3 * p + 1] as f64, nrm[3 * p + 2] as f64];
                 let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 let unit = if len > 0.0 { v.map(|x| x / len) } else { v };
                 b.attrs[2 * AREA + p] = diffuse(m, l, unit);
