@@ -66,14 +66,18 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
 
 
 def _grid_triangles(rows: int, cols: int, wrap_cols: bool) -> np.ndarray:
-    """Two triangles per cell of a (rows + 1) x (cols [+ 1]) vertex grid, counter-clockwise."""
+    """Two triangles per cell of a (rows + 1) x (cols [+ 1]) vertex grid.
+
+    Counter-clockwise seen from the side where increasing rows run down and
+    increasing columns run right (outside, for the sphere and the grid).
+    """
     stride = cols if wrap_cols else cols + 1
     r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
     a = r * stride + c
     b = r * stride + (c + 1) % stride if wrap_cols else a + 1
     d = a + stride
     e = b + stride
-    t = np.stack([np.stack([a, b, e], -1), np.stack([a, e, d], -1)], axis=2)
+    t = np.stack([np.stack([a, e, b], -1), np.stack([a, d, e], -1)], axis=2)
     return t.reshape(-1, 3).astype(np.int64)
 
 
@@ -138,7 +142,7 @@ def grid(rows: int, cols: int, extent: float, y: float = 0.0):
     zz, xx = np.meshgrid(z, x, indexing="ij")
     p = np.stack([xx, np.full_like(xx, y), zz], -1).reshape(-1, 3)
     n = np.tile([0.0, 1.0, 0.0], (p.shape[0], 1))
-    tri = _grid_triangles(rows, cols, wrap_cols=False)[:, ::-1].copy()
+    tri = _grid_triangles(rows, cols, wrap_cols=False)
     return p.astype(np.float32), n.astype(np.float32), tri
 
 

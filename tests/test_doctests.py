@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["spheremap.texgen", "spheremap.vectors", "spheremap.transforms", "spheremap.threads"]
+MODULES = ["spheremap.texgen", "spheremap.vectors", "spheremap.transforms", "spheremap.threads", "spheremap.render"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -13,6 +13,7 @@ __all__ = [
     "render",
     "render_coverage",
     "rsqrt_into",
+    "sample_envmap",
     "set_num_threads",
     "sphere_directions_into",
     "sphere_texcoords",
@@ -68,3 +69,4 @@ def render_coverage(
     cull: bool = False,
     supersample: int = 1,
 ) -> np.ndarray: ...
+def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...

@@ -567,6 +567,37 @@ fn render_coverage<'py>(
     Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())
 }
 
+/// The sphere map's colour (0..=255, unrounded) at each (s, t) of an (N, 2)
+/// float32 array, as the renderer samples it: (N, 3) float32.
+#[pyfunction]
+fn sample_envmap<'py>(
+    py: Python<'py>,
+    envmap: &Bound<'py, PyAny>,
+    st: &Bound<'py, PyAny>,
+    filter: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let filter = Filter::from_name(filter).ok_or_else(|| {
+        PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}"))
+    })?;
+    let tex = texture_array(envmap)?;
+    let st = f32_array("st", st)?;
+    let stv = view("st", &st)?;
+    check_len("st", stv.len() % 2, 0)?;
+    let texture = match &tex {
+        Texture::U8(a) => {
+            let (w, h, c) = texture_shape(a.shape())?;
+            raster::texture::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::U8(view("envmap", a)?) }, filter)
+        }
+        Texture::F32(a) => {
+            let (w, h, c) = texture_shape(a.shape())?;
+            raster::texture::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::F32(view("envmap", a)?) }, filter)
+        }
+    }
+    .map_err(render_error)?;
+    let out: Vec<f32> = stv.chunks_exact(2).flat_map(|p| texture.sample(p[0], p[1])).collect();
+    Ok(PyArray1::from_vec(py, out).reshape([stv.len() / 2, 3])?.into_any())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(isa, m)?)?;
@@ -583,5 +614,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sphere_directions_into, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(render_coverage, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_envmap, m)?)?;
     Ok(())
 }

@@ -1,0 +1,187 @@
+//! Property tests of the rasterizer's entry point: random meshes, indices,
+//! matrices and options never panic, errors name what was wrong, and the
+//! fill rule holds on random triangulations.
+
+use proptest::prelude::*;
+use spheremap::raster::{render, EnvMap, Filter, Frame, Mesh, Mode, Options, RenderError, Texels};
+
+fn options(w: usize, h: usize, mode: Mode) -> Options {
+    let mut projection = [[0.0; 4]; 4];
+    projection[0][0] = 2.0 / w as f64;
+    projection[1][1] = 2.0 / h as f64;
+    projection[2][2] = -1.0;
+    projection[3][3] = 1.0;
+    projection[0][3] = -1.0;
+    projection[1][3] = -1.0;
+    let mut identity = [[0.0; 4]; 4];
+    for (i, row) in identity.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    Options {
+        modelview: identity,
+        projection,
+        width: w,
+        height: h,
+        mode,
+        filter: Filter::Bilinear,
+        background: [0, 0, 0],
+        cull_back_faces: false,
+        supersample: 1,
+        material: None,
+        depth: true,
+    }
+}
+
+const ENV: [u8; 12] = [10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 110, 120];
+
+fn env() -> EnvMap<'static> {
+    EnvMap { width: 2, height: 2, channels: 3, texels: Texels::U8(&ENV) }
+}
+
+fn coverage(positions: &[f32], triangles: &[i64], w: usize, h: usize) -> Vec<u32> {
+    let mesh = Mesh { positions, normals: &[], triangles };
+    let f: Frame = render(&mesh, &env(), &options(w, h, Mode::Coverage)).expect("valid coverage render");
+    f.coverage.expect("coverage counts")
+}
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        4 => -50.0f32..50.0,
+        1 => Just(f32::NAN),
+        1 => Just(f32::INFINITY),
+        1 => Just(-1e30f32),
+        1 => any::<f32>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Random meshes and indices: Ok with an image of the right size when
+    /// every index is in range, IndexOutOfRange naming the first bad
+    /// triangle otherwise; never a panic.
+    #[test]
+    fn random_meshes_never_panic(
+        n in 0usize..10,
+        values in prop::collection::vec(any_f32(), 60),
+        indices in prop::collection::vec(-2i64..12, 0..30),
+        matrix in prop::collection::vec(-3.0f64..3.0, 16),
+        w in 1usize..20,
+        h in 1usize..20,
+        pixel in any::<bool>(),
+        supersample in 1usize..3,
+        cull in any::<bool>(),
+    ) {
+        let positions = &values[..3 * n];
+        let normals = &values[30..30 + 3 * n];
+        let triangles = &indices[..indices.len() / 3 * 3];
+        let mut o = options(w, h, if pixel { Mode::Pixel } else { Mode::Vertex });
+        o.supersample = supersample;
+        o.cull_back_faces = cull;
+        o.projection = core::array::from_fn(|i| core::array::from_fn(|j| matrix[4 * i + j]));
+        let mesh = Mesh { positions, normals, triangles };
+        let first_bad = triangles.iter().position(|&i| i < 0 || i >= n as i64);
+        match render(&mesh, &env(), &o) {
+            Ok(f) => {
+                prop_assert!(first_bad.is_none());
+                prop_assert_eq!(f.color.len(), 3 * w * h);
+                prop_assert_eq!(f.depth.map(|d| d.len()), Some(w * h));
+            }
+            Err(RenderError::IndexOutOfRange { triangle, .. }) => {
+                prop_assert_eq!(Some(triangle), first_bad.map(|p| p / 3));
+            }
+            Err(e) => prop_assert!(false, "unexpected error {e}"),
+        }
+    }
+
+    /// A convex polygon triangulated as a fan from each of two corners: the
+    /// same pixels, none twice.
+    #[test]
+    fn triangulations_share_edges_exactly(
+        angles in prop::collection::vec(0.0f64..std::f64::consts::TAU, 3..10),
+        cx in 10.0f64..30.0,
+        cy in 10.0f64..30.0,
+        r in 1.0f64..25.0,
+        start in 0usize..10,
+    ) {
+        let mut a = angles.clone();
+        a.sort_by(f64::total_cmp);
+        let k = a.len();
+        let positions: Vec<f32> = a
+            .iter()
+            .flat_map(|t| [(cx + r * t.cos()) as f32, (cy + r * t.sin()) as f32, 0.0])
+            .collect();
+        let fan = |apex: usize| -> Vec<i64> {
+            (1..k - 1)
+                .flat_map(|i| [apex, (apex + i) % k, (apex + i + 1) % k].map(|x| x as i64))
+                .collect()
+        };
+        let one = coverage(&positions, &fan(0), 40, 40);
+        let other = coverage(&positions, &fan(start % k), 40, 40);
+        prop_assert!(one.iter().all(|&c| c <= 1));
+        prop_assert!(other.iter().all(|&c| c <= 1));
+        prop_assert_eq!(one, other);
+    }
+
+    /// Bad sizes are refused before anything is allocated.
+    #[test]
+    fn absurd_sizes_are_errors(w in 0usize..usize::MAX, h in 0usize..usize::MAX, k in 0usize..64) {
+        let mut o = options(1, 1, Mode::Vertex);
+        o.width = w;
+        o.height = h;
+        o.supersample = k;
+        let ok = w > 0 && h > 0 && (1..=16).contains(&k)
+            && w.saturating_mul(k) <= 16384 && h.saturating_mul(k) <= 16384
+            && (w * k).saturating_mul(h * k) <= 1 << 26;
+        let mesh = Mesh { positions: &[], normals: &[], triangles: &[] };
+        if !ok {
+            prop_assert!(matches!(render(&mesh, &env(), &o), Err(RenderError::Size(_))));
+        }
+    }
+}
+
+#[test]
+fn texture_errors() {
+    let o = options(4, 4, Mode::Vertex);
+    let mesh = Mesh { positions: &[], normals: &[], triangles: &[] };
+    let empty = EnvMap { width: 0, height: 2, channels: 3, texels: Texels::U8(&[]) };
+    assert!(matches!(render(&mesh, &empty, &o), Err(RenderError::Texture(_))));
+    let short = EnvMap { width: 3, height: 2, channels: 3, texels: Texels::U8(&ENV) };
+    assert!(matches!(render(&mesh, &short, &o), Err(RenderError::Texture(_))));
+    let nan = [f32::NAN; 12];
+    let bad = EnvMap { width: 2, height: 2, channels: 3, texels: Texels::F32(&nan) };
+    assert!(matches!(render(&mesh, &bad, &o), Err(RenderError::Texture(_))));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    /// Huge and near-plane-crossing triangles through a perspective
+    /// projection: no arithmetic overflow (the debug build checks), and a
+    /// triangle covering the whole window covers each pixel once.
+    #[test]
+    fn huge_triangles_stay_exact(
+        v in prop::collection::vec(-1e6f32..1e6, 9),
+        z in prop::collection::vec(-50.0f32..5.0, 3),
+        w in 1usize..70,
+        h in 1usize..70,
+    ) {
+        let (n, f) = (0.1, 100.0);
+        let mut o = options(w, h, Mode::Coverage);
+        o.projection = [
+            [n, 0.0, 0.0, 0.0],
+            [0.0, n, 0.0, 0.0],
+            [0.0, 0.0, -(f + n) / (f - n), -2.0 * f * n / (f - n)],
+            [0.0, 0.0, -1.0, 0.0],
+        ];
+        let positions = [v[0], v[1], z[0], v[3], v[4], z[1], v[6], v[7], z[2]];
+        let mesh = Mesh { positions: &positions, normals: &[], triangles: &[0, 1, 2] };
+        let f = render(&mesh, &env(), &o).expect("valid render");
+        prop_assert!(f.coverage.unwrap().iter().all(|&c| c <= 1));
+        // A triangle far larger than the window, in front of the eye.
+        let big = [-1e7f32, -1e7, -1.0, 1e7, -1e7, -1.0, 0.0, 1e7, -1.0];
+        let mesh = Mesh { positions: &big, normals: &[], triangles: &[0, 1, 2] };
+        let f = render(&mesh, &env(), &o).expect("valid render");
+        prop_assert!(f.coverage.unwrap().iter().all(|&c| c == 1));
+    }
+}
