@@ -171,9 +171,9 @@ def render(
     mode : {"vertex", "pixel"}
         ``"vertex"``: texture coordinates generated per vertex and
         interpolated, as GL does. ``"pixel"``: the reflection computed for
-        every pixel from the interpolated eye-space position and normal,
-        which removes the smearing of per-vertex interpolation at
-        silhouettes.
+        every pixel from the interpolated eye-space position and normal
+        (the unit vertex normals, interpolated perspective-correctly), which
+        removes the smearing of per-vertex interpolation at silhouettes.
     filter : {"bilinear", "nearest"}
         ``GL_LINEAR`` or ``GL_NEAREST`` sampling, with GL's texel centres.
     background : (r, g, b), each in 0..255
@@ -254,5 +254,6 @@ def render(
         v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth)
     )
     if return_depth:
+        assert depth is not None
         return image, depth
     return image

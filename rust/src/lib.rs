@@ -8,6 +8,9 @@
 //! * [`kernels`]: the batch kernels on plain slices: the sphere-map index
 //!   ([`kernels::texgen`]), reciprocal square root, normalisation and
 //!   reflection, and the matrix helpers.
+//! * [`raster`]: a CPU rasterizer for sphere-mapped meshes, one file per
+//!   pipeline stage (vertex, clip, tiles, setup, shade, texture, resolve);
+//!   it calls the texgen kernel for its texture coordinates.
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * `python` (feature `python`): the only module that knows about Python;
 //!   it converts numpy arrays to slices, releases the GIL and maps errors.
