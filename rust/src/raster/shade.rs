@@ -1,0 +1,441 @@
+//! Stage 5: rasterizing a tile's triangles, then shading its pixels.
+//!
+//! # Visibility first
+//!
+//! A tile keeps a depth buffer, a 1/w buffer and one buffer per attribute.
+//! Each triangle's fragments are depth-tested (GL_LESS, depth clamped to
+//! [0, 1] as GL does); a fragment that passes writes its depth, its 1/w and
+//! its attributes divided by w, all linear in window space. Only when every
+//! triangle is in does the tile shade, once per covered pixel, dividing by
+//! 1/w there (perspective correction) and looking the texture up: with no
+//! blending the colour GL leaves in a pixel is the last passing fragment's,
+//! and that fragment's values are what the buffers hold. Overdraw then
+//! costs a depth test and a few stores, not a division and a texture
+//! lookup.
+//!
+//! A pixel is covered exactly when its depth is below 1 (the clear value),
+//! since only a fragment with depth below 1 can pass.
+//!
+//! # Shading
+//!
+//! * mode vertex: the interpolated (s, t) (and diffuse term) straight into
+//!   the texture lookup;
+//! * mode pixel: the interpolated eye-space positions and normals of all
+//!   covered pixels go through [`texgen::sphere_texcoords_f32_on`], the same
+//!   SIMD kernel mode vertex uses per vertex, in one call per tile; the
+//!   kernel needs no unit vectors (its index is invariant to their
+//!   lengths), the diffuse term renormalises the normal.
+//!
+//! # Vector code
+//!
+//! The whole tile stage is one function body ([`tile_body`]), compiled for
+//! the x86-64 baseline and again for AVX2 with FMA. Its row loops run in
+//! groups of [`LANES`] with fixed-length inner loops over `i32`/`f32`
+//! lanes, which the compiler turns into single AVX2 instructions (with
+//! byte-wide masks, bounds checks, or a remainder loop over the exact row
+//! length, it kept them scalar and they were a third of the render time).
+//! The texture lookups use explicit AVX2 gathers
+//! ([`SphereTexture::sample8`]).
+
+use super::setup::{setup, Setup};
+use super::texture::SphereTexture;
+use super::tiles::{Bins, Tiling, TILE};
+use super::vertex::{diffuse, unit_light, Vertices};
+use super::{Mode, Options};
+use crate::kernels::texgen::{self, Precision, Texgen};
+use crate::simd::Isa;
+
+/// What every tile task reads.
+pub struct Job<'a> {
+    pub verts: &'a Vertices,
+    pub bins: &'a Bins,
+    pub tiling: &'a Tiling,
+    pub texture: Option<&'a SphereTexture>,
+    pub options: &'a Options,
+    pub indices: &'a [i64],
+}
+
+/// A finished tile, in frame (sample) coordinates, rows bottom-up.
+pub struct TileOut {
+    pub x0: usize,
+    pub y0: usize,
+    pub width: usize,
+    pub height: usize,
+    /// Per sample `r | g << 8 | b << 16` (empty in mode coverage).
+    pub rgb: Vec<u32>,
+    pub depth: Vec<f32>,
+    /// Mode coverage only.
+    pub count: Vec<u32>,
+}
+
+const AREA: usize = TILE * TILE;
+/// Lanes per step of the row loops: one AVX2 register of `f32` or `i32`.
+const LANES: usize = 8;
+
+const LANE_I32: [i32; LANES] = [0, 1, 2, 3, 4, 5, 6, 7];
+const LANE_F32: [f32; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+
+/// A tile's buffers, `TILE x TILE`, each with [`LANES`] of slack at the end
+/// so that a row's last group of lanes never leaves the buffer.
+struct Buffers {
+    depth: Vec<f32>,
+    inv_w: Vec<f32>,
+    /// Attribute k (divided by w) of pixel p at `attrs[k * AREA + p]`.
+    attrs: Vec<f32>,
+    count: Vec<u32>,
+}
+
+/// -1 (all bits set) where all three edge functions are >= 0, else 0.
+#[inline(always)]
+fn inside(s: &Setup, r: [i32; 3], x: i32) -> i32 {
+    let [e0, e1, e2] = s.edges;
+    // The sign bit of the OR is set when any edge function is negative.
+    !(((r[0] + e0.dx * x) | (r[1] + e1.dx * x) | (r[2] + e2.dx * x)) >> 31)
+}
+
+/// The three edge functions at the start of row `py` of the box.
+#[inline(always)]
+fn row_start(s: &Setup, py: i64) -> [i32; 3] {
+    let dy = (py - s.y0) as i32;
+    s.edges.map(|e| e.at_origin + e.dy * dy)
+}
+
+/// Box-relative pixels `lo..=hi` of a row that hold every covered pixel,
+/// from where the row crosses each edge (in float32, widened by a pixel
+/// either way: the exact test is still done per pixel). `None` if the row
+/// is certainly empty.
+#[inline(always)]
+fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (0.0f32, (n - 1) as f32);
+    for (e, &r) in s.edges.iter().zip(&r) {
+        let cross = -(r as f32) * e.inv_dx;
+        if e.dx > 0 {
+            lo = lo.max(cross - 1.0);
+        } else if e.dx < 0 {
+            hi = hi.min(cross + 1.0);
+        } else if r < 0 {
+            return None;
+        }
+    }
+    // Both are finite here; `as` saturates below 0.
+    (lo <= hi).then(|| (lo as usize, hi as usize))
+}
+
+/// Rasterizes one triangle into the tile buffers.
+///
+/// Row by row, over the part of the row [`row_bounds`] allows, in groups of
+/// [`LANES`]: the exact edge tests (32-bit, [`super::setup::Edge`]), the
+/// depth test and the stores, branch-free. Lanes outside the box are
+/// masked off.
+#[inline(always)]
+fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
+    let n = (s.x1 - s.x0 + 1) as usize;
+    let ox = (s.x0 - tx) as f32;
+    let (zdx, iwdx) = (s.z.dx, s.inv_w.dx);
+    let mut adx = [0.0f32; super::vertex::MAX_ATTRS];
+    for k in 0..stride {
+        adx[k] = s.attrs[k].dx;
+    }
+    for py in s.y0..=s.y1 {
+        let r = row_start(s, py);
+        let Some((lo, hi)) = row_bounds(s, r, n) else { continue };
+        let groups = (hi - lo) / LANES + 1;
+        let oy = (py - ty) as f32;
+        // Everything at the row's first lane, box pixel `lo`.
+        let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize + lo;
+        let x0 = ox + lo as f32;
+        let z0 = s.z.at(x0, oy);
+        let iw0 = s.inv_w.at(x0, oy);
+        let mut a0 = [0.0f32; super::vertex::MAX_ATTRS];
+        for k in 0..stride {
+            a0[k] = s.attrs[k].at(x0, oy);
+        }
+        for g in 0..groups {
+            let p = p0 + g * LANES;
+            // Lane l is box pixel lo + g * LANES + l; offsets as lane
+            // constants, not per-lane conversions (those were 8% of a render).
+            let (first, offset) = ((lo + g * LANES) as i32, (g * LANES) as f32);
+            let left = n as i32 - first;
+            let mut pass = [0i32; LANES];
+            let mut any = 0;
+            {
+                let depth: &mut [f32; LANES] = (&mut b.depth[p..p + LANES]).try_into().unwrap();
+                let iw: &mut [f32; LANES] = (&mut b.inv_w[p..p + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    let f = offset + LANE_F32[l];
+                    let z = (z0 + zdx * f).max(0.0).min(1.0);
+                    let in_box = -((LANE_I32[l] < left) as i32);
+                    let ok = inside(s, r, first + LANE_I32[l]) & in_box & -((z < depth[l]) as i32);
+                    pass[l] = ok;
+                    any |= ok;
+                    depth[l] = if ok != 0 { z } else { depth[l] };
+                    iw[l] = if ok != 0 { iw0 + iwdx * f } else { iw[l] };
+                }
+            }
+            // (Not `pass == [0; LANES]`, which compiled to eight compares.)
+            if any == 0 {
+                continue;
+            }
+            for k in 0..stride {
+                let q = k * AREA + p;
+                let out: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
+                let ak = a0[k] + adx[k] * offset;
+                for l in 0..LANES {
+                    let v = ak + adx[k] * LANE_F32[l];
+                    out[l] = if pass[l] != 0 { v } else { out[l] };
+                }
+            }
+        }
+    }
+}
+
+/// Counts coverage (mode coverage): no depth test, the same edge tests,
+/// over the whole box (so the fill-rule tests also check `row_bounds`
+/// against it: see the tests' comparison of both).
+#[inline(always)]
+fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+    let n = (s.x1 - s.x0 + 1) as usize;
+    for py in s.y0..=s.y1 {
+        let r = row_start(s, py);
+        let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize;
+        let bounds = row_bounds(s, r, n);
+        for i in 0..n {
+            let hit = inside(s, r, i as i32) != 0;
+            // A covered pixel outside the bounds would be lost by `raster`.
+            debug_assert!(!hit || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi));
+            b.count[p0 + i] += hit as u32;
+        }
+    }
+}
+
+/// Renders tile `t`, on the widest instruction set the CPU has (see the
+/// module notes).
+pub fn tile(job: &Job, t: usize) -> TileOut {
+    #[cfg(target_arch = "x86_64")]
+    if Isa::active() >= Isa::Avx2 {
+        // SAFETY: `Isa::active` only returns instruction sets the CPU
+        // supports, and every set from AVX2 on includes AVX2 and FMA.
+        return unsafe { tile_avx2(job, t) };
+    }
+    tile_body(job, t, false)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tile_avx2(job: &Job, t: usize) -> TileOut {
+    tile_body(job, t, true)
+}
+
+/// `avx2`: the CPU has AVX2 and FMA (the caller checked).
+#[inline(always)]
+fn tile_body(job: &Job, t: usize, avx2: bool) -> TileOut {
+    let o = job.options;
+    let (x0, y0, tw, th) = job.tiling.rect(t);
+    let stride = job.verts.stride;
+    let mut b = Buffers {
+        depth: vec![1.0; AREA + LANES],
+        inv_w: vec![1.0; AREA + LANES],
+        attrs: vec![0.0; stride * AREA + LANES],
+        count: if o.mode == Mode::Coverage { vec![0; AREA] } else { Vec::new() },
+    };
+    let (tx, ty) = (x0 as i64, y0 as i64);
+    let rect = (tx, ty, tw as i64, th as i64);
+    for (c, bin) in job.bins.chunks.iter().enumerate() {
+        let ids = &bin.ids[bin.offsets[t] as usize..bin.offsets[t + 1] as usize];
+        for &id in ids {
+            let tri = job.bins.triangle(c, id, job.indices, job.verts);
+            let Some(s) = setup(&tri, stride, o.cull_back_faces, rect) else { continue };
+            if o.mode == Mode::Coverage {
+                count(&s, tx, ty, &mut b);
+            } else {
+                raster(&s, stride, tx, ty, &mut b);
+            }
+        }
+    }
+    let mut out = TileOut { x0, y0, width: tw, height: th, rgb: Vec::new(), depth: Vec::new(), count: Vec::new() };
+    if o.mode == Mode::Coverage {
+        out.count = compact(&b.count, tw, th);
+        return out;
+    }
+    out.rgb = shade(job, &mut b, tw, th, avx2);
+    out.depth = compact(&b.depth, tw, th);
+    out
+}
+
+/// The tile's `tw x th` corner of a `TILE x TILE` buffer.
+fn compact<T: Copy>(buf: &[T], tw: usize, th: usize) -> Vec<T> {
+    let mut v = Vec::with_capacity(tw * th);
+    for y in 0..th {
+        v.extend_from_slice(&buf[y * TILE..y * TILE + tw]);
+    }
+    v
+}
+
+/// `r | g << 8 | b << 16`.
+#[inline(always)]
+fn pack(c: [u8; 3]) -> u32 {
+    c[0] as u32 | (c[1] as u32) << 8 | (c[2] as u32) << 16
+}
+
+#[inline(always)]
+fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u32> {
+    let o = job.options;
+    let tex = job.texture.expect("a texture in the shading modes");
+    let background = pack(o.background);
+    let mut rgb = vec![background; tw * th];
+    if !b.depth[..AREA].iter().any(|&z| z < 1.0) {
+        return rgb;
+    }
+    let light = o.material.as_ref().map(unit_light);
+    // Perspective division: (s, t) and the diffuse term of every pixel, in
+    // tile order, into attribute buffers 0, 1 and 2.
+    if o.mode == Mode::Pixel {
+        // Every pixel of the tile in one kernel call, in tile order (no
+        // list of covered pixels to gather and scatter: that took longer
+        // than the kernel). Uncovered pixels get a benign vertex the
+        // kernel's vector path handles.
+        let mut pos = vec![0.0f32; 3 * AREA];
+        let mut nrm = vec![0.0f32; 3 * AREA];
+        for p in 0..AREA {
+            let covered = b.depth[p] < 1.0;
+            let w = 1.0 / b.inv_w[p];
+            for c in 0..3 {
+                let (pc, nc) = (b.attrs[c * AREA + p] * w, b.attrs[(3 + c) * AREA + p] * w);
+                pos[3 * p + c] = if covered { pc } else { [0.0, 0.0, -1.0][c] };
+                nrm[3 * p + c] = if covered { nc } else { [0.0, 0.0, 1.0][c] };
+            }
+        }
+        let mut st = vec![0.0f32; 2 * AREA];
+        let g = Texgen::eye_space(Precision::Exact);
+        texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
+        for p in 0..AREA {
+            b.attrs[p] = st[2 * p];
+            b.attrs[AREA + p] = st[2 * p + 1];
+        }
+        if let (Some(m), Some(l)) = (&o.material, light) {
+            for p in (0..AREA).filter(|&p| b.depth[p] < 1.0) {
+                let v = [nrm[3 * p] as f64, nrm[3 * p + 1] as f64, nrm[3 * p + 2] as f64];
+                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let unit = if len > 0.0 { v.map(|x| x / len) } else { v };
+                b.attrs[2 * AREA + p] = diffuse(m, l, unit);
+            }
+        }
+    } else {
+        let used = 2 + o.material.is_some() as usize;
+        for (g, iw) in b.inv_w[..AREA].chunks_exact(LANES).enumerate() {
+            let mut w = [0.0f32; LANES];
+            for l in 0..LANES {
+                // Uncovered pixels hold 1/w = 1 (never 0) and are not used.
+                w[l] = 1.0 / iw[l];
+            }
+            for k in 0..used {
+                let q = k * AREA + g * LANES;
+                let a: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    a[l] *= w[l];
+                }
+            }
+        }
+    }
+    let s = &b.attrs[..AREA];
+    let t = &b.attrs[AREA..2 * AREA];
+    let d = o.material.is_some().then(|| &b.attrs[2 * AREA..3 * AREA]);
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        for y in 0..th {
+            // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
+            unsafe { shade_row_avx2(tex, o, &b.depth, s, t, d, y, tw, &mut rgb[y * tw..(y + 1) * tw]) };
+        }
+        return rgb;
+    }
+    let _ = avx2;
+    for y in 0..th {
+        for x in 0..tw {
+            let p = y * TILE + x;
+            if b.depth[p] < 1.0 {
+                let c = mix(o, tex.sample(s[p], t[p]), d.map_or(1.0, |d| d[p]));
+                rgb[y * tw + x] = pack(c.map(to_u8));
+            }
+        }
+    }
+    rgb
+}
+
+/// The material's mix of a reflection colour `c` (0..=255) with the
+/// diffuse term `d`.
+#[inline(always)]
+fn mix(o: &Options, mut c: [f32; 3], d: f32) -> [f32; 3] {
+    if let Some(m) = &o.material {
+        let r = m.reflectivity;
+        for ch in 0..3 {
+            c[ch] = r * c[ch] + (1.0 - r) * 255.0 * m.color[ch] * d;
+        }
+    }
+    c
+}
+
+/// One tile row, eight pixels at a time, into `out` (the row's `tw` pixels).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn shade_row_avx2(
+    tex: &SphereTexture,
+    o: &Options,
+    depth: &[f32],
+    s: &[f32],
+    t: &[f32],
+    d: Option<&[f32]>,
+    y: usize,
+    tw: usize,
+    out: &mut [u32],
+) {
+    use core::arch::x86_64::*;
+    let row = y * TILE;
+    let one = _mm256_set1_ps(1.0);
+    let (zero, top) = (_mm256_setzero_ps(), _mm256_set1_ps(255.0));
+    let half = _mm256_set1_ps(0.5);
+    let background = _mm256_set1_epi32(pack(o.background) as i32);
+    let material = o.material.map(|m| {
+        let r = m.reflectivity;
+        let base = m.color.map(|c| _mm256_set1_ps((1.0 - r) * 255.0 * c));
+        (_mm256_set1_ps(r), base)
+    });
+    let mut x = 0;
+    while x < tw {
+        let p = row + x;
+        // Rows are TILE floats long, so 8 lanes from p stay in the buffers.
+        let z = _mm256_loadu_ps(depth[p..p + 8].as_ptr());
+        let covered = _mm256_cmp_ps(z, one, _CMP_LT_OQ);
+        let lanes = (tw - x).min(8);
+        if _mm256_movemask_ps(covered) as u32 & ((1u32 << lanes) - 1) != 0 {
+            let mut c = tex.sample8(_mm256_loadu_ps(s[p..p + 8].as_ptr()), _mm256_loadu_ps(t[p..p + 8].as_ptr()));
+            if let (Some((r, base)), Some(d)) = (material, d) {
+                let dv = _mm256_loadu_ps(d[p..p + 8].as_ptr());
+                for k in 0..3 {
+                    c[k] = _mm256_fmadd_ps(r, c[k], _mm256_mul_ps(base[k], dv));
+                }
+            }
+            // Round as `to_u8` does: clamp, add 1/2, truncate.
+            let byte = |v: __m256| _mm256_cvttps_epi32(_mm256_add_ps(_mm256_min_ps(_mm256_max_ps(v, zero), top), half));
+            let packed = _mm256_or_si256(
+                byte(c[0]),
+                _mm256_or_si256(_mm256_slli_epi32::<8>(byte(c[1])), _mm256_slli_epi32::<16>(byte(c[2]))),
+            );
+            let px = _mm256_blendv_epi8(background, packed, _mm256_castps_si256(covered));
+            let mut lane = [0u32; 8];
+            _mm256_storeu_si256(lane.as_mut_ptr() as *mut __m256i, px);
+            out[x..x + lanes].copy_from_slice(&lane[..lanes]);
+        }
+        x += 8;
+    }
+}
+
+/// Rounds a colour channel in 0..=255 to a byte (NaN gives 0).
+#[inline(always)]
+fn to_u8(x: f32) -> u8 {
+    let x = x.max(0.0).min(255.0) + 0.5;
+    // SAFETY: `max` and `min` return a number (never NaN) in [0, 255], so
+    // x is in [0.5, 255.5] and truncates into 0..=255. The saturating `as`
+    // conversion measured 7% of a render.
+    unsafe { x.to_int_unchecked::<i32>() as u8 }
+}
