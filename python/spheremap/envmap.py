@@ -1,0 +1,904 @@
+"""Environment maps: sphere maps from panoramas, cube maps and functions, and back.
+
+Design notes
+------------
+**Directions.** An environment is a colour for every direction of a world
+frame with ``+y`` up and ``-z`` forward (where an OpenGL camera with an
+identity view looks). A sphere map is that environment as seen from an eye
+frame: ``eye_from_world`` (a rotation; default identity) turns world
+directions into the eye-space reflection directions that
+:func:`spheremap.sphere_texcoords` indexes. The map's centre shows ``+z``
+of the eye (behind the viewer), its rim ``-z`` (behind the object).
+
+**Image convention.** Every image is an (H, W, 3) or (H, W, 4) array with
+row 0 at the top, uint8 (0..255), uint16 (0..65535) or float (used as
+given, so HDR values above 1 survive). Results are float32, not clipped:
+one dtype whatever went in, so that conversions can be chained without
+rounding to 8 bits at each step. In a sphere map row 0 is ``t = 1`` and
+column 0 is ``s = 0``; texel centres are at half-integers, as GL samples
+them. Averages are taken on the stored values (no sRGB decoding), as GL's
+own filtering of a non-sRGB texture does.
+
+**Filtering.** The sphere map is an equal-area projection: the map from the
+disk ``(x, y) = (2s - 1, 2t - 1)`` to directions has Jacobian 4, so every
+texel covers the same solid angle, ``16 / size**2`` steradians. It is not
+conformal: a texel at disk radius ``rho`` (``z = sqrt(1 - rho**2)``) covers
+a sliver ``2 / z`` times the texel's size along the radius and ``2 z``
+across it, about 20 degrees by a few arc minutes at the rim of a 512-texel
+map. Point sampling there picks one arbitrary point of that sliver. So each
+output texel averages its own footprint: a texel-sized square centred on it
+and turned to the radial direction, sampled on an ``n_radial x
+n_tangential`` grid with both counts chosen so that neighbouring samples are
+``1 / samples`` of a central texel apart in angle (up to ``16 * samples``
+radially at the rim, one tangentially). Equal areas in the disk are equal
+solid angles, so every sample weighs the same. A panorama or cube face is
+read at the mip level whose pixels match that sample spacing, trilinearly,
+so a source of any resolution is averaged, not aliased; a function is
+evaluated at every sample.
+
+**Outside the disk.** A sphere map's texels whose centres lie outside the
+unit disk hold no direction. They are filled with the value of the nearest
+inside texel along the same radius (the rim colour extended outwards), so
+that a bilinear lookup at the rim, by a GL driver or any renderer that
+blends them in, sees rim colours rather than black. ``spheremap.render``
+never uses them at all (its bilinear weights are renormalised over inside
+texels); reading a sphere map here does the same.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays
+from .texgen import sphere_directions, sphere_texcoords
+
+__all__ = [
+    "Environment",
+    "sphere_map_from_equirect",
+    "sphere_map_from_cube",
+    "sphere_map_from_function",
+    "equirect_from_sphere_map",
+    "equirect_directions",
+    "cube_directions",
+    "CUBE_FACES",
+]
+
+#: Face order of cube maps, OpenGL's GL_TEXTURE_CUBE_MAP_POSITIVE_X onwards.
+CUBE_FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+# Samples per lookup batch: about 100 MB of float64 temporaries at most.
+_CHUNK = 1 << 19
+# Largest number of radial samples per texel, as a multiple of ``samples``.
+_RIM_FACTOR = 16
+
+DirectionFunction = Callable[[np.ndarray], ArrayLike]
+
+
+# ---------------------------------------------------------------------------
+# Argument checking
+
+
+def _image(name: str, a: ArrayLike) -> np.ndarray:
+    """An (H, W, 3|4) image as float32 values (uint8 and uint16 scaled to [0, 1])."""
+    arr = np.asarray(a)
+    if arr.dtype == np.bool_ or arr.dtype.kind not in "uif":
+        raise TypeError(f"{name} must be a uint8, uint16 or float image, got dtype {arr.dtype}")
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise ValueError(f"{name} must have shape (H, W, 3) or (H, W, 4), got shape {arr.shape}")
+    if arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise ValueError(f"{name} must not be empty, got shape {arr.shape}")
+    if arr.dtype == np.uint8:
+        return arr.astype(np.float32) / np.float32(255.0)
+    if arr.dtype == np.uint16:
+        return arr.astype(np.float32) / np.float32(65535.0)
+    if arr.dtype.kind in "iu":
+        raise TypeError(f"{name} must be a uint8, uint16 or float image, got dtype {arr.dtype}")
+    out = np.ascontiguousarray(arr, dtype=np.float32)
+    if not np.isfinite(out).all():
+        raise ValueError(f"{name} has a NaN or infinite value")
+    return out
+
+
+def _rotation(m: Optional[ArrayLike]) -> Optional[np.ndarray]:
+    """eye_from_world as a 3x3 float64 orthonormal matrix, or None for identity."""
+    if m is None:
+        return None
+    r = _arrays.matrix("eye_from_world", m, ((3, 3), (4, 4)))[:3, :3].copy()
+    if np.abs(r @ r.T - np.eye(3)).max() > 1e-6:
+        raise ValueError("eye_from_world must be a rotation (its 3x3 part orthonormal)")
+    return r
+
+
+def _size(name: str, size: object, low: int = 2, high: int = 16384) -> int:
+    n = _arrays.index(name, size)
+    if not low <= n <= high:
+        raise ValueError(f"{name} must be in {low}..{high}, got {n}")
+    return n
+
+
+def _samples(samples: object) -> int:
+    m = _arrays.index("samples", samples)
+    if not 1 <= m <= 16:
+        raise ValueError(f"samples must be in 1..16, got {m}")
+    return m
+
+
+# ---------------------------------------------------------------------------
+# Mip pyramids and bilinear reads
+
+
+def _bilinear(
+    values: np.ndarray, weights: Optional[np.ndarray], row: np.ndarray, col: np.ndarray, wrap_x: bool
+) -> np.ndarray:
+    """Bilinear read at continuous pixel coordinates (pixel i's centre at i).
+
+    Rows clamp to the edge; columns wrap (panoramas) or clamp. With
+    ``weights`` (a per-texel coverage in [0, 1]) the four taps are weighted
+    by it as well and renormalised, so texels of weight 0 never contribute.
+    """
+    h, w, _ = values.shape
+    r0f = np.floor(row)
+    c0f = np.floor(col)
+    fr = (row - r0f)[:, None].astype(np.float32)
+    fc = (col - c0f)[:, None].astype(np.float32)
+    r0 = r0f.astype(np.intp)
+    c0 = c0f.astype(np.intp)
+    r1 = np.clip(r0 + 1, 0, h - 1)
+    r0 = np.clip(r0, 0, h - 1)
+    if wrap_x:
+        c1 = (c0 + 1) % w
+        c0 = c0 % w
+    else:
+        c1 = np.clip(c0 + 1, 0, w - 1)
+        c0 = np.clip(c0, 0, w - 1)
+    taps = ((r0, c0, (1 - fr) * (1 - fc)), (r0, c1, (1 - fr) * fc), (r1, c0, fr * (1 - fc)), (r1, c1, fr * fc))
+    if weights is None:
+        out = np.zeros((row.shape[0], values.shape[2]), dtype=np.float32)
+        for r, c, k in taps:
+            out += k * values[r, c]
+        return out
+    acc = np.zeros((row.shape[0], values.shape[2]), dtype=np.float32)
+    total = np.zeros((row.shape[0], 1), dtype=np.float32)
+    for r, c, k in taps:
+        k = k * weights[r, c][:, None]
+        acc += k * values[r, c]
+        total += k
+    empty = total[:, 0] <= 0
+    if empty.any():  # only for reads outside the covered area: take the plain taps
+        acc[empty] = _bilinear(values, None, row[empty], col[empty], wrap_x)
+        total[empty] = 1.0
+    return acc / total
+
+
+class _Pyramid:
+    """Box-filtered mip levels of one image, optionally with per-texel coverage.
+
+    Level ``l + 1`` averages 2x2 texels of level ``l`` (an odd row count is
+    padded with its last row, an odd wrapping column count with its first
+    column). With coverage, averages are weighted by it and the coverage
+    itself is averaged, so a sphere map's outside texels never leak in.
+    """
+
+    def __init__(self, image: np.ndarray, *, wrap_x: bool, coverage: Optional[np.ndarray] = None) -> None:
+        self.wrap_x = wrap_x
+        self.levels: List[Tuple[np.ndarray, Optional[np.ndarray]]] = [(image, coverage)]
+        values, weights = image, coverage
+        while min(values.shape[0], values.shape[1]) >= 2:
+            values, weights = self._halve(values, weights)
+            self.levels.append((values, weights))
+
+    def _halve(self, v: np.ndarray, w: Optional[np.ndarray]) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+        if v.shape[0] % 2:
+            v = np.concatenate([v, v[-1:]], axis=0)
+            w = None if w is None else np.concatenate([w, w[-1:]], axis=0)
+        if v.shape[1] % 2:
+            edge = 0 if self.wrap_x else -1
+            v = np.concatenate([v, v[:, edge:edge + 1 or None]], axis=1)
+            w = None if w is None else np.concatenate([w, w[:, edge:edge + 1 or None]], axis=1)
+        h, wd, c = v.shape
+        if w is None:
+            return v.reshape(h // 2, 2, wd // 2, 2, c).mean(axis=(1, 3), dtype=np.float32), None
+        ww = w.reshape(h // 2, 2, wd // 2, 2)
+        total = ww.sum(axis=(1, 3))
+        summed = (v * w[..., None]).reshape(h // 2, 2, wd // 2, 2, c).sum(axis=(1, 3))
+        plain = v.reshape(h // 2, 2, wd // 2, 2, c).mean(axis=(1, 3))
+        safe = np.where(total > 0, total, 1.0)[..., None]
+        values = np.where(total[..., None] > 0, summed / safe, plain).astype(np.float32)
+        return values, (total / 4.0).astype(np.float32)
+
+    def read(self, u: np.ndarray, v: np.ndarray, level: float) -> np.ndarray:
+        """Trilinear read at normalised coordinates (u right, v down, both 0..1 across the image)."""
+        top = len(self.levels) - 1
+        level = min(max(level, 0.0), float(top))
+        lo = int(math.floor(level))
+        frac = level - lo
+        out = self._read_level(lo, u, v)
+        if frac > 1e-6 and lo < top:
+            out = (1 - frac) * out + frac * self._read_level(lo + 1, u, v)
+        return out
+
+    def _read_level(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        values, weights = self.levels[level]
+        h, w = values.shape[:2]
+        return _bilinear(values, weights, v * h - 0.5, u * w - 0.5, self.wrap_x)
+
+
+# ---------------------------------------------------------------------------
+# Sources: colour of world directions, read with a footprint
+
+
+def _unit_rows(d: np.ndarray) -> np.ndarray:
+    d = np.asarray(d, dtype=np.float64)
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+    return d / np.where(length > 0, length, 1.0)
+
+
+def _cube_face_coords(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(face index, s, t) of unit directions by OpenGL's cube-map table.
+
+    ======  ======  ======  =====
+    face     sc      tc      ma
+    ======  ======  ======  =====
+    +x      -rz     -ry     rx
+    -x      +rz     -ry     rx
+    +y      +rx     +rz     ry
+    -y      +rx     -rz     ry
+    +z      +rx     -ry     rz
+    -z      -rx     -ry     rz
+    ======  ======  ======  =====
+
+    ``s = (sc / |ma| + 1) / 2``, ``t = (tc / |ma| + 1) / 2`` (OpenGL 4.6,
+    section 8.13, table 8.19). Ties between axes go to x, then y.
+    """
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
+    major = np.where((ax >= ay) & (ax >= az), 0, np.where(ay >= az, 1, 2))
+    face = 2 * major + np.where(np.choose(major, (x, y, z)) >= 0, 0, 1)
+    sc = np.choose(face, (-z, z, x, x, x, -x))
+    tc = np.choose(face, (-y, -y, z, -z, -y, -y))
+    ma = np.choose(major, (ax, ay, az))
+    ma = np.where(ma > 0, ma, 1.0)
+    return face, (sc / ma + 1.0) / 2.0, (tc / ma + 1.0) / 2.0
+
+
+class _Source:
+    channels: int
+    #: angle between neighbouring texels of the finest level, radians
+    texel_angle: float = 0.0
+
+    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def level(self, spacing: float) -> float:
+        if self.texel_angle <= 0 or spacing <= self.texel_angle:
+            return 0.0
+        return math.log2(spacing / self.texel_angle)
+
+
+class _FunctionSource(_Source):
+    def __init__(self, fn: DirectionFunction) -> None:
+        if not callable(fn):
+            raise TypeError(f"fn must be callable, got {type(fn).__name__}")
+        self.fn = fn
+        probe = self._call(np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]))
+        self.channels = probe.shape[1]
+
+    def _call(self, d: np.ndarray) -> np.ndarray:
+        try:
+            value = np.asarray(self.fn(d))
+        except Exception as exc:
+            raise ValueError(f"fn failed on an array of directions: {type(exc).__name__}: {exc}") from exc
+        if value.dtype == np.bool_ or value.dtype.kind not in "uif":
+            raise TypeError(f"fn must return a real numeric array, got dtype {value.dtype}")
+        if value.shape not in ((d.shape[0], 3), (d.shape[0], 4)):
+            raise ValueError(f"fn must map (N, 3) directions to (N, 3) colours, got shape {value.shape} for N={d.shape[0]}")
+        value = value.astype(np.float32)
+        if not np.isfinite(value).all():
+            raise ValueError("fn returned a NaN or infinite colour")
+        return value
+
+    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
+        out = self._call(d)
+        if out.shape[1] != self.channels:
+            raise ValueError(f"fn returned {out.shape[1]} channels after returning {self.channels}")
+        return out
+
+
+class _EquirectSource(_Source):
+    def __init__(self, panorama: ArrayLike) -> None:
+        img = _image("panorama", panorama)
+        self.channels = img.shape[2]
+        self.texel_angle = math.pi / img.shape[0]
+        self.pyramid = _Pyramid(img, wrap_x=True)
+
+    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
+        u, v = _equirect_uv(d)
+        return self.pyramid.read(u, v, self.level(spacing))
+
+
+class _CubeSource(_Source):
+    def __init__(self, faces: Union[ArrayLike, Sequence[ArrayLike]]) -> None:
+        if isinstance(faces, np.ndarray):
+            if faces.ndim != 4 or faces.shape[0] != 6:
+                raise ValueError(f"faces must be six images (6, N, N, C), got shape {faces.shape}")
+            items = [faces[k] for k in range(6)]
+        else:
+            try:
+                items = list(faces)  # type: ignore[arg-type]
+            except TypeError:
+                raise TypeError(f"faces must be a sequence of six images, got {type(faces).__name__}") from None
+            if len(items) != 6:
+                raise ValueError(f"faces must be six images (+x, -x, +y, -y, +z, -z), got {len(items)}")
+        imgs = [_image(f"faces[{k}] ({CUBE_FACES[k]})", f) for k, f in enumerate(items)]
+        first = imgs[0].shape
+        for k, img in enumerate(imgs):
+            if img.shape[0] != img.shape[1]:
+                raise ValueError(f"faces[{k}] ({CUBE_FACES[k]}) must be square, got shape {img.shape}")
+            if img.shape != first:
+                raise ValueError(f"faces must all have one shape, got {first} and {img.shape} (faces[{k}])")
+        self.channels = first[2]
+        self.size = first[0]
+        self.texel_angle = 2.0 / first[0]
+        self.pyramids = [_Pyramid(img, wrap_x=False) for img in imgs]
+
+    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
+        face, s, t = _cube_face_coords(d)
+        out = np.empty((d.shape[0], self.channels), dtype=np.float32)
+        level = self.level(spacing)
+        for k in range(6):
+            sel = face == k
+            if sel.any():
+                # A face's row 0 is t = 0: the first row GL is given (module notes).
+                out[sel] = self.pyramids[k].read(s[sel], t[sel], level)
+        return out
+
+
+def _disk_coverage(h: int, w: int) -> np.ndarray:
+    """1 where a sphere-map texel's centre lies inside the closed unit disk, else 0."""
+    x = (np.arange(w) + 0.5) * (2.0 / w) - 1.0
+    y = 1.0 - (np.arange(h) + 0.5) * (2.0 / h)
+    return ((x[None, :] ** 2 + y[:, None] ** 2) <= 1.0).astype(np.float32)
+
+
+def _sphere_st(d_eye: np.ndarray) -> np.ndarray:
+    """GL_SPHERE_MAP (s, t) of unit eye-space reflection directions.
+
+    A vertex straight ahead, ``u = (0, 0, -1)``, with normal ``d - u``
+    reflects exactly along ``d``, so this is the kernel's own index.
+    """
+    u = np.broadcast_to(np.array([0.0, 0.0, -1.0]), d_eye.shape)
+    return sphere_texcoords(u, d_eye - u)
+
+
+class _SphereMapSource(_Source):
+    def __init__(self, sphere_map: ArrayLike, eye_from_world: Optional[ArrayLike]) -> None:
+        img = _image("sphere_map", sphere_map)
+        h, w = img.shape[:2]
+        if h < 2 or w < 2:
+            raise ValueError(f"sphere_map must be at least 2x2, got shape {img.shape}")
+        self.channels = img.shape[2]
+        self.rotation = _rotation(eye_from_world)
+        self.texel_angle = 4.0 / math.sqrt(h * w)  # side of a texel's solid angle, 16 / (h w)
+        self.pyramid = _Pyramid(img, wrap_x=False, coverage=_disk_coverage(h, w))
+
+    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
+        if self.rotation is not None:
+            d = d @ self.rotation.T
+        st = _sphere_st(d)
+        return self.pyramid.read(st[:, 0], 1.0 - st[:, 1], self.level(spacing))
+
+
+def _equirect_uv(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Panorama coordinates (u right, v down, 0..1) of unit directions (see equirect_directions)."""
+    lon = np.arctan2(d[:, 0], -d[:, 2])
+    lat = np.arcsin(np.clip(d[:, 1], -1.0, 1.0))
+    return (lon + math.pi) / (2 * math.pi), (math.pi / 2 - lat) / math.pi
+
+
+# ---------------------------------------------------------------------------
+# Targets: which directions each output texel averages
+
+
+def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float) -> np.ndarray:
+    """Weighted average over the last sample axis: d (T, S, 3), weight (T, S) -> (T, C)."""
+    t, s = weight.shape
+    out = np.empty((t, source.channels), dtype=np.float32)
+    step = max(1, _CHUNK // s)
+    for a in range(0, t, step):
+        dd = d[a:a + step].reshape(-1, 3)
+        ww = weight[a:a + step]
+        keep = ww.reshape(-1) > 0
+        values = np.zeros((dd.shape[0], source.channels), dtype=np.float32)
+        if keep.any():
+            values[keep] = source.read(dd[keep], spacing)
+        values = values.reshape(ww.shape + (source.channels,))
+        total = ww.sum(axis=1, keepdims=True)
+        out[a:a + step] = (values * ww[..., None]).sum(axis=1) / np.where(total > 0, total, 1.0)
+    return out
+
+
+def _sphere_map(source: _Source, size: int, samples: int, rotation: Optional[np.ndarray]) -> np.ndarray:
+    delta = 2.0 / size
+    x = (np.arange(size) + 0.5) * delta - 1.0
+    y = 1.0 - (np.arange(size) + 0.5) * delta
+    xx, yy = np.meshgrid(x, y)
+    rho = np.hypot(xx, yy)
+    inside = rho <= 1.0
+    out = np.zeros((size, size, source.channels), dtype=np.float32)
+
+    cx, cy, r = xx[inside], yy[inside], rho[inside]
+    lo = np.clip(r - delta / 2, 0.0, 1.0)
+    hi = np.clip(r + delta / 2, 0.0, 1.0)
+    extent_radial = 2.0 * (np.arcsin(hi) - np.arcsin(lo))
+    extent_tangential = 2.0 * np.sqrt(np.clip(1.0 - r * r, 0.0, 1.0)) * delta
+    spacing = 2.0 * delta / samples
+    n_rad = np.clip(np.ceil(extent_radial / spacing - 1e-9), 1, _RIM_FACTOR * samples).astype(int)
+    n_tan = np.clip(np.ceil(extent_tangential / spacing - 1e-9), 1, samples).astype(int)
+    er_x = np.where(r > 0, cx / np.where(r > 0, r, 1.0), 1.0)
+    er_y = np.where(r > 0, cy / np.where(r > 0, r, 1.0), 0.0)
+
+    values = np.empty((cx.shape[0], source.channels), dtype=np.float32)
+    key = n_rad * 1024 + n_tan
+    for k in np.unique(key):
+        sel = np.nonzero(key == k)[0]
+        nr, nt = int(k // 1024), int(k % 1024)
+        a = ((np.arange(nr) + 0.5) / nr - 0.5) * delta
+        b = ((np.arange(nt) + 0.5) / nt - 0.5) * delta
+        aa, bb = (g.reshape(-1) for g in np.meshgrid(a, b, indexing="ij"))
+        ex, ey = er_x[sel, None], er_y[sel, None]
+        px = cx[sel, None] + aa * ex - bb * ey
+        py = cy[sel, None] + aa * ey + bb * ex
+        ok = px * px + py * py <= 1.0
+        st = np.stack([(px + 1.0) / 2.0, (py + 1.0) / 2.0], axis=-1)
+        d = sphere_directions(np.where(ok[..., None], st, 0.5))
+        if rotation is not None:
+            d = d @ rotation  # world = eye_from_world.T @ eye
+        group_spacing = float(max((extent_radial[sel] / nr).max(), (extent_tangential[sel] / nt).max(), 1e-12))
+        values[sel] = _resolve(source, d, ok.astype(np.float32), group_spacing)
+    out[inside] = values
+    _fill_outside(out, inside)
+    return out
+
+
+def _fill_outside(image: np.ndarray, inside: np.ndarray) -> None:
+    """Give each texel outside the disk the value of the nearest inside texel along its radius."""
+    size = image.shape[0]
+    delta = 2.0 / size
+    rows, cols = np.nonzero(~inside)
+    if rows.size == 0:
+        return
+    x = (cols + 0.5) * delta - 1.0
+    y = 1.0 - (rows + 0.5) * delta
+    r = np.hypot(x, y)
+    todo = np.ones(rows.shape[0], dtype=bool)
+    for step in range(1, 8):
+        radius = 1.0 - (step - 0.5) * delta * 0.5
+        j = np.clip(np.floor((x / r * radius + 1.0) / delta), 0, size - 1).astype(int)
+        i = np.clip(np.floor((1.0 - y / r * radius) / delta), 0, size - 1).astype(int)
+        hit = todo & inside[i, j]
+        image[rows[hit], cols[hit]] = image[i[hit], j[hit]]
+        todo &= ~hit
+        if not todo.any():
+            return
+    image[rows[todo], cols[todo]] = image[size // 2, size // 2]  # unreachable for size >= 2
+
+
+def equirect_directions(width: int, height: Optional[int] = None) -> NDArray[np.float64]:
+    """Unit world directions of the pixel centres of an equirectangular panorama.
+
+    Column ``j`` is longitude ``lon = 2 pi (j + 0.5) / width - pi``, row ``i``
+    latitude ``lat = pi / 2 - pi (i + 0.5) / height``, and the direction is
+    ``(cos lat sin lon, sin lat, -cos lat cos lon)``: the panorama's centre
+    looks along ``-z``, a quarter of the way from the left edge is ``-x``,
+    row 0 is straight up (``+y``).
+
+    Parameters
+    ----------
+    width : int
+    height : int, optional
+        Default ``width // 2``.
+
+    Returns
+    -------
+    ndarray, shape (height, width, 3)
+
+    Examples
+    --------
+    >>> from spheremap import equirect_directions
+    >>> d = equirect_directions(4, 2)
+    >>> d[0, 2].round(3)  # upper row, right of centre: up, right and forward
+    array([ 0.5  ,  0.707, -0.5  ])
+    """
+    width = _size("width", width, 1)
+    height = width // 2 if height is None else _size("height", height, 1)
+    lon = 2 * math.pi * (np.arange(width) + 0.5) / width - math.pi
+    lat = math.pi / 2 - math.pi * (np.arange(height) + 0.5) / height
+    lat, lon = np.meshgrid(lat, lon, indexing="ij")
+    return np.stack([np.cos(lat) * np.sin(lon), np.sin(lat), -np.cos(lat) * np.cos(lon)], axis=-1)
+
+
+def _equirect(source: _Source, width: int, height: int, samples: int) -> np.ndarray:
+    out = np.empty((height, width, source.channels), dtype=np.float32)
+    dlon = 2 * math.pi / width
+    dlat = math.pi / height
+    spacing = dlat / samples
+    for i in range(height):
+        top = math.pi / 2 - i * dlat
+        bottom = top - dlat
+        widest = 0.0 if bottom < 0 < top else min(abs(top), abs(bottom))
+        n_lon = max(1, min(samples, math.ceil(samples * dlon * math.cos(widest) / dlat - 1e-9)))
+        # Equal steps in sin(latitude) and longitude: equal solid angles.
+        sin_lat = np.sin(bottom) + (np.arange(samples) + 0.5) / samples * (np.sin(top) - np.sin(bottom))
+        lat = np.arcsin(sin_lat)
+        lon0 = (np.arange(width) * dlon - math.pi)[:, None]
+        lon = lon0 + ((np.arange(n_lon) + 0.5) / n_lon * dlon)[None, :]
+        lat_g = np.broadcast_to(lat[None, None, :], (width, n_lon, samples))
+        lon_g = np.broadcast_to(lon[:, :, None], (width, n_lon, samples))
+        c = np.cos(lat_g)
+        d = np.stack([c * np.sin(lon_g), np.sin(lat_g), -c * np.cos(lon_g)], axis=-1).reshape(width, -1, 3)
+        out[i] = _resolve(source, d, np.ones(d.shape[:2], dtype=np.float32), spacing)
+    return out
+
+
+def cube_directions(size: int) -> NDArray[np.float64]:
+    """Unit directions of the texel centres of the six faces of a cube map.
+
+    Faces in OpenGL's order ``+x, -x, +y, -y, +z, -z``; in each, row ``i``
+    and column ``j`` are the texel GL samples at ``s = (j + 0.5) / size``,
+    ``t = (i + 0.5) / size`` when the face image is uploaded with its row 0
+    first (how cube-map images are stored, top row first). For the side
+    faces row 0 is the top (``+y``); the ``+y`` face's row 0 borders
+    ``-z``, the ``-y`` face's borders ``+z``. Each face is seen as from
+    inside the cube with ``s`` running as GL's table says, which for a
+    right-handed world is mirrored left to right (GL kept RenderMan's
+    left-handed cube-map convention).
+
+    Parameters
+    ----------
+    size : int
+        Texels along a face's side.
+
+    Returns
+    -------
+    ndarray, shape (6, size, size, 3)
+
+    Examples
+    --------
+    >>> from spheremap import cube_directions
+    >>> d = cube_directions(2)
+    >>> d[0, 0, 0] / d[0, 0, 0, 0]  # +x face, top-left texel: +x, up, toward +z
+    array([1. , 0.5, 0.5])
+    """
+    size = _size("size", size, 1)
+    c = (np.arange(size) + 0.5) * (2.0 / size) - 1.0
+    tc, sc = np.meshgrid(c, c, indexing="ij")
+    one = np.ones_like(sc)
+    faces = [
+        (one, -tc, -sc),
+        (-one, -tc, sc),
+        (sc, one, tc),
+        (sc, -one, -tc),
+        (sc, -tc, one),
+        (-sc, -tc, -one),
+    ]
+    d = np.stack([np.stack(f, axis=-1) for f in faces])
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def _cube(source: _Source, size: int, samples: int) -> np.ndarray:
+    delta = 2.0 / size
+    c = (np.arange(size) + 0.5) * delta - 1.0
+    off = ((np.arange(samples) + 0.5) / samples - 0.5) * delta
+    tc = (c[:, None, None, None] + off[None, None, :, None]) * np.ones((1, size, 1, samples))
+    sc = (c[None, :, None, None] + off[None, None, None, :]) * np.ones((size, 1, samples, 1))
+    tc, sc = tc.reshape(size * size, -1), sc.reshape(size * size, -1)
+    weight = (1.0 + sc * sc + tc * tc) ** -1.5  # solid angle of a patch of the face plane
+    one = np.ones_like(sc)
+    faces = [(one, -tc, -sc), (-one, -tc, sc), (sc, one, tc), (sc, -one, -tc), (sc, -tc, one), (-sc, -tc, -one)]
+    out = np.empty((6, size, size, source.channels), dtype=np.float32)
+    for k, f in enumerate(faces):
+        d = np.stack(f, axis=-1)
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        out[k] = _resolve(source, d, weight.astype(np.float32), delta / samples).reshape(size, size, -1)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Public API
+
+
+class Environment:
+    """A distant environment: a colour for every world direction.
+
+    Made from a function, an equirectangular panorama, the six faces of a
+    cube map, or a sphere map; turned into any of them, filtered (module
+    notes). Directions are in the world frame (``+y`` up, ``-z`` forward).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import Environment
+    >>> env = Environment.from_function(lambda d: 0.5 + 0.5 * d)
+    >>> env.sphere_map(8).shape, env.equirect(16).shape, env.cube(4).shape
+    ((8, 8, 3), (8, 16, 3), (6, 4, 4, 3))
+    >>> env.sample([[0.0, 1.0, 0.0]]).round(3)  # straight up
+    array([[0.5, 1. , 0.5]], dtype=float32)
+    """
+
+    def __init__(self, source: _Source, kind: str) -> None:
+        if not isinstance(source, _Source):
+            raise TypeError("use Environment.from_function, from_equirect, from_cube or from_sphere_map")
+        self._source = source
+        self.kind = kind
+
+    def __repr__(self) -> str:
+        return f"<Environment from {self.kind}, {self.channels} channels>"
+
+    @property
+    def channels(self) -> int:
+        """Colour channels: 3, or 4 when the source has alpha."""
+        return self._source.channels
+
+    @classmethod
+    def from_function(cls, fn: DirectionFunction) -> "Environment":
+        """An environment given by ``fn``, which maps (N, 3) unit directions to (N, 3) colours.
+
+        ``fn`` is called on batches of directions (float64) and must return
+        a real array of shape (N, 3) or (N, 4), finite; colours are usually
+        in [0, 1].
+        """
+        return cls(_FunctionSource(fn), "function")
+
+    @classmethod
+    def from_equirect(cls, panorama: ArrayLike) -> "Environment":
+        """An environment from an equirectangular (latitude-longitude) panorama.
+
+        Any (H, W, 3|4) image; the usual aspect is 2:1. Layout: see
+        :func:`equirect_directions`.
+        """
+        return cls(_EquirectSource(panorama), "equirect")
+
+    @classmethod
+    def from_cube(cls, faces: Union[ArrayLike, Sequence[ArrayLike]]) -> "Environment":
+        """An environment from the six faces of a cube map.
+
+        ``faces`` is an array (6, N, N, C) or a sequence of six (N, N, C)
+        images, in OpenGL's order ``+x, -x, +y, -y, +z, -z``, each oriented
+        as GL samples it when uploaded row 0 first (:func:`cube_directions`
+        gives the direction of every texel).
+        """
+        return cls(_CubeSource(faces), "cube")
+
+    @classmethod
+    def from_sphere_map(cls, sphere_map: ArrayLike, *, eye_from_world: Optional[ArrayLike] = None) -> "Environment":
+        """An environment from a sphere map made for the eye frame ``eye_from_world``.
+
+        Only texels whose centres lie inside the map's disk are read.
+        """
+        return cls(_SphereMapSource(sphere_map, eye_from_world), "sphere map")
+
+    def sample(self, directions: ArrayLike) -> NDArray[np.float32]:
+        """Colours of world directions (..., 3), read at the source's finest level.
+
+        Directions need not be unit length; a zero vector reads ``-z``.
+        """
+        d = _arrays.as_real_array("directions", directions)
+        _arrays.check_trailing("directions", d, 3)
+        flat = _unit_rows(d.reshape(-1, 3))
+        flat[~(flat != 0).any(axis=1)] = (0.0, 0.0, -1.0)
+        if not np.isfinite(flat).all():
+            raise ValueError("directions has a NaN or infinite component")
+        return self._source.read(flat, 0.0).reshape(d.shape[:-1] + (self.channels,))
+
+    def sphere_map(
+        self, size: int = 512, *, eye_from_world: Optional[ArrayLike] = None, samples: int = 4
+    ) -> NDArray[np.float32]:
+        """The sphere map of this environment seen from the eye frame ``eye_from_world``.
+
+        Parameters
+        ----------
+        size : int
+            Side of the square map, 2..16384.
+        eye_from_world : array_like, shape (3, 3) or (4, 4), optional
+            Rotation from world to eye directions (a view matrix; only its
+            3x3 part is used). Default: identity (the eye looks along
+            world ``-z``).
+        samples : int, 1..16
+            Samples per texel side in the map's interior (``samples**2`` a
+            texel), more along the radius toward the rim (module notes).
+
+        Returns
+        -------
+        ndarray of float32, shape (size, size, C)
+            Row 0 is ``t = 1``. Texels outside the disk hold the rim colour
+            of their radius.
+        """
+        size = _size("size", size)
+        return _sphere_map(self._source, size, _samples(samples), _rotation(eye_from_world))
+
+    def equirect(self, size: Union[int, Tuple[int, int]] = 1024, *, samples: int = 3) -> NDArray[np.float32]:
+        """The environment as an equirectangular panorama.
+
+        Parameters
+        ----------
+        size : int or (width, height)
+            An int is the width, with height ``width // 2``.
+        samples : int, 1..16
+            Samples per pixel side (fewer in longitude toward the poles, where
+            pixels are narrow), each read at the source's matching mip level.
+
+        Returns
+        -------
+        ndarray of float32, shape (height, width, C)
+            Layout as :func:`equirect_directions`.
+        """
+        if isinstance(size, (tuple, list)):
+            if len(size) != 2:
+                raise ValueError(f"size must be a width or (width, height), got {size!r}")
+            width, height = _size("width", size[0]), _size("height", size[1], 1)
+        else:
+            width = _size("size", size)
+            height = width // 2
+        return _equirect(self._source, width, height, _samples(samples))
+
+    def cube(self, size: int = 256, *, samples: int = 3) -> NDArray[np.float32]:
+        """The environment as the six faces of a cube map, (6, size, size, C).
+
+        Face order and orientation as :func:`cube_directions`; each texel
+        averages ``samples**2`` points of its face, weighted by solid angle.
+        """
+        return _cube(self._source, _size("size", size, 1), _samples(samples))
+
+
+def sphere_map_from_function(
+    fn: DirectionFunction,
+    size: int = 512,
+    *,
+    eye_from_world: Optional[ArrayLike] = None,
+    samples: int = 4,
+) -> NDArray[np.float32]:
+    """A sphere map of an environment given as a function of directions.
+
+    Parameters
+    ----------
+    fn : callable
+        Maps an (N, 3) float64 array of unit world directions to an (N, 3)
+        (or (N, 4)) array of colours, usually in [0, 1]. Called on batches.
+    size : int
+        Side of the square map, 2..16384.
+    eye_from_world : array_like, shape (3, 3) or (4, 4), optional
+        Rotation from world to eye directions; default identity.
+    samples : int, 1..16
+        Samples per texel side in the map's interior; more along the radius
+        toward the rim, where a texel covers a long sliver of directions.
+
+    Returns
+    -------
+    ndarray of float32, shape (size, size, C)
+        Row 0 is ``t = 1``; texels outside the disk hold the rim colour of
+        their radius (module notes).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import sphere_map_from_function
+    >>> m = sphere_map_from_function(lambda d: 0.5 + 0.5 * d, size=64)
+    >>> m.shape, m.dtype
+    ((64, 64, 3), dtype('float32'))
+    >>> m[32, 32].round(2)  # centre of the map: the eye's +z, behind the viewer
+    array([0.52, 0.48, 1.  ], dtype=float32)
+    """
+    return Environment.from_function(fn).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+
+
+def sphere_map_from_equirect(
+    panorama: ArrayLike,
+    size: int = 512,
+    *,
+    eye_from_world: Optional[ArrayLike] = None,
+    samples: int = 4,
+) -> NDArray[np.float32]:
+    """A sphere map from an equirectangular (latitude-longitude) panorama.
+
+    Parameters
+    ----------
+    panorama : array_like, shape (H, W, 3) or (H, W, 4)
+        uint8, uint16 or float; layout as :func:`equirect_directions` (centre
+        column looks along world ``-z``, row 0 straight up).
+    size, eye_from_world, samples
+        As for :func:`sphere_map_from_function`. Each sample reads the
+        panorama's mip level whose pixels match the sample spacing.
+
+    Returns
+    -------
+    ndarray of float32, shape (size, size, C)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import sphere_map_from_equirect
+    >>> pano = np.zeros((32, 64, 3), np.uint8); pano[:16] = 255  # white sky, black ground
+    >>> m = sphere_map_from_equirect(pano, size=32)
+    >>> m[2, 16].round(2), m[29, 16].round(2)  # top of the map: up; bottom: down
+    (array([1., 1., 1.], dtype=float32), array([0., 0., 0.], dtype=float32))
+    """
+    return Environment.from_equirect(panorama).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+
+
+def sphere_map_from_cube(
+    faces: Union[ArrayLike, Sequence[ArrayLike]],
+    size: int = 512,
+    *,
+    eye_from_world: Optional[ArrayLike] = None,
+    samples: int = 4,
+) -> NDArray[np.float32]:
+    """A sphere map from the six faces of a cube map.
+
+    Parameters
+    ----------
+    faces : array_like (6, N, N, C), or a sequence of six (N, N, C) images
+        In OpenGL's order ``+x, -x, +y, -y, +z, -z`` (``CUBE_FACES``), each
+        as GL samples it when uploaded row 0 first: side faces have ``+y``
+        at row 0; see :func:`cube_directions` for every texel's direction.
+    size, eye_from_world, samples
+        As for :func:`sphere_map_from_function`.
+
+    Returns
+    -------
+    ndarray of float32, shape (size, size, C)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import sphere_map_from_cube
+    >>> faces = np.zeros((6, 8, 8, 3), np.uint8)
+    >>> faces[4] = (0, 0, 255)  # +z blue: behind the viewer, the map's centre
+    >>> sphere_map_from_cube(faces, size=16)[8, 8]
+    array([0., 0., 1.], dtype=float32)
+    """
+    return Environment.from_cube(faces).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+
+
+def equirect_from_sphere_map(
+    sphere_map: ArrayLike,
+    size: Union[int, Tuple[int, int]] = 1024,
+    *,
+    eye_from_world: Optional[ArrayLike] = None,
+    samples: int = 3,
+) -> NDArray[np.float32]:
+    """An equirectangular panorama of a sphere map, for viewing it.
+
+    Parameters
+    ----------
+    sphere_map : array_like, shape (H, W, 3) or (H, W, 4)
+        Row 0 is ``t = 1``. Only texels whose centres lie inside the disk
+        are read (bilinear weights renormalised over them, as
+        ``spheremap.render`` does).
+    size : int or (width, height)
+        An int is the width, with height ``width // 2``.
+    eye_from_world : array_like, optional
+        The eye frame the sphere map was made for; default identity.
+    samples : int, 1..16
+        Samples per output pixel side.
+
+    Returns
+    -------
+    ndarray of float32, shape (height, width, C)
+        The directions behind the object (around world ``-z``, the middle
+        of the panorama) come from the map's thin rim and are blurred
+        accordingly.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spheremap import equirect_from_sphere_map, sphere_map_from_function
+    >>> m = sphere_map_from_function(lambda d: 0.5 + 0.5 * d, size=64)
+    >>> pano = equirect_from_sphere_map(m, size=32)
+    >>> pano.shape, round(float(pano[0, :, 1].min()), 2)  # the top row looks up: green 1
+    ((16, 32, 3), 0.99)
+    """
+    return Environment.from_sphere_map(sphere_map, eye_from_world=eye_from_world).equirect(size, samples=samples)
