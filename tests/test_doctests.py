@@ -5,7 +5,17 @@ import importlib
 
 import pytest
 
-MODULES = ["spheremap.texgen", "spheremap.vectors", "spheremap.transforms", "spheremap.threads"]
+MODULES = [
+    "spheremap.texgen",
+    "spheremap.vectors",
+    "spheremap.transforms",
+    "spheremap.threads",
+    "spheremap.envmap",
+    "spheremap.fakes",
+    "spheremap.scene",
+    "spheremap.builtin",
+    "spheremap.images",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -8,6 +8,18 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.transforms`: ``normal_matrix``, ``transform_points``,
   ``transform_normals``
 * :mod:`spheremap.threads`: ``set_num_threads``, ``get_num_threads``, ``isa``
+* :mod:`spheremap.envmap`: ``Environment``, ``sphere_map_from_equirect``,
+  ``sphere_map_from_cube``, ``sphere_map_from_function``,
+  ``equirect_from_sphere_map``, ``equirect_directions``, ``cube_directions``
+* :mod:`spheremap.fakes`: ``normal_texcoords``, ``matcap_texcoords``,
+  ``mapping_error``
+* :mod:`spheremap.scene`: ``Mesh``, ``Camera``, ``Transform``, ``Scene``
+* :mod:`spheremap.builtin`: ``default_sky``, ``default_environment``,
+  ``sphere_mesh``, ``torus_mesh``, ``knot_mesh``, ``default_scene``
+* :mod:`spheremap.images`: ``load_image``, ``save_image``, ``save_animation``
+
+The command line, ``spheremap render | envmap | turntable | bench``, is
+:mod:`spheremap.cli`.
 
 :mod:`spheremap.reference` holds pure-numpy versions of the same functions,
 the oracle the tests hold the kernels to.
@@ -17,6 +29,28 @@ from .texgen import sphere_directions, sphere_texcoords, sphere_texcoords_object
 from .threads import get_num_threads, isa, set_num_threads, supported_isas
 from .transforms import normal_matrix, transform_normals, transform_points
 from .vectors import normalize, reflect, rsqrt
+from .envmap import (
+    CUBE_FACES,
+    Environment,
+    cube_directions,
+    equirect_directions,
+    equirect_from_sphere_map,
+    sphere_map_from_cube,
+    sphere_map_from_equirect,
+    sphere_map_from_function,
+)
+from .fakes import mapping_error, matcap_texcoords, normal_texcoords
+from .scene import Camera, Mesh, RenderUnavailableError, Scene, Transform
+from .builtin import (
+    SUN_DIRECTION,
+    default_environment,
+    default_scene,
+    default_sky,
+    knot_mesh,
+    sphere_mesh,
+    torus_mesh,
+)
+from .images import load_image, save_animation, save_image
 
 __version__ = "0.1.0"
 
@@ -34,4 +68,30 @@ __all__ = [
     "get_num_threads",
     "isa",
     "supported_isas",
+    "Environment",
+    "CUBE_FACES",
+    "sphere_map_from_equirect",
+    "sphere_map_from_cube",
+    "sphere_map_from_function",
+    "equirect_from_sphere_map",
+    "equirect_directions",
+    "cube_directions",
+    "normal_texcoords",
+    "matcap_texcoords",
+    "mapping_error",
+    "Mesh",
+    "Camera",
+    "Transform",
+    "Scene",
+    "RenderUnavailableError",
+    "default_sky",
+    "default_environment",
+    "SUN_DIRECTION",
+    "sphere_mesh",
+    "torus_mesh",
+    "knot_mesh",
+    "default_scene",
+    "load_image",
+    "save_image",
+    "save_animation",
 ]

@@ -1,0 +1,271 @@
+"""Reading and writing images and animations, with one-line errors.
+
+PNG, JPEG, BMP, TIFF, WebP and the rest go through Pillow; Radiance HDR
+(``.hdr``, RGBE) is read and written here, so HDR panoramas need nothing
+more; OpenEXR goes through imageio when it has a plugin that can. MP4
+animations need imageio with imageio-ffmpeg. Every failure is a built-in
+exception (FileNotFoundError, ValueError, ModuleNotFoundError) whose message
+is one line naming the file and what was wrong.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+from typing import Sequence, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["load_image", "save_image", "save_animation", "check_mp4_support", "to_uint8"]
+
+PathLike = Union[str, Path]
+
+_INSTALL_PILLOW = "pip install 'spheremap[scene]' (or pip install pillow)"
+
+
+def _pillow():
+    try:
+        from PIL import Image
+    except ImportError:
+        raise ModuleNotFoundError(f"reading and writing images needs Pillow: {_INSTALL_PILLOW}") from None
+    return Image
+
+
+def _reason(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def to_uint8(image: ArrayLike) -> NDArray[np.uint8]:
+    """An image as uint8: uint8 kept, floats clipped to [0, 1] and rounded from 255 times.
+
+    Examples
+    --------
+    >>> from spheremap.images import to_uint8
+    >>> to_uint8([[[0.0, 0.5, 2.0]]])
+    array([[[  0, 128, 255]]], dtype=uint8)
+    """
+    a = np.asarray(image)
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype == np.uint16:
+        return ((a.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+    if a.dtype.kind != "f":
+        raise TypeError(f"image must be uint8, uint16 or float, got dtype {a.dtype}")
+    with np.errstate(invalid="ignore"):
+        return np.round(np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def _check_image(image: ArrayLike) -> np.ndarray:
+    a = np.asarray(image)
+    if a.ndim == 2:
+        a = a[..., None]
+    if a.ndim != 3 or a.shape[2] not in (1, 3, 4) or a.shape[0] == 0 or a.shape[1] == 0:
+        raise ValueError(f"image must have shape (H, W), (H, W, 3) or (H, W, 4), got shape {np.shape(image)}")
+    if a.shape[2] == 1:
+        a = np.repeat(a, 3, axis=2)
+    return a
+
+
+def load_image(path: PathLike) -> np.ndarray:
+    """Read an image file into an (H, W, 3) or (H, W, 4) array, row 0 at the top.
+
+    8-bit images come back as uint8; grey ones as RGB, palette ones as RGB
+    or RGBA. 16-bit and float images (16-bit PNG or TIFF, ``.hdr``,
+    ``.exr``) come back as float32: 16-bit scaled to [0, 1], HDR as stored.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    ValueError
+        The file is not an image this can read (the message says why).
+    ModuleNotFoundError
+        Pillow (or, for ``.exr``, imageio) is not installed.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such image file: {path}")
+    suffix = path.suffix.lower()
+    if suffix in (".hdr", ".pic", ".rgbe"):
+        return _read_rgbe(path)
+    if suffix == ".exr":
+        return _read_imageio(path)
+    Image = _pillow()
+    try:
+        with Image.open(path) as img:
+            img.load()
+            mode = img.mode
+            if mode in ("I;16", "I;16B", "I;16L", "I"):
+                a = np.asarray(img, dtype=np.float32) / (65535.0 if mode.startswith("I;16") else float(2**31 - 1))
+                return np.repeat(np.clip(a, 0, None)[..., None], 3, axis=2)
+            if mode == "F":
+                return np.repeat(np.asarray(img, dtype=np.float32)[..., None], 3, axis=2)
+            has_alpha = mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in img.info)
+            return np.asarray(img.convert("RGBA" if has_alpha else "RGB"), dtype=np.uint8).copy()
+    except (OSError, ValueError, SyntaxError) as exc:
+        raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
+
+
+def save_image(path: PathLike, image: ArrayLike) -> Path:
+    """Write an (H, W[, 3|4]) image; the file name's extension picks the format.
+
+    uint8 images are written as they are; float ones are clipped to [0, 1]
+    for 8-bit formats and written as stored to ``.hdr``. The folder must
+    exist. Returns the path written.
+    """
+    path = Path(path)
+    a = _check_image(image)
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: no such folder {path.parent}")
+    suffix = path.suffix.lower()
+    if suffix in (".hdr", ".pic", ".rgbe"):
+        values = a.astype(np.float32) / (255.0 if a.dtype == np.uint8 else 1.0)
+        _write_rgbe(path, values[..., :3])
+        return path
+    Image = _pillow()
+    if not suffix:
+        raise ValueError(f"cannot write {path}: give the file an extension such as .png")
+    data = to_uint8(a)
+    if suffix in (".jpg", ".jpeg") and data.shape[2] == 4:
+        data = data[..., :3]
+    try:
+        Image.fromarray(np.ascontiguousarray(data)).save(path)
+    except KeyError:
+        raise ValueError(f"cannot write {path}: Pillow does not know the format {suffix!r}") from None
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
+    return path
+
+
+def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.0) -> Path:
+    """Write frames (each (H, W, 3)) as an animated GIF (Pillow) or an MP4 (imageio-ffmpeg).
+
+    The GIF loops forever; each frame gets its own 256-colour palette.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"cannot write {path}: an animation must be .gif or .mp4")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: no such folder {path.parent}")
+    if not frames:
+        raise ValueError("no frames to write")
+    if suffix == ".mp4":
+        check_mp4_support()
+        import imageio.v2 as imageio
+
+        try:
+            with imageio.get_writer(str(path), fps=fps, codec="libx264", quality=8, macro_block_size=1) as writer:
+                for f in frames:
+                    writer.append_data(to_uint8(_check_image(f))[..., :3])
+        except Exception as exc:
+            raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
+        return path
+    Image = _pillow()
+    images = [Image.fromarray(np.ascontiguousarray(to_uint8(_check_image(f))[..., :3])) for f in frames]
+    duration = max(20, int(round(1000.0 / fps)))
+    try:
+        images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=False)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
+    return path
+
+
+def check_mp4_support() -> None:
+    """Raise ModuleNotFoundError, in one line, unless MP4 files can be written."""
+    if importlib.util.find_spec("imageio") is None or importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise ModuleNotFoundError("writing MP4 needs imageio and imageio-ffmpeg: pip install imageio imageio-ffmpeg")
+
+
+def _read_imageio(path: Path) -> np.ndarray:
+    try:
+        import imageio.v3 as iio
+    except ImportError:
+        raise ModuleNotFoundError(f"reading {path.suffix} files needs imageio: pip install imageio") from None
+    try:
+        a = np.asarray(iio.imread(path))
+    except Exception as exc:
+        raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
+    a = _check_image(a)
+    return a.astype(np.float32) if a.dtype.kind == "f" else a
+
+
+# ---------------------------------------------------------------------------
+# Radiance RGBE (.hdr): Greg Ward's format, flat and run-length-encoded scanlines
+
+
+def _read_rgbe(path: Path) -> np.ndarray:
+    data = path.read_bytes()
+    bad = f"cannot read {path} as an image: "
+    if not data.startswith(b"#?"):
+        raise ValueError(bad + "not a Radiance HDR file (no #? signature)")
+    pos = 0
+    fmt = None
+    while True:
+        end = data.find(b"\n", pos)
+        if end < 0:
+            raise ValueError(bad + "the header does not end")
+        line = data[pos:end].strip()
+        pos = end + 1
+        if not line:
+            break
+        if line.startswith(b"FORMAT="):
+            fmt = line[7:].decode("ascii", "replace")
+    if fmt not in (None, "32-bit_rle_rgbe"):
+        raise ValueError(bad + f"unsupported pixel format {fmt!r} (only 32-bit_rle_rgbe)")
+    end = data.find(b"\n", pos)
+    m = re.fullmatch(rb"-Y (\d+) \+X (\d+)", data[pos:end].strip())
+    if not m:
+        raise ValueError(bad + "only the standard -Y H +X W orientation is supported")
+    height, width = int(m.group(1)), int(m.group(2))
+    pos = end + 1
+    buf = np.frombuffer(data, dtype=np.uint8, offset=pos)
+    out = np.empty((height, width, 4), dtype=np.uint8)
+    i = 0
+    try:
+        for row in range(height):
+            if 8 <= width < 32768 and buf[i] == 2 and buf[i + 1] == 2 and (int(buf[i + 2]) << 8 | int(buf[i + 3])) == width:
+                i += 4
+                for c in range(4):
+                    x = 0
+                    while x < width:
+                        count = int(buf[i])
+                        run = count > 128
+                        count = count - 128 if run else count
+                        if count == 0 or x + count > width:
+                            raise ValueError("bad run length")
+                        if run:
+                            out[row, x:x + count, c] = buf[i + 1]
+                            i += 2
+                        else:
+                            out[row, x:x + count, c] = buf[i + 1:i + 1 + count]
+                            i += 1 + count
+                        x += count
+            else:
+                out[row] = buf[i:i + 4 * width].reshape(width, 4)
+                i += 4 * width
+    except (IndexError, ValueError) as exc:
+        raise ValueError(bad + f"truncated or corrupt pixel data at row {row} ({_reason(exc)})") from None
+    exponent = out[..., 3].astype(np.int32)
+    scale = np.where(exponent > 0, np.ldexp(1.0, exponent - 136), 0.0).astype(np.float32)
+    return (out[..., :3].astype(np.float32) + 0.5) * scale[..., None] * (exponent > 0)[..., None]
+
+
+def _write_rgbe(path: Path, image: np.ndarray) -> None:
+    v = np.clip(np.nan_to_num(image.astype(np.float64)), 0.0, None)
+    big = v.max(axis=2)
+    mantissa, exponent = np.frexp(big)
+    ok = big > 1e-32
+    scale = np.where(ok, mantissa * 256.0 / np.where(ok, big, 1.0), 0.0)
+    rgbe = np.zeros(v.shape[:2] + (4,), dtype=np.uint8)
+    rgbe[..., :3] = np.clip(np.floor(v * scale[..., None]), 0, 255).astype(np.uint8)
+    rgbe[..., 3] = np.where(ok, exponent + 128, 0).astype(np.uint8)
+    header = f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nSOFTWARE=spheremap\n\n-Y {v.shape[0]} +X {v.shape[1]}\n"
+    try:
+        path.write_bytes(header.encode("ascii") + rgbe.tobytes())
+    except OSError as exc:
+        raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
+

@@ -1,0 +1,842 @@
+"""A small scene model: mesh, camera, model transform, environment, material.
+
+Design notes
+------------
+**Plain objects, versioned.** Each :class:`Mesh`, :class:`Camera` and
+:class:`Transform` carries a ``version`` drawn from one process-wide
+counter, renewed on every change: a mesh's arrays are read-only and change
+only by assignment, a camera's attributes by assignment, and a transform
+never (its methods return new transforms). A :class:`Scene` keys its caches
+on the versions of the objects it holds, so replacing an object and
+changing one are the same event, and nothing is recomputed otherwise.
+
+**What is cached.** Texture coordinates (per mapping and precision) are
+recomputed only when the mesh, the transform or the camera changed, as the
+seed's multipass renderer does: passes that change only the material, the
+environment or the image size reuse them (``benches/bench_scene.py``
+measures the saving). A world-fixed environment's sphere map depends on
+the camera's orientation only, and is rebuilt only when that changed.
+
+**Rendering.** :meth:`Scene.render` calls ``spheremap.render`` (the
+rasterizer) with the scene's arrays and matrices, looked up when called, so
+this module works, and says so clearly, in a build without the rasterizer.
+That ``render`` computes its own texture coordinates from vertices,
+normals and modelview; the non-GL mappings of :mod:`spheremap.fakes` are
+rendered through it by handing it, per vertex, the normal of the mirror
+that reflects the eye ray into the fake's lookup direction, which makes
+GL_SPHERE_MAP texgen produce the fake's (s, t) exactly. That is only
+right per vertex (``mode="vertex"``) and without lighting.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import types
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays
+from .envmap import Environment
+from .texgen import sphere_directions, sphere_texcoords
+from .transforms import normal_matrix, transform_normals, transform_points
+
+__all__ = [
+    "Mesh",
+    "Camera",
+    "Transform",
+    "Material",
+    "Scene",
+    "RenderUnavailableError",
+    "vertex_normals",
+    "MAPPINGS",
+]
+
+#: Ways to turn a vertex into sphere-map coordinates: GL's, and the two fakes.
+MAPPINGS = ("sphere", "normal", "matcap")
+
+_versions = itertools.count(1)
+
+
+class RenderUnavailableError(NotImplementedError):
+    """``spheremap.render`` (the rasterizer) is not part of this build."""
+
+
+def _render_function() -> Any:
+    import spheremap
+
+    fn = getattr(spheremap, "render", None)
+    if isinstance(fn, types.ModuleType):  # the module, if only it was imported
+        fn = getattr(fn, "render", None)
+    if not callable(fn):
+        raise RenderUnavailableError(
+            f"spheremap {spheremap.__version__} has no rasterizer: spheremap.render() is not available in this build"
+        )
+    return fn
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+# ---------------------------------------------------------------------------
+# Mesh
+
+
+def vertex_normals(vertices: ArrayLike, triangles: ArrayLike) -> NDArray[np.float32]:
+    """Area-weighted unit vertex normals of a triangle mesh.
+
+    Each vertex gets the sum of the (counter-clockwise) cross products of
+    the triangles that use it, whose lengths are twice their areas, then
+    normalised. A vertex no triangle of non-zero area uses gets a zero
+    normal, which GL_SPHERE_MAP treats as reflecting nothing.
+
+    Examples
+    --------
+    >>> from spheremap.scene import vertex_normals
+    >>> vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], [[0, 1, 2]])
+    array([[0., 0., 1.],
+           [0., 0., 1.],
+           [0., 0., 1.],
+           [0., 0., 0.]], dtype=float32)
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    face = np.cross(b - a, c - a)
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, t[:, k], face)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where(length > 0, n / np.where(length > 0, length, 1.0), 0.0).astype(np.float32)
+
+
+def _vertices(name: str, a: ArrayLike) -> np.ndarray:
+    arr = _arrays.as_real_array(name, a)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} has a NaN or infinite value")
+    return np.array(arr, dtype=np.float32)
+
+
+def _triangles(a: ArrayLike, count: int) -> np.ndarray:
+    arr = np.asarray(a)
+    if arr.size == 0 and arr.ndim <= 2:
+        arr = arr.reshape(0, 3).astype(np.int64)
+    if arr.dtype == np.bool_ or arr.dtype.kind not in "iu":
+        raise TypeError(f"triangles must be an integer array, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (M, 3), got shape {arr.shape}")
+    if arr.size and (arr.min() < 0 or arr.max() >= count):
+        bad = int(np.argmax(((arr < 0) | (arr >= count)).any(axis=1)))
+        raise IndexError(f"triangle {bad} has a vertex index outside 0..{count - 1}: {arr[bad].tolist()}")
+    return np.array(arr, dtype=np.int64)
+
+
+class Mesh:
+    """A triangle mesh: vertex positions, unit vertex normals and triangles.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (N, 3)
+        Positions, stored as float32 (what the kernels and the rasterizer
+        read).
+    normals : array_like, shape (N, 3), or None
+        Vertex normals, normalised on the way in (zero normals stay zero).
+        ``None`` computes area-weighted normals (:func:`vertex_normals`).
+    triangles : array_like of int, shape (M, 3)
+        Vertex indices, counter-clockwise seen from the outside (GL's front
+        face).
+    name : str, optional
+
+    Notes
+    -----
+    The arrays are read-only; assign new ones to change the mesh (which
+    gives it a new ``version``). A new ``vertices`` array of another length
+    needs new ``normals`` and ``triangles`` too: use a new Mesh.
+
+    Examples
+    --------
+    >>> from spheremap import Mesh
+    >>> quad = Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], None, [[0, 1, 2], [0, 2, 3]])
+    >>> quad.normals[0], quad.triangles.dtype, len(quad)
+    (array([0., 0., 1.], dtype=float32), dtype('int64'), 4)
+    """
+
+    def __init__(
+        self,
+        vertices: ArrayLike,
+        normals: Optional[ArrayLike],
+        triangles: ArrayLike,
+        *,
+        name: Optional[str] = None,
+    ) -> None:
+        v = _vertices("vertices", vertices)
+        t = _triangles(triangles, v.shape[0])
+        n = vertex_normals(v, t) if normals is None else self._unit(normals, v.shape)
+        self._vertices, self._normals, self._triangles = _readonly(v), _readonly(n), _readonly(t)
+        self.name = name
+        self.version = next(_versions)
+
+    @staticmethod
+    def _unit(normals: ArrayLike, shape: Tuple[int, ...]) -> np.ndarray:
+        n = _vertices("normals", normals)
+        if n.shape != shape:
+            raise ValueError(f"normals must have the shape of vertices {shape}, got {n.shape}")
+        length = np.linalg.norm(n.astype(np.float64), axis=1, keepdims=True)
+        return np.where(length > 0, n / np.where(length > 0, length, 1.0), 0.0).astype(np.float32)
+
+    def __len__(self) -> int:
+        return self._vertices.shape[0]
+
+    def __repr__(self) -> str:
+        label = f" {self.name!r}" if self.name else ""
+        return f"<Mesh{label}: {len(self)} vertices, {self._triangles.shape[0]} triangles>"
+
+    @property
+    def vertices(self) -> NDArray[np.float32]:
+        """(N, 3) float32 positions, read-only."""
+        return self._vertices
+
+    @vertices.setter
+    def vertices(self, value: ArrayLike) -> None:
+        v = _vertices("vertices", value)
+        if v.shape != self._vertices.shape:
+            raise ValueError(f"vertices must keep shape {self._vertices.shape}, got {v.shape}; make a new Mesh")
+        self._vertices = _readonly(v)
+        self.version = next(_versions)
+
+    @property
+    def normals(self) -> NDArray[np.float32]:
+        """(N, 3) float32 unit normals, read-only."""
+        return self._normals
+
+    @normals.setter
+    def normals(self, value: Optional[ArrayLike]) -> None:
+        n = vertex_normals(self._vertices, self._triangles) if value is None else self._unit(value, self._vertices.shape)
+        self._normals = _readonly(n)
+        self.version = next(_versions)
+
+    @property
+    def triangles(self) -> NDArray[np.int64]:
+        """(M, 3) int64 vertex indices, read-only."""
+        return self._triangles
+
+    @triangles.setter
+    def triangles(self, value: ArrayLike) -> None:
+        self._triangles = _readonly(_triangles(value, len(self)))
+        self.version = next(_versions)
+
+    def bounding_sphere(self) -> Tuple[NDArray[np.float64], float]:
+        """Centre of the bounding box and the largest distance of a vertex from it."""
+        v = self._vertices.astype(np.float64)
+        centre = (v.min(axis=0) + v.max(axis=0)) / 2
+        return centre, float(np.sqrt(((v - centre) ** 2).sum(axis=1).max()))
+
+    @classmethod
+    def load(cls, path: Union[str, Path], *, merge: bool = True) -> "Mesh":
+        """Load a mesh file (OBJ, PLY, STL, glTF/GLB, OFF, ...) with trimesh.
+
+        Every mesh in the file is placed by its scene-graph transform and
+        all are joined into one. Normals stored in the file are used (put
+        through each node's normal matrix); a file without them gets
+        area-weighted normals, after vertices at the same position are
+        merged (``merge=True``) so that triangle soups such as STL files
+        come out smooth rather than faceted.
+
+        Raises
+        ------
+        FileNotFoundError
+            If there is no such file.
+        ValueError
+            If trimesh cannot read it, or it holds no triangles.
+        ModuleNotFoundError
+            If trimesh is not installed (``pip install 'spheremap[scene]'``).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no such mesh file: {path}")
+        try:
+            import trimesh
+        except ImportError:
+            raise ModuleNotFoundError(
+                "loading mesh files needs trimesh: pip install 'spheremap[scene]' (or pip install trimesh)"
+            ) from None
+        try:
+            loaded = trimesh.load_scene(str(path), process=False)
+        except Exception as exc:
+            raise ValueError(f"cannot read {path} as a mesh: {_reason(exc)}") from None
+        parts = []
+        for node in loaded.graph.nodes_geometry:
+            matrix, geometry_name = loaded.graph[node]
+            geometry = loaded.geometry[geometry_name]
+            if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+                continue
+            # trimesh computes normals on access when a file has none; only
+            # its cache tells whether the file supplied them.
+            cache = getattr(getattr(geometry, "_cache", None), "cache", {})
+            stored = geometry.vertex_normals if "vertex_normals" in cache else None
+            v = transform_points(matrix, np.asarray(geometry.vertices, dtype=np.float64))
+            n = None if stored is None else transform_normals(matrix, np.asarray(stored, dtype=np.float64))
+            parts.append((v, n, np.asarray(geometry.faces, dtype=np.int64)))
+        if not parts:
+            raise ValueError(f"cannot read {path} as a mesh: it holds no triangles")
+        has_normals = all(n is not None for _, n, _ in parts)
+        offsets = np.cumsum([0] + [len(v) for v, _, _ in parts])
+        vertices = np.concatenate([v for v, _, _ in parts])
+        triangles = np.concatenate([t + o for (_, _, t), o in zip(parts, offsets)])
+        if has_normals:
+            normals: Optional[np.ndarray] = np.concatenate([n for _, n, _ in parts])  # type: ignore[misc]
+        else:
+            normals = None
+            if merge:
+                vertices, inverse = np.unique(vertices, axis=0, return_inverse=True)
+                triangles = inverse.reshape(-1)[triangles]
+        return cls(vertices, normals, triangles, name=path.name)
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+# ---------------------------------------------------------------------------
+# Camera and transforms
+
+
+def _vector3(name: str, a: ArrayLike) -> np.ndarray:
+    arr = _arrays.as_real_array(name, a)
+    if arr.shape != (3,):
+        raise ValueError(f"{name} must be three numbers (x, y, z), got shape {arr.shape}")
+    arr = arr.astype(np.float64)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} has a NaN or infinite component")
+    return arr
+
+
+def _positive(name: str, value: object) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return x
+
+
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> NDArray[np.float64]:
+    """gluLookAt's view matrix (numpy convention: ``eye_coords = V @ [x, y, z, 1]``).
+
+    Examples
+    --------
+    >>> from spheremap.scene import look_at
+    >>> look_at([0, 0, 5], [0, 0, 0]) @ [0, 0, 0, 1]  # the target is 5 units ahead
+    array([ 0.,  0., -5.,  1.])
+    """
+    e, t, u = _vector3("eye", eye), _vector3("target", target), _vector3("up", up)
+    f = t - e
+    if not np.linalg.norm(f) > 0:
+        raise ValueError("eye and target must differ")
+    f = f / np.linalg.norm(f)
+    s = np.cross(f, u)
+    if not np.linalg.norm(s) > 1e-12 * max(1.0, float(np.linalg.norm(u))):
+        raise ValueError("up must not be parallel to the viewing direction (target - eye)")
+    s = s / np.linalg.norm(s)
+    v = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, v, -f
+    m[:3, 3] = -m[:3, :3] @ e
+    return m
+
+
+def frustum(left: float, right: float, bottom: float, top: float, near: float, far: float) -> NDArray[np.float64]:
+    """glFrustum's projection matrix (numpy convention)."""
+    return np.array(
+        [
+            [2 * near / (right - left), 0, (right + left) / (right - left), 0],
+            [0, 2 * near / (top - bottom), (top + bottom) / (top - bottom), 0],
+            [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+            [0, 0, -1, 0],
+        ]
+    )
+
+
+def ortho(left: float, right: float, bottom: float, top: float, near: float, far: float) -> NDArray[np.float64]:
+    """glOrtho's projection matrix (numpy convention)."""
+    return np.array(
+        [
+            [2 / (right - left), 0, 0, -(right + left) / (right - left)],
+            [0, 2 / (top - bottom), 0, -(top + bottom) / (top - bottom)],
+            [0, 0, -2 / (far - near), -(far + near) / (far - near)],
+            [0, 0, 0, 1],
+        ]
+    )
+
+
+class Camera:
+    """A look-at camera with a perspective or orthographic lens.
+
+    Parameters
+    ----------
+    eye, target, up : (x, y, z)
+        As gluLookAt takes them.
+    fovy : float
+        Vertical field of view in degrees, in (0, 180) (perspective).
+    near, far : float
+        Clipping distances, ``0 < near < far``.
+    orthographic : bool
+        Use glOrtho with a view ``height`` units tall instead.
+    height : float
+        Height of the orthographic view volume.
+
+    Notes
+    -----
+    Changing any attribute gives the camera a new ``version``. Texture
+    coordinates depend only on the view matrix, which orthographic or not
+    does not change: GL_SPHERE_MAP is computed in eye space, before the
+    projection.
+
+    Examples
+    --------
+    >>> from spheremap import Camera
+    >>> cam = Camera.look_at([0, 0, 5], [0, 0, 0], fovy=90, near=1, far=10)
+    >>> cam.projection_matrix(2.0)[:2, :2]  # gluPerspective(90, 2, 1, 10)
+    array([[0.5, 0. ],
+           [0. , 1. ]])
+    """
+
+    def __init__(
+        self,
+        eye: ArrayLike = (0.0, 0.0, 5.0),
+        target: ArrayLike = (0.0, 0.0, 0.0),
+        up: ArrayLike = (0.0, 1.0, 0.0),
+        *,
+        fovy: float = 40.0,
+        near: float = 0.1,
+        far: float = 100.0,
+        orthographic: bool = False,
+        height: float = 2.0,
+    ) -> None:
+        self.eye, self.target, self.up = eye, target, up
+        self.fovy, self.near, self.far = fovy, near, far
+        self.orthographic, self.height = orthographic, height
+        self.view_matrix()  # validates eye, target and up together
+
+    @classmethod
+    def look_at(cls, eye: ArrayLike, target: ArrayLike = (0.0, 0.0, 0.0), up: ArrayLike = (0.0, 1.0, 0.0), **lens: Any) -> "Camera":
+        """A camera at ``eye`` looking at ``target``; ``lens`` as the constructor's keywords."""
+        return cls(eye, target, up, **lens)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in ("eye", "target", "up"):
+            value = _vector3(name, value)
+        elif name == "fovy":
+            value = _positive("fovy", value)
+            if value >= 180:
+                raise ValueError(f"fovy must be below 180 degrees, got {value}")
+        elif name in ("near", "far", "height"):
+            value = _positive(name, value)
+        elif name == "orthographic":
+            if not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"orthographic must be a bool, got {type(value).__name__}")
+            value = bool(value)
+        elif name != "version":
+            raise AttributeError(f"Camera has no attribute {name!r}")
+        if name in ("near", "far"):
+            near = value if name == "near" else getattr(self, "near", None)
+            far = value if name == "far" else getattr(self, "far", None)
+            if near is not None and far is not None and not near < far:
+                raise ValueError(f"near must be below far, got near={near}, far={far}")
+        object.__setattr__(self, name, value)
+        object.__setattr__(self, "version", next(_versions))
+
+    def __repr__(self) -> str:
+        lens = f"ortho height={self.height:g}" if self.orthographic else f"fovy={self.fovy:g}"
+        return f"<Camera eye={self.eye.tolist()} target={self.target.tolist()} {lens}>"
+
+    def view_matrix(self) -> NDArray[np.float64]:
+        """The 4x4 world-to-eye matrix, as gluLookAt makes it."""
+        return look_at(self.eye, self.target, self.up)
+
+    def projection_matrix(self, aspect: float) -> NDArray[np.float64]:
+        """The 4x4 eye-to-clip matrix for an image ``aspect = width / height``.
+
+        gluPerspective(fovy, aspect, near, far), or glOrtho over
+        ``height * aspect`` by ``height`` centred on the view axis.
+        """
+        aspect = _positive("aspect", aspect)
+        if self.orthographic:
+            h = self.height / 2
+            return ortho(-h * aspect, h * aspect, -h, h, self.near, self.far)
+        top = self.near * math.tan(math.radians(self.fovy) / 2)
+        return frustum(-top * aspect, top * aspect, -top, top, self.near, self.far)
+
+    def orbited(self, degrees: float, axis: Optional[ArrayLike] = None) -> "Camera":
+        """A copy moved around ``target`` by ``degrees`` about ``axis`` (default ``up``)."""
+        r = Transform.rotation(degrees, self.up if axis is None else axis).matrix[:3, :3]
+        cam = self.copy()
+        cam.eye = self.target + r @ (self.eye - self.target)
+        cam.up = r @ self.up
+        return cam
+
+    def copy(self) -> "Camera":
+        return Camera(
+            self.eye, self.target, self.up, fovy=self.fovy, near=self.near, far=self.far,
+            orthographic=self.orthographic, height=self.height,
+        )
+
+
+class Transform:
+    """An object-to-world (model) matrix: affine, invertible, immutable.
+
+    Build one from the constructors and chain with :meth:`then`:
+    ``Transform.scaling(2).then(Transform.translation([0, 1, 0]))`` scales,
+    then moves. ``a @ b`` is the matrix product (``b`` applied first).
+
+    Examples
+    --------
+    >>> from spheremap import Transform
+    >>> t = Transform.rotation(90, [0, 0, 1]).then(Transform.translation([1, 0, 0]))
+    >>> (t.matrix @ [1, 0, 0, 1]).round(12)  # x turns to y, then moves by +x
+    array([1., 1., 0., 1.])
+    """
+
+    __slots__ = ("_matrix", "version")
+
+    def __init__(self, matrix: Optional[ArrayLike] = None) -> None:
+        m = np.eye(4) if matrix is None else _arrays.matrix("matrix", matrix)
+        if np.abs(m[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
+            raise ValueError(f"matrix must be affine (last row 0, 0, 0, 1), got last row {m[3].tolist()}")
+        normal_matrix(m)  # raises ValueError when singular
+        self._matrix = _readonly(np.array(m, dtype=np.float64))
+        self.version = next(_versions)
+
+    def __repr__(self) -> str:
+        return f"Transform({self._matrix.tolist()})"
+
+    @property
+    def matrix(self) -> NDArray[np.float64]:
+        """The 4x4 matrix (numpy convention, column vectors), read-only."""
+        return self._matrix
+
+    def __matmul__(self, other: "Transform") -> "Transform":
+        if not isinstance(other, Transform):
+            return NotImplemented
+        return Transform(self._matrix @ other._matrix)
+
+    def then(self, other: "Transform") -> "Transform":
+        """This transform followed by ``other``."""
+        return other @ self
+
+    @classmethod
+    def identity(cls) -> "Transform":
+        return cls()
+
+    @classmethod
+    def translation(cls, offset: ArrayLike) -> "Transform":
+        m = np.eye(4)
+        m[:3, 3] = _vector3("offset", offset)
+        return cls(m)
+
+    @classmethod
+    def rotation(cls, degrees: float, axis: ArrayLike) -> "Transform":
+        """Rotation by ``degrees`` counter-clockwise about ``axis`` (right hand), as glRotate."""
+        a = _vector3("axis", axis)
+        length = np.linalg.norm(a)
+        if not length > 0:
+            raise ValueError("axis must not be zero")
+        x, y, z = a / length
+        c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+        m = np.eye(4)
+        m[:3, :3] = [
+            [x * x * (1 - c) + c, x * y * (1 - c) - z * s, x * z * (1 - c) + y * s],
+            [y * x * (1 - c) + z * s, y * y * (1 - c) + c, y * z * (1 - c) - x * s],
+            [x * z * (1 - c) - y * s, y * z * (1 - c) + x * s, z * z * (1 - c) + c],
+        ]
+        return cls(m)
+
+    @classmethod
+    def scaling(cls, factors: Union[float, ArrayLike]) -> "Transform":
+        f = np.broadcast_to(_arrays.as_real_array("factors", factors).astype(np.float64), (3,))
+        return cls(np.diag([*f, 1.0]))
+
+    @classmethod
+    def fit(cls, mesh: Mesh, radius: float = 1.0) -> "Transform":
+        """Centre ``mesh``'s bounding box at the origin and scale it to ``radius``."""
+        centre, r = mesh.bounding_sphere()
+        scale = _positive("radius", radius) / r if r > 0 else 1.0
+        return cls.translation(-centre).then(cls.scaling(scale))
+
+
+# ---------------------------------------------------------------------------
+# Material
+
+
+try:  # the rasterizer's own material, where it is built in
+    from .render import Material  # type: ignore[attr-defined]
+except ImportError:
+
+    @dataclass(frozen=True)
+    class Material:  # type: ignore[no-redef]
+        """A simple material mixed with the reflection.
+
+        The colour of a pixel is
+        ``reflectivity * reflection + (1 - reflectivity) * color * diffuse``
+        with ``diffuse = ambient + (1 - ambient) * max(0, n . light)`` for
+        the unit eye-space normal ``n``. (The same fields as the
+        rasterizer's ``spheremap.render.Material``, which replaces this one
+        in builds that have it.)
+
+        Parameters
+        ----------
+        color : (r, g, b), each in [0, 1]
+        reflectivity : float in [0, 1]
+        light : (x, y, z)
+            Direction towards the light, in eye space.
+        ambient : float in [0, 1]
+        """
+
+        color: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+        reflectivity: float = 0.5
+        light: Tuple[float, float, float] = (0.0, 0.0, 1.0)
+        ambient: float = 0.2
+
+
+# ---------------------------------------------------------------------------
+# Scene
+
+
+def _check_mapping(mapping: object) -> str:
+    if not isinstance(mapping, str) or mapping not in MAPPINGS:
+        raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
+    return mapping
+
+
+class Scene:
+    """What one picture needs: a mesh seen by a camera in an environment.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    camera : Camera, optional
+        Default ``Camera()``: at ``(0, 0, 5)`` looking at the origin.
+    transform : Transform, optional
+        The model matrix; default identity.
+    envmap : ndarray or Environment, optional
+        A sphere map (H, W, 3|4) used as it is, attached to the eye as GL
+        uses one; or an :class:`~spheremap.Environment` fixed in the world,
+        whose sphere map for the camera's orientation the scene builds
+        (``envmap_size`` texels a side) and rebuilds only when the camera
+        turned. Default: the built-in sky, world-fixed.
+    material : Material, optional
+        Mixed with the reflection; default none (the reflection alone).
+    envmap_size : int
+        Side of the sphere map built from an Environment.
+
+    Attributes
+    ----------
+    stats : dict
+        How many times texture coordinates and sphere maps were computed
+        (``"texcoords"``, ``"sphere_maps"``), for tests and benchmarks.
+
+    Examples
+    --------
+    >>> from spheremap import Scene, Camera, sphere_mesh
+    >>> scene = Scene(sphere_mesh(stacks=8, slices=16), Camera([0, 0, 4]), envmap=None)
+    >>> st = scene.texcoords(); st = scene.texcoords()  # the second call is cached
+    >>> st.shape, scene.stats["texcoords"]
+    ((114, 2), 1)
+    >>> scene.camera.eye = [0, 1, 4]  # the view changed: recomputed on the next call
+    >>> _ = scene.texcoords(); scene.stats["texcoords"]
+    2
+    """
+
+    def __init__(
+        self,
+        mesh: Mesh,
+        camera: Optional[Camera] = None,
+        transform: Optional[Transform] = None,
+        envmap: Union[None, ArrayLike, Environment] = None,
+        material: Optional[Any] = None,
+        *,
+        envmap_size: int = 512,
+    ) -> None:
+        self.mesh = mesh
+        self.camera = Camera() if camera is None else camera
+        self.transform = Transform() if transform is None else transform
+        self.envmap = envmap
+        self.material = material
+        self.envmap_size = _arrays.index("envmap_size", envmap_size)
+        self.stats: Dict[str, int] = {"texcoords": 0, "sphere_maps": 0}
+        self._texcoord_cache: Dict[Tuple[str, str], Tuple[Tuple[int, ...], np.ndarray]] = {}
+        self._sphere_map_cache: Optional[Tuple[Tuple[Any, ...], np.ndarray]] = None
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "mesh" and not isinstance(value, Mesh):
+            raise TypeError(f"mesh must be a spheremap.Mesh, got {type(value).__name__}")
+        if name == "camera" and not isinstance(value, Camera):
+            raise TypeError(f"camera must be a spheremap.Camera, got {type(value).__name__}")
+        if name == "transform" and not isinstance(value, Transform):
+            raise TypeError(f"transform must be a spheremap.Transform, got {type(value).__name__}")
+        if name == "envmap" and value is not None and not isinstance(value, Environment):
+            value = np.asarray(value)
+            if value.ndim != 3 or value.shape[2] not in (3, 4):
+                raise ValueError(f"envmap must be a sphere map (H, W, 3|4) or an Environment, got shape {value.shape}")
+            if value.dtype != np.uint8 and value.dtype.kind != "f":
+                raise TypeError(f"envmap must be uint8 or float, got dtype {value.dtype}")
+        if name == "material" and value is not None and not isinstance(value, Material):
+            raise TypeError(f"material must be a spheremap Material, got {type(value).__name__}")
+        object.__setattr__(self, name, value)
+
+    def modelview(self) -> NDArray[np.float64]:
+        """Object-to-eye matrix: the camera's view matrix times the model matrix."""
+        return self.camera.view_matrix() @ self.transform.matrix
+
+    def _key(self) -> Tuple[int, ...]:
+        return (self.mesh.version, self.transform.version, self.camera.version)
+
+    def texcoords(self, *, mapping: str = "sphere", precision: str = "exact") -> NDArray[np.floating]:
+        """Sphere-map coordinates (N, 2) of the mesh's vertices, cached.
+
+        ``mapping="sphere"`` is GL_SPHERE_MAP (:func:`spheremap.sphere_texcoords`);
+        ``"normal"`` and ``"matcap"`` are the cheaper fakes of
+        :mod:`spheremap.fakes`. Recomputed only when the mesh, the
+        transform or the camera changed since the last call with the same
+        ``mapping`` and ``precision``. The result is read-only.
+        """
+        mapping = _check_mapping(mapping)
+        precision = _arrays.check_precision(precision)
+        key = self._key()
+        hit = self._texcoord_cache.get((mapping, precision))
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        mv = self.modelview()
+        if mapping == "sphere":
+            st = sphere_texcoords(self.mesh.vertices, self.mesh.normals, mv, precision=precision)
+        else:
+            from . import fakes
+
+            fn = fakes.normal_texcoords if mapping == "normal" else fakes.matcap_texcoords
+            st = fn(self.mesh.vertices, self.mesh.normals, mv)
+        self.stats["texcoords"] += 1
+        self._texcoord_cache[(mapping, precision)] = (key, _readonly(st))
+        return st
+
+    def sphere_map(self) -> np.ndarray:
+        """The sphere map this scene renders with, for the current camera.
+
+        An array envmap is returned as it is; an Environment's map is built
+        for the camera's orientation and cached until the camera turns.
+        """
+        env = self.envmap
+        if env is None:
+            from .builtin import default_sky_environment
+
+            env = default_sky_environment()
+        if not isinstance(env, Environment):
+            return np.asarray(env)
+        rotation = self.camera.view_matrix()[:3, :3]
+        key = (id(env), self.envmap_size, rotation.round(12).tobytes())
+        if self._sphere_map_cache is not None and self._sphere_map_cache[0] == key:
+            return self._sphere_map_cache[1]
+        if self.envmap is None:
+            from .builtin import default_environment
+
+            image = default_environment(self.envmap_size, eye_from_world=rotation)
+        else:
+            image = _readonly(env.sphere_map(self.envmap_size, eye_from_world=rotation))
+        self.stats["sphere_maps"] += 1
+        self._sphere_map_cache = (key, image)
+        return image
+
+    def render_normals(self, mapping: str = "sphere") -> NDArray[np.float32]:
+        """Object-space normals that make GL_SPHERE_MAP texgen produce ``mapping``'s coordinates.
+
+        For ``"sphere"`` the mesh's own normals. For a fake mapping, the
+        normal of the mirror that reflects each vertex's eye ray ``u`` into
+        the direction ``d`` the fake looks up, ``d - u``, taken back through
+        the modelview (whose normal matrix undoes ``M^T``): with these,
+        ``sphere_texcoords(vertices, normals, modelview)`` equals the fake's
+        (s, t) to float32 rounding (module notes).
+        """
+        mapping = _check_mapping(mapping)
+        if mapping == "sphere":
+            return self.mesh.normals
+        mv = self.modelview()
+        st = self.texcoords(mapping=mapping).astype(np.float64)
+        d = sphere_directions(st)
+        p = transform_points(mv, self.mesh.vertices.astype(np.float64))
+        length = np.linalg.norm(p, axis=1, keepdims=True)
+        u = np.where(length > 0, p / np.where(length > 0, length, 1.0), [0.0, 0.0, -1.0])
+        mirror = d - u
+        return (mirror @ mv[:3, :3]).astype(np.float32)
+
+    def render(
+        self,
+        size: Union[int, Sequence[int]] = 512,
+        *,
+        mode: str = "vertex",
+        mapping: str = "sphere",
+        filter: str = "bilinear",
+        background: Sequence[float] = (0, 0, 0),
+        supersample: int = 1,
+        **options: Any,
+    ) -> NDArray[np.uint8]:
+        """Render the scene with ``spheremap.render``: an (H, W, 3) uint8 image.
+
+        Parameters
+        ----------
+        size : int or (width, height)
+            Image size; the projection's aspect ratio follows it.
+        mode : {"vertex", "pixel"}
+            Passed to ``spheremap.render``: texture coordinates per vertex
+            (GL) or reflections per pixel.
+        mapping : {"sphere", "normal", "matcap"}
+            GL_SPHERE_MAP, or one of the fakes of :mod:`spheremap.fakes`
+            (these need ``mode="vertex"`` and no material; see
+            :meth:`render_normals`).
+        filter, background, supersample, **options
+            Passed to ``spheremap.render`` as they are.
+
+        Raises
+        ------
+        RenderUnavailableError
+            (a NotImplementedError) when this build has no rasterizer.
+        """
+        mapping = _check_mapping(mapping)
+        if isinstance(size, (int, np.integer)):
+            width = height = _arrays.index("size", size)
+        else:
+            try:
+                width, height = (_arrays.index("size", s) for s in size)
+            except (TypeError, ValueError):
+                raise TypeError(f"size must be an int or (width, height), got {size!r}") from None
+        if width <= 0 or height <= 0:
+            raise ValueError(f"size must be positive, got {width}x{height}")
+        if mapping != "sphere" and mode != "vertex":
+            raise ValueError(f"mapping {mapping!r} can only be rendered with mode='vertex', got mode={mode!r}")
+        if mapping != "sphere" and self.material is not None:
+            raise ValueError(f"mapping {mapping!r} cannot be rendered with a material (its normals stand in for the mapping)")
+        render = _render_function()
+        if self.material is not None:
+            options.setdefault("material", self.material)
+        return render(
+            self.mesh.vertices,
+            self.render_normals(mapping),
+            self.mesh.triangles,
+            self.sphere_map(),
+            modelview=self.modelview(),
+            projection=self.camera.projection_matrix(width / height),
+            size=(width, height),
+            mode=mode,
+            filter=filter,
+            background=background,
+            supersample=supersample,
+            **options,
+        )
