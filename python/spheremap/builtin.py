@@ -148,8 +148,8 @@ def default_environment(
 
 def _count(name: str, value: object, low: int) -> int:
     n = _arrays.index(name, value)
-    if n < low or n > 1 << 14:
-        raise ValueError(f"{name} must be in {low}..16384, got {n}")
+    if n < low or n > 1 << 20:
+        raise ValueError(f"{name} must be in {low}..{1 << 20}, got {n}")
     return n
 
 
