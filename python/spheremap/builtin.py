@@ -10,8 +10,8 @@ shared by exactly two triangles.
 
 from __future__ import annotations
 
-import functools
 import math
+from collections import OrderedDict
 from typing import Optional
 
 import numpy as np
@@ -92,9 +92,13 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     return np.clip(out, 0.0, 1.0).reshape(lead + (3,))
 
 
-@functools.lru_cache(maxsize=1)
+_SKY: list = []
+
+
 def _sky() -> Environment:
-    return Environment.from_function(default_sky)
+    if not _SKY:
+        _SKY.append(Environment.from_function(default_sky))
+    return _SKY[0]
 
 
 def default_sky_environment() -> Environment:
@@ -102,11 +106,22 @@ def default_sky_environment() -> Environment:
     return _sky()
 
 
-@functools.lru_cache(maxsize=8)
+# The last few default sphere maps made, by (size, view rotation, samples), oldest first.
+_MAPS: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+_KEEP = 8
+
+
 def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> np.ndarray:
+    key = (size, rotation, samples)
+    if key in _MAPS:
+        _MAPS.move_to_end(key)
+        return _MAPS[key]
     eye_from_world = None if rotation is None else np.frombuffer(rotation).reshape(3, 3)
     image = _sky().sphere_map(size, eye_from_world=eye_from_world, samples=samples)
     image.flags.writeable = False
+    _MAPS[key] = image
+    while len(_MAPS) > _KEEP:
+        _MAPS.popitem(last=False)
     return image
 
 

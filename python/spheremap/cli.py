@@ -20,7 +20,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import List, NoReturn, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, NoReturn, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -196,7 +196,10 @@ def _scene(args: argparse.Namespace):
 
     default = builtin.default_scene()
     if args.mesh in _MESHES:
-        mesh = {"knot": builtin.knot_mesh, "sphere": builtin.sphere_mesh, "torus": builtin.torus_mesh}[args.mesh]()
+        makers: Dict[str, Callable[[], Mesh]] = {
+            "knot": builtin.knot_mesh, "sphere": builtin.sphere_mesh, "torus": builtin.torus_mesh,
+        }
+        mesh = makers[args.mesh]()
         transform = default.transform if args.mesh == "knot" else Transform.rotation(-20, [1.0, 0.0, 0.0])
     else:
         if not Path(args.mesh).exists():

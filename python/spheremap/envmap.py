@@ -415,9 +415,9 @@ def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float)
         values = np.zeros((dd.shape[0], source.channels), dtype=np.float32)
         if keep.any():
             values[keep] = source.read(dd[keep], spacing)
-        values = values.reshape(ww.shape + (source.channels,))
+        grouped = values.reshape(ww.shape + (source.channels,))
         total = ww.sum(axis=1, keepdims=True)
-        out[a:a + step] = (values * ww[..., None]).sum(axis=1) / np.where(total > 0, total, 1.0)
+        out[a:a + step] = (grouped * ww[..., None]).sum(axis=1) / np.where(total > 0, total, 1.0)
     return out
 
 

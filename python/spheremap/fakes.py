@@ -73,8 +73,8 @@ def _eye_space(positions: ArrayLike, normals: ArrayLike, modelview: Optional[Arr
     _arrays.check_trailing("normals", n, 3)
     lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
     dtype = _arrays.float_type(p, n)
-    p64 = np.broadcast_to(p, lead + (3,)).reshape(-1, 3).astype(np.float64)
-    n64 = np.broadcast_to(n, lead + (3,)).reshape(-1, 3).astype(np.float64)
+    p64: np.ndarray = np.broadcast_to(p, lead + (3,)).reshape(-1, 3).astype(np.float64)
+    n64: np.ndarray = np.broadcast_to(n, lead + (3,)).reshape(-1, 3).astype(np.float64)
     if modelview is not None:
         mv = _arrays.matrix("modelview", modelview)
         p64 = transform_points(mv, p64)

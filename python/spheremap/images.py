@@ -160,7 +160,7 @@ def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.
         try:
             with imageio.get_writer(str(path), fps=fps, codec="libx264", quality=8, macro_block_size=1) as writer:
                 for f in frames:
-                    writer.append_data(to_uint8(_check_image(f))[..., :3])
+                    writer.append_data(to_uint8(_check_image(f))[..., :3])  # type: ignore[attr-defined]
         except Exception as exc:
             raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
         return path

@@ -30,6 +30,7 @@ right per vertex (``mode="vertex"``) and without lighting.
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import math
 import types
@@ -411,6 +412,8 @@ class Camera:
            [0. , 1. ]])
     """
 
+    __slots__ = ("_eye", "_target", "_up", "_fovy", "_near", "_far", "_orthographic", "_height", "version")
+
     def __init__(
         self,
         eye: ArrayLike = (0.0, 0.0, 5.0),
@@ -423,38 +426,136 @@ class Camera:
         orthographic: bool = False,
         height: float = 2.0,
     ) -> None:
-        self.eye, self.target, self.up = eye, target, up
-        self.fovy, self.near, self.far = fovy, near, far
-        self.orthographic, self.height = orthographic, height
-        self.view_matrix()  # validates eye, target and up together
+        self._eye = _vector3("eye", eye)
+        self._target = _vector3("target", target)
+        self._up = _vector3("up", up)
+        look_at(self._eye, self._target, self._up)  # validates the three together
+        self._fovy = self._check_fovy(fovy)
+        self._near = _positive("near", near)
+        self._far = _positive("far", far)
+        self._check_depth(self._near, self._far)
+        self._orthographic = self._check_bool(orthographic)
+        self._height = _positive("height", height)
+        self.version = next(_versions)
 
     @classmethod
     def look_at(cls, eye: ArrayLike, target: ArrayLike = (0.0, 0.0, 0.0), up: ArrayLike = (0.0, 1.0, 0.0), **lens: Any) -> "Camera":
         """A camera at ``eye`` looking at ``target``; ``lens`` as the constructor's keywords."""
         return cls(eye, target, up, **lens)
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in ("eye", "target", "up"):
-            value = _vector3(name, value)
-        elif name == "fovy":
-            value = _positive("fovy", value)
-            if value >= 180:
-                raise ValueError(f"fovy must be below 180 degrees, got {value}")
-        elif name in ("near", "far", "height"):
-            value = _positive(name, value)
-        elif name == "orthographic":
-            if not isinstance(value, (bool, np.bool_)):
-                raise TypeError(f"orthographic must be a bool, got {type(value).__name__}")
-            value = bool(value)
-        elif name != "version":
-            raise AttributeError(f"Camera has no attribute {name!r}")
-        if name in ("near", "far"):
-            near = value if name == "near" else getattr(self, "near", None)
-            far = value if name == "far" else getattr(self, "far", None)
-            if near is not None and far is not None and not near < far:
-                raise ValueError(f"near must be below far, got near={near}, far={far}")
-        object.__setattr__(self, name, value)
-        object.__setattr__(self, "version", next(_versions))
+    @staticmethod
+    def _check_fovy(value: object) -> float:
+        fovy = _positive("fovy", value)
+        if fovy >= 180:
+            raise ValueError(f"fovy must be below 180 degrees, got {fovy}")
+        return fovy
+
+    @staticmethod
+    def _check_depth(near: float, far: float) -> None:
+        if not near < far:
+            raise ValueError(f"near must be below far, got near={near}, far={far}")
+
+    @staticmethod
+    def _check_bool(value: object) -> bool:
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"orthographic must be a bool, got {type(value).__name__}")
+        return bool(value)
+
+    def _changed(self) -> None:
+        self.version = next(_versions)
+
+    @property
+    def eye(self) -> NDArray[np.float64]:
+        """Position of the eye, (3,) float64 (a copy)."""
+        return self._eye.copy()
+
+    @eye.setter
+    def eye(self, value: ArrayLike) -> None:
+        new = _vector3("eye", value)
+        parts = {"eye": self._eye, "target": self._target, "up": self._up, "eye": new}
+        look_at(parts["eye"], parts["target"], parts["up"])
+        self._eye = new
+        self._changed()
+
+    @property
+    def target(self) -> NDArray[np.float64]:
+        """The point looked at, (3,) float64 (a copy)."""
+        return self._target.copy()
+
+    @target.setter
+    def target(self, value: ArrayLike) -> None:
+        new = _vector3("target", value)
+        parts = {"eye": self._eye, "target": self._target, "up": self._up, "target": new}
+        look_at(parts["eye"], parts["target"], parts["up"])
+        self._target = new
+        self._changed()
+
+    @property
+    def up(self) -> NDArray[np.float64]:
+        """The up direction, (3,) float64 (a copy)."""
+        return self._up.copy()
+
+    @up.setter
+    def up(self, value: ArrayLike) -> None:
+        new = _vector3("up", value)
+        parts = {"eye": self._eye, "target": self._target, "up": self._up, "up": new}
+        look_at(parts["eye"], parts["target"], parts["up"])
+        self._up = new
+        self._changed()
+
+    @property
+    def fovy(self) -> float:
+        """Vertical field of view, degrees."""
+        return self._fovy
+
+    @fovy.setter
+    def fovy(self, value: float) -> None:
+        self._fovy = self._check_fovy(value)
+        self._changed()
+
+    @property
+    def near(self) -> float:
+        """Distance to the near clipping plane."""
+        return self._near
+
+    @near.setter
+    def near(self, value: float) -> None:
+        near = _positive("near", value)
+        self._check_depth(near, self._far)
+        self._near = near
+        self._changed()
+
+    @property
+    def far(self) -> float:
+        """Distance to the far clipping plane."""
+        return self._far
+
+    @far.setter
+    def far(self, value: float) -> None:
+        far = _positive("far", value)
+        self._check_depth(self._near, far)
+        self._far = far
+        self._changed()
+
+    @property
+    def orthographic(self) -> bool:
+        """Whether the lens is glOrtho's rather than gluPerspective's."""
+        return self._orthographic
+
+    @orthographic.setter
+    def orthographic(self, value: bool) -> None:
+        self._orthographic = self._check_bool(value)
+        self._changed()
+
+    @property
+    def height(self) -> float:
+        """Height of the orthographic view volume."""
+        return self._height
+
+    @height.setter
+    def height(self, value: float) -> None:
+        self._height = _positive("height", value)
+        self._changed()
 
     def __repr__(self) -> str:
         lens = f"ortho height={self.height:g}" if self.orthographic else f"fovy={self.fovy:g}"
@@ -578,34 +679,43 @@ class Transform:
 # Material
 
 
-try:  # the rasterizer's own material, where it is built in
-    from .render import Material  # type: ignore[attr-defined]
-except ImportError:
+@dataclass(frozen=True)
+class _SceneMaterial:
+    """A simple material mixed with the reflection.
 
-    @dataclass(frozen=True)
-    class Material:  # type: ignore[no-redef]
-        """A simple material mixed with the reflection.
+    The colour of a pixel is
+    ``reflectivity * reflection + (1 - reflectivity) * color * diffuse``
+    with ``diffuse = ambient + (1 - ambient) * max(0, n . light)`` for the
+    unit eye-space normal ``n``. The same fields as the rasterizer's
+    ``spheremap.render.Material``, which stands in for this one in builds
+    that have it (``Material`` below is whichever is there).
 
-        The colour of a pixel is
-        ``reflectivity * reflection + (1 - reflectivity) * color * diffuse``
-        with ``diffuse = ambient + (1 - ambient) * max(0, n . light)`` for
-        the unit eye-space normal ``n``. (The same fields as the
-        rasterizer's ``spheremap.render.Material``, which replaces this one
-        in builds that have it.)
+    Parameters
+    ----------
+    color : (r, g, b), each in [0, 1]
+    reflectivity : float in [0, 1]
+    light : (x, y, z)
+        Direction towards the light, in eye space.
+    ambient : float in [0, 1]
+    """
 
-        Parameters
-        ----------
-        color : (r, g, b), each in [0, 1]
-        reflectivity : float in [0, 1]
-        light : (x, y, z)
-            Direction towards the light, in eye space.
-        ambient : float in [0, 1]
-        """
+    color: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+    reflectivity: float = 0.5
+    light: Tuple[float, float, float] = (0.0, 0.0, 1.0)
+    ambient: float = 0.2
 
-        color: Tuple[float, float, float] = (1.0, 1.0, 1.0)
-        reflectivity: float = 0.5
-        light: Tuple[float, float, float] = (0.0, 0.0, 1.0)
-        ambient: float = 0.2
+
+def _material_class() -> Any:
+    try:
+        return importlib.import_module(".render", __package__).Material
+    except (ImportError, AttributeError):
+        return _SceneMaterial
+
+
+#: The material class: ``spheremap.render.Material`` where the rasterizer is
+#: built in (so that ``render(material=...)`` accepts it), else a plain
+#: dataclass with the same fields.
+Material: Any = _material_class()
 
 
 # ---------------------------------------------------------------------------
