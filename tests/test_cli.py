@@ -86,6 +86,10 @@ def test_no_command_prints_help():
     assert done.returncode == 2 and "render" in done.stdout and "turntable" in done.stdout
 
 
+HAS_RENDER = callable(getattr(spheremap, "render", None))
+
+
+@pytest.mark.skipif(HAS_RENDER, reason="this build has the rasterizer")
 def test_render_without_rasterizer_is_one_line(tmp_path):
     line = one_line_error(run("render", "-o", tmp_path / "a.png"), "spheremap.render", status=1)
     assert line.startswith("spheremap render: error:")
@@ -122,6 +126,17 @@ def test_render_without_rasterizer_is_one_line(tmp_path):
 def test_errors_are_one_line(files, args, words, status):
     args = [a.format(d=files) for a in args]
     one_line_error(run(*args), *words, status=status)
+
+
+@pytest.mark.skipif(not HAS_RENDER, reason="needs spheremap.render, the rasterizer")
+@pytest.mark.parametrize("mode", ["vertex", "pixel"])
+def test_render_default_scene_for_real(tmp_path, mode):
+    done = run("render", "--size", "64", "--envmap-size", "64", "--mode", mode, "-o", tmp_path / "a.png")
+    assert done.returncode == 0, done.stderr
+    image = spheremap.load_image(tmp_path / "a.png").astype(int)
+    drawn = (image != 255).any(axis=2)
+    assert 0.2 < drawn.mean() < 0.9  # the knot covers part of the picture
+    assert image[drawn][:, 2].mean() > image[drawn][:, 0].mean()  # and reflects a mostly blue sky
 
 
 def test_mp4_needs_imageio_ffmpeg(tmp_path):

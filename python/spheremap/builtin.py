@@ -364,7 +364,7 @@ def default_scene() -> Scene:
     >>> scene.mesh.name, scene.camera.fovy
     ('trefoil', 35.0)
     """
-    camera = Camera.look_at([0.0, 0.9, 3.6], [0.0, 0.0, 0.0], fovy=35.0, near=0.5, far=20.0)
+    camera = Camera.look_at([0.0, 0.9, 4.2], [0.0, 0.0, 0.0], fovy=35.0, near=0.5, far=20.0)
     transform = Transform.rotation(-20, [1.0, 0.0, 0.0])
     return Scene(knot_mesh(), camera, transform, envmap=None)
 

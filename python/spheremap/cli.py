@@ -200,7 +200,10 @@ def _scene(args: argparse.Namespace):
             "knot": builtin.knot_mesh, "sphere": builtin.sphere_mesh, "torus": builtin.torus_mesh,
         }
         mesh = makers[args.mesh]()
-        transform = default.transform if args.mesh == "knot" else Transform.rotation(-20, [1.0, 0.0, 0.0])
+        # The knot as the default scene turns it; the torus tipped towards the eye to show its hole.
+        transform = {"knot": default.transform,
+                     "torus": Transform.fit(mesh, 1.1).then(Transform.rotation(55, [1.0, 0.0, 0.0])),
+                     "sphere": Transform()}[args.mesh]
     else:
         if not Path(args.mesh).exists():
             raise FileNotFoundError(f"no such mesh file: {args.mesh} (or give a built-in: {', '.join(_MESHES)})")

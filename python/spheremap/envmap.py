@@ -444,21 +444,24 @@ def _sphere_map(source: _Source, size: int, samples: int, rotation: Optional[np.
     values = np.empty((cx.shape[0], source.channels), dtype=np.float32)
     key = n_rad * 1024 + n_tan
     for k in np.unique(key):
-        sel = np.nonzero(key == k)[0]
+        group = np.nonzero(key == k)[0]
         nr, nt = int(k // 1024), int(k % 1024)
         a = ((np.arange(nr) + 0.5) / nr - 0.5) * delta
         b = ((np.arange(nt) + 0.5) / nt - 0.5) * delta
         aa, bb = (g.reshape(-1) for g in np.meshgrid(a, b, indexing="ij"))
-        ex, ey = er_x[sel, None], er_y[sel, None]
-        px = cx[sel, None] + aa * ex - bb * ey
-        py = cy[sel, None] + aa * ey + bb * ex
-        ok = px * px + py * py <= 1.0
-        st = np.stack([(px + 1.0) / 2.0, (py + 1.0) / 2.0], axis=-1)
-        d = sphere_directions(np.where(ok[..., None], st, 0.5))
-        if rotation is not None:
-            d = d @ rotation  # world = eye_from_world.T @ eye
-        group_spacing = float(max((extent_radial[sel] / nr).max(), (extent_tangential[sel] / nt).max(), 1e-12))
-        values[sel] = _resolve(source, d, ok.astype(np.float32), group_spacing)
+        group_spacing = float(max((extent_radial[group] / nr).max(), (extent_tangential[group] / nt).max(), 1e-12))
+        step = max(1, _CHUNK // aa.size)
+        for first in range(0, group.size, step):
+            sel = group[first:first + step]
+            ex, ey = er_x[sel, None], er_y[sel, None]
+            px = cx[sel, None] + aa * ex - bb * ey
+            py = cy[sel, None] + aa * ey + bb * ex
+            ok = px * px + py * py <= 1.0
+            st = np.stack([(px + 1.0) / 2.0, (py + 1.0) / 2.0], axis=-1)
+            d = sphere_directions(np.where(ok[..., None], st, 0.5))
+            if rotation is not None:
+                d = d @ rotation  # world = eye_from_world.T @ eye
+            values[sel] = _resolve(source, d, ok.astype(np.float32), group_spacing)
     out[inside] = values
     _fill_outside(out, inside)
     return out
@@ -593,17 +596,22 @@ def _cube(source: _Source, size: int, samples: int) -> np.ndarray:
     delta = 2.0 / size
     c = (np.arange(size) + 0.5) * delta - 1.0
     off = ((np.arange(samples) + 0.5) / samples - 0.5) * delta
-    tc = (c[:, None, None, None] + off[None, None, :, None]) * np.ones((1, size, 1, samples))
-    sc = (c[None, :, None, None] + off[None, None, None, :]) * np.ones((size, 1, samples, 1))
-    tc, sc = tc.reshape(size * size, -1), sc.reshape(size * size, -1)
-    weight = (1.0 + sc * sc + tc * tc) ** -1.5  # solid angle of a patch of the face plane
-    one = np.ones_like(sc)
-    faces = [(one, -tc, -sc), (-one, -tc, sc), (sc, one, tc), (sc, -one, -tc), (sc, -tc, one), (-sc, -tc, -one)]
     out = np.empty((6, size, size, source.channels), dtype=np.float32)
-    for k, f in enumerate(faces):
-        d = np.stack(f, axis=-1)
-        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-        out[k] = _resolve(source, d, weight.astype(np.float32), delta / samples).reshape(size, size, -1)
+    rows = max(1, _CHUNK // (size * samples * samples))
+    for first in range(0, size, rows):
+        band = c[first:first + rows]
+        # (texel row, texel column, sample row, sample column), flattened to (texels, samples)
+        tc = np.broadcast_to(band[:, None, None, None] + off[None, None, :, None], (band.size, size, samples, samples))
+        sc = np.broadcast_to(c[None, :, None, None] + off[None, None, None, :], (band.size, size, samples, samples))
+        tc, sc = tc.reshape(band.size * size, -1), sc.reshape(band.size * size, -1)
+        weight = ((1.0 + sc * sc + tc * tc) ** -1.5).astype(np.float32)  # solid angle of a patch of the face
+        one = np.ones_like(sc)
+        faces = [(one, -tc, -sc), (-one, -tc, sc), (sc, one, tc), (sc, -one, -tc), (sc, -tc, one), (-sc, -tc, -one)]
+        for k, f in enumerate(faces):
+            d = np.stack(f, axis=-1)
+            d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+            values = _resolve(source, d, weight, delta / samples)
+            out[k, first:first + band.size] = values.reshape(band.size, size, -1)
     return out
 
 
