@@ -392,3 +392,21 @@ def test_gif_animation(tmp_path):
     with Image.open(path) as gif:
         assert gif.n_frames == 4
         assert gif.info["duration"] == 100
+
+
+def test_mp4_animation_when_imageio_ffmpeg_is_installed(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    import imageio.v3 as iio
+
+    frames = [np.full((16, 16, 3), k * 60, np.uint8) for k in range(4)]
+    spheremap.save_animation(tmp_path / "a.mp4", frames, fps=8)
+    assert iio.imread(tmp_path / "a.mp4").shape == (4, 16, 16, 3)
+
+
+def test_mp4_without_imageio_ffmpeg_says_how_to_install(tmp_path, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "imageio_ffmpeg" else real(name, *a))
+    with pytest.raises(ModuleNotFoundError, match="pip install imageio imageio-ffmpeg"):
+        spheremap.save_animation(tmp_path / "a.mp4", [np.zeros((4, 4, 3), np.uint8)])
