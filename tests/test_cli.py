@@ -226,3 +226,18 @@ def test_console_script_is_installed():
         pytest.skip("the spheremap console script is not installed in this environment")
     done = subprocess.run([str(script), "--version"], capture_output=True, text=True)
     assert done.returncode == 0 and done.stdout.startswith("spheremap ")
+
+
+def test_missing_pillow_says_how_to_install(files, tmp_path):
+    launcher = "import sys; sys.modules['PIL'] = None\nfrom spheremap.cli import main\nsys.exit(main(sys.argv[1:]))"
+    done = subprocess.run([sys.executable, "-c", launcher, "envmap", str(files / "pano.png"), str(tmp_path / "s.png")],
+                          capture_output=True, text=True, timeout=60)
+    one_line_error(done, "needs Pillow", "pip install", status=1)
+
+
+def test_missing_trimesh_says_how_to_install(files):
+    launcher = ("import sys; sys.modules['trimesh'] = None\n" + FAKE_RENDER.split("from spheremap.cli import main")[0]
+                + "from spheremap.cli import main\nsys.exit(main(sys.argv[1:]))")
+    done = subprocess.run([sys.executable, "-c", launcher, "render", "--mesh", str(files / "tet.obj")],
+                          capture_output=True, text=True, timeout=60)
+    one_line_error(done, "needs trimesh", "pip install", status=1)
