@@ -5,7 +5,18 @@ import importlib
 
 import pytest
 
-MODULES = ["spheremap.texgen", "spheremap.vectors", "spheremap.transforms", "spheremap.threads", "spheremap.render"]
+MODULES = [
+    "spheremap.texgen",
+    "spheremap.vectors",
+    "spheremap.transforms",
+    "spheremap.threads",
+    "spheremap.render",
+    "spheremap.envmap",
+    "spheremap.fakes",
+    "spheremap.scene",
+    "spheremap.builtin",
+    "spheremap.images",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)
