@@ -39,8 +39,17 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def run(*args, fake=False, cwd=None):
-    command = [sys.executable, "-c", FAKE_RENDER] if fake else [sys.executable, "-m", "spheremap.cli"]
+# Prepended to the launcher to make the process behave as if imageio-ffmpeg were not installed.
+WITHOUT_FFMPEG = """
+import importlib.util as _util
+_find_spec = _util.find_spec
+_util.find_spec = lambda name, *a, **k: None if name == "imageio_ffmpeg" else _find_spec(name, *a, **k)
+"""
+
+
+def run(*args, fake=False, cwd=None, without_ffmpeg=False):
+    launcher = (WITHOUT_FFMPEG if without_ffmpeg else "") + FAKE_RENDER
+    command = [sys.executable, "-c", launcher] if fake else [sys.executable, "-m", "spheremap.cli"]
     env = {k: v for k, v in os.environ.items() if k != "SPHEREMAP_DEBUG"}
     return subprocess.run(command + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, env=env, timeout=120)
 
@@ -86,16 +95,6 @@ def test_no_command_prints_help():
     assert done.returncode == 2 and "render" in done.stdout and "turntable" in done.stdout
 
 
-HAS_RENDER = callable(getattr(spheremap, "render", None))
-
-
-@pytest.mark.skipif(HAS_RENDER, reason="this build has the rasterizer")
-def test_render_without_rasterizer_is_one_line(tmp_path):
-    line = one_line_error(run("render", "-o", tmp_path / "a.png"), "spheremap.render", status=1)
-    assert line.startswith("spheremap render: error:")
-    assert not (tmp_path / "a.png").exists()
-
-
 @pytest.mark.parametrize(
     "args, words, status",
     [
@@ -128,7 +127,6 @@ def test_errors_are_one_line(files, args, words, status):
     one_line_error(run(*args), *words, status=status)
 
 
-@pytest.mark.skipif(not HAS_RENDER, reason="needs spheremap.render, the rasterizer")
 @pytest.mark.parametrize("mode", ["vertex", "pixel"])
 def test_render_default_scene_for_real(tmp_path, mode):
     done = run("render", "--size", "64", "--envmap-size", "64", "--mode", mode, "-o", tmp_path / "a.png")
@@ -140,11 +138,9 @@ def test_render_default_scene_for_real(tmp_path, mode):
 
 
 def test_mp4_needs_imageio_ffmpeg(tmp_path):
-    import importlib.util
-
-    if importlib.util.find_spec("imageio_ffmpeg") is not None:
-        pytest.skip("imageio-ffmpeg is installed")
-    one_line_error(run("turntable", "-o", tmp_path / "a.mp4", fake=True), "imageio-ffmpeg", status=1)
+    done = run("turntable", "-o", tmp_path / "a.mp4", fake=True, without_ffmpeg=True)
+    one_line_error(done, "imageio-ffmpeg", status=1)
+    assert not (tmp_path / "a.mp4").exists()
 
 
 def test_render_default_scene_with_a_fake_rasterizer(tmp_path):

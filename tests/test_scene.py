@@ -10,7 +10,7 @@ import pytest
 
 import spheremap
 from spheremap import Camera, Environment, Mesh, Scene, Transform, fakes
-from spheremap.scene import RenderUnavailableError, frustum, look_at, ortho, vertex_normals
+from spheremap.scene import frustum, look_at, ortho, vertex_normals
 
 # ---------------------------------------------------------------------------
 # Mesh
@@ -275,13 +275,6 @@ def fake_render(monkeypatch):
     fake = FakeRender()
     monkeypatch.setattr(spheremap, "render", fake, raising=False)
     return fake
-
-
-def test_render_without_rasterizer_says_so(scene, monkeypatch):
-    monkeypatch.delattr(spheremap, "render", raising=False)
-    with pytest.raises(RenderUnavailableError, match="spheremap.render"):
-        scene.render(16)
-    assert issubclass(RenderUnavailableError, NotImplementedError)
 
 
 def test_render_passes_the_scene(scene, fake_render):

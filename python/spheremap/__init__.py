@@ -42,7 +42,7 @@ from .envmap import (
     sphere_map_from_function,
 )
 from .fakes import mapping_error, matcap_texcoords, normal_texcoords
-from .scene import Camera, Mesh, RenderUnavailableError, Scene, Transform
+from .scene import Camera, Mesh, Scene, Transform
 from .builtin import (
     SUN_DIRECTION,
     default_environment,
@@ -87,7 +87,6 @@ __all__ = [
     "Camera",
     "Transform",
     "Scene",
-    "RenderUnavailableError",
     "default_sky",
     "default_environment",
     "SUN_DIRECTION",

@@ -238,11 +238,9 @@ def _check_output(path: str, suffixes: Sequence[str]) -> Path:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     from . import images
-    from .scene import _render_function
 
     out = _check_output(args.output, (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"))
     scene = _scene(args)  # reads and checks the input files first
-    _render_function()  # then fails, before any work, if there is no rasterizer
     start = time.perf_counter()
     image = scene.render(args.size, **_render_options(args))
     images.save_image(out, image)
@@ -319,13 +317,12 @@ class _Progress:
 
 def _cmd_turntable(args: argparse.Namespace) -> int:
     from . import images
-    from .scene import Transform, _render_function
+    from .scene import Transform
 
     out = _check_output(args.output, (".gif", ".mp4"))
     if out.suffix.lower() == ".mp4":
         images.check_mp4_support()
     scene = _scene(args)
-    _render_function()
     base_camera, base_transform = scene.camera, scene.transform
     progress = _Progress(args.frames, "turntable")
     frames = []

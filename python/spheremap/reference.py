@@ -109,9 +109,14 @@ def reflect(incident: object, normal: object) -> np.ndarray:
     has_nan = (np.isnan(i).any(axis=-1) | np.isnan(n).any(axis=-1))[..., None]
     n = _rescale(_limit_direction(n))
     nn = _dot(n, n)
+    # Linear in i: scale i by a power of two so nothing is subnormal, and back.
+    big = np.max(np.abs(i), axis=-1)
+    _, e = np.frexp(np.where((big > 0) & np.isfinite(big), big, 1.0))
+    i = np.ldexp(i, (1 - e)[..., None])
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.where(nn > 0, 2.0 * _dot(n, i) / np.where(nn > 0, nn, 1.0), 0.0)
-    return np.where(has_nan, np.nan, i - k[..., None] * n)
+        r = np.ldexp(i - k[..., None] * n, (e - 1)[..., None])
+    return np.where(has_nan, np.nan, r)
 
 
 def normal_matrix(m: object) -> np.ndarray:

@@ -33,7 +33,6 @@ from __future__ import annotations
 import importlib
 import itertools
 import math
-import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Optional, Sequence, Tuple, Union
@@ -52,7 +51,6 @@ __all__ = [
     "Transform",
     "Material",
     "Scene",
-    "RenderUnavailableError",
     "vertex_normals",
     "MAPPINGS",
 ]
@@ -63,21 +61,11 @@ MAPPINGS = ("sphere", "normal", "matcap")
 _versions = itertools.count(1)
 
 
-class RenderUnavailableError(NotImplementedError):
-    """``spheremap.render`` (the rasterizer) is not part of this build."""
-
-
 def _render_function() -> Any:
+    """``spheremap.render``, looked up when called so a test can substitute a recording fake."""
     import spheremap
 
-    fn = getattr(spheremap, "render", None)
-    if isinstance(fn, types.ModuleType):  # the module, if only it was imported
-        fn = getattr(fn, "render", None)
-    if not callable(fn):
-        raise RenderUnavailableError(
-            f"spheremap {spheremap.__version__} has no rasterizer: spheremap.render() is not available in this build"
-        )
-    return fn
+    return spheremap.render
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -913,11 +901,6 @@ class Scene:
             :meth:`render_normals`).
         filter, background, supersample, **options
             Passed to ``spheremap.render`` as they are.
-
-        Raises
-        ------
-        RenderUnavailableError
-            (a NotImplementedError) when this build has no rasterizer.
         """
         mapping = _check_mapping(mapping)
         if isinstance(size, (int, np.integer)):

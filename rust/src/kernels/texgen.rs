@@ -515,7 +515,7 @@ pub(crate) fn rescale(v: [f64; 3]) -> [f64; 3] {
 }
 
 /// The exponent e with `x = f * 2^e`, `0.5 <= f < 1`, for finite nonzero x.
-fn frexp_exponent(x: f64) -> i32 {
+pub(crate) fn frexp_exponent(x: f64) -> i32 {
     let bits = x.abs().to_bits();
     let biased = ((bits >> 52) & 0x7ff) as i32;
     if biased == 0 {
@@ -528,7 +528,7 @@ fn frexp_exponent(x: f64) -> i32 {
 
 /// `x * 2^e`, exact while the result is normal, applied in steps so that no
 /// factor overflows.
-fn ldexp(mut x: f64, mut e: i32) -> f64 {
+pub(crate) fn ldexp(mut x: f64, mut e: i32) -> f64 {
     while e > 1000 {
         x *= f64::from_bits(((1023 + 1000) as u64) << 52);
         e -= 1000;

@@ -5,7 +5,7 @@
 //! long or very short vectors) to a float64 routine that rescales by a
 //! power of two first, so no input overflows or underflows.
 
-use super::texgen::{limit_direction, rescale, rsqrt_mode, Precision};
+use super::texgen::{frexp_exponent, ldexp, limit_direction, rescale, rsqrt_mode, Precision};
 use crate::simd::{scalar::Scalar, Elem, Isa, Simd};
 
 /// |v|^2 range of the vector path: inside it nothing overflows or goes subnormal.
@@ -48,8 +48,18 @@ pub fn reflect_f64(i: [f64; 3], n: [f64; 3]) -> [f64; 3] {
     if nn == 0.0 {
         return i;
     }
+    // The reflection is linear in i: scale i by a power of two so that no
+    // intermediate is subnormal, and scale the result back (exact unless the
+    // result itself is subnormal, where only its final rounding remains).
+    let big = i[0].abs().max(i[1].abs()).max(i[2].abs());
+    if big == 0.0 || !big.is_finite() {
+        let k = 2.0 * dot(n, i) / nn;
+        return core::array::from_fn(|c| i[c] - k * n[c]);
+    }
+    let e = frexp_exponent(big);
+    let i = i.map(|x| ldexp(x, 1 - e));
     let k = 2.0 * dot(n, i) / nn;
-    core::array::from_fn(|c| i[c] - k * n[c])
+    core::array::from_fn(|c| ldexp(i[c] - k * n[c], e - 1))
 }
 
 #[inline(always)]
@@ -97,7 +107,7 @@ fn reflect_run<S: Simd>(s: S, i: &[S::E], n: &[S::E], out: &mut [S::E]) {
         let d = s.mul_add(nz, iz, s.mul_add(ny, iy, s.mul(nx, ix)));
         let k = s.div(s.mul(two, d), nn);
         s.store_xyz(out, [s.neg_mul_add(k, nx, ix), s.neg_mul_add(k, ny, iy), s.neg_mul_add(k, nz, iz)]);
-        let ok = s.and(s.and(s.ge(nn, lo), s.le(nn, hi)), s.le(ii, hi));
+        let ok = s.and(s.and(s.ge(nn, lo), s.le(nn, hi)), s.and(s.ge(ii, lo), s.le(ii, hi)));
         let mut bad = !s.bits(ok) & (((1u64 << valid) - 1) as u32);
         while bad != 0 {
             let j = bad.trailing_zeros() as usize;
