@@ -45,6 +45,32 @@ pub mod vertex;
 
 use crate::kernels::transform::{Mat4, MatrixError};
 
+/// The vertex stage's large buffers, kept between renders.
+///
+/// A render of a million triangles fills some 25 MB of per-vertex arrays;
+/// fresh allocations of that size are new pages each time, and the page
+/// faults that zero them measured 9% of the render. A few sets are kept
+/// (one per render running at the same time, up to [`scratch::KEEP`]).
+pub mod scratch {
+    use super::vertex::Scratch;
+    use std::sync::Mutex;
+
+    /// How many sets of buffers are kept at most.
+    pub const KEEP: usize = 2;
+    static POOL: Mutex<Vec<Scratch>> = Mutex::new(Vec::new());
+
+    pub fn take() -> Scratch {
+        POOL.lock().unwrap_or_else(|e| e.into_inner()).pop().unwrap_or_default()
+    }
+
+    pub fn give_back(s: Scratch) {
+        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+        if pool.len() < KEEP {
+            pool.push(s);
+        }
+    }
+}
+
 /// How the sphere-map coordinates are formed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {
@@ -300,7 +326,7 @@ pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderErr
     };
     let k = o.supersample;
     let viewport = vertex::Viewport::new(o.width * k, o.height * k);
-    let verts = vertex::process(mesh, o, &viewport)?;
+    let (verts, st) = vertex::process(mesh, o, &viewport, scratch::take())?;
     let tiling = tiles::Tiling::new(viewport.width, viewport.height);
     let bins = tiles::bin(mesh.triangles, &verts, &viewport, &tiling, o.cull_back_faces);
     let job = shade::Job {
@@ -312,5 +338,7 @@ pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderErr
         indices: mesh.triangles,
     };
     let tiles_out = crate::parallel::map_tasks(tiling.count(), |t| shade::tile(&job, t));
-    Ok(resolve::frame(&tiles_out, &tiling, o))
+    let frame = resolve::frame(&tiles_out, &tiling, o);
+    scratch::give_back(vertex::Scratch { proj: verts.proj, attrs: verts.attrs, st });
+    Ok(frame)
 }

@@ -149,7 +149,8 @@ pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i6
             return None;
         }
         if lowest < 0 {
-            let inv_dx = if a != 0 { 1.0 / a as f32 } else { 0.0 };
+            // Only boxes wider than one group of lanes use it (see `raster`).
+            let inv_dx = if a != 0 && x1 - x0 >= 8 { 1.0 / a as f32 } else { 0.0 };
             *e = Edge { at_origin: origin as i32, dx: a as i32, dy: b as i32, inv_dx };
         }
     }
@@ -161,25 +162,32 @@ pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i6
     let (dx2, dy2) = ((v[2].x - v[0].x) as f64 / one, (v[2].y - v[0].y) as f64 / one);
     let inv_area = one * one / area as f64;
     let (ox, oy) = (tx as f64 - px0, ty as f64 - py0);
-    let plane = |q: [f64; 3]| {
-        let (d1, d2) = (q[1] - q[0], q[2] - q[0]);
+    // All eight quantities (depth, 1/w, six attributes / w) side by side,
+    // so that the plane arithmetic is vector code (one plane at a time, it
+    // was a third of the setup).
+    const Q: usize = 2 + MAX_ATTRS;
+    let mut q = [[0.0f64; Q]; 3];
+    for (j, qj) in q.iter_mut().enumerate() {
+        let iw = v[j].inv_w as f64;
+        qj[0] = v[j].z as f64;
+        qj[1] = iw;
+        for k in 0..MAX_ATTRS {
+            qj[2 + k] = a[j][k] as f64 * iw;
+        }
+    }
+    let (mut value, mut gx, mut gy) = ([0.0f32; Q], [0.0f32; Q], [0.0f32; Q]);
+    for l in 0..Q {
+        let (d1, d2) = (q[1][l] - q[0][l], q[2][l] - q[0][l]);
         let dx = (d1 * dy2 - d2 * dy1) * inv_area;
         let dy = (d2 * dx1 - d1 * dx2) * inv_area;
-        Plane { value: (q[0] + dx * ox + dy * oy) as f32, dx: dx as f32, dy: dy as f32 }
-    };
-    let iw = [v[0].inv_w as f64, v[1].inv_w as f64, v[2].inv_w as f64];
-    let mut s = Setup {
-        edges,
-        x0,
-        x1,
-        y0,
-        y1,
-        z: plane([v[0].z as f64, v[1].z as f64, v[2].z as f64]),
-        inv_w: plane(iw),
-        attrs: [Plane::default(); MAX_ATTRS],
-    };
-    for k in 0..stride {
-        s.attrs[k] = plane([a[0][k] as f64 * iw[0], a[1][k] as f64 * iw[1], a[2][k] as f64 * iw[2]]);
+        value[l] = (q[0][l] + dx * ox + dy * oy) as f32;
+        gx[l] = dx as f32;
+        gy[l] = dy as f32;
+    }
+    let plane = |l: usize| Plane { value: value[l], dx: gx[l], dy: gy[l] };
+    let mut s = Setup { edges, x0, x1, y0, y1, z: plane(0), inv_w: plane(1), attrs: [Plane::default(); MAX_ATTRS] };
+    for k in 0..stride.min(MAX_ATTRS) {
+        s.attrs[k] = plane(2 + k);
     }
     Some(s)
 }

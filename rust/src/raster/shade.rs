@@ -136,9 +136,19 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
     for k in 0..stride {
         adx[k] = s.attrs[k].dx;
     }
-    for py in s.y0..=s.y1 {
+    // Boxes one group wide need no bounds (and their setup computes no
+    // `inv_dx`); exclusive ranges, as `..=` loops carry an extra check.
+    let narrow = n <= LANES;
+    for py in s.y0..s.y1 + 1 {
         let r = row_start(s, py);
-        let Some((lo, hi)) = row_bounds(s, r, n) else { continue };
+        let (lo, hi) = if narrow {
+            (0, n - 1)
+        } else {
+            match row_bounds(s, r, n) {
+                Some(b) => b,
+                None => continue,
+            }
+        };
         let groups = (hi - lo) / LANES + 1;
         let oy = (py - ty) as f32;
         // Everything at the row's first lane, box pixel `lo`.
@@ -195,10 +205,10 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
 #[inline(always)]
 fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
     let n = (s.x1 - s.x0 + 1) as usize;
-    for py in s.y0..=s.y1 {
+    for py in s.y0..s.y1 + 1 {
         let r = row_start(s, py);
         let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize;
-        let bounds = row_bounds(s, r, n);
+        let bounds = if n <= LANES { Some((0, n - 1)) } else { row_bounds(s, r, n) };
         for i in 0..n {
             let hit = inside(s, r, i as i32) != 0;
             // A covered pixel outside the bounds would be lost by `raster`.

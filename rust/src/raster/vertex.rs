@@ -141,11 +141,23 @@ pub struct Vertices {
 }
 
 impl Vertices {
-    #[inline]
+    /// Vertex i's attributes, padded with zeros.
+    #[inline(always)]
     pub fn attrs_of(&self, i: usize) -> [f32; MAX_ATTRS] {
-        let mut a = [0.0; MAX_ATTRS];
-        a[..self.stride].copy_from_slice(&self.attrs[i * self.stride..(i + 1) * self.stride]);
-        a
+        // One arm per stride, so each copy has a constant length: a copy of
+        // `stride` elements was a call to memcpy per vertex fetched (15% of
+        // a million-triangle render).
+        fn take<const N: usize>(src: &[f32], i: usize) -> [f32; MAX_ATTRS] {
+            let mut a = [0.0; MAX_ATTRS];
+            a[..N].copy_from_slice(&src[N * i..N * i + N]);
+            a
+        }
+        match self.stride {
+            2 => take::<2>(&self.attrs, i),
+            3 => take::<3>(&self.attrs, i),
+            6 => take::<6>(&self.attrs, i),
+            _ => [0.0; MAX_ATTRS],
+        }
     }
 }
 
@@ -175,8 +187,17 @@ pub fn unit_light(m: &Material) -> [f64; 3] {
 
 const CHUNK: usize = 1 << 13;
 
-/// Runs the vertex stage.
-pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport) -> Result<Vertices, RenderError> {
+/// Buffers the vertex stage fills, kept between renders (see
+/// [`super::scratch`]).
+#[derive(Default)]
+pub struct Scratch {
+    pub proj: Vec<Projected>,
+    pub attrs: Vec<f32>,
+    pub st: Vec<f32>,
+}
+
+/// Runs the vertex stage, filling the buffers of `scratch`.
+pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Result<(Vertices, Vec<f32>), RenderError> {
     let count = mesh.positions.len() / 3;
     let stride = stride(o.mode, o.material.as_ref());
     let mvp = mat4_mul(&o.projection, &o.modelview);
@@ -188,7 +209,9 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport) -> Result<Vertices, Rend
         ),
     };
 
-    let mut proj = vec![Projected::default(); count];
+    let Scratch { mut proj, mut attrs, mut st } = scratch;
+    proj.clear();
+    proj.resize(count, Projected::default());
     // Positions: clip coordinates, outcodes, window coordinates.
     crate::parallel::for_each_chunk_mut(&mut proj, CHUNK, |first, rows| {
         for (k, out) in rows.iter_mut().enumerate() {
@@ -215,11 +238,18 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport) -> Result<Vertices, Rend
         }
     });
 
-    let mut attrs = vec![0.0f32; count * stride];
+    attrs.clear();
+    attrs.resize(count * stride, 0.0);
     match (o.mode, eye) {
+        (Mode::Vertex, Some(xf)) if stride == 2 => {
+            // (s, t) are all there is: the kernel writes them in place.
+            let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
+            texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut attrs);
+        }
         (Mode::Vertex, Some(xf)) => {
             let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
-            let mut st = vec![0.0f32; 2 * count];
+            st.clear();
+            st.resize(2 * count, 0.0);
             texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut st);
             let light = o.material.as_ref().map(unit_light);
             crate::parallel::for_each_chunk_mut(&mut attrs, CHUNK * stride, |first, out| {
@@ -254,7 +284,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport) -> Result<Vertices, Rend
         }
         _ => {}
     }
-    Ok(Vertices { proj, attrs, stride })
+    Ok((Vertices { proj, attrs, stride }, st))
 }
 
 /// The unit eye-space normal: the normal matrix, then renormalised (GL_NORMALIZE).
