@@ -47,6 +47,7 @@ def environment(size: int = 512) -> np.ndarray:
     t = (np.arange(size) + 0.5) / size
     y, x = np.meshgrid(1 - t, t, indexing="ij")
     d = spheremap.sphere_directions(np.stack([x, y], -1))
+    outside = np.isnan(d[..., 0])
     d = np.nan_to_num(d, nan=0.0)
     up = d[..., 1]
     sky = np.stack([0.35 + 0.3 * (1 - up), 0.55 + 0.25 * (1 - up), 0.95 + 0 * up], -1)
@@ -58,6 +59,7 @@ def environment(size: int = 512) -> np.ndarray:
     checks = ((np.floor(2 * fx) + np.floor(2 * fz)) % 2 == 0)[..., None]
     floor = np.where(checks, [0.85, 0.8, 0.7], [0.25, 0.2, 0.2]) * np.clip(1.5 + 2 * up, 0.3, 1)[..., None]
     img = np.where(up[..., None] > 0, sky, floor)
+    img[outside] = 0.0  # no reflection there: the renderer never samples it
     return np.round(255 * np.clip(img, 0, 1)).astype(np.uint8)
 
 

@@ -206,4 +206,8 @@ def scenes(size: Tuple[int, int] = (192, 160)) -> Dict[str, Scene]:
     t = np.concatenate([gt, kt + len(gv)])
     mv = look_at((0.0, 0.6, 2.0), (0.0, 0.0, -1.0))
     out["near_plane"] = Scene("near_plane", v, n, t, mv, perspective(60, aspect, 0.3, 40), size)
+
+    v, n, t = knot(2, 3, 640, 48)  # ~61k triangles, many below a pixel
+    mv = look_at((0.2, 0.3, 2.2), (0, 0, 0))
+    out["dense_knot"] = Scene("dense_knot", v, n, t, mv, perspective(45, aspect, 0.5, 20), size)
     return out

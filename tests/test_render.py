@@ -369,3 +369,17 @@ def test_empty_mesh_renders_background():
     img = call(vertices=np.zeros((0, 3), np.float32), normals=np.zeros((0, 3), np.float32),
                triangles=np.zeros((0, 3), np.int64), background=(1, 2, 3))
     assert (img == [1, 2, 3]).all()
+
+
+def test_thread_count_does_not_change_the_image():
+    s = rs.scenes((300, 200))["dense_knot"]
+    images = []
+    try:
+        for threads in (1, 2, 3):
+            spheremap.set_num_threads(threads)
+            images.append(spheremap.render(s.vertices, s.normals, s.triangles, s.envmap, mode="pixel",
+                                           return_depth=True, **s.kwargs()))
+    finally:
+        spheremap.set_num_threads(0)
+    for img, depth in images[1:]:
+        assert np.array_equal(img, images[0][0]) and np.array_equal(depth, images[0][1])
