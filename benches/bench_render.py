@@ -100,6 +100,27 @@ def child(threads: int, sizes, meshes, repeat: int) -> None:
                   file=sys.stderr, flush=True)
 
 
+def cpu_busy_seconds() -> float:
+    """Busy CPU time of the whole machine so far (all cores), from /proc/stat."""
+    try:
+        fields = [int(x) for x in open("/proc/stat").readline().split()[1:]]
+    except OSError:
+        return float("nan")
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)
+    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def wait_idle(limit: float) -> None:
+    """Waits (up to `limit` seconds) until the machine is nearly idle for a second."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        b0, t0 = cpu_busy_seconds(), time.monotonic()
+        time.sleep(1.0)
+        if (cpu_busy_seconds() - b0) / (time.monotonic() - t0) < 0.15:
+            return
+    print("  (machine still busy; measuring anyway)", file=sys.stderr)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", default="1,2")
@@ -107,6 +128,8 @@ def main() -> None:
     ap.add_argument("--meshes", default=",".join(MESHES))
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--wait-idle", type=float, default=30.0,
+                    help="before each thread count, wait up to this many seconds for an idle machine")
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args()
     sizes = [int(x) for x in a.sizes.split(",")]
@@ -121,8 +144,17 @@ def main() -> None:
         print(f"threads {t}:", file=sys.stderr, flush=True)
         cmd = [sys.executable, __file__, "--child", str(t), "--sizes", a.sizes, "--meshes", ",".join(meshes),
                "--repeat", str(a.repeat)]
+        wait_idle(a.wait_idle)
+        busy0, ours0, wall0 = cpu_busy_seconds(), os.times(), time.monotonic()
         out = subprocess.run(cmd, env=env, check=True, stdout=subprocess.PIPE, text=True).stdout
-        rows += [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+        busy1, ours1, wall1 = cpu_busy_seconds(), os.times(), time.monotonic()
+        ours = (ours1.children_user + ours1.children_system) - (ours0.children_user + ours0.children_system)
+        other = max(0.0, (busy1 - busy0) - ours) / (wall1 - wall0)
+        print(f"  other load on the machine meanwhile: {other:.2f} cores", file=sys.stderr, flush=True)
+        new = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+        for r in new:
+            r["other_load"] = other
+        rows += new
     print_table(rows, a.markdown)
 
 
@@ -140,6 +172,9 @@ def print_table(rows, markdown: bool) -> None:
         worst_v = max(r["vertex"] / r["mesa"] for r in rows)
         worst_p = max(r["pixel"] / r["mesa"] for r in rows)
         print(f"\nWorst ratios: vertex {worst_v:.2f}, pixel {worst_p:.2f} (of llvmpipe's per-vertex time).")
+        loads = sorted({(r["threads"], round(r["other_load"], 2)) for r in rows})
+        print("\nOther load on the machine during the runs (cores busy with other work): "
+              + ", ".join(f"{lo:.2f} at {t} thread{'s' if t > 1 else ''}" for t, lo in loads) + ".")
         print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs; "
               f"Python {platform.python_version()}.")
     else:
