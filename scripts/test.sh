@@ -35,5 +35,8 @@ if rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gn
 else
     echo "aarch64: target not installable here, cross-compile check not run"
 fi
+# The rasterizer's property tests once more in a debug build: integer
+# overflow checks and debug assertions on (its fixed-point arithmetic).
+cargo test --quiet --test raster
 .venv/bin/python -m pytest -q "$@"
 .venv/bin/python -m mypy.stubtest spheremap

@@ -199,9 +199,10 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
     }
 }
 
-/// Counts coverage (mode coverage): no depth test, the same edge tests,
-/// over the whole box (so the fill-rule tests also check `row_bounds`
-/// against it: see the tests' comparison of both).
+/// Counts coverage (mode coverage): no depth test, and the same pixels
+/// `raster` would test: the same row bounds and edge tests, so that the
+/// fill-rule tests, which count coverage, check both. (The debug build also
+/// checks that no covered pixel lies outside the bounds.)
 #[inline(always)]
 fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
     let n = (s.x1 - s.x0 + 1) as usize;
@@ -209,11 +210,11 @@ fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
         let r = row_start(s, py);
         let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize;
         let bounds = if n <= LANES { Some((0, n - 1)) } else { row_bounds(s, r, n) };
-        for i in 0..n {
-            let hit = inside(s, r, i as i32) != 0;
-            // A covered pixel outside the bounds would be lost by `raster`.
-            debug_assert!(!hit || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi));
-            b.count[p0 + i] += hit as u32;
+        debug_assert!((0..n).all(|i| inside(s, r, i as i32) == 0
+            || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi)));
+        let Some((lo, hi)) = bounds else { continue };
+        for i in lo..hi.min(n - 1) + 1 {
+            b.count[p0 + i] += (inside(s, r, i as i32) & 1) as u32;
         }
     }
 }
