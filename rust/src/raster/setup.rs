@@ -66,10 +66,12 @@ pub fn pixel_bounds(v: &[ScreenVertex; 3], lo_x: i64, lo_y: i64, hi_x: i64, hi_y
 ///
 /// It is the full-precision edge function divided by 256 and floored
 /// (exact for the sign: see [`setup`]), relative to the box's first pixel;
-/// an edge the whole tile is inside of is stored as zero. Every value it
-/// takes in the tile then fits in `i32` (below `(|dx| + |dy|) * 63`, with
-/// `|dx| + |dy| < 2^25` from the guard band), so the rasterizer can test
-/// eight pixels per AVX2 instruction.
+/// an edge the whole box is inside of is stored as zero. An edge that is
+/// kept crosses the box, so every value it takes on the box's pixels lies
+/// between its lowest and highest value there, one negative and one not:
+/// within `(|dx| + |dy|) * 63` of zero, and with `|dx| + |dy| <= 2^25 + 2^10`
+/// from the guard band that is below 2^31. So it fits in `i32`, and the
+/// rasterizer tests eight pixels per AVX2 instruction.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Edge {
     pub at_origin: i32,
@@ -148,6 +150,7 @@ pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i6
         if highest < 0 {
             return None;
         }
+        debug_assert!(highest - lowest <= i32::MAX as i64, "edge values leave i32");
         if lowest < 0 {
             // Only boxes wider than one group of lanes use it (see `raster`).
             let inv_dx = if a != 0 && x1 - x0 >= 8 { 1.0 / a as f32 } else { 0.0 };

@@ -86,11 +86,16 @@ struct Buffers {
 }
 
 /// -1 (all bits set) where all three edge functions are >= 0, else 0.
+///
+/// Exact for pixels of the triangle's box ([`super::setup::Edge`] bounds
+/// them); lanes up to seven pixels past the box, which the callers mask
+/// off, may wrap around, hence the wrapping arithmetic.
 #[inline(always)]
 fn inside(s: &Setup, r: [i32; 3], x: i32) -> i32 {
     let [e0, e1, e2] = s.edges;
+    let e = |r: i32, dx: i32| r.wrapping_add(dx.wrapping_mul(x));
     // The sign bit of the OR is set when any edge function is negative.
-    !(((r[0] + e0.dx * x) | (r[1] + e1.dx * x) | (r[2] + e2.dx * x)) >> 31)
+    !((e(r[0], e0.dx) | e(r[1], e1.dx) | e(r[2], e2.dx)) >> 31)
 }
 
 /// The three edge functions at the start of row `py` of the box.
@@ -243,12 +248,7 @@ fn tile_body(job: &Job, t: usize, avx2: bool) -> TileOut {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = job.verts.stride;
-    let mut b = Buffers {
-        depth: vec![1.0; AREA + LANES],
-        inv_w: vec![1.0; AREA + LANES],
-        attrs: vec![0.0; stride * AREA + LANES],
-        count: if o.mode == Mode::Coverage { vec![0; AREA] } else { Vec::new() },
-    };
+    let mut b = take_buffers(stride, o.mode == Mode::Coverage);
     let (tx, ty) = (x0 as i64, y0 as i64);
     let rect = (tx, ty, tw as i64, th as i64);
     for (c, bin) in job.bins.chunks.iter().enumerate() {
@@ -266,11 +266,48 @@ fn tile_body(job: &Job, t: usize, avx2: bool) -> TileOut {
     let mut out = TileOut { x0, y0, width: tw, height: th, rgb: Vec::new(), depth: Vec::new(), count: Vec::new() };
     if o.mode == Mode::Coverage {
         out.count = compact(&b.count, tw, th);
+        give_back(b);
         return out;
     }
     out.rgb = shade(job, &mut b, tw, th, avx2);
     out.depth = compact(&b.depth, tw, th);
+    give_back(b);
     out
+}
+
+thread_local! {
+    /// Each thread's tile buffers, kept from tile to tile (allocating and
+    /// clearing 80 KB per tile was 6% of a render).
+    static BUFFERS: core::cell::RefCell<Option<Buffers>> = const { core::cell::RefCell::new(None) };
+}
+
+/// Buffers for a tile: depth cleared to 1 and (mode coverage) counts to 0.
+///
+/// 1/w and the attributes keep whatever the last tile left: they are only
+/// used where a fragment of this tile has written them (uncovered lanes of
+/// the vector passes compute with stale values and are masked off).
+fn take_buffers(stride: usize, coverage: bool) -> Buffers {
+    let mut b = BUFFERS.with(|c| c.borrow_mut().take()).unwrap_or(Buffers {
+        depth: Vec::new(),
+        inv_w: Vec::new(),
+        attrs: Vec::new(),
+        count: Vec::new(),
+    });
+    b.depth.clear();
+    b.depth.resize(AREA + LANES, 1.0);
+    b.inv_w.resize(AREA + LANES, 1.0);
+    if b.attrs.len() < stride * AREA + LANES {
+        b.attrs.resize(stride * AREA + LANES, 0.0);
+    }
+    b.count.clear();
+    if coverage {
+        b.count.resize(AREA, 0);
+    }
+    b
+}
+
+fn give_back(b: Buffers) {
+    BUFFERS.with(|c| *c.borrow_mut() = Some(b));
 }
 
 /// The tile's `tw x th` corner of a `TILE x TILE` buffer.
@@ -336,7 +373,8 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
         for (g, iw) in b.inv_w[..AREA].chunks_exact(LANES).enumerate() {
             let mut w = [0.0f32; LANES];
             for l in 0..LANES {
-                // Uncovered pixels hold 1/w = 1 (never 0) and are not used.
+                // Uncovered pixels hold stale values (see `take_buffers`):
+                // whatever this gives there is never used.
                 w[l] = 1.0 / iw[l];
             }
             for k in 0..used {
