@@ -328,7 +328,7 @@ pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderErr
     let viewport = vertex::Viewport::new(o.width * k, o.height * k);
     let (verts, st) = vertex::process(mesh, o, &viewport, scratch::take())?;
     let tiling = tiles::Tiling::new(viewport.width, viewport.height);
-    let bins = tiles::bin(mesh.triangles, &verts, &viewport, &tiling, o.cull_back_faces);
+    let bins = tiles::bin(mesh.triangles, mesh.positions, &verts, &viewport, &tiling, o.cull_back_faces);
     let job = shade::Job {
         verts: &verts,
         bins: &bins,

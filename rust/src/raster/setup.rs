@@ -118,7 +118,7 @@ pub struct Setup {
 /// `[tx, tx + tw) x [ty, ty + th)`. `None` if it covers no pixel centre
 /// there, has zero area, or is a back face while culling.
 #[inline(always)]
-pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i64)) -> Option<Setup> {
+pub fn setup<const STRIDE: usize>(tri: &Triangle, cull: bool, tile: (i64, i64, i64, i64)) -> Option<Setup> {
     let (tx, ty, tw, th) = tile;
     let mut area = area2(&tri.v);
     if area == 0 || (cull && area < 0) {
@@ -174,7 +174,7 @@ pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i6
         let iw = v[j].inv_w as f64;
         qj[0] = v[j].z as f64;
         qj[1] = iw;
-        for k in 0..MAX_ATTRS {
+        for k in 0..STRIDE.min(MAX_ATTRS) {
             qj[2 + k] = a[j][k] as f64 * iw;
         }
     }
@@ -189,7 +189,7 @@ pub fn setup(tri: &Triangle, stride: usize, cull: bool, tile: (i64, i64, i64, i6
     }
     let plane = |l: usize| Plane { value: value[l], dx: gx[l], dy: gy[l] };
     let mut s = Setup { edges, x0, x1, y0, y1, z: plane(0), inv_w: plane(1), attrs: [Plane::default(); MAX_ATTRS] };
-    for k in 0..stride.min(MAX_ATTRS) {
+    for k in 0..STRIDE.min(MAX_ATTRS) {
         s.attrs[k] = plane(2 + k);
     }
     Some(s)

@@ -133,7 +133,8 @@ fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
 /// depth test and the stores, branch-free. Lanes outside the box are
 /// masked off.
 #[inline(always)]
-fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
+fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+    let stride = STRIDE;
     let n = (s.x1 - s.x0 + 1) as usize;
     let ox = (s.x0 - tx) as f32;
     let (zdx, iwdx) = (s.z.dx, s.inv_w.dx);
@@ -226,40 +227,55 @@ fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
 
 /// Renders tile `t`, on the widest instruction set the CPU has (see the
 /// module notes).
+///
+/// The body is also specialised for each number of attributes a vertex
+/// carries (0, 2, 3 or 6: [`super::vertex::stride`]), so that every loop
+/// over attributes has a constant length; with the count a run-time value
+/// the loop overhead was an eighth of a render of small triangles.
 pub fn tile(job: &Job, t: usize) -> TileOut {
+    match job.verts.stride {
+        0 => tile_on::<0>(job, t),
+        2 => tile_on::<2>(job, t),
+        3 => tile_on::<3>(job, t),
+        _ => tile_on::<{ super::vertex::MAX_ATTRS }>(job, t),
+    }
+}
+
+fn tile_on<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
     #[cfg(target_arch = "x86_64")]
     if Isa::active() >= Isa::Avx2 {
         // SAFETY: `Isa::active` only returns instruction sets the CPU
         // supports, and every set from AVX2 on includes AVX2 and FMA.
-        return unsafe { tile_avx2(job, t) };
+        return unsafe { tile_avx2::<STRIDE>(job, t) };
     }
-    tile_body(job, t, false)
+    tile_body::<STRIDE>(job, t, false)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2(job: &Job, t: usize) -> TileOut {
-    tile_body(job, t, true)
+unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
+    tile_body::<STRIDE>(job, t, true)
 }
 
-/// `avx2`: the CPU has AVX2 and FMA (the caller checked).
+/// `avx2`: the CPU has AVX2 and FMA (the caller checked). `STRIDE` is
+/// `job.verts.stride`.
 #[inline(always)]
-fn tile_body(job: &Job, t: usize, avx2: bool) -> TileOut {
+fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> TileOut {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
-    let stride = job.verts.stride;
+    let stride = STRIDE;
     let mut b = take_buffers(stride, o.mode == Mode::Coverage);
     let (tx, ty) = (x0 as i64, y0 as i64);
     let rect = (tx, ty, tw as i64, th as i64);
     for (c, bin) in job.bins.chunks.iter().enumerate() {
         let ids = &bin.ids[bin.offsets[t] as usize..bin.offsets[t + 1] as usize];
         for &id in ids {
-            let tri = job.bins.triangle(c, id, job.indices, job.verts);
-            let Some(s) = setup(&tri, stride, o.cull_back_faces, rect) else { continue };
+            let tri = job.bins.triangle::<STRIDE>(c, id, job.indices, job.verts);
+            let Some(s) = setup::<STRIDE>(&tri, o.cull_back_faces, rect) else { continue };
             if o.mode == Mode::Coverage {
                 count(&s, tx, ty, &mut b);
             } else {
-                raster(&s, stride, tx, ty, &mut b);
+                raster::<STRIDE>(&s, tx, ty, &mut b);
             }
         }
     }

@@ -22,7 +22,7 @@
 
 use super::clip::{clip_triangle, ClipVertex};
 use super::setup::{area2, pixel_bounds};
-use super::vertex::{ScreenVertex, Vertices, Viewport, MAX_ATTRS, OUT_INVALID};
+use super::vertex::{clip_of, ScreenVertex, Vertices, Viewport, MAX_ATTRS, OUT_INVALID};
 
 pub const TILE: usize = 64;
 /// Triangles per binning task: enough to amortise a task, few enough that
@@ -79,9 +79,9 @@ pub struct Bins {
 }
 
 impl Bins {
-    /// The triangle an id of chunk `c` names.
-    #[inline]
-    pub fn triangle(&self, c: usize, id: u32, indices: &[i64], verts: &Vertices) -> Triangle {
+    /// The triangle an id of chunk `c` names (`STRIDE == verts.stride`).
+    #[inline(always)]
+    pub fn triangle<const STRIDE: usize>(&self, c: usize, id: u32, indices: &[i64], verts: &Vertices) -> Triangle {
         if id & CLIPPED != 0 {
             return self.chunks[c].clipped[(id & !CLIPPED) as usize];
         }
@@ -89,7 +89,7 @@ impl Bins {
         let i = [indices[3 * t] as usize, indices[3 * t + 1] as usize, indices[3 * t + 2] as usize];
         Triangle {
             v: i.map(|i| verts.proj[i].screen),
-            attrs: i.map(|i| verts.attrs_of(i)),
+            attrs: i.map(|i| verts.attrs_as::<STRIDE>(i)),
         }
     }
 }
@@ -107,9 +107,11 @@ fn tile_range(v: &[ScreenVertex; 3], tiling: &Tiling, cull: bool) -> Option<[u16
     Some([(x0 / t) as u16, (x1 / t) as u16, (y0 / t) as u16, (y1 / t) as u16])
 }
 
+#[allow(clippy::too_many_arguments)]
 fn bin_chunk(
     c: usize,
     indices: &[i64],
+    positions: &[f32],
     verts: &Vertices,
     vp: &Viewport,
     tiling: &Tiling,
@@ -134,7 +136,10 @@ fn bin_chunk(
             }
             continue;
         }
-        let cv = core::array::from_fn(|j| ClipVertex { pos: p[j].clip.map(|x| x as f64), attrs: verts.attrs_of(i[j]) });
+        let cv = core::array::from_fn(|j| ClipVertex {
+            pos: clip_of(&verts.mvp, &positions[3 * i[j]..3 * i[j] + 3]).map(|x| x as f64),
+            attrs: verts.attrs_of(i[j]),
+        });
         let poly = clip_triangle(cv, or, vp, verts.stride);
         if poly.len < 3 {
             continue;
@@ -180,8 +185,8 @@ fn bin_chunk(
 }
 
 /// Bins every triangle, chunks spread over the thread pool.
-pub fn bin(indices: &[i64], verts: &Vertices, vp: &Viewport, tiling: &Tiling, cull: bool) -> Bins {
+pub fn bin(indices: &[i64], positions: &[f32], verts: &Vertices, vp: &Viewport, tiling: &Tiling, cull: bool) -> Bins {
     let chunks = (indices.len() / 3).div_ceil(CHUNK);
-    let chunks = crate::parallel::map_tasks(chunks, |c| bin_chunk(c, indices, verts, vp, tiling, cull));
+    let chunks = crate::parallel::map_tasks(chunks, |c| bin_chunk(c, indices, positions, verts, vp, tiling, cull));
     Bins { chunks, tris_per_chunk: CHUNK }
 }

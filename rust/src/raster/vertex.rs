@@ -1,9 +1,11 @@
 //! Stage 1: vertices from object space to the screen, with their attributes.
 //!
-//! Positions go through `projection * modelview` in float64 and are stored
-//! as float32 clip coordinates; both the unclipped path and the clipper
-//! project from those same float32 values, so a vertex shared by a clipped
-//! and an unclipped triangle snaps to the same point (no crack, no overlap).
+//! Positions go through `projection * modelview` in float64, rounded to
+//! float32 clip coordinates ([`clip_of`]); both the unclipped path and the
+//! clipper project from those same float32 values, so a vertex shared by a
+//! clipped and an unclipped triangle snaps to the same point (no crack, no
+//! overlap). Only the window position and the outcode are stored; the
+//! clipper recomputes the clip coordinates of the few vertices it needs.
 //!
 //! Window coordinates are snapped to 1/256 pixel ([`SUBPIXEL_BITS`], as
 //! llvmpipe does) after moving the pixel centres to integers, and rounded to
@@ -27,6 +29,7 @@ use super::{Material, Mesh, Mode, Options, RenderError};
 use crate::kernels::texgen::{self, Precision, Texgen};
 use crate::kernels::transform::{self, Mat4};
 use crate::kernels::vector::normalize_f64;
+use crate::simd::Isa;
 
 pub const SUBPIXEL_BITS: u32 = 8;
 pub const SUBPIXEL_ONE: i64 = 1 << SUBPIXEL_BITS;
@@ -52,6 +55,21 @@ pub struct ScreenVertex {
     pub y: i32,
     pub z: f32,
     pub inv_w: f32,
+}
+
+/// `x` rounded to the nearest integer, ties to even, for |x| < 2^51 (larger
+/// values come back as they are, or wrong but huge, and the caller's range
+/// check rejects them). Adding and subtracting 1.5 * 2^52 rounds in the
+/// FPU's default mode, which is that; `f64::round_ties_even` is a call to
+/// libm's `rint` on the x86-64 baseline, which measured 3% of a render.
+#[inline(always)]
+fn round_ties_even(x: f64) -> f64 {
+    const SHIFT: f64 = 6755399441055744.0; // 1.5 * 2^52
+    if x.abs() < 2251799813685248.0 {
+        (x + SHIFT) - SHIFT
+    } else {
+        x
+    }
 }
 
 /// The viewport (the whole image, in samples) and the guard band in NDC.
@@ -112,8 +130,8 @@ impl Viewport {
         let yw = (c[1] * inv_w + 1.0) * half_h;
         let zw = 0.5 * (c[2] * inv_w) + 0.5;
         let one = SUBPIXEL_ONE as f64;
-        let x = ((xw - 0.5) * one).round_ties_even();
-        let y = ((yw - 0.5) * one).round_ties_even();
+        let x = round_ties_even((xw - 0.5) * one);
+        let y = round_ties_even((yw - 0.5) * one);
         let lim = (GUARD_PX + 1.0) * one;
         if !(x.abs() <= lim && y.abs() <= lim && zw.is_finite() && inv_w.is_finite() && inv_w > 0.0) {
             return None;
@@ -125,8 +143,6 @@ impl Viewport {
 /// A vertex's position after the vertex stage.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Projected {
-    /// Clip coordinates, float32: what both the clipper and `screen` start from.
-    pub clip: [f32; 4],
     /// Valid only where `outcode == 0`.
     pub screen: ScreenVertex,
     pub outcode: u8,
@@ -138,9 +154,19 @@ pub struct Vertices {
     /// `stride` attributes per vertex.
     pub attrs: Vec<f32>,
     pub stride: usize,
+    /// `projection * modelview`, for [`clip_of`].
+    pub mvp: Mat4,
 }
 
 impl Vertices {
+    /// Vertex i's attributes, padded with zeros, for `STRIDE == self.stride`.
+    #[inline(always)]
+    pub fn attrs_as<const STRIDE: usize>(&self, i: usize) -> [f32; MAX_ATTRS] {
+        let mut a = [0.0; MAX_ATTRS];
+        a[..STRIDE].copy_from_slice(&self.attrs[STRIDE * i..STRIDE * i + STRIDE]);
+        a
+    }
+
     /// Vertex i's attributes, padded with zeros.
     #[inline(always)]
     pub fn attrs_of(&self, i: usize) -> [f32; MAX_ATTRS] {
@@ -196,6 +222,45 @@ pub struct Scratch {
     pub st: Vec<f32>,
 }
 
+/// Clip coordinates of an object-space position: the float64 product,
+/// rounded to float32. Both the vertex stage and the clipper start from
+/// exactly these values, so a vertex shared by a clipped and an unclipped
+/// triangle lands on the same point.
+#[inline(always)]
+pub fn clip_of(mvp: &Mat4, p: &[f32]) -> [f32; 4] {
+    core::array::from_fn(|r| {
+        (mvp[r][0] * p[0] as f64 + mvp[r][1] * p[1] as f64 + mvp[r][2] * p[2] as f64 + mvp[r][3]) as f32
+    })
+}
+
+/// Outcodes and window positions of the vertices `first..first + rows.len()`.
+#[inline(always)]
+fn project_chunk(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
+    let positions = &mesh.positions[3 * first..3 * (first + rows.len())];
+    for (k, (out, p)) in rows.iter_mut().zip(positions.chunks_exact(3)).enumerate() {
+        let i = first + k;
+        let bad_normal = mode != Mode::Coverage && mesh.normals[3 * i..3 * i + 3].iter().any(|x| !x.is_finite());
+        let c64 = clip_of(mvp, p).map(|x| x as f64);
+        let mut code = vp.outcode(c64);
+        if bad_normal || p.iter().any(|x| !x.is_finite()) {
+            code = OUT_INVALID;
+        }
+        if code == 0 {
+            match vp.project(c64) {
+                Some(v) => out.screen = v,
+                None => code = OUT_INVALID,
+            }
+        }
+        out.outcode = code;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn project_chunk_avx2(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
+    project_chunk(mesh, mode, mvp, vp, first, rows)
+}
+
 /// Runs the vertex stage, filling the buffers of `scratch`.
 pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Result<(Vertices, Vec<f32>), RenderError> {
     let count = mesh.positions.len() / 3;
@@ -212,30 +277,19 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     let Scratch { mut proj, mut attrs, mut st } = scratch;
     proj.clear();
     proj.resize(count, Projected::default());
-    // Positions: clip coordinates, outcodes, window coordinates.
+    // Positions: outcodes and window coordinates, on the widest instruction
+    // set (float64 arithmetic with FMA and single-instruction rounding:
+    // twice as fast as the x86-64 baseline).
+    let avx2 = cfg!(target_arch = "x86_64") && Isa::active() >= Isa::Avx2;
     crate::parallel::for_each_chunk_mut(&mut proj, CHUNK, |first, rows| {
-        for (k, out) in rows.iter_mut().enumerate() {
-            let i = first + k;
-            let p = &mesh.positions[3 * i..3 * i + 3];
-            let bad_normal =
-                o.mode != Mode::Coverage && mesh.normals[3 * i..3 * i + 3].iter().any(|x| !x.is_finite());
-            let pc: [f64; 4] = core::array::from_fn(|r| {
-                mvp[r][0] * p[0] as f64 + mvp[r][1] * p[1] as f64 + mvp[r][2] * p[2] as f64 + mvp[r][3]
-            });
-            out.clip = pc.map(|x| x as f32);
-            let c64 = out.clip.map(|x| x as f64);
-            let mut code = vp.outcode(c64);
-            if bad_normal || p.iter().any(|x| !x.is_finite()) {
-                code = OUT_INVALID;
-            }
-            if code == 0 {
-                match vp.project(c64) {
-                    Some(v) => out.screen = v,
-                    None => code = OUT_INVALID,
-                }
-            }
-            out.outcode = code;
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: `Isa::active` only returns instruction sets the CPU
+            // supports, and every set from AVX2 on includes AVX2 and FMA.
+            return unsafe { project_chunk_avx2(mesh, o.mode, &mvp, vp, first, rows) };
         }
+        let _ = avx2;
+        project_chunk(mesh, o.mode, &mvp, vp, first, rows)
     });
 
     attrs.clear();
@@ -284,7 +338,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
         }
         _ => {}
     }
-    Ok((Vertices { proj, attrs, stride }, st))
+    Ok((Vertices { proj, attrs, stride, mvp }, st))
 }
 
 /// The unit eye-space normal: the normal matrix, then renormalised (GL_NORMALIZE).
