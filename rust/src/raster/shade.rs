@@ -123,7 +123,7 @@ fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
         }
     }
     // Both are finite here; `as` saturates below 0.
-    (lo <= hi).then(|| (lo as usize, hi as usize))
+    (lo <= hi).then_some((lo as usize, hi as usize))
 }
 
 /// Rasterizes one triangle into the tile buffers.
@@ -179,6 +179,8 @@ fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
                 let iw: &mut [f32; LANES] = (&mut b.inv_w[p..p + LANES]).try_into().unwrap();
                 for l in 0..LANES {
                     let f = offset + LANE_F32[l];
+                    // max/min, not clamp: they turn NaN into a bound.
+                    #[allow(clippy::manual_clamp)]
                     let z = (z0 + zdx * f).max(0.0).min(1.0);
                     let in_box = -((LANE_I32[l] < left) as i32);
                     let ok = inside(s, r, first + LANE_I32[l]) & in_box & -((z < depth[l]) as i32);
@@ -497,6 +499,7 @@ unsafe fn shade_row_avx2(
 
 /// Rounds a colour channel in 0..=255 to a byte (NaN gives 0).
 #[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min, not clamp: they turn NaN into a bound
 fn to_u8(x: f32) -> u8 {
     let x = x.max(0.0).min(255.0) + 0.5;
     // SAFETY: `max` and `min` return a number (never NaN) in [0, 255], so

@@ -229,6 +229,9 @@ mod avx2 {
         /// renormalisation); a lane that needs the rare paths (the footprint
         /// wholly outside the disk, or a nearest texel outside it) is
         /// recomputed by `sample`.
+        ///
+        /// # Safety
+        /// The CPU must have AVX2 and FMA.
         #[target_feature(enable = "avx2,fma")]
         pub unsafe fn sample8(&self, s: __m256, t: __m256) -> [__m256; 3] {
             let half = _mm256_set1_ps(0.5);
