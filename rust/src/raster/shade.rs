@@ -388,18 +388,22 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
         }
     } else {
         let used = 2 + o.material.is_some() as usize;
-        for (g, iw) in b.inv_w[..AREA].chunks_exact(LANES).enumerate() {
+        let lanes = b.inv_w[..AREA].chunks_exact(LANES).zip(b.depth[..AREA].chunks_exact(LANES));
+        for (g, (iw, depth)) in lanes.enumerate() {
             let mut w = [0.0f32; LANES];
             for l in 0..LANES {
-                // Uncovered pixels hold stale values (see `take_buffers`):
-                // whatever this gives there is never used.
-                w[l] = 1.0 / iw[l];
+                // 0 for uncovered pixels: see below.
+                w[l] = if depth[l] < 1.0 { 1.0 / iw[l] } else { 0.0 };
             }
             for k in 0..used {
                 let q = k * AREA + g * LANES;
                 let a: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
                 for l in 0..LANES {
-                    a[l] *= w[l];
+                    // Uncovered pixels hold stale values (see `take_buffers`):
+                    // they are zeroed, not divided, or the same stale value
+                    // would be divided again tile after tile, into
+                    // infinities or subnormals (which are slow).
+                    a[l] = if w[l] != 0.0 { a[l] * w[l] } else { 0.0 };
                 }
             }
         }
