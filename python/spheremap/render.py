@@ -150,7 +150,8 @@ def render(
     vertices, normals : array_like, shape (N, 3)
         Object-space positions and normals (any real dtype; used as
         float32). Normals need not be unit length. A vertex with a NaN or
-        infinite coordinate drops the triangles that use it, and no others.
+        infinite coordinate in its position or normal drops the triangles
+        that use it, and no others.
     triangles : array_like of int, shape (M, 3)
         Vertex indices. Negative or out-of-range indices raise IndexError
         naming the triangle.
@@ -198,6 +199,21 @@ def render(
         Only with ``return_depth``: window depth in [0, 1], 1 where nothing
         was drawn, row 0 at the top; with supersampling the nearest depth
         among each pixel's samples.
+
+    Raises
+    ------
+    IndexError
+        A triangle names a vertex that does not exist (the message names
+        the triangle).
+    ValueError
+        Wrong shapes, an empty or NaN map, a zero size or one beyond 16384
+        samples a side (``size`` times ``supersample``) or 2**26 samples in
+        all, a matrix that is not 4x4 or not finite, a singular or
+        non-affine modelview, an unknown mode or filter, material values out
+        of range.
+    TypeError
+        Non-integer triangles, a map of another dtype, a material that is
+        not a :class:`Material`.
 
     Notes
     -----
