@@ -2,7 +2,11 @@
 """Rendering benchmark: spheremap.render against Mesa's llvmpipe, side by side.
 
     python benches/bench_render.py [--threads 1,2] [--sizes 512,1024]
-                                   [--meshes 8k,64k,256k,1m] [--repeat 5] [--markdown]
+                                   [--meshes 8k,64k,256k,1m] [--repeat 7] [--markdown]
+                                   [--wait-idle SECONDS] [--quick]
+
+``--quick`` (what ``spheremap bench --quick`` passes): one thread, 512
+pixels, the 8k and 256k meshes, two repeats, no waiting for an idle machine.
 
 For each thread count a child process is started with ``LP_NUM_THREADS``
 (llvmpipe reads it once, when its context is made) and
@@ -112,6 +116,8 @@ def cpu_busy_seconds() -> float:
 
 def wait_idle(limit: float) -> None:
     """Waits (up to `limit` seconds) until the machine is nearly idle for a second."""
+    if limit <= 0:
+        return
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
         b0, t0 = cpu_busy_seconds(), time.monotonic()
@@ -126,12 +132,15 @@ def main() -> None:
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--sizes", default="512,1024")
     ap.add_argument("--meshes", default=",".join(MESHES))
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--wait-idle", type=float, default=30.0,
                     help="before each thread count, wait up to this many seconds for an idle machine")
+    ap.add_argument("--quick", action="store_true", help="a small run, for a quick look")
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.quick:
+        a.threads, a.sizes, a.meshes, a.repeat, a.wait_idle = "1", "512", "8k,256k", 2, 0.0
     sizes = [int(x) for x in a.sizes.split(",")]
     meshes = [m.strip().lower() for m in a.meshes.split(",")]
     if a.child is not None:
