@@ -383,3 +383,17 @@ def test_thread_count_does_not_change_the_image():
         spheremap.set_num_threads(0)
     for img, depth in images[1:]:
         assert np.array_equal(img, images[0][0]) and np.array_equal(depth, images[0][1])
+
+
+def test_clipped_shared_edges_stay_watertight():
+    """A tessellated floor around and behind the eye: many triangles cut by the near plane
+    and the guard band share edges; no pixel is covered twice and none below the horizon is missed."""
+    gv, _, gt = rs.grid(20, 20, 2000.0, y=-1.0)
+    rng = np.random.default_rng(5)
+    gv = gv + np.c_[rng.uniform(-30, 30, len(gv)), np.zeros(len(gv)), rng.uniform(-30, 30, len(gv))].astype(np.float32)
+    proj = rs.perspective(70, W / H, 0.05, 5000) @ rs.look_at((0.3, 0.0, 0.2), (1.0, -0.2, -3.0))
+    c = coverage(gv, gt, proj=proj)
+    assert c.max() == 1
+    rows = np.nonzero(c.any(axis=1))[0]
+    # Everything from the first covered row down is covered (the floor fills the lower part).
+    assert (c[rows.min() + 1:] == 1).all()
