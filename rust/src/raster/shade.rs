@@ -86,11 +86,16 @@ struct Buffers {
 }
 
 /// -1 (all bits set) where all three edge functions are >= 0, else 0.
+///
+/// Exact for pixels of the triangle's box ([`super::setup::Edge`] bounds
+/// them); lanes up to seven pixels past the box, which the callers mask
+/// off, may wrap around, hence the wrapping arithmetic.
 #[inline(always)]
 fn inside(s: &Setup, r: [i32; 3], x: i32) -> i32 {
     let [e0, e1, e2] = s.edges;
+    let e = |r: i32, dx: i32| r.wrapping_add(dx.wrapping_mul(x));
     // The sign bit of the OR is set when any edge function is negative.
-    !(((r[0] + e0.dx * x) | (r[1] + e1.dx * x) | (r[2] + e2.dx * x)) >> 31)
+    !((e(r[0], e0.dx) | e(r[1], e1.dx) | e(r[2], e2.dx)) >> 31)
 }
 
 /// The three edge functions at the start of row `py` of the box.
@@ -118,7 +123,7 @@ fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
         }
     }
     // Both are finite here; `as` saturates below 0.
-    (lo <= hi).then(|| (lo as usize, hi as usize))
+    (lo <= hi).then_some((lo as usize, hi as usize))
 }
 
 /// Rasterizes one triangle into the tile buffers.
@@ -128,7 +133,8 @@ fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
 /// depth test and the stores, branch-free. Lanes outside the box are
 /// masked off.
 #[inline(always)]
-fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
+fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+    let stride = STRIDE;
     let n = (s.x1 - s.x0 + 1) as usize;
     let ox = (s.x0 - tx) as f32;
     let (zdx, iwdx) = (s.z.dx, s.inv_w.dx);
@@ -136,9 +142,19 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
     for k in 0..stride {
         adx[k] = s.attrs[k].dx;
     }
-    for py in s.y0..=s.y1 {
+    // Boxes one group wide need no bounds (and their setup computes no
+    // `inv_dx`); exclusive ranges, as `..=` loops carry an extra check.
+    let narrow = n <= LANES;
+    for py in s.y0..s.y1 + 1 {
         let r = row_start(s, py);
-        let Some((lo, hi)) = row_bounds(s, r, n) else { continue };
+        let (lo, hi) = if narrow {
+            (0, n - 1)
+        } else {
+            match row_bounds(s, r, n) {
+                Some(b) => b,
+                None => continue,
+            }
+        };
         let groups = (hi - lo) / LANES + 1;
         let oy = (py - ty) as f32;
         // Everything at the row's first lane, box pixel `lo`.
@@ -163,6 +179,8 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
                 let iw: &mut [f32; LANES] = (&mut b.inv_w[p..p + LANES]).try_into().unwrap();
                 for l in 0..LANES {
                     let f = offset + LANE_F32[l];
+                    // max/min, not clamp: they turn NaN into a bound.
+                    #[allow(clippy::manual_clamp)]
                     let z = (z0 + zdx * f).max(0.0).min(1.0);
                     let in_box = -((LANE_I32[l] < left) as i32);
                     let ok = inside(s, r, first + LANE_I32[l]) & in_box & -((z < depth[l]) as i32);
@@ -189,77 +207,125 @@ fn raster(s: &Setup, stride: usize, tx: i64, ty: i64, b: &mut Buffers) {
     }
 }
 
-/// Counts coverage (mode coverage): no depth test, the same edge tests,
-/// over the whole box (so the fill-rule tests also check `row_bounds`
-/// against it: see the tests' comparison of both).
+/// Counts coverage (mode coverage): no depth test, and the same pixels
+/// `raster` would test: the same row bounds and edge tests, so that the
+/// fill-rule tests, which count coverage, check both. (The debug build also
+/// checks that no covered pixel lies outside the bounds.)
 #[inline(always)]
 fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
     let n = (s.x1 - s.x0 + 1) as usize;
-    for py in s.y0..=s.y1 {
+    for py in s.y0..s.y1 + 1 {
         let r = row_start(s, py);
         let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize;
-        let bounds = row_bounds(s, r, n);
-        for i in 0..n {
-            let hit = inside(s, r, i as i32) != 0;
-            // A covered pixel outside the bounds would be lost by `raster`.
-            debug_assert!(!hit || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi));
-            b.count[p0 + i] += hit as u32;
+        let bounds = if n <= LANES { Some((0, n - 1)) } else { row_bounds(s, r, n) };
+        debug_assert!((0..n).all(|i| inside(s, r, i as i32) == 0
+            || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi)));
+        let Some((lo, hi)) = bounds else { continue };
+        for i in lo..hi.min(n - 1) + 1 {
+            b.count[p0 + i] += (inside(s, r, i as i32) & 1) as u32;
         }
     }
 }
 
 /// Renders tile `t`, on the widest instruction set the CPU has (see the
 /// module notes).
+///
+/// The body is also specialised for each number of attributes a vertex
+/// carries (0, 2, 3 or 6: [`super::vertex::stride`]), so that every loop
+/// over attributes has a constant length; with the count a run-time value
+/// the loop overhead was an eighth of a render of small triangles.
 pub fn tile(job: &Job, t: usize) -> TileOut {
+    match job.verts.stride {
+        0 => tile_on::<0>(job, t),
+        2 => tile_on::<2>(job, t),
+        3 => tile_on::<3>(job, t),
+        _ => tile_on::<{ super::vertex::MAX_ATTRS }>(job, t),
+    }
+}
+
+fn tile_on<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
     #[cfg(target_arch = "x86_64")]
     if Isa::active() >= Isa::Avx2 {
         // SAFETY: `Isa::active` only returns instruction sets the CPU
         // supports, and every set from AVX2 on includes AVX2 and FMA.
-        return unsafe { tile_avx2(job, t) };
+        return unsafe { tile_avx2::<STRIDE>(job, t) };
     }
-    tile_body(job, t, false)
+    tile_body::<STRIDE>(job, t, false)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2(job: &Job, t: usize) -> TileOut {
-    tile_body(job, t, true)
+unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
+    tile_body::<STRIDE>(job, t, true)
 }
 
-/// `avx2`: the CPU has AVX2 and FMA (the caller checked).
+/// `avx2`: the CPU has AVX2 and FMA (the caller checked). `STRIDE` is
+/// `job.verts.stride`.
 #[inline(always)]
-fn tile_body(job: &Job, t: usize, avx2: bool) -> TileOut {
+fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> TileOut {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
-    let stride = job.verts.stride;
-    let mut b = Buffers {
-        depth: vec![1.0; AREA + LANES],
-        inv_w: vec![1.0; AREA + LANES],
-        attrs: vec![0.0; stride * AREA + LANES],
-        count: if o.mode == Mode::Coverage { vec![0; AREA] } else { Vec::new() },
-    };
+    let stride = STRIDE;
+    let mut b = take_buffers(stride, o.mode == Mode::Coverage);
     let (tx, ty) = (x0 as i64, y0 as i64);
     let rect = (tx, ty, tw as i64, th as i64);
     for (c, bin) in job.bins.chunks.iter().enumerate() {
         let ids = &bin.ids[bin.offsets[t] as usize..bin.offsets[t + 1] as usize];
         for &id in ids {
-            let tri = job.bins.triangle(c, id, job.indices, job.verts);
-            let Some(s) = setup(&tri, stride, o.cull_back_faces, rect) else { continue };
+            let tri = job.bins.triangle::<STRIDE>(c, id, job.indices, job.verts);
+            let Some(s) = setup::<STRIDE>(&tri, o.cull_back_faces, rect) else { continue };
             if o.mode == Mode::Coverage {
                 count(&s, tx, ty, &mut b);
             } else {
-                raster(&s, stride, tx, ty, &mut b);
+                raster::<STRIDE>(&s, tx, ty, &mut b);
             }
         }
     }
     let mut out = TileOut { x0, y0, width: tw, height: th, rgb: Vec::new(), depth: Vec::new(), count: Vec::new() };
     if o.mode == Mode::Coverage {
         out.count = compact(&b.count, tw, th);
+        give_back(b);
         return out;
     }
     out.rgb = shade(job, &mut b, tw, th, avx2);
     out.depth = compact(&b.depth, tw, th);
+    give_back(b);
     out
+}
+
+thread_local! {
+    /// Each thread's tile buffers, kept from tile to tile (allocating and
+    /// clearing 80 KB per tile was 6% of a render).
+    static BUFFERS: core::cell::RefCell<Option<Buffers>> = const { core::cell::RefCell::new(None) };
+}
+
+/// Buffers for a tile: depth cleared to 1 and (mode coverage) counts to 0.
+///
+/// 1/w and the attributes keep whatever the last tile left: they are only
+/// used where a fragment of this tile has written them (uncovered lanes of
+/// the vector passes compute with stale values and are masked off).
+fn take_buffers(stride: usize, coverage: bool) -> Buffers {
+    let mut b = BUFFERS.with(|c| c.borrow_mut().take()).unwrap_or(Buffers {
+        depth: Vec::new(),
+        inv_w: Vec::new(),
+        attrs: Vec::new(),
+        count: Vec::new(),
+    });
+    b.depth.clear();
+    b.depth.resize(AREA + LANES, 1.0);
+    b.inv_w.resize(AREA + LANES, 1.0);
+    if b.attrs.len() < stride * AREA + LANES {
+        b.attrs.resize(stride * AREA + LANES, 0.0);
+    }
+    b.count.clear();
+    if coverage {
+        b.count.resize(AREA, 0);
+    }
+    b
+}
+
+fn give_back(b: Buffers) {
+    BUFFERS.with(|c| *c.borrow_mut() = Some(b));
 }
 
 /// The tile's `tw x th` corner of a `TILE x TILE` buffer.
@@ -322,17 +388,22 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
         }
     } else {
         let used = 2 + o.material.is_some() as usize;
-        for (g, iw) in b.inv_w[..AREA].chunks_exact(LANES).enumerate() {
+        let lanes = b.inv_w[..AREA].chunks_exact(LANES).zip(b.depth[..AREA].chunks_exact(LANES));
+        for (g, (iw, depth)) in lanes.enumerate() {
             let mut w = [0.0f32; LANES];
             for l in 0..LANES {
-                // Uncovered pixels hold 1/w = 1 (never 0) and are not used.
-                w[l] = 1.0 / iw[l];
+                // 0 for uncovered pixels: see below.
+                w[l] = if depth[l] < 1.0 { 1.0 / iw[l] } else { 0.0 };
             }
             for k in 0..used {
                 let q = k * AREA + g * LANES;
                 let a: &mut [f32; LANES] = (&mut b.attrs[q..q + LANES]).try_into().unwrap();
                 for l in 0..LANES {
-                    a[l] *= w[l];
+                    // Uncovered pixels hold stale values (see `take_buffers`):
+                    // they are zeroed, not divided, or the same stale value
+                    // would be divided again tile after tile, into
+                    // infinities or subnormals (which are slow).
+                    a[l] = if w[l] != 0.0 { a[l] * w[l] } else { 0.0 };
                 }
             }
         }
@@ -432,6 +503,7 @@ unsafe fn shade_row_avx2(
 
 /// Rounds a colour channel in 0..=255 to a byte (NaN gives 0).
 #[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min, not clamp: they turn NaN into a bound
 fn to_u8(x: f32) -> u8 {
     let x = x.max(0.0).min(255.0) + 0.5;
     // SAFETY: `max` and `min` return a number (never NaN) in [0, 255], so
