@@ -328,6 +328,8 @@ const PREFETCH_AHEAD: usize = 4096;
 /// request per cache line, when they are inside the slices.
 #[inline(always)]
 fn prefetch<E>(p: &[E], n: &[E], at: usize, len: usize) {
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, n, at, len);
     #[cfg(target_arch = "x86_64")]
     if at + len <= p.len() {
         use core::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
