@@ -168,9 +168,11 @@ def test_render_options_with_a_fake_rasterizer(files, tmp_path, args):
     assert spheremap.load_image(tmp_path / "out.png").shape == (16, 16, 3)
 
 
-def test_fake_mapping_in_pixel_mode_is_one_line(tmp_path):
-    done = run("render", "--mapping", "matcap", "--mode", "pixel", "-o", tmp_path / "a.png", fake=True)
-    one_line_error(done, "mode='vertex'", status=1)
+def test_fake_mapping_in_pixel_mode_renders(tmp_path):
+    done = run("render", "--mapping", "matcap", "--mode", "pixel", "--size", "64", "--envmap-size", "32",
+               "-o", tmp_path / "a.png")
+    assert done.returncode == 0, done.stderr
+    assert spheremap.load_image(tmp_path / "a.png").shape == (64, 64, 3)
 
 
 def test_turntable_gif_with_progress(tmp_path):

@@ -294,19 +294,20 @@ def test_render_passes_the_scene(scene, fake_render):
 
 
 @pytest.mark.parametrize("mapping", ["normal", "matcap"])
-def test_fake_mappings_render_through_gl_texgen(scene, fake_render, mapping):
-    scene.transform = Transform.rotation(25, [1, 1, 0]).then(Transform.scaling([1.0, 1.5, 0.8]))
-    scene.render(16, mapping=mapping)
+@pytest.mark.parametrize("mode", ["vertex", "pixel"])
+def test_fake_mappings_are_passed_to_render(scene, fake_render, mapping, mode):
+    scene.render(16, mapping=mapping, mode=mode)
     call = fake_render.calls[-1]
-    # What GL_SPHERE_MAP texgen makes of the normals handed over is the fake's (s, t).
-    st = spheremap.sphere_texcoords(call["vertices"], call["normals"], call["modelview"])
-    want = scene.texcoords(mapping=mapping)
-    np.testing.assert_allclose(st, want, atol=2e-5)
-    with pytest.raises(ValueError, match="mode='vertex'"):
-        scene.render(16, mapping=mapping, mode="pixel")
-    scene.material = spheremap.scene.Material()
-    with pytest.raises(ValueError, match="material"):
-        scene.render(16, mapping=mapping)
+    assert call["options"]["mapping"] == mapping and call["mode"] == mode
+    np.testing.assert_array_equal(call["normals"], scene.mesh.normals)
+
+
+@pytest.mark.parametrize("mapping", ["normal", "matcap"])
+def test_render_normals_make_gl_texgen_produce_the_fake(scene, mapping):
+    scene.transform = Transform.rotation(25, [1, 1, 0]).then(Transform.scaling([1.0, 1.5, 0.8]))
+    # What GL_SPHERE_MAP texgen makes of these normals is the fake's (s, t).
+    st = spheremap.sphere_texcoords(scene.mesh.vertices, scene.render_normals(mapping), scene.modelview())
+    np.testing.assert_allclose(st, scene.texcoords(mapping=mapping), atol=2e-5)
 
 
 def test_default_scene_renders_with_the_builtin_environment(fake_render):

@@ -58,6 +58,7 @@ def render(
     supersample: int,
     material: Optional[Tuple[float, ...]],
     return_depth: bool,
+    mapping: str = "sphere",
 ) -> Tuple[np.ndarray, Optional[np.ndarray]]: ...
 def render_coverage(
     vertices: np.ndarray,

@@ -133,6 +133,7 @@ def render(
     supersample: int = 1,
     material: Optional[Material] = None,
     return_depth: bool = False,
+    mapping: str = "sphere",
 ) -> Union[NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]]:
     """Render a sphere-mapped triangle mesh into an RGB image.
 
@@ -190,6 +191,11 @@ def render(
         the reflection. Default: the texture replaces the colour.
     return_depth : bool
         Also return the depth buffer.
+    mapping : {"sphere", "normal", "matcap"}
+        ``"sphere"``: GL_SPHERE_MAP. ``"normal"`` and ``"matcap"``: the
+        cheaper lookups it is compared with (:mod:`spheremap.fakes`, which
+        states their measured error), from the eye-space normal per vertex
+        or per pixel as ``mode`` says.
 
     Returns
     -------
@@ -266,8 +272,10 @@ def render(
     if material is not None and not isinstance(material, Material):
         raise TypeError(f"material must be a spheremap.Material, got {type(material).__name__}")
     packed = None if material is None else material._packed()
+    if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
+        raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
     image, depth = _core.render(
-        v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth)
+        v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth), mapping
     )
     if return_depth:
         assert depth is not None

@@ -18,14 +18,13 @@ measures the saving). A world-fixed environment's sphere map depends on
 the camera's orientation only, and is rebuilt only when that changed.
 
 **Rendering.** :meth:`Scene.render` calls ``spheremap.render`` (the
-rasterizer) with the scene's arrays and matrices, looked up when called, so
-this module works, and says so clearly, in a build without the rasterizer.
-That ``render`` computes its own texture coordinates from vertices,
-normals and modelview; the non-GL mappings of :mod:`spheremap.fakes` are
-rendered through it by handing it, per vertex, the normal of the mirror
-that reflects the eye ray into the fake's lookup direction, which makes
-GL_SPHERE_MAP texgen produce the fake's (s, t) exactly. That is only
-right per vertex (``mode="vertex"``) and without lighting.
+rasterizer, looked up when called so tests can substitute a fake) with the
+scene's arrays and matrices and its ``mapping``: GL_SPHERE_MAP or one of
+the fakes of :mod:`spheremap.fakes`, which the rasterizer computes itself,
+per vertex or per pixel. :meth:`Scene.render_normals` gives, for a fake,
+the normals that make GL_SPHERE_MAP texgen itself produce the fake's
+(s, t): a way to draw the fakes with any GL, and the tests' cross-check of
+the rasterizer's own.
 """
 
 from __future__ import annotations
@@ -896,9 +895,8 @@ class Scene:
             Passed to ``spheremap.render``: texture coordinates per vertex
             (GL) or reflections per pixel.
         mapping : {"sphere", "normal", "matcap"}
-            GL_SPHERE_MAP, or one of the fakes of :mod:`spheremap.fakes`
-            (these need ``mode="vertex"`` and no material; see
-            :meth:`render_normals`).
+            GL_SPHERE_MAP, or one of the fakes of :mod:`spheremap.fakes`,
+            passed to ``spheremap.render``.
         filter, background, supersample, **options
             Passed to ``spheremap.render`` as they are.
         """
@@ -912,16 +910,14 @@ class Scene:
                 raise TypeError(f"size must be an int or (width, height), got {size!r}") from None
         if width <= 0 or height <= 0:
             raise ValueError(f"size must be positive, got {width}x{height}")
-        if mapping != "sphere" and mode != "vertex":
-            raise ValueError(f"mapping {mapping!r} can only be rendered with mode='vertex', got mode={mode!r}")
-        if mapping != "sphere" and self.material is not None:
-            raise ValueError(f"mapping {mapping!r} cannot be rendered with a material (its normals stand in for the mapping)")
         render = _render_function()
         if self.material is not None:
             options.setdefault("material", self.material)
+        if mapping != "sphere":
+            options["mapping"] = mapping
         return render(
             self.mesh.vertices,
-            self.render_normals(mapping),
+            self.mesh.normals,
             self.mesh.triangles,
             self.sphere_map(),
             modelview=self.modelview(),

@@ -43,6 +43,7 @@ def sphere_texcoords(
     *,
     precision: str = "exact",
     out: Optional[np.ndarray] = None,
+    mapping: str = "sphere",
 ) -> NDArray[np.floating]:
     """GL_SPHERE_MAP texture coordinates (s, t) of vertices.
 
@@ -73,6 +74,13 @@ def sphere_texcoords(
     out : ndarray, shape (..., 2), optional
         Filled with the result and returned. Must have the result's shape
         and dtype.
+    mapping : {"sphere", "normal", "matcap"}
+        ``"sphere"`` (default): GL_SPHERE_MAP. ``"normal"`` and ``"matcap"``:
+        the cheaper lookups it is compared with, as
+        :func:`spheremap.normal_texcoords` and
+        :func:`spheremap.matcap_texcoords` compute them (in float64 numpy;
+        ``precision`` does not apply), whose docstrings give their measured
+        error against GL_SPHERE_MAP.
 
     Returns
     -------
@@ -126,6 +134,8 @@ def sphere_texcoords(
     array([[0.5, 0.5],
            [1. , 0.5]], dtype=float32)
     """
+    if mapping != "sphere":
+        return _fake(mapping, positions, normals, modelview, precision, out)
     # Fast path for what the kernel takes as it is: (N, 3) C-contiguous
     # arrays of one float dtype. A 1e4-vertex call takes about 20 us, so the
     # general argument handling below (about 6 us) would cost a quarter of it.
@@ -156,6 +166,24 @@ def sphere_texcoords(
         )
         return out
     return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
+
+
+def _fake(
+    mapping: object,
+    positions: ArrayLike,
+    normals: ArrayLike,
+    modelview: Optional[ArrayLike],
+    precision: str,
+    out: Optional[np.ndarray],
+) -> NDArray[np.floating]:
+    from . import fakes
+
+    _arrays.check_precision(precision)
+    if mapping == "normal":
+        return fakes.normal_texcoords(positions, normals, modelview, out=out)
+    if mapping == "matcap":
+        return fakes.matcap_texcoords(positions, normals, modelview, out=out)
+    raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
 
 
 def _modelview(modelview: Optional[ArrayLike]) -> Optional[np.ndarray]:

@@ -8,6 +8,7 @@
 //! when handed anything else.
 
 use crate::kernels::{rsqrt, texgen, transform, vector};
+use crate::kernels::fakes::Mapping;
 use crate::kernels::texgen::{Precision, Texgen};
 use crate::simd::Isa;
 use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, RenderError, Texels};
@@ -446,6 +447,7 @@ fn render_frame<'py>(
     supersample: usize,
     material: Option<[f32; 8]>,
     depth: bool,
+    mapping: Mapping,
 ) -> PyResult<raster::Frame> {
     let p = f32_array("vertices", positions)?;
     let n = normals.map(|n| f32_array("normals", n)).transpose()?;
@@ -461,6 +463,7 @@ fn render_frame<'py>(
         width: size.0,
         height: size.1,
         mode,
+        mapping,
         filter,
         background,
         cull_back_faces: cull,
@@ -507,7 +510,7 @@ fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
 
 /// Renders; returns (image (h, w, 3) uint8, depth (h, w) float32 or None).
 #[pyfunction]
-#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth))]
+#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere"))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -526,14 +529,18 @@ fn render<'py>(
     supersample: usize,
     material: Option<[f32; 8]>,
     return_depth: bool,
+    mapping: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)> {
     let mode = match Mode::from_name(mode) {
         Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
         _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
     };
+    let mapping = Mapping::from_name(mapping).ok_or_else(|| {
+        PyValueError::new_err(format!("mapping must be one of 'sphere', 'normal', 'matcap', got {mapping:?}"))
+    })?;
     let f = render_frame(
         py, vertices, Some(normals), triangles, Some(envmap), modelview, projection, (width, height), mode,
-        filter, background, cull, supersample, material, return_depth,
+        filter, background, cull, supersample, material, return_depth, mapping,
     )?;
     let (w, h) = (f.width, f.height);
     let image = PyArray1::from_vec(py, f.color).reshape([h, w, 3])?.into_any();
@@ -561,7 +568,7 @@ fn render_coverage<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let f = render_frame(
         py, vertices, None, triangles, None, modelview, projection, (width, height), Mode::Coverage,
-        "nearest", [0; 3], cull, supersample, None, false,
+        "nearest", [0; 3], cull, supersample, None, false, Mapping::Sphere,
     )?;
     let counts = f.coverage.unwrap_or_default();
     Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())

@@ -23,6 +23,7 @@ fn options(w: usize, h: usize, mode: Mode) -> Options {
         width: w,
         height: h,
         mode,
+        mapping: Default::default(),
         filter: Filter::Bilinear,
         background: [0, 0, 0],
         cull_back_faces: false,

@@ -5,6 +5,7 @@
 //! public entry points run on the active instruction set and the shared
 //! thread pool; the `_on` / `_serial` variants run on one thread.
 
+pub mod fakes;
 pub mod rsqrt;
 pub mod texgen;
 pub mod transform;

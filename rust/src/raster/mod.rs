@@ -168,6 +168,8 @@ pub struct Options {
     pub width: usize,
     pub height: usize,
     pub mode: Mode,
+    /// GL_SPHERE_MAP, or one of the fakes it is compared with.
+    pub mapping: crate::kernels::fakes::Mapping,
     pub filter: Filter,
     pub background: [u8; 3],
     /// Drop triangles that are clockwise in window coordinates.

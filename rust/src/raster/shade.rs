@@ -42,6 +42,7 @@ use super::texture::SphereTexture;
 use super::tiles::{Bins, Tiling, TILE};
 use super::vertex::{diffuse, unit_light, Vertices};
 use super::{Mode, Options};
+use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Precision, Texgen};
 use crate::simd::Isa;
 
@@ -372,8 +373,17 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
             }
         }
         let mut st = vec![0.0f32; 2 * AREA];
-        let g = Texgen::eye_space(Precision::Exact);
-        texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
+        if o.mapping == Mapping::Sphere {
+            let g = Texgen::eye_space(Precision::Exact);
+            texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
+        } else {
+            for p in (0..AREA).filter(|&p| b.depth[p] < 1.0) {
+                let at = |v: &[f32]| [v[3 * p] as f64, v[3 * p + 1] as f64, v[3 * p + 2] as f64];
+                let v = fake_texcoord(o.mapping, at(&pos), at(&nrm));
+                st[2 * p] = v[0] as f32;
+                st[2 * p + 1] = v[1] as f32;
+            }
+        }
         for p in 0..AREA {
             b.attrs[p] = st[2 * p];
             b.attrs[AREA + p] = st[2 * p + 1];

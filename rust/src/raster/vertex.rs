@@ -26,6 +26,7 @@
 //! * coverage: none.
 
 use super::{Material, Mesh, Mode, Options, RenderError};
+use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Precision, Texgen};
 use crate::kernels::transform::{self, Mat4};
 use crate::kernels::vector::normalize_f64;
@@ -295,7 +296,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     attrs.clear();
     attrs.resize(count * stride, 0.0);
     match (o.mode, eye) {
-        (Mode::Vertex, Some(xf)) if stride == 2 => {
+        (Mode::Vertex, Some(xf)) if stride == 2 && o.mapping == Mapping::Sphere => {
             // (s, t) are all there is: the kernel writes them in place.
             let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
             texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut attrs);
@@ -304,7 +305,24 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
             let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
             st.clear();
             st.resize(2 * count, 0.0);
-            texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut st);
+            if o.mapping == Mapping::Sphere {
+                texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut st);
+            } else {
+                crate::parallel::for_each_chunk_mut(&mut st, CHUNK * 2, |first, out| {
+                    for (k, o_st) in out.chunks_exact_mut(2).enumerate() {
+                        let i = first / 2 + k;
+                        let p = &mesh.positions[3 * i..3 * i + 3];
+                        let eye: [f64; 3] = core::array::from_fn(|r| {
+                            let l = xf.linear[r];
+                            l[0] * p[0] as f64 + l[1] * p[1] as f64 + l[2] * p[2] as f64 + xf.translation[r]
+                        });
+                        let n = eye_normal(&xf.normal, &mesh.normals[3 * i..3 * i + 3]);
+                        let v = fake_texcoord(o.mapping, eye, n);
+                        o_st[0] = v[0] as f32;
+                        o_st[1] = v[1] as f32;
+                    }
+                });
+            }
             let light = o.material.as_ref().map(unit_light);
             crate::parallel::for_each_chunk_mut(&mut attrs, CHUNK * stride, |first, out| {
                 let first = first / stride;
