@@ -233,3 +233,27 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn large_outputs_with_streaming_stores_match_ordinary_ones() {
+    // Above STREAM_MIN_VERTICES the kernel writes with non-temporal stores
+    // from the first 64-byte aligned vertex on; the result must not change.
+    // Offsetting the output by one pair makes its start misaligned, so the
+    // unaligned head runs too; some NaN lanes take the fix-up path.
+    let count = texgen::STREAM_MIN_VERTICES + 77;
+    let (small_p, small_n) = scene(4096, 13);
+    let mut p: Vec<f32> = small_p.iter().cycle().take(3 * count).copied().collect();
+    let n: Vec<f32> = small_n.iter().cycle().take(3 * count).copied().collect();
+    for i in [5usize, 1000, count / 2, count - 3] {
+        p[3 * i] = f32::NAN;
+    }
+    let g = Texgen::eye_space(Precision::Exact);
+    let mut streamed = vec![0f32; 2 * count + 2];
+    texgen::sphere_texcoords_f32(&g, &p, &n, &mut streamed[2..]);
+    let mut ordinary = vec![0f32; 2 * count];
+    for ((p, n), out) in p.chunks(3 << 20).zip(n.chunks(3 << 20)).zip(ordinary.chunks_mut(2 << 20)) {
+        texgen::sphere_texcoords_f32_on(Isa::active(), &g, p, n, out);
+    }
+    assert!(streamed[2..].iter().zip(&ordinary).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(streamed[2..][2 * 1000].is_nan() && !streamed[2..][2 * 1001].is_nan());
+}

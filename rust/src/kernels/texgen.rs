@@ -265,7 +265,7 @@ fn sqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, k: &Consts<S>) -> S::V {
 /// among them those whose inputs were out of the ordinary (non-finite,
 /// zero or extreme), which need the special-case rules.
 #[inline(always)]
-fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
+fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool, const STREAM: bool>(
     s: S,
     k: &Consts<S>,
     p: &[S::E],
@@ -311,10 +311,17 @@ where
         _ => s.mul(a, rsqrt_mode::<S, MODE>(s, b, k.half, k.one, k.three_halves)),
     };
     let half_inv_m = s.mul(k.half, inv_m);
-    s.store_st(out, s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half));
-
     let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
-    (!s.bits(ok) & lanes_mask, !s.bits(in_range) & lanes_mask)
+    let bad = !s.bits(ok) & lanes_mask;
+    let (st_s, st_t) = (s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half));
+    // A block with lanes to fix is stored normally: the fix then writes over
+    // it, and ordinary stores must not race non-temporal ones to a line.
+    if STREAM && bad == 0 {
+        s.store_st_stream(out, st_s, st_t);
+    } else {
+        s.store_st(out, st_s, st_t);
+    }
+    (bad, !s.bits(in_range) & lanes_mask)
 }
 
 /// How far ahead of the current block both inputs are prefetched, in
@@ -357,10 +364,50 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     p: &[S::E],
     n: &[S::E],
     out: &mut [S::E],
+    stream: bool,
 ) where
     S::E: Limits,
 {
     let k = Consts::<S>::new(s, g);
+    let count = out.len() / 2;
+    let addr = out.as_ptr() as usize;
+    let pair = 2 * core::mem::size_of::<S::E>();
+    if !(S::STREAMS && stream && addr % pair == 0) {
+        return run_span::<S, MODE, XF, FRAME, false>(s, &k, g, p, n, out);
+    }
+    // Output too large to stay in cache: store it with non-temporal stores
+    // (no read for ownership), from the first 64-byte aligned vertex on.
+    let head = ((64 - addr % 64) % 64 / pair).min(count);
+    let (out_head, out_rest) = out.split_at_mut(2 * head);
+    run_span::<S, MODE, XF, FRAME, false>(s, &k, g, &p[..3 * head], &n[..3 * head], out_head);
+    run_span::<S, MODE, XF, FRAME, true>(s, &k, g, &p[3 * head..], &n[3 * head..], out_rest);
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a store fence has no preconditions; it orders the
+    // non-temporal stores before anything the caller does next.
+    unsafe {
+        core::arch::x86_64::_mm_sfence()
+    };
+}
+
+/// Outputs of at least this many vertices (32 MiB of float32 pairs) are
+/// written with non-temporal stores where the backend has them: they would
+/// not stay in most caches anyway, and skipping the read for ownership of
+/// every output line took the kernel from 81-88% to 98% of the streaming
+/// loop's speed at 1e7 vertices on one thread. Smaller outputs are likely
+/// read again soon (by a renderer) and keep ordinary stores.
+pub const STREAM_MIN_VERTICES: usize = 1 << 22;
+
+#[inline(always)]
+fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool, const STREAM: bool>(
+    s: S,
+    k: &Consts<S>,
+    g: &Texgen,
+    p: &[S::E],
+    n: &[S::E],
+    out: &mut [S::E],
+) where
+    S::E: Limits,
+{
     let lanes = S::LANES;
     let count = out.len() / 2;
     let full = count / lanes * lanes;
@@ -387,7 +434,7 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     {
         prefetch(p, n, 3 * lanes * b + PREFETCH_AHEAD, 3 * lanes);
         let (p, n) = (pb, nb);
-        let bad = block::<S, MODE, XF, FRAME>(s, &k, p, n, out);
+        let bad = block::<S, MODE, XF, FRAME, STREAM>(s, k, p, n, out);
         if bad.0 != 0 {
             fix(p, n, out, bad);
         }
@@ -403,24 +450,24 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
                 nb[3 * i + c] = if i < rest { n[3 * (full + i) + c] } else { S::E::from_f64(PAD_N[c]) };
             }
         }
-        let (bad, special) = block::<S, MODE, XF, FRAME>(s, &k, &pb, &nb, &mut ob);
+        let (bad, special) = block::<S, MODE, XF, FRAME, false>(s, k, &pb, &nb, &mut ob);
         fix(&pb, &nb, &mut ob, (bad & ((1u32 << rest) - 1), special));
         out[2 * full..].copy_from_slice(&ob[..2 * rest]);
     }
 }
 
 #[inline(always)]
-fn run_any<S: Simd>(s: S, g: &Texgen, p: &[S::E], n: &[S::E], out: &mut [S::E])
+fn run_any<S: Simd>(s: S, g: &Texgen, p: &[S::E], n: &[S::E], out: &mut [S::E], stream: bool)
 where
     S::E: Limits,
 {
     macro_rules! go {
         ($mode:expr) => {
             match (g.transform.is_some(), g.frame.is_some()) {
-                (false, false) => run::<S, $mode, false, false>(s, g, p, n, out),
-                (true, false) => run::<S, $mode, true, false>(s, g, p, n, out),
-                (false, true) => run::<S, $mode, false, true>(s, g, p, n, out),
-                (true, true) => run::<S, $mode, true, true>(s, g, p, n, out),
+                (false, false) => run::<S, $mode, false, false>(s, g, p, n, out, stream),
+                (true, false) => run::<S, $mode, true, false>(s, g, p, n, out, stream),
+                (false, true) => run::<S, $mode, false, true>(s, g, p, n, out, stream),
+                (true, true) => run::<S, $mode, true, true>(s, g, p, n, out, stream),
             }
         };
     }
@@ -436,18 +483,18 @@ mod x86_entry {
     use super::*;
     use crate::simd::x86::{Avx2, Avx512, Sse2};
 
-    pub fn sse2(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
-        run_any(Sse2::new(), g, p, n, out)
+    pub fn sse2(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
+        run_any(Sse2::new(), g, p, n, out, stream)
     }
 
     #[target_feature(enable = "avx2,fma")]
-    pub fn avx2(t: Avx2, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
-        run_any(t, g, p, n, out)
+    pub fn avx2(t: Avx2, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
+        run_any(t, g, p, n, out, stream)
     }
 
     #[target_feature(enable = "avx512f,avx2,fma")]
-    pub fn avx512(t: Avx512, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
-        run_any(t, g, p, n, out)
+    pub fn avx512(t: Avx512, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
+        run_any(t, g, p, n, out, stream)
     }
 }
 
@@ -458,24 +505,30 @@ mod x86_entry {
 /// # Panics
 /// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
 pub fn sphere_texcoords_f32_on(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+    texcoords_f32_chunk(isa, g, p, n, out, out.len() / 2 >= STREAM_MIN_VERTICES)
+}
+
+/// One thread's share of a call: `stream` says whether the whole output is
+/// large enough for non-temporal stores ([`STREAM_MIN_VERTICES`]).
+fn texcoords_f32_chunk(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
     check_lengths(p.len(), n.len(), out.len());
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => match crate::simd::x86::Avx512::new() {
             // SAFETY: the token proves the CPU has AVX-512F, AVX2 and FMA,
             // the features `avx512` is compiled for.
-            Some(t) => unsafe { x86_entry::avx512(t, g, p, n, out) },
+            Some(t) => unsafe { x86_entry::avx512(t, g, p, n, out, stream) },
             None => panic!("AVX-512 is not available on this CPU"),
         },
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => match crate::simd::x86::Avx2::new() {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
-            Some(t) => unsafe { x86_entry::avx2(t, g, p, n, out) },
+            Some(t) => unsafe { x86_entry::avx2(t, g, p, n, out, stream) },
             None => panic!("AVX2 is not available on this CPU"),
         },
         #[cfg(target_arch = "x86_64")]
-        Isa::Sse2 => x86_entry::sse2(g, p, n, out),
-        _ => run_any(Scalar::<f32>::new(), g, p, n, out),
+        Isa::Sse2 => x86_entry::sse2(g, p, n, out, stream),
+        _ => run_any(Scalar::<f32>::new(), g, p, n, out, stream),
     }
 }
 
@@ -485,7 +538,7 @@ pub fn sphere_texcoords_f32_on(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: 
 /// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
 pub fn sphere_texcoords_f64_serial(g: &Texgen, p: &[f64], n: &[f64], out: &mut [f64]) {
     check_lengths(p.len(), n.len(), out.len());
-    run_any(Scalar::<f64>::new(), g, p, n, out)
+    run_any(Scalar::<f64>::new(), g, p, n, out, false)
 }
 
 fn check_lengths(p: usize, n: usize, out: usize) {
@@ -503,7 +556,8 @@ fn check_lengths(p: usize, n: usize, out: usize) {
 pub fn sphere_texcoords_f32(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
     check_lengths(p.len(), n.len(), out.len());
     let isa = Isa::active();
-    crate::parallel::zip3(p, 3, n, 3, out, 2, |p, n, out| sphere_texcoords_f32_on(isa, g, p, n, out));
+    let stream = out.len() / 2 >= STREAM_MIN_VERTICES;
+    crate::parallel::zip3(p, 3, n, 3, out, 2, |p, n, out| texcoords_f32_chunk(isa, g, p, n, out, stream));
 }
 
 /// Sphere-map texture coordinates of float64 vertices, on the shared pool.

@@ -155,6 +155,16 @@ pub trait Simd: Copy + Send + Sync + 'static {
         }
     }
 
+    /// Whether [`Simd::store_st_stream`] bypasses the caches.
+    const STREAMS: bool = false;
+
+    /// [`Simd::store_st`] with non-temporal stores where the backend has
+    /// them and `dst` is aligned for them (otherwise an ordinary store).
+    #[inline(always)]
+    fn store_st_stream(self, dst: &mut [Self::E], s: Self::V, t: Self::V) {
+        self.store_st(dst, s, t)
+    }
+
     /// Stores two vectors as `LANES` interleaved (s, t) pairs.
     #[inline(always)]
     fn store_st(self, dst: &mut [Self::E], s: Self::V, t: Self::V) {

@@ -641,6 +641,24 @@ impl Simd for Avx512 {
             [x, y, z]
         }
     }
+    const STREAMS: bool = true;
+
+    #[inline(always)]
+    fn store_st_stream(self, dst: &mut [f32], s: __m512, t: __m512) {
+        let dst = &mut dst[..32];
+        if dst.as_ptr() as usize % 64 != 0 {
+            return self.store_st(dst, s, t);
+        }
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F;
+        // the two 64-byte stores stay within the 32 elements sliced above,
+        // whose start was just checked to be 64-byte aligned.
+        unsafe {
+            let lo = _mm512_permutex2var_ps(s, idx16!(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23), t);
+            let hi = _mm512_permutex2var_ps(s, idx16!(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31), t);
+            _mm512_stream_ps(dst.as_mut_ptr(), lo);
+            _mm512_stream_ps(dst.as_mut_ptr().add(16), hi);
+        }
+    }
     #[inline(always)]
     fn store_st(self, dst: &mut [f32], s: __m512, t: __m512) {
         let dst = &mut dst[..32];
