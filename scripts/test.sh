@@ -37,6 +37,8 @@ else
 fi
 # The rasterizer's property tests once more in a debug build: integer
 # overflow checks and debug assertions on (its fixed-point arithmetic).
-cargo test --quiet --test raster
+# Unoptimised, the SIMD kernels inlined into one entry function keep every
+# vector temporary on the stack; 16 MiB test threads leave room for that.
+RUST_MIN_STACK=16777216 cargo test --quiet --test raster
 .venv/bin/python -m pytest -q "$@"
 .venv/bin/python -m mypy.stubtest spheremap

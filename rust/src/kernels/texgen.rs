@@ -265,12 +265,13 @@ fn sqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, k: &Consts<S>) -> S::V {
 /// among them those whose inputs were out of the ordinary (non-finite,
 /// zero or extreme), which need the special-case rules.
 #[inline(always)]
-fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool, const STREAM: bool>(
+fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s: S,
     k: &Consts<S>,
     p: &[S::E],
     n: &[S::E],
     out: &mut [S::E],
+    stream: bool,
 ) -> (u32, u32)
 where
     S::E: Limits,
@@ -316,7 +317,7 @@ where
     let (st_s, st_t) = (s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half));
     // A block with lanes to fix is stored normally: the fix then writes over
     // it, and ordinary stores must not race non-temporal ones to a line.
-    if STREAM && bad == 0 {
+    if stream && bad == 0 {
         s.store_st_stream(out, st_s, st_t);
     } else {
         s.store_st(out, st_s, st_t);
@@ -372,21 +373,26 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     let count = out.len() / 2;
     let addr = out.as_ptr() as usize;
     let pair = 2 * core::mem::size_of::<S::E>();
-    if !(S::STREAMS && stream && addr % pair == 0) {
-        return run_span::<S, MODE, XF, FRAME, false>(s, &k, g, p, n, out);
-    }
     // Output too large to stay in cache: store it with non-temporal stores
     // (no read for ownership), from the first 64-byte aligned vertex on.
-    let head = ((64 - addr % 64) % 64 / pair).min(count);
+    let stream = S::STREAMS && stream && addr % pair == 0;
+    let head = if stream { ((64 - addr % 64) % 64 / pair).min(count) } else { 0 };
     let (out_head, out_rest) = out.split_at_mut(2 * head);
-    run_span::<S, MODE, XF, FRAME, false>(s, &k, g, &p[..3 * head], &n[..3 * head], out_head);
-    run_span::<S, MODE, XF, FRAME, true>(s, &k, g, &p[3 * head..], &n[3 * head..], out_rest);
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a store fence has no preconditions; it orders the
-    // non-temporal stores before anything the caller does next.
-    unsafe {
-        core::arch::x86_64::_mm_sfence()
-    };
+    // One call site, so the body is inlined (and compiled) once.
+    for (p, n, out, stream) in [
+        (&p[..3 * head], &n[..3 * head], out_head, false),
+        (&p[3 * head..], &n[3 * head..], out_rest, stream),
+    ] {
+        run_span::<S, MODE, XF, FRAME>(s, &k, g, p, n, out, stream);
+    }
+    if stream {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: a store fence has no preconditions; it orders the
+        // non-temporal stores before anything the caller does next.
+        unsafe {
+            core::arch::x86_64::_mm_sfence()
+        };
+    }
 }
 
 /// Outputs of at least this many vertices (32 MiB of float32 pairs) are
@@ -398,13 +404,14 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
 pub const STREAM_MIN_VERTICES: usize = 1 << 22;
 
 #[inline(always)]
-fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool, const STREAM: bool>(
+fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s: S,
     k: &Consts<S>,
     g: &Texgen,
     p: &[S::E],
     n: &[S::E],
     out: &mut [S::E],
+    stream: bool,
 ) where
     S::E: Limits,
 {
@@ -434,7 +441,7 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool, const ST
     {
         prefetch(p, n, 3 * lanes * b + PREFETCH_AHEAD, 3 * lanes);
         let (p, n) = (pb, nb);
-        let bad = block::<S, MODE, XF, FRAME, STREAM>(s, k, p, n, out);
+        let bad = block::<S, MODE, XF, FRAME>(s, k, p, n, out, stream);
         if bad.0 != 0 {
             fix(p, n, out, bad);
         }
@@ -450,7 +457,7 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool, const ST
                 nb[3 * i + c] = if i < rest { n[3 * (full + i) + c] } else { S::E::from_f64(PAD_N[c]) };
             }
         }
-        let (bad, special) = block::<S, MODE, XF, FRAME, false>(s, k, &pb, &nb, &mut ob);
+        let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, &pb, &nb, &mut ob, false);
         fix(&pb, &nb, &mut ob, (bad & ((1u32 << rest) - 1), special));
         out[2 * full..].copy_from_slice(&ob[..2 * rest]);
     }
