@@ -8,6 +8,7 @@ and what was expected.
 
 from __future__ import annotations
 
+import math
 import operator
 from typing import Any, Optional, Tuple
 
@@ -110,3 +111,14 @@ def index(name: str, n: Any) -> int:
         return operator.index(n)
     except TypeError:
         raise TypeError(f"{name} must be an integer, got {type(n).__name__}") from None
+
+
+def positive(name: str, value: object) -> float:
+    """A positive, finite number as float, or TypeError/ValueError naming it."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return x

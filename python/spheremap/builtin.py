@@ -168,16 +168,6 @@ def _count(name: str, value: object, low: int) -> int:
     return n
 
 
-def _length(name: str, value: object) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return x
-
-
 def _wrapped_grid(rows: int, cols: int) -> np.ndarray:
     """Triangles of a grid closed in both directions, vertex ``(i, j)`` at ``i * cols + j``.
 
@@ -208,7 +198,7 @@ def sphere_mesh(radius: float = 1.0, *, stacks: int = 48, slices: int = 96) -> M
     >>> len(m), m.triangles.shape  # 3 rings of 8 and two poles; 2 * 8 * (4 - 1) triangles
     (26, (48, 3))
     """
-    radius = _length("radius", radius)
+    radius = _arrays.positive("radius", radius)
     stacks = _count("stacks", stacks, 2)
     slices = _count("slices", slices, 3)
     theta = np.pi * np.arange(1, stacks) / stacks
@@ -245,8 +235,8 @@ def torus_mesh(major: float = 1.0, minor: float = 0.4, *, segments: int = 128, s
     >>> len(m), len(m.triangles)
     (32, 64)
     """
-    major = _length("major", major)
-    minor = _length("minor", minor)
+    major = _arrays.positive("major", major)
+    minor = _arrays.positive("minor", minor)
     if minor >= major:
         raise ValueError(f"minor must be below major for a ring torus, got minor={minor}, major={major}")
     segments = _count("segments", segments, 3)
@@ -297,7 +287,7 @@ def knot_mesh(
     q = _count("q", q, 1)
     if math.gcd(p, q) != 1:
         raise ValueError(f"p and q must be coprime for a knot, got p={p}, q={q}")
-    tube = _length("tube", tube)
+    tube = _arrays.positive("tube", tube)
     segments = _count("segments", segments, 8)
     sides = _count("sides", sides, 3)
     t = 2 * np.pi * np.arange(segments) / segments

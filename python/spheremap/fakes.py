@@ -177,12 +177,7 @@ def matcap_texcoords(
     >>> float(np.hypot(*(st[0] - 0.5)).round(12))
     0.5
     """
-    try:
-        k = float(scale)
-    except (TypeError, ValueError):
-        raise TypeError(f"scale must be a number, got {type(scale).__name__}") from None
-    if not (np.isfinite(k) and k > 0):
-        raise ValueError(f"scale must be positive and finite, got {scale!r}")
+    k = _arrays.positive("scale", scale)
     p, n, dtype, lead = _eye_space(positions, normals, modelview)
     length = np.linalg.norm(p, axis=1, keepdims=True)
     v = np.where(length > 0, -p / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])

@@ -308,16 +308,6 @@ def _vector3(name: str, a: ArrayLike) -> np.ndarray:
     return arr
 
 
-def _positive(name: str, value: object) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return x
-
-
 def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> NDArray[np.float64]:
     """gluLookAt's view matrix (numpy convention: ``eye_coords = V @ [x, y, z, 1]``).
 
@@ -418,11 +408,11 @@ class Camera:
         self._up = _vector3("up", up)
         look_at(self._eye, self._target, self._up)  # validates the three together
         self._fovy = self._check_fovy(fovy)
-        self._near = _positive("near", near)
-        self._far = _positive("far", far)
+        self._near = _arrays.positive("near", near)
+        self._far = _arrays.positive("far", far)
         self._check_depth(self._near, self._far)
         self._orthographic = self._check_bool(orthographic)
-        self._height = _positive("height", height)
+        self._height = _arrays.positive("height", height)
         self.version = next(_versions)
 
     @classmethod
@@ -432,7 +422,7 @@ class Camera:
 
     @staticmethod
     def _check_fovy(value: object) -> float:
-        fovy = _positive("fovy", value)
+        fovy = _arrays.positive("fovy", value)
         if fovy >= 180:
             raise ValueError(f"fovy must be below 180 degrees, got {fovy}")
         return fovy
@@ -507,7 +497,7 @@ class Camera:
 
     @near.setter
     def near(self, value: float) -> None:
-        near = _positive("near", value)
+        near = _arrays.positive("near", value)
         self._check_depth(near, self._far)
         self._near = near
         self._changed()
@@ -519,7 +509,7 @@ class Camera:
 
     @far.setter
     def far(self, value: float) -> None:
-        far = _positive("far", value)
+        far = _arrays.positive("far", value)
         self._check_depth(self._near, far)
         self._far = far
         self._changed()
@@ -541,7 +531,7 @@ class Camera:
 
     @height.setter
     def height(self, value: float) -> None:
-        self._height = _positive("height", value)
+        self._height = _arrays.positive("height", value)
         self._changed()
 
     def __repr__(self) -> str:
@@ -558,7 +548,7 @@ class Camera:
         gluPerspective(fovy, aspect, near, far), or glOrtho over
         ``height * aspect`` by ``height`` centred on the view axis.
         """
-        aspect = _positive("aspect", aspect)
+        aspect = _arrays.positive("aspect", aspect)
         if self.orthographic:
             h = self.height / 2
             return ortho(-h * aspect, h * aspect, -h, h, self.near, self.far)
@@ -658,7 +648,7 @@ class Transform:
     def fit(cls, mesh: Mesh, radius: float = 1.0) -> "Transform":
         """Centre ``mesh``'s bounding box at the origin and scale it to ``radius``."""
         centre, r = mesh.bounding_sphere()
-        scale = _positive("radius", radius) / r if r > 0 else 1.0
+        scale = _arrays.positive("radius", radius) / r if r > 0 else 1.0
         return cls.translation(-centre).then(cls.scaling(scale))
 
 
@@ -900,16 +890,10 @@ class Scene:
         filter, background, supersample, **options
             Passed to ``spheremap.render`` as they are.
         """
+        from .render import _size
+
         mapping = _check_mapping(mapping)
-        if isinstance(size, (int, np.integer)):
-            width = height = _arrays.index("size", size)
-        else:
-            try:
-                width, height = (_arrays.index("size", s) for s in size)
-            except (TypeError, ValueError):
-                raise TypeError(f"size must be an int or (width, height), got {size!r}") from None
-        if width <= 0 or height <= 0:
-            raise ValueError(f"size must be positive, got {width}x{height}")
+        width, height = _size(size)
         render = _render_function()
         if self.material is not None:
             options.setdefault("material", self.material)
