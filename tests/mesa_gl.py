@@ -124,12 +124,12 @@ class MesaContext:
             import OpenGL.platform
         except Exception as exc:  # ImportError, or PyOpenGL failing to load libEGL
             raise MesaUnavailable(f"PyOpenGL/EGL could not be loaded: {exc!r}") from exc
-        platform_name = type(OpenGL.platform.PLATFORM).__name__
-        if "EGL" not in platform_name:
-            raise MesaUnavailable(
-                f"PyOpenGL was already imported for platform {platform_name}; "
-                "import mesa_gl (or set PYOPENGL_PLATFORM=egl) before OpenGL"
-            )
+        # Which platform class PyOpenGL picked says nothing reliable: 3.1.x
+        # has an EGLPlatform, 4.x one LinuxPlatform for GLX and EGL alike.
+        # What counts is what it can do, checked below: an EGL display
+        # opens, a surfaceless context binds EGL_OPENGL_API, and the
+        # renderer it reports is llvmpipe.
+        self._platform = type(OpenGL.platform.PLATFORM).__name__
         self._EGL = EGL
         self._GL = GL
         self._lock = threading.RLock()
@@ -148,6 +148,12 @@ class MesaContext:
                 self.renderer = GL.glGetString(GL.GL_RENDERER).decode()
                 self.version = GL.glGetString(GL.GL_VERSION).decode()
                 self.vendor = GL.glGetString(GL.GL_VENDOR).decode()
+                if "llvmpipe" not in self.renderer.lower():
+                    raise MesaUnavailable(
+                        f"the GL renderer is {self.renderer!r}, not Mesa's llvmpipe "
+                        f"(PyOpenGL platform {self._platform}; LIBGL_ALWAYS_SOFTWARE="
+                        f"{os.environ.get('LIBGL_ALWAYS_SOFTWARE')!r})"
+                    )
                 profile = GL.glGetIntegerv(GL.GL_CONTEXT_PROFILE_MASK)
                 if int(profile) & GL.GL_CONTEXT_CORE_PROFILE_BIT:
                     raise MesaUnavailable(

@@ -238,4 +238,5 @@ def test_missing_trimesh_says_how_to_install(files):
                 + "from spheremap.cli import main\nsys.exit(main(sys.argv[1:]))")
     done = subprocess.run([sys.executable, "-c", launcher, "render", "--mesh", str(files / "tet.obj")],
                           capture_output=True, text=True, timeout=60)
-    one_line_error(done, "needs trimesh", "pip install", status=1)
+    one_line_error(done, "needs trimesh", "pip install '.[scene]'", status=1)
+    assert "spheremap[scene]" in done.stderr

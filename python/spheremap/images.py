@@ -22,7 +22,9 @@ __all__ = ["load_image", "save_image", "save_animation", "check_mp4_support", "t
 
 PathLike = Union[str, Path]
 
-_INSTALL_PILLOW = "pip install 'spheremap[scene]' (or pip install pillow)"
+# Pillow is a dependency of the package, so this is met by any normal install;
+# it can still be missing from an environment put together by hand.
+_INSTALL_PILLOW = "pip install pillow"
 
 
 def _pillow():

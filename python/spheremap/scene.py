@@ -245,7 +245,9 @@ class Mesh:
         ValueError
             If trimesh cannot read it, or it holds no triangles.
         ModuleNotFoundError
-            If trimesh is not installed (``pip install 'spheremap[scene]'``).
+            If trimesh is not installed: ``pip install '.[scene]'`` from a
+            clone of the repository, ``pip install 'spheremap[scene]'`` from
+            an index, or ``pip install trimesh``.
         """
         path = Path(path)
         if not path.is_file():
@@ -254,7 +256,8 @@ class Mesh:
             import trimesh
         except ImportError:
             raise ModuleNotFoundError(
-                "loading mesh files needs trimesh: pip install 'spheremap[scene]' (or pip install trimesh)"
+                "loading mesh files needs trimesh: pip install '.[scene]' from a clone of spheremap, "
+                "or pip install 'spheremap[scene]', or pip install trimesh"
             ) from None
         try:
             loaded = trimesh.load_scene(str(path), process=False)
