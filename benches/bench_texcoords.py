@@ -12,6 +12,9 @@ Contenders, all on the same float32 (N,3) data, eye space:
   for free;
 * the same loop without -fno-math-errno, for information: libm's errno handling
   then keeps gcc from vectorising it;
+* the loop a graphics programmer writes for unit normals (benches/c/unit_normal.c):
+  no GL_NORMALIZE, reciprocals multiplied in, same flags; fast, and wrong where a
+  normal is not of unit length;
 * a C streaming loop with the same memory traffic and almost no arithmetic
   (benches/c/stream.c): the memory roofline;
 * for information, a numba loop as a user would write it and the numpy float64
@@ -462,6 +465,25 @@ def spheremap_contender(sm, mode: str) -> Contender:
     return Contender(f"sm-{mode}", f"spheremap {mode}", prepare)
 
 
+def fake_contender(sm, mapping: str, label: str) -> Contender:
+    """A cheaper lookup than GL_SPHERE_MAP (spheremap.fakes): its error against
+    the sphere map's coordinates is the texture-coordinate error it costs."""
+    def prepare(pos, nrm, threads):
+        sm.set_num_threads(threads)
+        out = np.empty((len(pos), 2), dtype=np.float32)
+
+        def run():
+            sm.sphere_texcoords(pos, nrm, mapping=mapping, out=out)
+
+        def call():
+            run()
+            return out
+
+        return Prepared(call, python_timer(run), "py call")
+
+    return Contender(f"sm-{mapping}", label, prepare, threaded=False)
+
+
 def numba_contender(numba) -> Contender:
     # Constants as float32 so nothing in the loop is promoted to float64, as a
     # user who asked for float32 would make sure of.
@@ -589,11 +611,12 @@ def fmt_err(x: Optional[float]) -> str:
 
 def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
     header = ["N", "threads", "contender", "timing", "Mvert/s", "min-max", "GB/s",
-              "x C loop", "% roofline", "max err", "hard max err", "other load"]
+              "x C loop", "x unit-normal C", "% roofline", "max err", "hard max err", "other load"]
     body = []
     for _, group in itertools.groupby(rows, key=lambda r: (r.n, r.group_threads)):
         group = list(group)
         c_loop = next((r.median for r in group if r.contender.key == "c"), None)
+        unit_loop = next((r.median for r in group if r.contender.key == "c-unit"), None)
         roof = next((r.median for r in group if r.contender.key == "stream"), None)
         for r in group:
             med = r.median
@@ -606,6 +629,7 @@ def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
                 f"{min(r.mvert):.0f}-{max(r.mvert):.0f}" if med >= 100 else f"{min(r.mvert):.1f}-{max(r.mvert):.1f}",
                 f"{med * BYTES_PER_VERTEX / 1e3:.1f}",
                 f"{med / c_loop:.2f}" if c_loop else "-",
+                f"{med / unit_loop:.2f}" if unit_loop else "-",
                 f"{100 * med / roof:.0f}%" if roof else "-",
                 fmt_err(r.err),
                 fmt_err(max(r.contender.hard_errors.values(), default=None))
@@ -653,10 +677,11 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--quick", action="store_true",
                     help="~20 s smoke run: sizes 1e4,1e6, 5 measurements of 0.05 s (rough figures)")
     ap.add_argument("--only", help="comma list of contender keys to run "
-                    "(sm-exact,sm-fast,sm-approx,c,c-inc,c-literal,stream,numba,numpy)")
+                    "(sm-exact,sm-fast,sm-approx,sm-normal,sm-matcap,c,c-inc,c-literal,c-unit,stream,numba,numpy)")
     ap.add_argument("--wait-idle", type=float, default=0.0, metavar="SECONDS",
                     help="before each size/threads group, wait up to this long for other "
                     "processes to leave the cores (default 0: do not wait)")
+    ap.add_argument("--json", metavar="FILE", help="also write every figure, the machine and the notes as JSON")
     ap.add_argument("--seed", type=int, default=20240613)
     args = ap.parse_args()
     args.sizes = parse_list(args.sizes, int) if args.sizes else (
@@ -689,6 +714,8 @@ def collect_contenders(info: dict[str, str], notes: list[str]):
         if hasattr(sm, "get_num_threads"):
             info["spheremap default threads"] = str(sm.get_num_threads())
         contenders += [spheremap_contender(sm, mode) for mode in ("exact", "fast", "approx")]
+        contenders += [fake_contender(sm, "normal", "spheremap normal-only (fake)"),
+                       fake_contender(sm, "matcap", "spheremap matcap (fake)")]
     except Exception as exc:  # not built yet, or half built: the rest still runs
         sm = None
         notes.append(f"spheremap contenders skipped: {type(exc).__name__}: {exc}")
@@ -696,14 +723,16 @@ def collect_contenders(info: dict[str, str], notes: list[str]):
     try:
         tb = build_c("textbook.c", "textbook", VEC_CFLAGS)
         tb_literal = build_c("textbook.c", "textbook_literal", BASE_CFLAGS)
+        un = build_c("unit_normal.c", "unit_normal", VEC_CFLAGS)
         st = build_c("stream.c", "stream", VEC_CFLAGS)
         info["C flags"] = " ".join(VEC_CFLAGS)
-        info["gcc vectorised"] = (f"textbook {tb.vectorised}; stream {st.vectorised}; "
+        info["gcc vectorised"] = (f"textbook {tb.vectorised}; unit-normal {un.vectorised}; stream {st.vectorised}; "
                                   f"textbook with only {' '.join(BASE_CFLAGS)}: {tb_literal.vectorised}")
         contenders += [
             c_contender("c", "C textbook loop", tb, in_c=None),
             c_contender("c-inc", "C textbook loop", tb, in_c=True),
             c_contender("c-literal", "C textbook, no -fno-math-errno", tb_literal, in_c=None),
+            c_contender("c-unit", "C unit-normal loop", un, in_c=None),
             c_contender("stream", "C stream (roofline)", st, in_c=None, computes=False),
         ]
     except (OSError, subprocess.CalledProcessError) as exc:
@@ -867,7 +896,26 @@ def main() -> int:
                    f"timing took {time.perf_counter() - t_start:.0f} s")
 
     report(args, info, rows, contenders, list(hard), HARD_CASES_PER_CATEGORY, notes)
+    if args.json:
+        write_json(args.json, info, rows, contenders, notes)
     return 0
+
+
+def write_json(path: str, info: dict[str, str], rows: list[Row], contenders: list[Contender],
+               notes: list[str]) -> None:
+    """Every figure of the run, so that runs on two machines can be compared."""
+    import json
+
+    doc = {
+        "machine": info,
+        "rows": [dict(n=r.n, threads=r.threads, group_threads=r.group_threads, key=r.contender.key,
+                      label=r.contender.label, timing=r.timing, mvert_per_s=r.median, mvert_samples=r.mvert,
+                      max_err=r.err, other_load=r.other_load) for r in rows],
+        "hard_errors": {c.key: dict(label=c.label, **c.hard_errors) for c in contenders if c.hard_errors},
+        "notes": notes,
+    }
+    Path(path).write_text(json.dumps(doc, indent=1, allow_nan=True))
+    log(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -26,13 +26,13 @@ MODES: Tuple[str, ...] = ("exact", "fast", "approx")
 
 # Largest error in s or t against the exact result, float32 input (sphere_texcoords
 # docstring, as of a1aa123; the task brief's older 1.5e-6 / 5e-6 / 4.9e-4 are looser).
-TEXCOORD_BOUND: Dict[str, float] = {"exact": 4e-7, "fast": 1e-6, "approx": 3.8e-4}
+TEXCOORD_BOUND: Dict[str, float] = {"exact": 4e-7, "fast": 5e-6, "approx": 4.2e-4}
 # "Within 1e-7 radians of the singular direction the float64 rounding of the
 # reflection adds up to 3.3e-16 / angle to each."
 NEAR_SINGULAR_ANGLE = 1e-7
 NEAR_SINGULAR_GROWTH = 3.3e-16
-# "AVX-512's [estimate] is about six times better": taken as 3.8e-4 / 6.
-APPROX_AVX512_BOUND = TEXCOORD_BOUND["approx"] / 6
+# "1.2e-4 with AVX-512's rsqrt14 estimate" (docs/accuracy.md).
+APPROX_AVX512_BOUND = 1.2e-4
 
 
 def texcoord_bound(mode: str, theta, isa: str = "") -> np.ndarray:
@@ -47,6 +47,11 @@ def texcoord_bound(mode: str, theta, isa: str = "") -> np.ndarray:
 # i.e. within asin(1/16) of the singular direction (0, 0, -1).
 RING_TAU2 = 1.0 / 256.0
 RING_THETA = math.asin(math.sqrt(RING_TAU2))
+# The float32 reflection of the fast and approx modes is kept only for lanes
+# at least asin(1/8) (fast) or asin(2^-7) (approx) from the singular
+# direction; closer lanes take the float64 reflection (texgen.rs,
+# NARROW_RIM_FAST and NARROW_RIM_APPROX).
+NARROW_THETAS = (math.asin(1.0 / 8.0), math.asin(2.0 ** -7))
 
 F32_TINY = float(np.finfo(np.float32).smallest_subnormal)  # 2^-149
 F32_NORMAL = float(np.finfo(np.float32).tiny)  # 2^-126
@@ -281,6 +286,21 @@ def ds_ring_boundary(s, count):
     return u * _distance(s, count), nrm * s.loguniform(1e-3, 1e3, count)[:, None]
 
 
+def ds_narrow_boundary(s, count):
+    """Reflection at asin(1/8) or asin(2^-7) * (1 + eta) from -z, eta in +-[1e-7, 1e-2].
+
+    Straddles the angles where the fast and approx modes switch from the
+    float32 reflection to the float64 one, where the float32 reflection's
+    error is largest. Vertices up to 89 deg off axis, |n| over six decades.
+    """
+    eta = s.loguniform(1e-7, 1e-2, count)
+    eta = np.where(s.uniform(0.0, 1.0, count) < 0.5, -eta, eta)
+    base = np.where(s.uniform(0.0, 1.0, count) < 0.5, NARROW_THETAS[0], NARROW_THETAS[1])
+    u = _on_axis(s, view_dirs(s, count, 89.0), 0.1)
+    nrm = rim_normals(s, u, base * (1.0 + eta))
+    return u * _distance(s, count), nrm * s.loguniform(1e-3, 1e3, count)[:, None]
+
+
 def _unitish(s, count):
     """Half random, half near-rim vertices, every component below 2 in magnitude."""
     p1, n1 = ds_random_unit(s, count)
@@ -376,6 +396,7 @@ DATASETS: Dict[str, Callable] = {
     "silhouette": ds_silhouette,
     "near_rim": ds_near_rim,
     "ring_boundary": ds_ring_boundary,
+    "narrow_boundary": ds_narrow_boundary,
     "rim_threshold": ds_rim_threshold,
     "scaled_pow2": ds_scaled_pow2,
     "subnormal": ds_subnormal,

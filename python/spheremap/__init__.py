@@ -8,6 +8,8 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.transforms`: ``normal_matrix``, ``transform_points``,
   ``transform_normals``
 * :mod:`spheremap.render`: ``render``, ``Material``
+* :mod:`spheremap.precision`: ``choose_precision``, the precision mode a
+  map needs
 * :mod:`spheremap.threads`: ``set_num_threads``, ``get_num_threads``, ``isa``
 * :mod:`spheremap.envmap`: ``Environment``, ``sphere_map_from_equirect``,
   ``sphere_map_from_cube``, ``sphere_map_from_function``,
@@ -26,6 +28,7 @@ The command line, ``spheremap render | envmap | turntable | bench``, is
 the oracle the tests hold the kernels to.
 """
 
+from .precision import PrecisionChoice, choose_precision
 from .render import Material, render
 from .texgen import sphere_directions, sphere_texcoords, sphere_texcoords_object
 from .threads import get_num_threads, isa, set_num_threads, supported_isas
@@ -72,6 +75,8 @@ __all__ = [
     "supported_isas",
     "render",
     "Material",
+    "choose_precision",
+    "PrecisionChoice",
     "Environment",
     "CUBE_FACES",
     "sphere_map_from_equirect",

@@ -19,7 +19,8 @@ PRECISIONS = ("exact", "fast", "approx")
 
 def check_precision(precision: object) -> str:
     if not isinstance(precision, str) or precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of 'exact', 'fast', 'approx', got {precision!r}")
+        hint = " ('auto' is for sphere_texcoords and render)" if precision == "auto" else ""
+        raise ValueError(f"precision must be one of 'exact', 'fast', 'approx', got {precision!r}{hint}")
     return precision
 
 

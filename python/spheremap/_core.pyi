@@ -59,6 +59,7 @@ def render(
     material: Optional[Tuple[float, ...]],
     return_depth: bool,
     mapping: str = "sphere",
+    precision_name: str = "exact",
 ) -> Tuple[np.ndarray, Optional[np.ndarray]]: ...
 def render_coverage(
     vertices: np.ndarray,

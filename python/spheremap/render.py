@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
+from .precision import choose_precision
 
 __all__ = ["render", "Material"]
 
@@ -134,6 +135,7 @@ def render(
     material: Optional[Material] = None,
     return_depth: bool = False,
     mapping: str = "sphere",
+    precision: str = "auto",
 ) -> Union[NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]]:
     """Render a sphere-mapped triangle mesh into an RGB image.
 
@@ -196,6 +198,12 @@ def render(
         cheaper lookups it is compared with (:mod:`spheremap.fakes`, which
         states their measured error), from the eye-space normal per vertex
         or per pixel as ``mode`` says.
+    precision : {"auto", "exact", "fast", "approx"}
+        The sphere-map kernel's precision mode, per vertex or per pixel
+        (:func:`spheremap.sphere_texcoords` states each one's bound).
+        ``"auto"`` (default): the cheapest mode whose bound stays within
+        1/256 texel of ``envmap``'s larger side, as
+        :func:`spheremap.choose_precision` chooses it.
 
     Returns
     -------
@@ -274,8 +282,12 @@ def render(
     packed = None if material is None else material._packed()
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
+    if precision == "auto":
+        precision = choose_precision(max(env.shape[0], env.shape[1])).precision
+    precision = _arrays.check_precision(precision)
     image, depth = _core.render(
-        v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth), mapping
+        v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth), mapping,
+        precision,
     )
     if return_depth:
         assert depth is not None

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
+from .precision import choose_precision
 
 __all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
 
@@ -44,6 +45,7 @@ def sphere_texcoords(
     precision: str = "exact",
     out: Optional[np.ndarray] = None,
     mapping: str = "sphere",
+    map_size: Optional[int] = None,
 ) -> NDArray[np.floating]:
     """GL_SPHERE_MAP texture coordinates (s, t) of vertices.
 
@@ -67,10 +69,13 @@ def sphere_texcoords(
         through the inverse transpose of its upper 3x3 and are renormalised,
         as GL does with GL_NORMALIZE. ``None`` means the inputs are in eye
         space.
-    precision : {"exact", "fast", "approx"}
+    precision : {"exact", "fast", "approx", "auto"}
         How square roots are taken: IEEE ``sqrt`` and division; the hardware
         reciprocal-square-root estimate with one Newton step; or the
-        estimate alone.
+        estimate alone. ``"auto"``: the cheapest of them whose bound stays
+        within 1/256 texel of a map of ``map_size`` texels
+        (:func:`spheremap.choose_precision` says which and why); without
+        ``map_size``, exact.
     out : ndarray, shape (..., 2), optional
         Filled with the result and returned. Must have the result's shape
         and dtype.
@@ -81,6 +86,9 @@ def sphere_texcoords(
         :func:`spheremap.matcap_texcoords` compute them (in float64 numpy;
         ``precision`` does not apply), whose docstrings give their measured
         error against GL_SPHERE_MAP.
+    map_size : int, optional
+        Texels along a side of the map the coordinates will index; only
+        read by ``precision="auto"``.
 
     Returns
     -------
@@ -99,16 +107,20 @@ def sphere_texcoords(
     every instruction set):
 
     * ``"exact"``: 4e-7
-    * ``"fast"``: 1e-6
-    * ``"approx"``: 3.8e-4, under half a texel of a 1024-texel map (the
-      SSE2 and AVX2 estimate; AVX-512's is about six times better)
+    * ``"fast"``: 5e-6
+    * ``"approx"``: 4.2e-4 with the SSE2 and AVX2 estimate, under half a
+      texel of a 1024-texel map (4.9e-4); 1.2e-4 with AVX-512's
 
     Within 1e-7 radians of the singular direction (see below) the float64
     rounding of the reflection adds up to ``3.3e-16 / angle`` to each.
 
-    The reflection is formed in float64 (from the float32 inputs, exactly
-    converted) and so is the modelview transform, so these bounds hold with
-    a modelview too. float64 input is computed in float64 with IEEE
+    In exact mode the reflection is formed in float64 (from the float32
+    inputs, exactly converted), and so is the modelview transform. The fast
+    and approx modes form an eye-space reflection in float32, and redo in
+    float64 the vertices whose reflection is close enough to the singular
+    direction for float32 rounding to matter (within 7.2 degrees for fast,
+    0.45 for approx); with a modelview they form it in float64 like exact.
+    The bounds hold either way. float64 input is computed in float64 with IEEE
     arithmetic in every mode: within 1e-14, except that within 1e-2
     radians of the singular direction the error grows as
     ``4e-16 / angle``.
@@ -134,6 +146,8 @@ def sphere_texcoords(
     array([[0.5, 0.5],
            [1. , 0.5]], dtype=float32)
     """
+    if precision == "auto":
+        precision = choose_precision(map_size).precision
     if mapping != "sphere":
         return _fake(mapping, positions, normals, modelview, precision, out)
     # Fast path for what the kernel takes as it is: (N, 3) C-contiguous

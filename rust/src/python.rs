@@ -448,6 +448,7 @@ fn render_frame<'py>(
     material: Option<[f32; 8]>,
     depth: bool,
     mapping: Mapping,
+    precision_name: &str,
 ) -> PyResult<raster::Frame> {
     let p = f32_array("vertices", positions)?;
     let n = normals.map(|n| f32_array("normals", n)).transpose()?;
@@ -475,6 +476,7 @@ fn render_frame<'py>(
             ambient: m[7],
         }),
         depth,
+        precision: precision(precision_name)?,
     };
     let tex = envmap.map(texture_array).transpose()?;
     let (tw, th, tc) = match &tex {
@@ -510,7 +512,7 @@ fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
 
 /// Renders; returns (image (h, w, 3) uint8, depth (h, w) float32 or None).
 #[pyfunction]
-#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere"))]
+#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere", precision_name="exact"))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -530,6 +532,7 @@ fn render<'py>(
     material: Option<[f32; 8]>,
     return_depth: bool,
     mapping: &str,
+    precision_name: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)> {
     let mode = match Mode::from_name(mode) {
         Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
@@ -540,7 +543,7 @@ fn render<'py>(
     })?;
     let f = render_frame(
         py, vertices, Some(normals), triangles, Some(envmap), modelview, projection, (width, height), mode,
-        filter, background, cull, supersample, material, return_depth, mapping,
+        filter, background, cull, supersample, material, return_depth, mapping, precision_name,
     )?;
     let (w, h) = (f.width, f.height);
     let image = PyArray1::from_vec(py, f.color).reshape([h, w, 3])?.into_any();
@@ -568,7 +571,7 @@ fn render_coverage<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let f = render_frame(
         py, vertices, None, triangles, None, modelview, projection, (width, height), Mode::Coverage,
-        "nearest", [0; 3], cull, supersample, None, false, Mapping::Sphere,
+        "nearest", [0; 3], cull, supersample, None, false, Mapping::Sphere, "exact",
     )?;
     let counts = f.coverage.unwrap_or_default();
     Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())

@@ -8,8 +8,8 @@ use spheremap::simd::Isa;
 
 /// The exact mode's bound on float32 input (see the Python docstring).
 const EXACT_BOUND: f64 = 4e-7;
-const FAST_BOUND: f64 = 1e-6;
-const APPROX_BOUND: f64 = 3.8e-4;
+const FAST_BOUND: f64 = 5e-6;
+const APPROX_BOUND: f64 = 4.2e-4;
 
 fn bound(p: Precision) -> f64 {
     match p {

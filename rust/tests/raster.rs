@@ -30,6 +30,7 @@ fn options(w: usize, h: usize, mode: Mode) -> Options {
         supersample: 1,
         material: None,
         depth: true,
+        precision: spheremap::kernels::texgen::Precision::Exact,
     }
 }
 

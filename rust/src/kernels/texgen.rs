@@ -119,7 +119,25 @@ trait Limits: Elem {
     /// (a zero, NaN or infinite input shows up there). float64 input could
     /// make |n|^2 subnormal while |r|^2 looks ordinary.
     const CHECK_NORMAL: bool;
+    /// Whether the fast and approx modes may form the reflection in this
+    /// type itself (float32 input in eye space): see [`NARROW_RIM_FAST`].
+    const NARROW_REFLECTION: bool;
 }
+
+/// The fast mode's float32 reflection is trusted only where the reflection
+/// is at least this far from the singular direction: lanes with `rz < 0`
+/// and `rx^2 + ry^2 < NARROW_RIM_FAST |r|^2` (within asin(1/8), 7.2 degrees)
+/// are recomputed with the float64 reflection. Formed in float32, r's (x, y)
+/// part is off by up to `13 eps |r|` (`eps = 2^-24`), which turns the
+/// map point around the centre by up to `13 eps / (4 cos(theta/2))`,
+/// `theta` the angle of r from +z; beyond this threshold `cos(theta/2) >=
+/// 1/16`, so that is at most 3.1e-6, inside the fast mode's 5e-6 with the
+/// index's own error (`docs/accuracy.md`, "The float32 reflection").
+const NARROW_RIM_FAST: f64 = 1.0 / 64.0; // 2^-6
+/// The same for the approx mode, whose own error is a hundred times larger:
+/// within asin(2^-7) of the singular direction, `cos(theta/2) >= 2^-8` and
+/// the reflection's rounding moves the point by at most 5.0e-5.
+const NARROW_RIM_APPROX: f64 = 1.0 / 16384.0; // 2^-14
 
 impl Limits for f32 {
     // With |r| in [2^-23, 2^30] the index's B (at most 4 |r|^4, at least
@@ -131,6 +149,7 @@ impl Limits for f32 {
     // within underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 8.271806125530277e-25; // 2^-80
     const CHECK_NORMAL: bool = false;
+    const NARROW_REFLECTION: bool = true;
 }
 
 impl Limits for f64 {
@@ -140,6 +159,7 @@ impl Limits for f64 {
     // underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 2.4099198651028841e-181; // 2^-600
     const CHECK_NORMAL: bool = true;
+    const NARROW_REFLECTION: bool = false;
 }
 
 struct Consts<S: Simd> {
@@ -151,6 +171,8 @@ struct Consts<S: Simd> {
     sq_min: S::V,
     sq_max: S::V,
     rim_min: S::V,
+    narrow_rim_fast: S::V,
+    narrow_rim_approx: S::V,
     linear: [[S::W; 3]; 3],
     translation: [S::W; 3],
     normal: [[S::W; 3]; 3],
@@ -185,6 +207,8 @@ where
             sq_min: c(S::E::SQ_MIN),
             sq_max: c(S::E::SQ_MAX),
             rim_min: c(S::E::RIM_MIN),
+            narrow_rim_fast: c(NARROW_RIM_FAST),
+            narrow_rim_approx: c(NARROW_RIM_APPROX),
             linear: splat_mat(s, &xf.linear),
             translation: xf.translation.map(|x| s.wsplat(x)),
             normal: splat_mat(s, &xf.normal),
@@ -276,6 +300,46 @@ fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
 where
     S::E: Limits,
 {
+    let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
+    // The fast and approx modes form an eye-space float32 reflection in
+    // float32 (docs/accuracy.md, "The float32 reflection"). A lane keeps
+    // that result if it is in range and far enough from the singular
+    // direction for the mode's bound. If every lane does, that is all;
+    // otherwise the block is done again below with the float64 reflection,
+    // as exact mode does it, and only the lanes that failed take that
+    // result, so that a vertex's result never depends on its neighbours.
+    // (With a modelview or a frame the float64 path is always taken: the
+    // transform's rounding is relative to the object-space coordinates,
+    // which can be far larger than the eye-space vector.)
+    let mut narrow: Option<(S::M, S::V, S::V)> = None;
+    if MODE != EXACT && !XF && !FRAME && S::E::NARROW_REFLECTION {
+        let [px, py, pz] = s.load_xyz(p);
+        let [nx, ny, nz] = s.load_xyz(n);
+        let nn = s.mul_add(nz, nz, s.mul_add(ny, ny, s.mul(nx, nx)));
+        let d = s.mul_add(nz, pz, s.mul_add(ny, py, s.mul(nx, px)));
+        let d2 = s.add(d, d);
+        let rx = s.neg_mul_add(d2, nx, s.mul(px, nn));
+        let ry = s.neg_mul_add(d2, ny, s.mul(py, nn));
+        let rz = s.neg_mul_add(d2, nz, s.mul(pz, nn));
+        let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
+        let r2 = s.mul_add(rz, rz, rho2);
+        // |n|^2 and |r|^2 in range bound |p| too (|p| = |r| / |n|^2), so
+        // that no product above overflowed or lost accuracy to underflow.
+        let in_range = s.and(
+            s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
+            s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)),
+        );
+        let limit = if MODE == FAST { k.narrow_rim_fast } else { k.narrow_rim_approx };
+        let off_rim = s.or(s.ge(rz, k.zero), s.ge(rho2, s.mul(limit, r2)));
+        let keep = s.and(in_range, off_rim);
+        let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
+        if s.bits(keep) & lanes_mask == lanes_mask {
+            store(s, out, st_s, st_t, stream);
+            return (0, 0);
+        }
+        narrow = Some((keep, st_s, st_t));
+    }
+
     // The reflection is formed in float64: its components come out with a
     // relative error of one float32 rounding each, however much the terms
     // cancel. That cancellation is what happens near the rim, and in float32
@@ -299,7 +363,41 @@ where
     let front = s.ge(rz, k.zero);
     let off_rim = s.or(front, s.ge(rho2, k.rim_min));
     let ok = s.and(in_range, off_rim);
+    let mut bad = !s.bits(ok) & lanes_mask;
+    let mut special = !s.bits(in_range) & lanes_mask;
+    let (mut st_s, mut st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
+    if let Some((keep, s32, t32)) = narrow {
+        st_s = s.select(keep, s32, st_s);
+        st_t = s.select(keep, t32, st_t);
+        bad &= !s.bits(keep);
+        special &= !s.bits(keep);
+    }
+    // A block with lanes to fix is stored normally: the fix then writes over
+    // it, and ordinary stores must not race non-temporal ones to a line.
+    store(s, out, st_s, st_t, stream && bad == 0);
+    (bad, special)
+}
 
+#[inline(always)]
+fn store<S: Simd>(s: S, out: &mut [S::E], st_s: S::V, st_t: S::V, stream: bool) {
+    if stream {
+        s.store_st_stream(out, st_s, st_t);
+    } else {
+        s.store_st(out, st_s, st_t);
+    }
+}
+
+/// The length-invariant index `(s, t)` of the reflections `r` (with `rho2 =
+/// rx^2 + ry^2` and `r2 = |r|^2`).
+#[inline(always)]
+fn index<S: Simd, const MODE: u8>(
+    s: S,
+    k: &Consts<S>,
+    [rx, ry, rz]: [S::V; 3],
+    rho2: S::V,
+    r2: S::V,
+) -> (S::V, S::V) {
+    let front = s.ge(rz, k.zero);
     let len = sqrt_mode::<S, MODE>(s, r2, k);
     let len_minus_rz = s.sub(len, rz);
     let a = s.select(front, k.one, len_minus_rz);
@@ -312,17 +410,7 @@ where
         _ => s.mul(a, rsqrt_mode::<S, MODE>(s, b, k.half, k.one, k.three_halves)),
     };
     let half_inv_m = s.mul(k.half, inv_m);
-    let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
-    let bad = !s.bits(ok) & lanes_mask;
-    let (st_s, st_t) = (s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half));
-    // A block with lanes to fix is stored normally: the fix then writes over
-    // it, and ordinary stores must not race non-temporal ones to a line.
-    if stream && bad == 0 {
-        s.store_st_stream(out, st_s, st_t);
-    } else {
-        s.store_st(out, st_s, st_t);
-    }
-    (bad, !s.bits(in_range) & lanes_mask)
+    (s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half))
 }
 
 /// How far ahead of the current block both inputs are prefetched, in

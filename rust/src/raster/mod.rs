@@ -179,6 +179,9 @@ pub struct Options {
     pub material: Option<Material>,
     /// Also return the depth buffer.
     pub depth: bool,
+    /// How the sphere-map kernel computes its square roots, per vertex or
+    /// per pixel (`kernels::texgen`'s bounds).
+    pub precision: crate::kernels::texgen::Precision,
 }
 
 /// A rendered image.

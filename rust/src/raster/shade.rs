@@ -43,7 +43,7 @@ use super::tiles::{Bins, Tiling, TILE};
 use super::vertex::{diffuse, unit_light, Vertices};
 use super::{Mode, Options};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
-use crate::kernels::texgen::{self, Precision, Texgen};
+use crate::kernels::texgen::{self, Texgen};
 use crate::simd::Isa;
 
 /// What every tile task reads.
@@ -374,7 +374,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
         }
         let mut st = vec![0.0f32; 2 * AREA];
         if o.mapping == Mapping::Sphere {
-            let g = Texgen::eye_space(Precision::Exact);
+            let g = Texgen::eye_space(o.precision);
             texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
         } else {
             for p in (0..AREA).filter(|&p| b.depth[p] < 1.0) {

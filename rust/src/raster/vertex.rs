@@ -27,7 +27,7 @@
 
 use super::{Material, Mesh, Mode, Options, RenderError};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
-use crate::kernels::texgen::{self, Precision, Texgen};
+use crate::kernels::texgen::{self, Texgen};
 use crate::kernels::transform::{self, Mat4};
 use crate::kernels::vector::normalize_f64;
 use crate::simd::Isa;
@@ -298,11 +298,11 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     match (o.mode, eye) {
         (Mode::Vertex, Some(xf)) if stride == 2 && o.mapping == Mapping::Sphere => {
             // (s, t) are all there is: the kernel writes them in place.
-            let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
+            let g = Texgen { precision: o.precision, transform: Some(xf), frame: None };
             texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut attrs);
         }
         (Mode::Vertex, Some(xf)) => {
-            let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
+            let g = Texgen { precision: o.precision, transform: Some(xf), frame: None };
             st.clear();
             st.resize(2 * count, 0.0);
             if o.mapping == Mapping::Sphere {
