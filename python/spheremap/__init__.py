@@ -8,6 +8,7 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.transforms`: ``normal_matrix``, ``transform_points``,
   ``transform_normals``
 * :mod:`spheremap.render`: ``render``, ``Material``
+* :mod:`spheremap.refinement`: ``refine`` (curved refinement of coarse meshes)
 * :mod:`spheremap.threads`: ``set_num_threads``, ``get_num_threads``, ``isa``
 * :mod:`spheremap.envmap`: ``Environment``, ``sphere_map_from_equirect``,
   ``sphere_map_from_cube``, ``sphere_map_from_function``,
@@ -27,6 +28,7 @@ the oracle the tests hold the kernels to.
 """
 
 from .render import Material, render
+from .refinement import refine
 from .texgen import sphere_directions, sphere_texcoords, sphere_texcoords_object
 from .threads import get_num_threads, isa, set_num_threads, supported_isas
 from .transforms import normal_matrix, transform_normals, transform_points
@@ -72,6 +74,7 @@ __all__ = [
     "supported_isas",
     "render",
     "Material",
+    "refine",
     "Environment",
     "CUBE_FACES",
     "sphere_map_from_equirect",

@@ -10,6 +10,7 @@ __all__ = [
     "normal_matrix",
     "normalize_into",
     "reflect_into",
+    "refine",
     "render",
     "render_coverage",
     "rsqrt_into",
@@ -70,4 +71,16 @@ def render_coverage(
     cull: bool = False,
     supersample: int = 1,
 ) -> np.ndarray: ...
+def refine(
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    triangles: np.ndarray,
+    level: Optional[int] = None,
+    max_edge_pixels: Optional[float] = None,
+    modelview: Optional[np.ndarray] = None,
+    projection: Optional[np.ndarray] = None,
+    width: int = 0,
+    height: int = 0,
+    max_level: int = 64,
+) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]: ...
 def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...

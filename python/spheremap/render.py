@@ -17,6 +17,11 @@ from . import _arrays, _core
 __all__ = ["render", "Material"]
 
 MODES = ("vertex", "pixel")
+#: The longest a refined edge is on screen with ``refine="auto"``, in pixels
+#: (chosen by measurement: BENCHMARKS.md, "Curved refinement").
+AUTO_EDGE_PIXELS = 4.0
+#: The most pieces refinement cuts an edge into.
+MAX_REFINE_LEVEL = 64
 FILTERS = ("nearest", "bilinear")
 
 
@@ -117,6 +122,31 @@ def _background(b: Any) -> Tuple[int, int, int]:
     return tuple(int(round(c)) for c in values)  # type: ignore[return-value]
 
 
+def _refined(
+    refine: Any, v: np.ndarray, n: np.ndarray, t: np.ndarray, mv: np.ndarray, pr: np.ndarray, width: int, height: int
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The mesh render draws for its ``refine`` option."""
+    if refine is None:
+        return v, n, t
+    if isinstance(refine, str):
+        if refine != "auto":
+            raise ValueError(f"refine must be None, 'auto' or an integer level, got {refine!r}")
+        result = _core.refine(
+            v, n, t, max_edge_pixels=AUTO_EDGE_PIXELS, modelview=mv, projection=pr, width=width, height=height
+        )
+    else:
+        if isinstance(refine, (bool, np.bool_)):
+            raise TypeError("refine must be None, 'auto' or an integer level, got a bool")
+        try:
+            level = _arrays.index("refine", refine)
+        except TypeError:
+            raise TypeError(f"refine must be None, 'auto' or an integer level, got {type(refine).__name__}") from None
+        if not 1 <= level <= MAX_REFINE_LEVEL:
+            raise ValueError(f"refine level must be in 1..{MAX_REFINE_LEVEL}, got {level}")
+        result = _core.refine(v, n, t, level=level)
+    return (v, n, t) if result is None else result
+
+
 def render(
     vertices: ArrayLike,
     normals: ArrayLike,
@@ -134,6 +164,7 @@ def render(
     material: Optional[Material] = None,
     return_depth: bool = False,
     mapping: str = "sphere",
+    refine: Union[None, str, int] = None,
 ) -> Union[NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]]:
     """Render a sphere-mapped triangle mesh into an RGB image.
 
@@ -196,6 +227,14 @@ def render(
         cheaper lookups it is compared with (:mod:`spheremap.fakes`, which
         states their measured error), from the eye-space normal per vertex
         or per pixel as ``mode`` says.
+    refine : None, "auto" or int in 1..64
+        Draw the mesh's curved refinement (:func:`spheremap.refine`, PN
+        triangles) instead of its flat triangles. ``"auto"`` cuts each edge
+        into pieces of at most ``AUTO_EDGE_PIXELS`` pixels on screen
+        (edges the frame cannot show stay whole, and a mesh finer than that
+        is drawn as it is); an int cuts every edge into that many pieces.
+        Default None: the mesh as given, so that ``mode="vertex"`` stays
+        GL's picture.
 
     Returns
     -------
@@ -274,6 +313,7 @@ def render(
     packed = None if material is None else material._packed()
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
+    v, n, t = _refined(refine, v, n, t, mv, pr, width, height)
     image, depth = _core.render(
         v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth), mapping
     )

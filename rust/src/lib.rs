@@ -11,6 +11,9 @@
 //! * [`raster`]: a CPU rasterizer for sphere-mapped meshes, one file per
 //!   pipeline stage (vertex, clip, tiles, setup, shade, texture, resolve);
 //!   it calls the texgen kernel for its texture coordinates.
+//! * [`refine`]: curved refinement of coarse meshes (PN triangles), to a
+//!   uniform level or by edge length on screen, watertight across shared and
+//!   hard edges; the renderer's `refine` option runs it before drawing.
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * `python` (feature `python`): the only module that knows about Python;
 //!   it converts numpy arrays to slices, releases the GIL and maps errors.
@@ -21,6 +24,7 @@
 pub mod kernels;
 pub mod parallel;
 pub mod raster;
+pub mod refine;
 pub mod simd;
 
 #[cfg(feature = "python")]

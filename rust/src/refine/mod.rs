@@ -1,0 +1,354 @@
+//! Curved refinement of coarse triangle meshes: each triangle is replaced by
+//! a curved patch through its corners (PN triangles, [`pn`]) cut into small
+//! triangles, so that a coarse mesh reflects like the surface it stands for.
+//!
+//! # Stages, in the order data flows
+//!
+//! 1. [`levels`]: each edge's level (how many pieces it is cut into), one
+//!    for all or from its length on screen; a function of the edge's two
+//!    positions only, so both sides agree. When every level is 1 nothing is
+//!    made and the caller keeps its mesh.
+//! 2. Hard edges: positions are welded by their bits, and an edge whose two
+//!    sides carry different normals at the same positions (or a normal that
+//!    cannot be normalised) is kept straight, since the PN curves of the two
+//!    sides differ there and would open a crack.
+//! 3. [`pattern`]: each triangle cut as a grid of its largest edge level,
+//!    with the points on coarser edges moved onto those edges' own points.
+//! 4. Evaluation, over the crate's thread pool in chunks of triangles of
+//!    about equal output: edge points on each edge's curve, evaluated in
+//!    the order its ends' data fix (bitwise the same on both sides), inner
+//!    points on the patch.
+//!
+//! The output keeps the input vertices first (positions as given, normals
+//! normalised), then each triangle's new vertices; points on an edge are
+//! not shared between the two triangles, but are bitwise equal. The cost is
+//! linear in the output, plus a hash of the refined triangles' edges.
+
+pub mod levels;
+pub mod pattern;
+pub mod pn;
+
+use crate::raster::Mesh;
+use glam::DVec3;
+use levels::{Levels, Screen, Seen};
+use pattern::{Pattern, Point};
+use pn::{Edge, End, Patch};
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// The most triangles a refinement may make (about 2.4 GB of output).
+pub const MAX_OUTPUT_TRIANGLES: u64 = 1 << 26;
+
+/// Why a refinement was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RefineError {
+    /// The mesh's arrays disagree, or an index is out of range.
+    Mesh(crate::raster::RenderError),
+    /// A level, target length, view or size was refused.
+    Level(String),
+    /// The output would exceed [`MAX_OUTPUT_TRIANGLES`].
+    TooLarge(u64),
+}
+
+impl core::fmt::Display for RefineError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RefineError::Mesh(e) => e.fmt(f),
+            RefineError::Level(s) => f.write_str(s),
+            RefineError::TooLarge(n) => write!(
+                f,
+                "refinement would make {n} triangles, more than {MAX_OUTPUT_TRIANGLES}: lower the level or \
+                 raise max_edge_pixels"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for RefineError {}
+
+/// A refined mesh: float32 xyz triples and triangles of vertex indices.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Refined {
+    pub positions: Vec<f32>,
+    pub normals: Vec<f32>,
+    pub triangles: Vec<i64>,
+}
+
+/// A multiplicative hash for small integer keys (std's SipHash costs more
+/// than the work it guards here).
+#[derive(Default)]
+struct MixHasher(u64);
+
+impl Hasher for MixHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u32(&mut self, x: u32) {
+        self.write_u64(x as u64);
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(26) ^ x).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+}
+
+type Map<K, V> = HashMap<K, V, BuildHasherDefault<MixHasher>>;
+
+/// The bits of a position, with -0 read as +0, for welding.
+fn position_key(p: [f32; 3]) -> [u32; 3] {
+    p.map(|x| (x + 0.0).to_bits())
+}
+
+fn normal_key(n: Option<DVec3>) -> [u64; 3] {
+    n.map_or([u64::MAX; 3], |n| n.to_array().map(f64::to_bits))
+}
+
+fn xyz(a: &[f32], i: usize) -> [f32; 3] {
+    [a[3 * i], a[3 * i + 1], a[3 * i + 2]]
+}
+
+fn unit(n: [f32; 3]) -> Option<DVec3> {
+    let v = DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64);
+    let u = v.normalize_or_zero();
+    (v.is_finite() && u != DVec3::ZERO).then_some(u)
+}
+
+/// Refines `mesh` to the given levels.
+///
+/// Returns `Ok(None)` when every edge keeps level 1 (the mesh would come
+/// back unchanged), so that a caller can keep its own arrays.
+///
+/// A triangle with a NaN or infinite corner is passed through unrefined
+/// (the renderer drops it); the edges that touch such a corner keep level 1.
+///
+/// # Errors
+/// A [`RefineError`] saying what was wrong; never panics on user input.
+pub fn refine(mesh: &Mesh, levels: &Levels) -> Result<Option<Refined>, RefineError> {
+    levels.check()?;
+    let vertex_count = crate::raster::check_mesh(mesh, crate::raster::Mode::Vertex).map_err(RefineError::Mesh)?;
+    let tris = mesh.triangles;
+    let triangle_count = tris.len() / 3;
+    let corner = |t: usize, c: usize| tris[3 * t + c] as usize;
+    let finite: Vec<bool> = (0..vertex_count).map(|i| xyz(mesh.positions, i).iter().all(|x| x.is_finite())).collect();
+
+    // 1. Levels.
+    let mut edge_levels = vec![[1u32; 3]; triangle_count];
+    match levels {
+        Levels::Uniform(l) => crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
+            for (t, lv) in (first..).zip(chunk.iter_mut()) {
+                *lv = core::array::from_fn(|e| {
+                    if finite[corner(t, e)] && finite[corner(t, (e + 1) % 3)] { *l } else { 1 }
+                });
+            }
+        }),
+        Levels::Screen(view) => {
+            let screen = Screen::new(*view);
+            let mut seen: Vec<Option<Seen>> = vec![None; vertex_count];
+            crate::parallel::for_each_chunk_mut(&mut seen, 1 << 14, |first, chunk| {
+                for (i, s) in (first..).zip(chunk.iter_mut()) {
+                    *s = screen.see(xyz(mesh.positions, i));
+                }
+            });
+            crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
+                for (t, lv) in (first..).zip(chunk.iter_mut()) {
+                    *lv = core::array::from_fn(|e| {
+                        screen.level(seen[corner(t, e)].as_ref(), seen[corner(t, (e + 1) % 3)].as_ref())
+                    });
+                }
+            });
+        }
+    }
+    let work: Vec<u64> = edge_levels.iter().map(|l| Pattern::new(*l).grid as u64).map(|g| g * g).collect();
+    let total: u64 = work.iter().sum();
+    if total == triangle_count as u64 {
+        return Ok(None);
+    }
+    if total > MAX_OUTPUT_TRIANGLES {
+        return Err(RefineError::TooLarge(total));
+    }
+
+    // 2. Hard edges, over the refined triangles' cut edges only.
+    let normals: Vec<Option<DVec3>> = (0..vertex_count).map(|i| unit(xyz(mesh.normals, i))).collect();
+    let mut welded: Map<[u32; 3], u32> = Map::default();
+    let mut weld_of = vec![u32::MAX; vertex_count];
+    // Per welded edge (lower id, higher id): the normals seen at (lower, higher), and whether to keep it straight.
+    let mut sides: Map<(u32, u32), ([[u64; 3]; 2], bool)> = Map::default();
+    for t in 0..triangle_count {
+        if work[t] == 1 {
+            continue;
+        }
+        for e in 0..3 {
+            if edge_levels[t][e] == 1 {
+                continue;
+            }
+            let (a, b) = (corner(t, e), corner(t, (e + 1) % 3));
+            for v in [a, b] {
+                if weld_of[v] == u32::MAX {
+                    let next = welded.len() as u32;
+                    weld_of[v] = *welded.entry(position_key(xyz(mesh.positions, v))).or_insert(next);
+                }
+            }
+            let (wa, wb) = (weld_of[a], weld_of[b]);
+            let (lo, hi, key) = if wa < wb { (a, b, (wa, wb)) } else { (b, a, (wb, wa)) };
+            let seen = [normal_key(normals[lo]), normal_key(normals[hi])];
+            let broken = wa == wb || normals[lo].is_none() || normals[hi].is_none();
+            sides
+                .entry(key)
+                .and_modify(|(first, straight)| *straight |= broken || *first != seen)
+                .or_insert((seen, broken));
+        }
+    }
+    let straight = |t: usize, e: usize| {
+        let (wa, wb) = (weld_of[corner(t, e)], weld_of[corner(t, (e + 1) % 3)]);
+        sides.get(&(wa.min(wb), wa.max(wb))).is_none_or(|s| s.1)
+    };
+
+    // 3 and 4. Cut and evaluate, in chunks of about equal output.
+    let threads = crate::parallel::num_threads();
+    let tasks = if total < 1 << 14 { 1 } else { (8 * threads).min(triangle_count) };
+    let mut bounds = vec![0usize];
+    let mut acc = 0u64;
+    for (t, w) in work.iter().enumerate() {
+        acc += w;
+        if acc * tasks as u64 >= total * bounds.len() as u64 && bounds.len() < tasks {
+            bounds.push(t + 1);
+        }
+    }
+    bounds.push(triangle_count);
+    bounds.dedup();
+    let input = Input { mesh, normals: &normals, finite: &finite, edge_levels: &edge_levels, straight: &straight };
+    let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]));
+
+    let new_vertices: usize = chunks.iter().map(|c| c.positions.len() / 3).sum();
+    let new_triangles: usize = chunks.iter().map(|c| c.triangles.len() / 3).sum();
+    let mut out = Refined {
+        positions: Vec::with_capacity(3 * (vertex_count + new_vertices)),
+        normals: Vec::with_capacity(3 * (vertex_count + new_vertices)),
+        triangles: Vec::with_capacity(3 * new_triangles),
+    };
+    out.positions.extend_from_slice(&mesh.positions[..3 * vertex_count]);
+    for (i, n) in normals.iter().enumerate() {
+        match n {
+            Some(n) => out.normals.extend(n.to_array().map(|x| x as f32)),
+            None => out.normals.extend_from_slice(&mesh.normals[3 * i..3 * i + 3]),
+        }
+    }
+    let mut base = vertex_count as i64;
+    for c in &chunks {
+        out.positions.extend_from_slice(&c.positions);
+        out.normals.extend_from_slice(&c.normals);
+        out.triangles.extend(c.triangles.iter().map(|&i| if i < 0 { -1 - i } else { base + i }));
+        base += (c.positions.len() / 3) as i64;
+    }
+    Ok(Some(out))
+}
+
+/// What the evaluation reads.
+struct Input<'a, S: Fn(usize, usize) -> bool> {
+    mesh: &'a Mesh<'a>,
+    normals: &'a [Option<DVec3>],
+    finite: &'a [bool],
+    edge_levels: &'a [[u32; 3]],
+    straight: &'a S,
+}
+
+/// One task's output; corners are written as `-1 - (input index)`, new
+/// vertices from 0 within the chunk.
+#[derive(Default)]
+struct Chunk {
+    positions: Vec<f32>,
+    normals: Vec<f32>,
+    triangles: Vec<i64>,
+}
+
+impl Chunk {
+    fn push(&mut self, (p, n): (DVec3, DVec3)) {
+        self.positions.extend(p.to_array().map(|x| x as f32));
+        self.normals.extend(n.to_array().map(|x| x as f32));
+    }
+}
+
+/// Which of two ends an edge is evaluated from: fixed by the ends' data,
+/// so both triangles that share the edge evaluate it the same way.
+fn canonical_order(a: &End, b: &End) -> bool {
+    let key = |e: &End| (e.p.to_array().map(|x| (x + 0.0).to_bits()), e.n.to_array().map(f64::to_bits));
+    key(a) <= key(b)
+}
+
+impl<S: Fn(usize, usize) -> bool + Sync> Input<'_, S> {
+    fn chunk(&self, range: core::ops::Range<usize>) -> Chunk {
+        let mut out = Chunk::default();
+        for t in range {
+            self.triangle(t, &mut out);
+        }
+        out
+    }
+
+    fn triangle(&self, t: usize, out: &mut Chunk) {
+        let ids: [usize; 3] = core::array::from_fn(|c| self.mesh.triangles[3 * t + c] as usize);
+        let global = ids.map(|i| -1 - i as i64);
+        let pattern = Pattern::new(self.edge_levels[t]);
+        if pattern.grid == 1 || !ids.iter().all(|&i| self.finite[i]) {
+            out.triangles.extend_from_slice(&global);
+            return;
+        }
+        let p = ids.map(|i| {
+            let q = xyz(self.mesh.positions, i);
+            DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)
+        });
+        // A corner without a usable normal takes the face's.
+        let face = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        let ends: [End; 3] = core::array::from_fn(|c| End { p: p[c], n: self.normals[ids[c]].unwrap_or(face) });
+        let mut forward = [true; 3];
+        let edges: [Edge; 3] = core::array::from_fn(|e| {
+            let (a, b) = (ends[e], ends[(e + 1) % 3]);
+            // A straight edge's points must follow from its positions alone,
+            // since the two sides' normals differ there; its normals are this side's.
+            let straight = self.edge_levels[t][e] == 1 || (self.straight)(t, e);
+            forward[e] = if straight { canonical_order_by_position(&a, &b) } else { canonical_order(&a, &b) };
+            let (lo, hi) = if forward[e] { (a, b) } else { (b, a) };
+            if straight { Edge::straight(lo, hi) } else { Edge::curved(lo, hi) }
+        });
+        let oriented: [Edge; 3] = core::array::from_fn(|e| if forward[e] { edges[e] } else { edges[e].reversed() });
+        let patch = Patch::new(&oriented);
+
+        let first = (out.positions.len() / 3) as i64;
+        let mut offsets = [0i64; 4];
+        for e in 0..3 {
+            let l = pattern.levels[e];
+            for s in 1..l {
+                let cs = if forward[e] { s } else { l - s };
+                out.push(edges[e].at(cs, l));
+            }
+            offsets[e + 1] = offsets[e] + (l - 1) as i64;
+        }
+        let g = pattern.grid;
+        for k in 1..g {
+            for j in 1..g - k {
+                let (w1, w2) = (j as f64 / g as f64, k as f64 / g as f64);
+                out.push(patch.at((g - j - k) as f64 / g as f64, w1, w2));
+            }
+        }
+        let index = |q: Point| match q {
+            Point::Corner(c) => global[c],
+            Point::Edge(e, s) => first + offsets[e] + (s - 1) as i64,
+            Point::Inner(j, k) => first + offsets[3] + pattern.inner_index(j, k) as i64,
+        };
+        pattern.for_each_triangle(|tri| {
+            let [a, b, c] = tri.map(index);
+            if a != b && b != c && c != a {
+                out.triangles.extend_from_slice(&[a, b, c]);
+            }
+        });
+    }
+}
+
+/// The order of a straight edge's ends: by position alone.
+fn canonical_order_by_position(a: &End, b: &End) -> bool {
+    let key = |e: &End| e.p.to_array().map(|x| (x + 0.0).to_bits());
+    key(a) <= key(b)
+}
