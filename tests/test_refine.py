@@ -359,3 +359,39 @@ def test_non_finite_and_zero_normals_do_not_open_cracks(mesh):
 def test_render_refuses_bad_refine_values(mesh, value, error, match):
     with pytest.raises(error, match=match):
         spheremap.render(*mesh, an.envmap(16), refine=value, **VIEW)
+
+
+# ---------------------------------------------------------------------------
+# Scene, command line, turntable
+
+
+def test_scene_render_passes_refine_through():
+    scene = spheremap.Scene(spheremap.sphere_mesh(stacks=6, slices=12), spheremap.Camera([0, 0.5, 3.5]),
+                            envmap=an.envmap(64))
+    plain = scene.render(96)
+    auto = scene.render(96, refine="auto")
+    direct = spheremap.render(scene.mesh.vertices, scene.mesh.normals, scene.mesh.triangles, an.envmap(64),
+                              modelview=scene.modelview(), projection=scene.camera.projection_matrix(1.0),
+                              size=96, refine="auto")
+    assert np.array_equal(auto, direct) and not np.array_equal(auto, plain)
+    with pytest.raises(ValueError, match="refine must be None, 'auto'"):
+        scene.render(32, refine="yes")
+
+
+def test_command_line_refine(tmp_path):
+    from test_cli import one_line_error, run
+
+    base = ["render", "--mesh", "sphere", "--size", "64", "--envmap-size", "64", "--supersample", "1"]
+    done = run(*base, "-o", tmp_path / "flat.png")
+    assert done.returncode == 0, done.stderr
+    done = run(*base, "--refine", "3", "-o", tmp_path / "three.png")
+    assert done.returncode == 0, done.stderr
+    flat, three = (spheremap.load_image(tmp_path / f) for f in ("flat.png", "three.png"))
+    assert flat.shape == three.shape and not np.array_equal(flat, three)
+    done = run(*base, "--refine", "auto", "-o", tmp_path / "auto.png")
+    assert done.returncode == 0, done.stderr
+    one_line_error(run(*base, "--refine", "0", "-o", tmp_path / "x.png"), "--refine", "1..64", status=2)
+    one_line_error(run(*base, "--refine", "many", "-o", tmp_path / "x.png"), "--refine", "'auto'", status=2)
+    done = run("turntable", "--mesh", "torus", "--frames", "2", "--size", "24", "--envmap-size", "16",
+               "--refine", "2", "-o", tmp_path / "t.gif")
+    assert done.returncode == 0, done.stderr

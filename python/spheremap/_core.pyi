@@ -82,5 +82,6 @@ def refine(
     width: int = 0,
     height: int = 0,
     max_level: int = 64,
+    scheme: str = "pn",
 ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]: ...
 def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...

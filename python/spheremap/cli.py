@@ -20,7 +20,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Dict, List, NoReturn, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, NoReturn, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -99,6 +99,20 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _refine_option(text: str) -> Union[str, int]:
+    from .render import MAX_REFINE_LEVEL
+
+    if text == "auto":
+        return text
+    try:
+        level = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"refine must be 'auto' or a level 1..{MAX_REFINE_LEVEL}, got {text!r}") from None
+    if not 1 <= level <= MAX_REFINE_LEVEL:
+        raise argparse.ArgumentTypeError(f"refine level must be in 1..{MAX_REFINE_LEVEL}, got {level}")
+    return level
+
+
 def _colour(text: str) -> Tuple[int, int, int]:
     if text.startswith("#") and len(text) == 7:
         try:
@@ -146,6 +160,9 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
                    help="K x K samples per pixel (default: 2)")
     r.add_argument("--background", type=_colour, default=(255, 255, 255), metavar="R,G,B",
                    help="colour where no surface is (default: 255,255,255)")
+    r.add_argument("--refine", type=_refine_option, default=None, metavar="auto|N",
+                   help="draw the mesh's curved refinement (PN triangles): 'auto' cuts edges to a few pixels "
+                        "on screen, N cuts every edge into N pieces (1..64); default: the mesh as it is")
 
 
 def _load_env(args: argparse.Namespace):
@@ -220,7 +237,7 @@ def _scene(args: argparse.Namespace):
 
 def _render_options(args: argparse.Namespace) -> dict:
     return dict(mode=args.mode, mapping=args.mapping, filter=args.filter,
-                background=args.background, supersample=args.supersample)
+                background=args.background, supersample=args.supersample, refine=args.refine)
 
 
 def _check_output(path: str, suffixes: Sequence[str]) -> Path:

@@ -873,6 +873,7 @@ class Scene:
         filter: str = "bilinear",
         background: Sequence[float] = (0, 0, 0),
         supersample: int = 1,
+        refine: Union[None, str, int] = None,
         **options: Any,
     ) -> NDArray[np.uint8]:
         """Render the scene with ``spheremap.render``: an (H, W, 3) uint8 image.
@@ -887,6 +888,10 @@ class Scene:
         mapping : {"sphere", "normal", "matcap"}
             GL_SPHERE_MAP, or one of the fakes of :mod:`spheremap.fakes`,
             passed to ``spheremap.render``.
+        refine : None, "auto" or int
+            Draw the mesh's curved refinement (``spheremap.render``'s
+            ``refine``): ``"auto"`` cuts each edge to a few pixels for this
+            camera and size, an int to that many pieces.
         filter, background, supersample, **options
             Passed to ``spheremap.render`` as they are.
         """
@@ -911,5 +916,6 @@ class Scene:
             filter=filter,
             background=background,
             supersample=supersample,
+            refine=refine,
             **options,
         )

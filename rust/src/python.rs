@@ -554,7 +554,7 @@ fn render<'py>(
 /// A refined mesh, or None when every edge keeps level 1: (vertices (K, 3)
 /// float32, normals (K, 3) float32, triangles (T, 3) int64).
 #[pyfunction]
-#[pyo3(signature = (vertices, normals, triangles, level=None, max_edge_pixels=None, modelview=None, projection=None, width=0, height=0, max_level=crate::refine::levels::MAX_LEVEL))]
+#[pyo3(signature = (vertices, normals, triangles, level=None, max_edge_pixels=None, modelview=None, projection=None, width=0, height=0, max_level=crate::refine::levels::MAX_LEVEL, scheme="pn"))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn refine<'py>(
     py: Python<'py>,
@@ -568,8 +568,12 @@ fn refine<'py>(
     width: usize,
     height: usize,
     max_level: u32,
+    scheme: &str,
 ) -> PyResult<Option<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
-    use crate::refine::{levels, RefineError};
+    use crate::refine::{levels, pn::Scheme, RefineError};
+    let scheme = Scheme::from_name(scheme).ok_or_else(|| {
+        PyValueError::new_err(format!("scheme must be one of 'pn', 'pn-published', 'phong', got {scheme:?}"))
+    })?;
     let levels = match (level, max_edge_pixels, modelview, projection) {
         (Some(l), None, None, None) => levels::Levels::Uniform(l),
         (None, Some(target), Some(m), Some(p)) => levels::Levels::Screen(levels::View {
@@ -592,7 +596,7 @@ fn refine<'py>(
         .extract::<PyReadonlyArrayDyn<'_, i64>>()
         .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
     let mesh = Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
-    let refined = py.detach(|| crate::refine::refine(&mesh, &levels)).map_err(|e| match e {
+    let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(|e| match e {
         RefineError::Mesh(e) => render_error(e),
         e => PyValueError::new_err(e.to_string()),
     })?;

@@ -26,13 +26,14 @@
 
 pub mod levels;
 pub mod pattern;
+pub mod phong;
 pub mod pn;
 
 use crate::raster::Mesh;
 use glam::DVec3;
 use levels::{Levels, Screen, Seen};
 use pattern::{Pattern, Point};
-use pn::{Edge, End, Patch};
+use pn::{Edge, End, Patch, Scheme};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
@@ -127,7 +128,7 @@ fn unit(n: [f32; 3]) -> Option<DVec3> {
 ///
 /// # Errors
 /// A [`RefineError`] saying what was wrong; never panics on user input.
-pub fn refine(mesh: &Mesh, levels: &Levels) -> Result<Option<Refined>, RefineError> {
+pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Refined>, RefineError> {
     levels.check()?;
     let vertex_count = crate::raster::check_mesh(mesh, crate::raster::Mode::Vertex).map_err(RefineError::Mesh)?;
     let tris = mesh.triangles;
@@ -220,7 +221,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels) -> Result<Option<Refined>, RefineErr
     }
     bounds.push(triangle_count);
     bounds.dedup();
-    let input = Input { mesh, normals: &normals, finite: &finite, edge_levels: &edge_levels, straight: &straight };
+    let input = Input { mesh, scheme, normals: &normals, finite: &finite, edge_levels: &edge_levels, straight: &straight };
     let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]));
 
     let new_vertices: usize = chunks.iter().map(|c| c.positions.len() / 3).sum();
@@ -250,6 +251,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels) -> Result<Option<Refined>, RefineErr
 /// What the evaluation reads.
 struct Input<'a, S: Fn(usize, usize) -> bool> {
     mesh: &'a Mesh<'a>,
+    scheme: Scheme,
     normals: &'a [Option<DVec3>],
     finite: &'a [bool],
     edge_levels: &'a [[u32; 3]],
@@ -311,7 +313,7 @@ impl<S: Fn(usize, usize) -> bool + Sync> Input<'_, S> {
             let straight = self.edge_levels[t][e] == 1 || (self.straight)(t, e);
             forward[e] = if straight { canonical_order_by_position(&a, &b) } else { canonical_order(&a, &b) };
             let (lo, hi) = if forward[e] { (a, b) } else { (b, a) };
-            if straight { Edge::straight(lo, hi) } else { Edge::curved(lo, hi) }
+            if straight { Edge::straight(lo, hi) } else { Edge::of_scheme(self.scheme, lo, hi) }
         });
         let oriented: [Edge; 3] = core::array::from_fn(|e| if forward[e] { edges[e] } else { edges[e].reversed() });
         let patch = Patch::new(&oriented);

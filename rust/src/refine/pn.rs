@@ -50,6 +50,31 @@ fn middle_normal(a: End, b: End) -> DVec3 {
     a.n + b.n - v * d
 }
 
+/// Which curves a patch is made of. Only [`Scheme::Pn`] is public API; the
+/// others are kept for the measurement that chose it (`benches/bench_refine.py`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Scheme {
+    /// PN positions, the unnormalised middle normal ([`middle_normal`]).
+    #[default]
+    Pn,
+    /// PN triangles as published: the middle normal normalised.
+    PnPublished,
+    /// Phong tessellation (Boubekeur and Alexa 2008, shape factor 3/4)
+    /// with the same normals as `Pn`.
+    Phong,
+}
+
+impl Scheme {
+    pub fn from_name(name: &str) -> Option<Scheme> {
+        match name {
+            "pn" => Some(Scheme::Pn),
+            "pn-published" => Some(Scheme::PnPublished),
+            "phong" => Some(Scheme::Phong),
+            _ => None,
+        }
+    }
+}
+
 impl Edge {
     /// The PN curve from `a` to `b`: the inner control points are the
     /// thirds of the chord projected onto the tangent plane at the nearer end.
@@ -59,6 +84,20 @@ impl Edge {
         let near_a = (2.0 * a.p + b.p - d.dot(a.n) * a.n) / 3.0;
         let near_b = (2.0 * b.p + a.p + d.dot(b.n) * b.n) / 3.0;
         Edge { p: [a.p, near_a, near_b, b.p], n: [a.n, middle_normal(a, b), b.n] }
+    }
+
+    /// The curve `scheme` draws from `a` to `b`.
+    #[must_use]
+    pub fn of_scheme(scheme: Scheme, a: End, b: End) -> Edge {
+        match scheme {
+            Scheme::Pn => Edge::curved(a, b),
+            Scheme::PnPublished => {
+                let mut e = Edge::curved(a, b);
+                e.n[1] = e.n[1].normalize_or_zero();
+                e
+            }
+            Scheme::Phong => super::phong::edge(a, b, middle_normal(a, b)),
+        }
     }
 
     /// The straight segment from `a` to `b` (a hard edge), with the same
