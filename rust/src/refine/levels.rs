@@ -84,39 +84,54 @@ impl Levels {
     }
 }
 
-/// What the screen rule needs of one vertex, or `None` for a vertex with a
-/// NaN or infinite coordinate.
+/// What the screen rule needs of one vertex, in float32 to keep the pass
+/// over a fine mesh (which usually cuts nothing) light on memory. A vertex
+/// with a NaN or infinite coordinate has `w` NaN.
 #[derive(Clone, Copy, Debug)]
 pub struct Seen {
-    eye: DVec3,
+    eye: [f32; 3],
     /// `w` of the clip-space position.
-    w: f64,
+    w: f32,
     /// Window position in pixels (meaningful when `w > 0`).
-    window: [f64; 2],
+    window: [f32; 2],
     /// Most pixels one eye-space unit covers here (when `w > 0`).
-    pixels_per_unit: f64,
-    /// The six frustum-plane functions, inside where non-negative.
-    planes: [f64; 6],
+    pixels_per_unit: f32,
+}
+
+impl Seen {
+    /// The marker of a vertex that cannot be placed.
+    pub const UNSEEN: Seen = Seen { eye: [0.0; 3], w: f32::NAN, window: [0.0; 2], pixels_per_unit: 0.0 };
 }
 
 /// The view's per-vertex helpers.
 pub struct Screen {
     view: View,
     rows: [DVec4; 4],
+    /// Lengths of the xyz parts of the projection's rows 0, 1 and 3.
+    row_lengths: [f64; 3],
     /// The frustum planes as functions of the eye-space position.
     planes: [DVec4; 6],
+    /// Lengths of their xyz parts.
+    plane_lengths: [f64; 6],
 }
 
 impl Screen {
     pub fn new(view: View) -> Screen {
-        let rows = view.projection.map(|r| DVec4::from_array(r));
+        let rows = view.projection.map(DVec4::from_array);
         let planes = [rows[3] + rows[0], rows[3] - rows[0], rows[3] + rows[1], rows[3] - rows[1], rows[3] + rows[2], rows[3] - rows[2]];
-        Screen { view, rows, planes }
+        let len = |r: &DVec4| r.truncate().length();
+        Screen {
+            view,
+            rows,
+            row_lengths: [len(&rows[0]), len(&rows[1]), len(&rows[3])],
+            planes,
+            plane_lengths: planes.map(|p| len(&p)),
+        }
     }
 
-    pub fn see(&self, p: [f32; 3]) -> Option<Seen> {
+    pub fn see(&self, p: [f32; 3]) -> Seen {
         if !p.iter().all(|x| x.is_finite()) {
-            return None;
+            return Seen::UNSEEN;
         }
         let m = &self.view.modelview;
         let q = DVec4::new(p[0] as f64, p[1] as f64, p[2] as f64, 1.0);
@@ -128,45 +143,58 @@ impl Screen {
         let e4 = eye.extend(1.0);
         let clip = self.rows.map(|r| r.dot(e4));
         let w = clip[3];
-        let planes = self.planes.map(|r| r.dot(e4));
         let (half_w, half_h) = (self.view.width as f64 / 2.0, self.view.height as f64 / 2.0);
         let (mut window, mut pixels_per_unit) = ([0.0; 2], 0.0);
         if w > 0.0 {
             let (x, y) = (clip[0] / w, clip[1] / w);
-            window = [(x + 1.0) * half_w, (y + 1.0) * half_h];
+            window = [((x + 1.0) * half_w) as f32, ((y + 1.0) * half_h) as f32];
             // d(x_c / w) = (row0 - x row3) . d(eye) / w: bounded by the rows' lengths.
-            let len = |r: DVec4| r.truncate().length();
-            let along_x = (len(self.rows[0]) + x.abs() * len(self.rows[3])) / w * half_w;
-            let along_y = (len(self.rows[1]) + y.abs() * len(self.rows[3])) / w * half_h;
-            pixels_per_unit = along_x.max(along_y);
+            let [r0, r1, r3] = self.row_lengths;
+            let along_x = (r0 + x.abs() * r3) / w * half_w;
+            let along_y = (r1 + y.abs() * r3) / w * half_h;
+            pixels_per_unit = along_x.max(along_y) as f32;
         }
-        Some(Seen { eye, w, window, pixels_per_unit, planes })
+        let eye = eye.as_vec3().to_array();
+        let w = w as f32;
+        if !(w.is_finite() && eye.iter().all(|x| x.is_finite())) {
+            return Seen::UNSEEN;
+        }
+        Seen { eye, w, window, pixels_per_unit }
+    }
+
+    fn outside(&self, e: [f32; 3], plane: usize, margin: f64) -> bool {
+        let q = DVec4::new(e[0] as f64, e[1] as f64, e[2] as f64, 1.0);
+        self.planes[plane].dot(q) < -margin
     }
 
     /// The level of the edge between `a` and `b` (symmetric in its arguments).
-    pub fn level(&self, a: Option<&Seen>, b: Option<&Seen>) -> u32 {
-        let (Some(a), Some(b)) = (a, b) else { return 1 };
-        let d = a.eye - b.eye;
-        let chord = (d.x * d.x + d.y * d.y + d.z * d.z).sqrt();
+    pub fn level(&self, a: &Seen, b: &Seen) -> u32 {
+        if a.w.is_nan() || b.w.is_nan() {
+            return 1;
+        }
+        let d = [0, 1, 2].map(|i| a.eye[i] as f64 - b.eye[i] as f64);
+        let chord = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         let bulge = chord / 4.0;
-        for (i, plane) in self.planes.iter().enumerate() {
-            let margin = plane.truncate().length() * bulge;
-            if a.planes[i] < -margin && b.planes[i] < -margin {
+        let cap = self.view.max_level;
+        let pieces = if a.w > 0.0 && b.w > 0.0 {
+            let (dx, dy) = (a.window[0] as f64 - b.window[0] as f64, a.window[1] as f64 - b.window[1] as f64);
+            let on_screen = (dx * dx + dy * dy).sqrt();
+            let end_on = 2.0 * bulge * (a.pixels_per_unit.max(b.pixels_per_unit) as f64);
+            let pieces = (on_screen.max(end_on) / self.view.max_edge_pixels).ceil();
+            // Most edges of a fine mesh end here, before the frustum test.
+            if pieces <= 1.0 {
+                return 1;
+            }
+            if pieces.is_finite() && pieces < cap as f64 { pieces as u32 } else { cap }
+        } else {
+            cap
+        };
+        for plane in 0..6 {
+            let margin = self.plane_lengths[plane] * bulge;
+            if self.outside(a.eye, plane, margin) && self.outside(b.eye, plane, margin) {
                 return 1;
             }
         }
-        let cap = self.view.max_level;
-        if !(a.w > 0.0 && b.w > 0.0) {
-            return cap;
-        }
-        let (dx, dy) = (a.window[0] - b.window[0], a.window[1] - b.window[1]);
-        let on_screen = (dx * dx + dy * dy).sqrt();
-        let end_on = 2.0 * bulge * a.pixels_per_unit.max(b.pixels_per_unit);
-        let pieces = (on_screen.max(end_on) / self.view.max_edge_pixels).ceil();
-        if !pieces.is_finite() || pieces >= cap as f64 {
-            cap
-        } else {
-            (pieces as u32).max(1)
-        }
+        pieces
     }
 }

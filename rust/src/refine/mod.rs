@@ -35,6 +35,7 @@ use levels::{Levels, Screen, Seen};
 use pattern::{Pattern, Point};
 use pn::{Edge, End, Patch, Scheme};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::hash::{BuildHasherDefault, Hasher};
 
 /// The most triangles a refinement may make (about 2.4 GB of output).
@@ -134,36 +135,49 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     let tris = mesh.triangles;
     let triangle_count = tris.len() / 3;
     let corner = |t: usize, c: usize| tris[3 * t + c] as usize;
-    let finite: Vec<bool> = (0..vertex_count).map(|i| xyz(mesh.positions, i).iter().all(|x| x.is_finite())).collect();
+    let finite = |i: usize| xyz(mesh.positions, i).iter().all(|x| x.is_finite());
 
-    // 1. Levels.
-    let mut edge_levels = vec![[1u32; 3]; triangle_count];
+    // 1. Levels (at most MAX_LEVEL = 64, so a byte each).
+    let mut edge_levels = vec![[1u8; 3]; triangle_count];
+    let any_cut = AtomicBool::new(false);
     match levels {
         Levels::Uniform(l) => crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
             for (t, lv) in (first..).zip(chunk.iter_mut()) {
                 *lv = core::array::from_fn(|e| {
-                    if finite[corner(t, e)] && finite[corner(t, (e + 1) % 3)] { *l } else { 1 }
+                    if finite(corner(t, e)) && finite(corner(t, (e + 1) % 3)) { *l as u8 } else { 1 }
                 });
+            }
+            if *l > 1 {
+                any_cut.store(true, Ordering::Relaxed);
             }
         }),
         Levels::Screen(view) => {
             let screen = Screen::new(*view);
-            let mut seen: Vec<Option<Seen>> = vec![None; vertex_count];
+            let mut seen: Vec<Seen> = vec![Seen::UNSEEN; vertex_count];
             crate::parallel::for_each_chunk_mut(&mut seen, 1 << 14, |first, chunk| {
                 for (i, s) in (first..).zip(chunk.iter_mut()) {
                     *s = screen.see(xyz(mesh.positions, i));
                 }
             });
             crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
+                let mut cut = false;
                 for (t, lv) in (first..).zip(chunk.iter_mut()) {
                     *lv = core::array::from_fn(|e| {
-                        screen.level(seen[corner(t, e)].as_ref(), seen[corner(t, (e + 1) % 3)].as_ref())
+                        screen.level(&seen[corner(t, e)], &seen[corner(t, (e + 1) % 3)]) as u8
                     });
+                    cut |= *lv != [1; 3];
+                }
+                if cut {
+                    any_cut.store(true, Ordering::Relaxed);
                 }
             });
         }
     }
-    let work: Vec<u64> = edge_levels.iter().map(|l| Pattern::new(*l).grid as u64).map(|g| g * g).collect();
+    if !any_cut.load(Ordering::Relaxed) {
+        return Ok(None);
+    }
+    let levels_of = |t: usize| edge_levels[t].map(u32::from);
+    let work: Vec<u64> = (0..triangle_count).map(|t| Pattern::new(levels_of(t)).grid as u64).map(|g| g * g).collect();
     let total: u64 = work.iter().sum();
     if total == triangle_count as u64 {
         return Ok(None);
@@ -221,7 +235,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     }
     bounds.push(triangle_count);
     bounds.dedup();
-    let input = Input { mesh, scheme, normals: &normals, finite: &finite, edge_levels: &edge_levels, straight: &straight };
+    let input = Input { mesh, scheme, normals: &normals, edge_levels: &edge_levels, straight: &straight };
     let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]));
 
     let new_vertices: usize = chunks.iter().map(|c| c.positions.len() / 3).sum();
@@ -253,8 +267,7 @@ struct Input<'a, S: Fn(usize, usize) -> bool> {
     mesh: &'a Mesh<'a>,
     scheme: Scheme,
     normals: &'a [Option<DVec3>],
-    finite: &'a [bool],
-    edge_levels: &'a [[u32; 3]],
+    edge_levels: &'a [[u8; 3]],
     straight: &'a S,
 }
 
@@ -293,8 +306,9 @@ impl<S: Fn(usize, usize) -> bool + Sync> Input<'_, S> {
     fn triangle(&self, t: usize, out: &mut Chunk) {
         let ids: [usize; 3] = core::array::from_fn(|c| self.mesh.triangles[3 * t + c] as usize);
         let global = ids.map(|i| -1 - i as i64);
-        let pattern = Pattern::new(self.edge_levels[t]);
-        if pattern.grid == 1 || !ids.iter().all(|&i| self.finite[i]) {
+        let pattern = Pattern::new(self.edge_levels[t].map(u32::from));
+        let finite = |i: usize| xyz(self.mesh.positions, i).iter().all(|x| x.is_finite());
+        if pattern.grid == 1 || !ids.iter().all(|&i| finite(i)) {
             out.triangles.extend_from_slice(&global);
             return;
         }
