@@ -13,6 +13,7 @@
   triangles as published (normalised middle normal), Phong tessellation
   with the same normals as the first.
 * targets: ``max_edge_pixels`` of 2, 4 (the default) and 8: PSNR, triangles made.
+* linear: refine alone at uniform levels 2 to 32, time per triangle made.
 * time: per scene, render without refinement, ``refine="auto"`` and
   refine alone, interleaved repeat by repeat (the fastest repeat counts);
   and a 1M-triangle sphere (finer than the pixels), with and without "auto".
@@ -109,17 +110,31 @@ def timing(repeat):
                   f"{best['auto'] / best['none']:.2f} | {1e3 * best['refine']:.1f} | {len(out[2]):,} |", flush=True)
 
 
+def linear(repeat):
+    m = spheremap.torus_mesh(1.0, 0.4, segments=64, sides=32)
+    print("| torus 64x32, uniform level | triangles made | refine ms | ns per triangle made |")
+    print("|---:|---:|---:|---:|")
+    for level in (2, 4, 8, 16, 32):
+        best = np.inf
+        for _ in range(repeat):
+            start = time.perf_counter()
+            out = spheremap.refine(m.vertices, m.normals, m.triangles, level=level)
+            best = min(best, time.perf_counter() - start)
+        print(f"| {level} | {len(out[2]):,} | {1e3 * best:.2f} | {1e9 * best / len(out[2]):.1f} |", flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=7)
     p.add_argument("--threads", type=int, default=0, help="spheremap threads (default: its default)")
-    p.add_argument("--only", default="accuracy,schemes,targets,time")
+    p.add_argument("--only", default="accuracy,schemes,targets,time,linear")
     args = p.parse_args()
     if args.threads:
         spheremap.set_num_threads(args.threads)
     print(f"Machine: {platform.machine()}, ISA {spheremap.isa()}, {spheremap.get_num_threads()} spheremap threads, "
           f"Python {platform.python_version()}.\n")
-    parts = {"accuracy": accuracy, "schemes": schemes, "targets": targets, "time": lambda: timing(args.repeat)}
+    parts = {"accuracy": accuracy, "schemes": schemes, "targets": targets, "time": lambda: timing(args.repeat),
+             "linear": lambda: linear(args.repeat)}
     for part in args.only.split(","):
         print(f"### {part}\n")
         parts[part]()

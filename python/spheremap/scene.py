@@ -904,6 +904,8 @@ class Scene:
             options.setdefault("material", self.material)
         if mapping != "sphere":
             options["mapping"] = mapping
+        if refine is not None:
+            options["refine"] = refine
         return render(
             self.mesh.vertices,
             self.mesh.normals,
@@ -916,6 +918,5 @@ class Scene:
             filter=filter,
             background=background,
             supersample=supersample,
-            refine=refine,
             **options,
         )

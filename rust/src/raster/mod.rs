@@ -285,7 +285,7 @@ fn check_options(o: &Options) -> Result<(), RenderError> {
 /// Checks the mesh: matching lengths, and every index in range.
 ///
 /// Returns the number of vertices.
-pub(crate) fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
+fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
     if mesh.positions.len() % 3 != 0 {
         return Err(RenderError::Length {
             what: "positions",

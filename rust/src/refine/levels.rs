@@ -168,7 +168,26 @@ impl Screen {
     }
 
     /// The level of the edge between `a` and `b` (symmetric in its arguments).
+    ///
+    /// On a mesh finer than the pixels nearly every edge is decided by the
+    /// first test, in float32 squares (no root, no division), so that
+    /// `refine="auto"` costs little on a mesh it leaves alone.
+    #[inline]
     pub fn level(&self, a: &Seen, b: &Seen) -> u32 {
+        if a.w > 0.0 && b.w > 0.0 {
+            let (dx, dy) = (a.window[0] - b.window[0], a.window[1] - b.window[1]);
+            let (ex, ey, ez) = (a.eye[0] - b.eye[0], a.eye[1] - b.eye[1], a.eye[2] - b.eye[2]);
+            let ppu = a.pixels_per_unit.max(b.pixels_per_unit);
+            let target = self.view.max_edge_pixels as f32;
+            // on_screen <= target and end_on = chord ppu / 2 <= target.
+            if dx * dx + dy * dy <= target * target && (ex * ex + ey * ey + ez * ez) * ppu * ppu <= 4.0 * target * target {
+                return 1;
+            }
+        }
+        self.level_slow(a, b)
+    }
+
+    fn level_slow(&self, a: &Seen, b: &Seen) -> u32 {
         if a.w.is_nan() || b.w.is_nan() {
             return 1;
         }

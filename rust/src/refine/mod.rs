@@ -35,7 +35,7 @@ use levels::{Levels, Screen, Seen};
 use pattern::{Pattern, Point};
 use pn::{Edge, End, Patch, Scheme};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::hash::{BuildHasherDefault, Hasher};
 
 /// The most triangles a refinement may make (about 2.4 GB of output).
@@ -119,6 +119,25 @@ fn unit(n: [f32; 3]) -> Option<DVec3> {
     (v.is_finite() && u != DVec3::ZERO).then_some(u)
 }
 
+/// Checks that the arrays' lengths agree; returns the number of vertices.
+fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
+    use crate::raster::RenderError::Length;
+    let (p, n, t) = (mesh.positions.len(), mesh.normals.len(), mesh.triangles.len());
+    if p % 3 != 0 {
+        return Err(RefineError::Mesh(Length { what: "positions", got: p, expected: p / 3 * 3 }));
+    }
+    if n != p {
+        return Err(RefineError::Mesh(Length { what: "normals", got: n, expected: p }));
+    }
+    if t % 3 != 0 {
+        return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: t / 3 * 3 }));
+    }
+    if t / 3 > crate::raster::MAX_TRIANGLES {
+        return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: 3 * crate::raster::MAX_TRIANGLES }));
+    }
+    Ok(p / 3)
+}
+
 /// Refines `mesh` to the given levels.
 ///
 /// Returns `Ok(None)` when every edge keeps level 1 (the mesh would come
@@ -131,10 +150,15 @@ fn unit(n: [f32; 3]) -> Option<DVec3> {
 /// A [`RefineError`] saying what was wrong; never panics on user input.
 pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Refined>, RefineError> {
     levels.check()?;
-    let vertex_count = crate::raster::check_mesh(mesh, crate::raster::Mode::Vertex).map_err(RefineError::Mesh)?;
+    let vertex_count = check_lengths(mesh)?;
     let tris = mesh.triangles;
     let triangle_count = tris.len() / 3;
     let corner = |t: usize, c: usize| tris[3 * t + c] as usize;
+    // Indices are checked in the level pass (one read of the triangles, not
+    // two); a triangle with a bad one is noted and skipped there, and the
+    // first such triangle is reported before anything is used.
+    let first_bad = AtomicUsize::new(usize::MAX);
+    let in_range = |t: usize| (0..3).all(|c| (0..vertex_count as i64).contains(&tris[3 * t + c]));
     let finite = |i: usize| xyz(mesh.positions, i).iter().all(|x| x.is_finite());
 
     // 1. Levels (at most MAX_LEVEL = 64, so a byte each).
@@ -143,6 +167,10 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     match levels {
         Levels::Uniform(l) => crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
             for (t, lv) in (first..).zip(chunk.iter_mut()) {
+                if !in_range(t) {
+                    first_bad.fetch_min(t, Ordering::Relaxed);
+                    continue;
+                }
                 *lv = core::array::from_fn(|e| {
                     if finite(corner(t, e)) && finite(corner(t, (e + 1) % 3)) { *l as u8 } else { 1 }
                 });
@@ -162,9 +190,12 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
             crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
                 let mut cut = false;
                 for (t, lv) in (first..).zip(chunk.iter_mut()) {
-                    *lv = core::array::from_fn(|e| {
-                        screen.level(&seen[corner(t, e)], &seen[corner(t, (e + 1) % 3)]) as u8
-                    });
+                    if !in_range(t) {
+                        first_bad.fetch_min(t, Ordering::Relaxed);
+                        continue;
+                    }
+                    let [a, b, c] = [0, 1, 2].map(|k| &seen[corner(t, k)]);
+                    *lv = [screen.level(a, b) as u8, screen.level(b, c) as u8, screen.level(c, a) as u8];
                     cut |= *lv != [1; 3];
                 }
                 if cut {
@@ -172,6 +203,15 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
                 }
             });
         }
+    }
+    let bad = first_bad.load(Ordering::Relaxed);
+    if bad != usize::MAX {
+        let index = (0..3).map(|c| tris[3 * bad + c]).find(|&i| !(0..vertex_count as i64).contains(&i)).unwrap_or(-1);
+        return Err(RefineError::Mesh(crate::raster::RenderError::IndexOutOfRange {
+            triangle: bad,
+            index,
+            vertices: vertex_count,
+        }));
     }
     if !any_cut.load(Ordering::Relaxed) {
         return Ok(None);
