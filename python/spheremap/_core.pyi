@@ -81,7 +81,7 @@ def refine(
     projection: Optional[np.ndarray] = None,
     width: int = 0,
     height: int = 0,
-    max_level: int = 64,
+    max_level: int = ...,  # MAX_LEVEL, 64
     scheme: str = "pn",
 ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]: ...
 def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...
