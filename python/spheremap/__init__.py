@@ -10,6 +10,7 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.render`: ``render``, ``Material``
 * :mod:`spheremap.precision`: ``choose_precision``, the precision mode a
   map needs
+* :mod:`spheremap.refinement`: ``refine`` (curved refinement of coarse meshes)
 * :mod:`spheremap.threads`: ``set_num_threads``, ``get_num_threads``, ``isa``
 * :mod:`spheremap.envmap`: ``Environment``, ``sphere_map_from_equirect``,
   ``sphere_map_from_cube``, ``sphere_map_from_function``,
@@ -30,6 +31,7 @@ the oracle the tests hold the kernels to.
 
 from .precision import PrecisionChoice, choose_precision
 from .render import Material, render
+from .refinement import refine
 from .texgen import sphere_directions, sphere_texcoords, sphere_texcoords_object
 from .threads import get_num_threads, isa, set_num_threads, supported_isas
 from .transforms import normal_matrix, transform_normals, transform_points
@@ -77,6 +79,7 @@ __all__ = [
     "Material",
     "choose_precision",
     "PrecisionChoice",
+    "refine",
     "Environment",
     "CUBE_FACES",
     "sphere_map_from_equirect",

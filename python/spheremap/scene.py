@@ -876,6 +876,7 @@ class Scene:
         filter: str = "bilinear",
         background: Sequence[float] = (0, 0, 0),
         supersample: int = 1,
+        refine: Union[None, str, int] = None,
         **options: Any,
     ) -> NDArray[np.uint8]:
         """Render the scene with ``spheremap.render``: an (H, W, 3) uint8 image.
@@ -890,6 +891,10 @@ class Scene:
         mapping : {"sphere", "normal", "matcap"}
             GL_SPHERE_MAP, or one of the fakes of :mod:`spheremap.fakes`,
             passed to ``spheremap.render``.
+        refine : None, "auto" or int
+            Draw the mesh's curved refinement (``spheremap.render``'s
+            ``refine``): ``"auto"`` cuts each edge to a few pixels for this
+            camera and size, an int to that many pieces.
         filter, background, supersample, **options
             Passed to ``spheremap.render`` as they are.
         """
@@ -902,6 +907,8 @@ class Scene:
             options.setdefault("material", self.material)
         if mapping != "sphere":
             options["mapping"] = mapping
+        if refine is not None:
+            options["refine"] = refine
         return render(
             self.mesh.vertices,
             self.mesh.normals,
