@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Optional
+import math
+from typing import Iterator, Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,10 +31,52 @@ def _texcoords(
     lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
     dtype = _arrays.float_type(p, n)
     res, buf = _arrays.output(out, lead + (2,), dtype)
+    count = math.prod(lead)
+    if count > _BLOCK_ROWS and not (_kernel_ready(p, lead, dtype) and _kernel_ready(n, lead, dtype)):
+        # A converted copy of a large input would be as large as the input:
+        # convert and compute slab by slab instead. A vertex's result does
+        # not depend on where it lies in the array, so this is bit-identical.
+        p, n = np.broadcast_to(p, lead + (3,)), np.broadcast_to(n, lead + (3,))
+        for index in _slabs(lead, _BLOCK_ROWS):
+            _core.sphere_texcoords(
+                _arrays.rows(p[index], p[index].shape[:-1], 3, dtype),
+                _arrays.rows(n[index], n[index].shape[:-1], 3, dtype),
+                buf[index].reshape(-1, 2), precision, modelview, frame,
+            )
+        return _arrays.finish(res, buf)
     _core.sphere_texcoords(
         _arrays.rows(p, lead, 3, dtype), _arrays.rows(n, lead, 3, dtype), buf, precision, modelview, frame
     )
     return _arrays.finish(res, buf)
+
+
+#: Rows converted at a time when an input needs converting: 2**18 rows of
+#: float64 xyz are 6 MiB, within a server's last-level cache, and give the
+#: kernel's pool 16 tasks of its minimum size (``rust/src/parallel.rs``).
+_BLOCK_ROWS = 1 << 18
+
+
+def _kernel_ready(a: np.ndarray, lead: Tuple[int, ...], dtype: np.dtype) -> bool:
+    """Whether the kernel can read ``a`` as it is (no converted copy)."""
+    return a.shape[:-1] == lead and a.dtype == dtype and a.flags.c_contiguous
+
+
+def _slabs(lead: Tuple[int, ...], rows: int) -> Iterator[Tuple[Union[int, slice], ...]]:
+    """Indices into an array of leading shape ``lead`` that cover it in C order.
+
+    Each index is some integers followed by one slice, so that the slab it
+    picks from a C-contiguous array is itself contiguous. A slab holds at
+    most ``rows`` items.
+    """
+    inner = math.prod(lead[1:])
+    if inner <= rows:
+        step = max(1, rows // max(inner, 1))
+        for start in range(0, lead[0], step):
+            yield (slice(start, min(start + step, lead[0])),)
+        return
+    for i in range(lead[0]):
+        for rest in _slabs(lead[1:], rows):
+            yield (i,) + rest
 
 
 def sphere_texcoords(
