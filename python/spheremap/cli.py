@@ -315,31 +315,59 @@ class _Progress:
             sys.stderr.write(line + "\n")
 
 
-def _cmd_turntable(args: argparse.Namespace) -> int:
-    from . import images
+def _turntable_views(args: argparse.Namespace, scene) -> Tuple[list, list]:
+    """The camera and model transform of every frame."""
     from .scene import Transform
 
-    out = _check_output(args.output, (".gif", ".mp4"))
-    if out.suffix.lower() == ".mp4":
-        images.check_mp4_support()
-    scene = _scene(args)
     base_camera, base_transform = scene.camera, scene.transform
-    progress = _Progress(args.frames, "turntable")
-    frames = []
+    cameras, transforms = [], []
     for k in range(args.frames):
         degrees = 360.0 * k / args.frames
         if args.orbit:
             # The camera circles the target; a world-fixed environment is re-seen from each place.
-            scene.camera = base_camera.orbited(degrees)
+            cameras.append(base_camera.orbited(degrees))
+            transforms.append(base_transform)
         else:
             # The model turns about the up axis through the target; camera and environment stay.
             spin = Transform.translation(-base_camera.target).then(
                 Transform.rotation(degrees, base_camera.up)).then(Transform.translation(base_camera.target))
-            scene.transform = base_transform.then(spin)
-        frames.append(scene.render(args.size, **_render_options(args)))
-        progress.update(k + 1)
+            cameras.append(base_camera)
+            transforms.append(base_transform.then(spin))
+    return cameras, transforms
+
+
+def _cmd_turntable(args: argparse.Namespace) -> int:
+    from . import images
+
+    out = _check_output(args.output, (".gif", ".mp4"))
+    if out.suffix.lower() == ".mp4":
+        images.check_mp4_support()
+    if args.frames_dir is None:
+        for flag, given in (("--workers", args.workers is not None), ("--scheduler", args.scheduler is not None),
+                            ("--resume", args.resume)):
+            if given:
+                raise UsageError(f"{flag} needs --frames-dir DIR (the frames are rendered on a dask cluster)")
+    scene = _scene(args)
+    cameras, transforms = _turntable_views(args, scene)
+    progress = _Progress(args.frames, "turntable")
+    if args.frames_dir is not None:
+        from . import dask as sm_dask  # ModuleNotFoundError names the extra to install
+
+        paths = sm_dask.render_frames(
+            scene, cameras, args.frames_dir, client=args.scheduler, workers=args.workers,
+            overwrite=not args.resume, transforms=transforms, progress=lambda done, total: progress.update(done),
+            size=args.size, **_render_options(args),
+        )
+        frames = [images.load_image(p) for p in paths]
+    else:
+        frames = []
+        for k in range(args.frames):
+            scene.camera, scene.transform = cameras[k], transforms[k]
+            frames.append(scene.render(args.size, **_render_options(args)))
+            progress.update(k + 1)
     images.save_animation(out, frames, fps=args.fps)
-    print(f"wrote {out} ({args.frames} frames at {args.fps:g} fps, {'orbit' if args.orbit else 'turntable'})")
+    where = f", frames in {args.frames_dir}" if args.frames_dir is not None else ""
+    print(f"wrote {out} ({args.frames} frames at {args.fps:g} fps, {'orbit' if args.orbit else 'turntable'}{where})")
     return 0
 
 
@@ -416,6 +444,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=_int_range(1, 3600), default=36, metavar="N", help="frames (default: 36)")
     p.add_argument("--fps", type=_positive_float, default=18.0, help="frames per second (default: 18)")
     p.add_argument("--orbit", action="store_true", help="move the camera around the model instead of turning it")
+    d = p.add_argument_group("dask (needs spheremap[dask])")
+    d.add_argument("--frames-dir", metavar="DIR",
+                   help="render the frames on a dask cluster as numbered PNGs in DIR, then assemble them")
+    where = d.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_int_range(1, 1024), metavar="N",
+                       help="worker processes of the local cluster started for it (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="use the running dask cluster at ADDRESS instead")
+    d.add_argument("--resume", action="store_true",
+                   help="keep the complete frames already in DIR and render only the missing or partial ones")
     p.add_argument("-o", "--output", default="turntable.gif", metavar="FILE",
                    help="animation to write, .gif or .mp4 (default: turntable.gif)")
     p.set_defaults(run=_cmd_turntable)

@@ -48,7 +48,7 @@ texels); reading a sphere map here does the same.
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -190,6 +190,15 @@ class _Pyramid:
         while min(values.shape[0], values.shape[1]) >= 2:
             values, weights = self._halve(values, weights)
             self.levels.append((values, weights))
+
+    def __getstate__(self) -> Dict[str, Any]:
+        # The image alone: the coarser levels are remade from it on loading,
+        # so a pickled environment is no larger than its source image.
+        image, coverage = self.levels[0]
+        return {"image": image, "coverage": coverage, "wrap_x": self.wrap_x}
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self.__init__(state["image"], wrap_x=state["wrap_x"], coverage=state["coverage"])  # type: ignore[misc]
 
     def _halve(self, v: np.ndarray, w: Optional[np.ndarray]) -> Tuple[np.ndarray, Optional[np.ndarray]]:
         if v.shape[0] % 2:

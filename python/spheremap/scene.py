@@ -67,6 +67,15 @@ def _render_function() -> Any:
     return spheremap.render
 
 
+def _loaded(a: Any, dtype: Any) -> np.ndarray:
+    """An unpickled array as the kernels read it: C-contiguous and aligned.
+
+    An array that came over a network (dask's, say) can lie at any byte
+    offset of its message; it is copied then, and only then.
+    """
+    return np.require(a, dtype=dtype, requirements=["C", "A"])
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -179,6 +188,18 @@ class Mesh:
             raise ValueError(f"normals must have the shape of vertices {shape}, got {n.shape}")
         length = np.linalg.norm(n.astype(np.float64), axis=1, keepdims=True)
         return np.where(length > 0, n / np.where(length > 0, length, 1.0), 0.0).astype(np.float32)
+
+    def __getstate__(self) -> Dict[str, Any]:
+        # The arrays and the name; a version belongs to one process and is
+        # drawn anew when the mesh is unpickled.
+        return {"vertices": self._vertices, "normals": self._normals, "triangles": self._triangles, "name": self.name}
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self._vertices = _readonly(_loaded(state["vertices"], np.float32))
+        self._normals = _readonly(_loaded(state["normals"], np.float32))
+        self._triangles = _readonly(_loaded(state["triangles"], np.int64))
+        self.name = state["name"]
+        self.version = next(_versions)
 
     def __len__(self) -> int:
         return self._vertices.shape[0]
@@ -418,6 +439,15 @@ class Camera:
         self._height = _arrays.positive("height", height)
         self.version = next(_versions)
 
+    def __getstate__(self) -> Dict[str, Any]:
+        # The version is drawn anew in the process that unpickles (see Mesh).
+        return {name: getattr(self, name) for name in self.__slots__ if name != "version"}
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+        self.version = next(_versions)
+
     @classmethod
     def look_at(cls, eye: ArrayLike, target: ArrayLike = (0.0, 0.0, 0.0), up: ArrayLike = (0.0, 1.0, 0.0), **lens: Any) -> "Camera":
         """A camera at ``eye`` looking at ``target``; ``lens`` as the constructor's keywords."""
@@ -598,6 +628,13 @@ class Transform:
         self._matrix = _readonly(np.array(m, dtype=np.float64))
         self.version = next(_versions)
 
+    def __getstate__(self) -> Dict[str, Any]:
+        return {"matrix": self._matrix}
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self._matrix = _readonly(_loaded(state["matrix"], np.float64))
+        self.version = next(_versions)
+
     def __repr__(self) -> str:
         return f"Transform({self._matrix.tolist()})"
 
@@ -708,6 +745,9 @@ def _check_mapping(mapping: object) -> str:
     return mapping
 
 
+_SCENE_PARTS = ("mesh", "camera", "transform", "envmap", "material", "envmap_size")
+
+
 class Scene:
     """What one picture needs: a mesh seen by a camera in an environment.
 
@@ -783,6 +823,19 @@ class Scene:
         if name == "material" and value is not None and not isinstance(value, Material):
             raise TypeError(f"material must be a spheremap Material, got {type(value).__name__}")
         object.__setattr__(self, name, value)
+
+    def __getstate__(self) -> Dict[str, Any]:
+        # What the scene is made of, each array once; the caches and the
+        # counts are this process's and stay behind.
+        return {name: getattr(self, name) for name in _SCENE_PARTS}
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        for name in _SCENE_PARTS:
+            value = state[name]
+            object.__setattr__(self, name, _loaded(value, value.dtype) if isinstance(value, np.ndarray) else value)
+        self.stats = {"texcoords": 0, "sphere_maps": 0}
+        self._texcoord_cache = {}
+        self._sphere_map_cache = None
 
     def modelview(self) -> NDArray[np.float64]:
         """Object-to-eye matrix: the camera's view matrix times the model matrix."""
