@@ -33,6 +33,12 @@ fn options(w: usize, h: usize, mode: Mode) -> Options {
     }
 }
 
+/// Cases per property: the default, or `SPHEREMAP_FUZZ_CASES` for a longer
+/// run (`SPHEREMAP_FUZZ_CASES=100000 cargo test --release --test raster`).
+fn cases(default: u32) -> u32 {
+    std::env::var("SPHEREMAP_FUZZ_CASES").ok().and_then(|v| v.trim().parse().ok()).unwrap_or(default)
+}
+
 const ENV: [u8; 12] = [10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 110, 120];
 
 fn env() -> EnvMap<'static> {
@@ -56,7 +62,7 @@ fn any_f32() -> impl Strategy<Value = f32> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(ProptestConfig::with_cases(cases(256)))]
 
     /// Random meshes and indices: Ok with an image of the right size when
     /// every index is in range, IndexOutOfRange naming the first bad
@@ -155,7 +161,7 @@ fn texture_errors() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(128))]
+    #![proptest_config(ProptestConfig::with_cases(cases(128)))]
 
     /// Huge and near-plane-crossing triangles through a perspective
     /// projection: no arithmetic overflow (the debug build checks), and a
