@@ -433,3 +433,17 @@ def test_cli_dask_options_need_frames_dir(tmp_path):
     assert done.returncode == 2 and "--workers needs --frames-dir" in done.stderr
     done = _cli("turntable", "--workers", "2", "--scheduler", "tcp://x:1", "--frames-dir", tmp_path, "-o", tmp_path / "a.gif")
     assert done.returncode == 2 and "not allowed with" in done.stderr
+
+
+def test_cli_without_dask_says_what_to_install(tmp_path):
+    launcher = "import sys; sys.modules['dask'] = None; sys.modules['dask.array'] = None\n" \
+               "from spheremap.cli import main; sys.exit(main(sys.argv[1:]))"
+    done = subprocess.run([sys.executable, "-c", launcher, "turntable", "--frames", "2", "--frames-dir", str(tmp_path),
+                           "-o", str(tmp_path / "a.gif")], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and "Traceback" not in done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "spheremap[dask]" in lines[0], done.stderr
+    # the core package itself never imports dask
+    core = subprocess.run([sys.executable, "-c", "import sys, spheremap, spheremap.cli; print('dask' in sys.modules)"],
+                          capture_output=True, text=True, timeout=120)
+    assert core.stdout.strip() == "False", core.stderr
