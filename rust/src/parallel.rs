@@ -9,6 +9,8 @@
 //! them waking a worker costs more than the work.
 
 use rayon::prelude::*;
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, RwLock};
 
 /// Below this many items a kernel runs on the calling thread.
@@ -26,68 +28,171 @@ pub const CHUNK_ITEMS: usize = 1 << 14;
 struct Pool {
     threads: usize,
     pool: Option<Arc<rayon::ThreadPool>>,
+    /// The process that started the pool's threads. After `fork` the child
+    /// has none of them (only the forking thread survives), so a child that
+    /// finds another process id here starts a pool of its own instead of
+    /// waiting forever on workers that do not exist; OpenBLAS and PyTorch
+    /// reset their pools in a forked child for the same reason.
+    pid: u32,
 }
 
-static POOL: RwLock<Pool> = RwLock::new(Pool { threads: 0, pool: None });
+static POOL: RwLock<Pool> = RwLock::new(Pool { threads: 0, pool: None, pid: 0 });
+
+/// The most threads the pool takes: [`THREADS_PER_CORE`] per core.
+///
+/// More threads than that only add start-up time and contention (rayon
+/// starts every thread of a pool when the pool is built: 4096 of them took
+/// 10 s), so larger requests are refused and a larger
+/// `SPHEREMAP_NUM_THREADS` is capped.
+pub fn max_threads() -> usize {
+    THREADS_PER_CORE * cores()
+}
+
+/// See [`max_threads`].
+pub const THREADS_PER_CORE: usize = 8;
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
 
 fn default_threads() -> usize {
     std::env::var("SPHEREMAP_NUM_THREADS")
         .ok()
         .and_then(|v| v.trim().parse::<usize>().ok())
         .filter(|&n| n > 0)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .map_or_else(cores, |n| n.min(max_threads()))
 }
 
 /// Sets the number of threads the kernels use; 0 restores the default.
 ///
-/// Returns an error message when the pool cannot be built.
+/// # Errors
+/// A message when `n` exceeds [`max_threads`] or the threads cannot be
+/// started; the pool and its thread count are then left as they were.
 pub fn set_num_threads(n: usize) -> Result<(), String> {
+    if n > max_threads() {
+        return Err(format!(
+            "n must be at most {} threads ({THREADS_PER_CORE} per core on this machine), got {n}",
+            max_threads()
+        ));
+    }
     let threads = if n == 0 { default_threads() } else { n };
     let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());
+    let pid = std::process::id();
+    forget_if_forked(&mut guard, pid);
     if guard.threads == threads && (threads == 1 || guard.pool.is_some()) {
         return Ok(());
     }
-    guard.pool = None;
-    if threads > 1 {
+    // Build the new pool before dropping the old one, so that a failure
+    // leaves the old pool, and the count reported for it, in place.
+    let pool = if threads > 1 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .thread_name(|i| format!("spheremap-{i}"))
             .build()
             .map_err(|e| format!("could not start {threads} threads: {e}"))?;
-        guard.pool = Some(Arc::new(pool));
-    }
+        Some(Arc::new(pool))
+    } else {
+        None
+    };
+    guard.pool = pool;
     guard.threads = threads;
+    guard.pid = pid;
     Ok(())
+}
+
+/// In a forked child, forgets the parent's pool (see [`Pool::pid`]).
+///
+/// The pool is leaked, not dropped: its worker threads do not exist in
+/// this process, and nothing may wait for them.
+fn forget_if_forked(guard: &mut Pool, pid: u32) {
+    if guard.threads != 0 && guard.pid != pid {
+        if let Some(old) = guard.pool.take() {
+            core::mem::forget(old);
+        }
+        guard.threads = 0;
+    }
 }
 
 /// The number of threads the kernels use.
 pub fn num_threads() -> usize {
     {
         let guard = POOL.read().unwrap_or_else(|e| e.into_inner());
-        if guard.threads != 0 {
+        if guard.threads != 0 && guard.pid == std::process::id() {
             return guard.threads;
         }
     }
-    // First use: build the default pool. If that fails, run single-threaded.
+    // First use, or first use after a fork: build the default pool. If
+    // that fails, run single-threaded.
     if set_num_threads(0).is_err() {
         let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());
+        guard.pool = None;
         guard.threads = 1;
+        guard.pid = std::process::id();
     }
     POOL.read().unwrap_or_else(|e| e.into_inner()).threads
 }
 
 fn pool_for(items: usize) -> Option<Arc<rayon::ThreadPool>> {
-    if items < PARALLEL_MIN_ITEMS || num_threads() <= 1 {
+    if items < PARALLEL_MIN_ITEMS {
         return None;
     }
-    POOL.read().unwrap_or_else(|e| e.into_inner()).pool.clone()
+    pool_always()
+}
+
+/// Set when the call the current thread runs should stop early (Ctrl-C).
+///
+/// A binding that runs long work installs a flag with [`with_cancel`] and
+/// raises it from the thread that polls for signals; the functions below
+/// look at it between tasks and between blocks of [`CANCEL_BLOCK_ITEMS`],
+/// skip the rest of the work once it is up, and leave the outputs partly
+/// written. The caller then reports the interruption ([`Cancelled`]).
+pub type CancelFlag = Arc<AtomicBool>;
+
+/// The work was stopped by a raised [`CancelFlag`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Cancelled;
+
+/// Items a serial kernel call runs between two looks at the cancel flag:
+/// well under a millisecond of work for every kernel.
+pub const CANCEL_BLOCK_ITEMS: usize = 1 << 16;
+
+thread_local! {
+    static CANCEL: RefCell<Option<CancelFlag>> = const { RefCell::new(None) };
+}
+
+/// Runs `f` on this thread with `flag` as the cancel flag of everything it
+/// splits over the pool.
+pub fn with_cancel<T>(flag: CancelFlag, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<CancelFlag>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            let old = self.0.take();
+            CANCEL.with(|c| *c.borrow_mut() = old);
+        }
+    }
+    let _restore = Restore(CANCEL.with(|c| c.borrow_mut().replace(flag)));
+    f()
+}
+
+fn current_cancel() -> Option<CancelFlag> {
+    CANCEL.with(|c| c.borrow().clone())
+}
+
+/// Whether the work this thread runs has been told to stop.
+pub fn cancelled() -> bool {
+    CANCEL.with(|c| c.borrow().as_ref().is_some_and(|f| f.load(Ordering::Relaxed)))
+}
+
+fn raised(flag: &Option<CancelFlag>) -> bool {
+    flag.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
 }
 
 /// Runs `f` over matching chunks of two inputs and one output.
 ///
 /// `a`, `b` and `out` hold `items` items of `a_len`, `b_len` and `out_len`
 /// elements each (so `a.len() == items * a_len`, and so on; the caller has
-/// checked that). `f` sees whole items only.
+/// checked that). `f` sees whole items only. Under a cancel flag
+/// ([`with_cancel`]) a raised flag skips the chunks not yet started.
 pub fn zip3<T: Send + Sync, U: Send + Sync>(
     a: &[T],
     a_len: usize,
@@ -98,8 +203,20 @@ pub fn zip3<T: Send + Sync, U: Send + Sync>(
     f: impl Fn(&[T], &[T], &mut [U]) + Sync + Send,
 ) {
     let items = out.len() / out_len.max(1);
+    let cancel = current_cancel();
     match pool_for(items) {
-        None => f(a, b, out),
+        None if cancel.is_none() || items < PARALLEL_MIN_ITEMS || a_len == 0 || b_len == 0 || out_len == 0 => {
+            f(a, b, out)
+        }
+        None => {
+            let n = CANCEL_BLOCK_ITEMS;
+            for ((a, b), out) in a.chunks(n * a_len).zip(b.chunks(n * b_len)).zip(out.chunks_mut(n * out_len)) {
+                if raised(&cancel) {
+                    return;
+                }
+                f(a, b, out);
+            }
+        }
         Some(pool) => pool.install(|| {
             // About eight tasks per thread balance the load; longer tasks than
             // CHUNK_ITEMS keep the kernels' prefetching ahead of the loads
@@ -110,7 +227,11 @@ pub fn zip3<T: Send + Sync, U: Send + Sync>(
             a.par_chunks(chunk * a_len)
                 .zip(b.par_chunks(chunk * b_len))
                 .zip(out.par_chunks_mut(chunk * out_len))
-                .for_each(|((a, b), out)| f(a, b, out));
+                .for_each(|((a, b), out)| {
+                    if !raised(&cancel) {
+                        f(a, b, out)
+                    }
+                });
         }),
     }
 }
@@ -129,7 +250,7 @@ pub fn zip2<T: Send + Sync, U: Send + Sync>(
 /// The pool, whenever more than one thread is configured, regardless of how
 /// much work there is: for callers that size their own tasks (the
 /// rasterizer's tiles) rather than splitting a flat array.
-fn pool_always() -> Option<Arc<rayon::ThreadPool>> {
+pub fn pool_always() -> Option<Arc<rayon::ThreadPool>> {
     if num_threads() <= 1 {
         return None;
     }
@@ -140,25 +261,43 @@ fn pool_always() -> Option<Arc<rayon::ThreadPool>> {
 /// thread that finishes early takes the next task), results in task order.
 ///
 /// On one thread the tasks run in order on the calling thread.
-pub fn map_tasks<T: Send>(tasks: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
-    match pool_always() {
-        None => (0..tasks).map(f).collect(),
-        Some(pool) => pool.install(|| (0..tasks).into_par_iter().map(&f).collect()),
-    }
+///
+/// # Errors
+/// [`Cancelled`] when the cancel flag was raised before every task ran.
+pub fn map_tasks<T: Send>(tasks: usize, f: impl Fn(usize) -> T + Sync + Send) -> Result<Vec<T>, Cancelled> {
+    let cancel = current_cancel();
+    let task = |i| if raised(&cancel) { None } else { Some(f(i)) };
+    let done: Option<Vec<T>> = match pool_always() {
+        None => (0..tasks).map(task).collect(),
+        Some(pool) => pool.install(|| (0..tasks).into_par_iter().map(&task).collect()),
+    };
+    done.ok_or(Cancelled)
 }
 
 /// Runs `f(first, chunk)` over consecutive chunks of `chunk` items of
 /// `data` on the pool; `first` is the index of the chunk's first item.
 /// Runs on the calling thread when there are fewer than
-/// [`PARALLEL_MIN_ITEMS`] items.
+/// [`PARALLEL_MIN_ITEMS`] items. A raised cancel flag skips the chunks not
+/// yet started.
 pub fn for_each_chunk_mut<T: Send>(data: &mut [T], chunk: usize, f: impl Fn(usize, &mut [T]) + Sync + Send) {
     let chunk = chunk.max(1);
+    let cancel = current_cancel();
     match pool_for(data.len()) {
-        None => f(0, data),
+        None if cancel.is_none() || data.len() < PARALLEL_MIN_ITEMS => f(0, data),
+        None => {
+            for (i, c) in data.chunks_mut(chunk).enumerate() {
+                if raised(&cancel) {
+                    return;
+                }
+                f(i * chunk, c);
+            }
+        }
         Some(pool) => pool.install(|| {
-            data.par_chunks_mut(chunk)
-                .enumerate()
-                .for_each(|(i, c)| f(i * chunk, c));
+            data.par_chunks_mut(chunk).enumerate().for_each(|(i, c)| {
+                if !raised(&cancel) {
+                    f(i * chunk, c)
+                }
+            });
         }),
     }
 }

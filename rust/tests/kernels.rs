@@ -257,3 +257,41 @@ fn large_outputs_with_streaming_stores_match_ordinary_ones() {
     assert!(streamed[2..].iter().zip(&ordinary).all(|(a, b)| a.to_bits() == b.to_bits()));
     assert!(streamed[2..][2 * 1000].is_nan() && !streamed[2..][2 * 1001].is_nan());
 }
+
+/// A raised cancel flag stops a kernel call before its next block: with the
+/// flag up from the start no block runs, and the output keeps what it held.
+#[test]
+fn a_raised_cancel_flag_skips_the_remaining_blocks() {
+    use spheremap::parallel::{map_tasks, with_cancel, Cancelled, CANCEL_BLOCK_ITEMS};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let count = 4 * CANCEL_BLOCK_ITEMS;
+    let p: Vec<f32> = (0..3 * count).map(|i| if i % 3 == 2 { -2.0 } else { 0.1 }).collect();
+    let n: Vec<f32> = (0..3 * count).map(|i| if i % 3 == 2 { 1.0 } else { 0.2 }).collect();
+    let g = Texgen::eye_space(Precision::Exact);
+    for threads in [1, 2] {
+        spheremap::parallel::set_num_threads(threads).unwrap();
+        let mut out = vec![f32::NAN; 2 * count];
+        with_cancel(Arc::new(AtomicBool::new(true)), || texgen::sphere_texcoords_f32(&g, &p, &n, &mut out));
+        assert!(out.iter().all(|x| x.is_nan()), "{threads} threads: a block ran under a raised flag");
+        with_cancel(Arc::new(AtomicBool::new(false)), || texgen::sphere_texcoords_f32(&g, &p, &n, &mut out));
+        assert!(out.iter().all(|x| x.is_finite()), "{threads} threads: a lowered flag stopped the call");
+        let flag = Arc::new(AtomicBool::new(true));
+        assert_eq!(with_cancel(flag, || map_tasks(10, |i| i)), Err(Cancelled));
+        assert_eq!(with_cancel(Arc::new(AtomicBool::new(false)), || map_tasks(4, |i| i)), Ok(vec![0, 1, 2, 3]));
+    }
+    spheremap::parallel::set_num_threads(0).unwrap();
+}
+
+/// The thread count is capped; a refused count leaves the pool as it was.
+#[test]
+fn thread_counts_beyond_the_cap_are_refused() {
+    use spheremap::parallel::{max_threads, num_threads, set_num_threads};
+    let before = num_threads();
+    let err = set_num_threads(max_threads() + 1).unwrap_err();
+    assert!(err.contains("at most"), "{err}");
+    assert_eq!(num_threads(), before);
+    set_num_threads(max_threads()).unwrap();
+    assert_eq!(num_threads(), max_threads());
+    set_num_threads(0).unwrap();
+}

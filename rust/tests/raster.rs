@@ -186,3 +186,46 @@ proptest! {
         prop_assert!(f.coverage.unwrap().iter().all(|&c| c == 1));
     }
 }
+
+/// Triangles of every size at one depth: each pixel shows the first
+/// triangle, in submission order, that covers it (GL_LESS keeps the first
+/// of equal depths), also where a small triangle binned in the finest grid
+/// meets large ones binned in coarser grids (tiles.rs).
+fn check_first_drawn_wins(corners: &[(f32, f32)], normals: &[[f32; 3]], side: usize) {
+    let count = corners.len() / 3;
+    let positions: Vec<f32> = corners.iter().flat_map(|&(x, y)| [x, y, -0.5]).collect();
+    let normals: Vec<f32> = normals.iter().flat_map(|n| [n[0], n[1], n[2]]).collect();
+    let o = options(side, side, Mode::Vertex);
+    let one = |tris: &[i64]| {
+        let mesh = Mesh { positions: &positions, normals: &normals, triangles: tris };
+        render(&mesh, &env(), &o).expect("valid render")
+    };
+    let all: Vec<i64> = (0..3 * count as i64).collect();
+    let whole = one(&all);
+    let alone: Vec<Frame> = (0..count).map(|t| one(&all[3 * t..3 * t + 3])).collect();
+    for p in 0..side * side {
+        let first = alone.iter().find(|f| f.depth.as_ref().unwrap()[p] < 1.0);
+        let want = first.map_or([0, 0, 0], |f| [f.color[3 * p], f.color[3 * p + 1], f.color[3 * p + 2]]);
+        assert_eq!(&whole.color[3 * p..3 * p + 3], &want, "pixel {p}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn first_drawn_wins_across_grid_levels(
+        tris in prop::collection::vec((0.0f32..640.0, 0.0f32..640.0, 1.0f32..640.0, 0usize..4), 2..10),
+        normals in prop::collection::vec((-1.0f32..1.0, -1.0f32..1.0), 30),
+    ) {
+        // A triangle of size `extent` at a random place, some a few pixels,
+        // some spanning the 10 x 10 tiles.
+        let mut corners = Vec::new();
+        for &(x, y, extent, shape) in &tris {
+            let e = extent * [0.02, 0.1, 0.5, 1.0][shape];
+            corners.extend_from_slice(&[(x, y), (x + e, y + 0.3 * e), (x + 0.2 * e, y + e)]);
+        }
+        let n: Vec<[f32; 3]> = normals.iter().take(corners.len()).map(|&(a, b)| [a, b, 1.0]).collect();
+        check_first_drawn_wins(&corners, &n, 640);
+    }
+}

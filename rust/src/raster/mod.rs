@@ -50,25 +50,70 @@ use crate::kernels::transform::{Mat4, MatrixError};
 /// A render of a million triangles fills some 25 MB of per-vertex arrays;
 /// fresh allocations of that size are new pages each time, and the page
 /// faults that zero them measured 9% of the render. A few sets are kept
-/// (one per render running at the same time, up to [`scratch::KEEP`]).
+/// (one per render running at the same time, up to [`scratch::KEEP`]),
+/// each only while it holds at most [`scratch::KEEP_BYTES`]: the buffers of
+/// one very large render are freed, not kept for the life of the process.
 pub mod scratch {
     use super::vertex::Scratch;
     use std::sync::Mutex;
 
     /// How many sets of buffers are kept at most.
     pub const KEEP: usize = 2;
+    /// The largest set kept, in bytes of capacity: a render of about two
+    /// million vertices (the page faults of a fresh allocation matter less
+    /// the more work each vertex of a render takes beyond them).
+    pub const KEEP_BYTES: usize = 64 << 20;
     static POOL: Mutex<Vec<Scratch>> = Mutex::new(Vec::new());
 
     pub fn take() -> Scratch {
         POOL.lock().unwrap_or_else(|e| e.into_inner()).pop().unwrap_or_default()
     }
 
+    /// The bytes a set of buffers holds.
+    pub fn bytes(s: &Scratch) -> usize {
+        s.proj.capacity() * core::mem::size_of::<super::vertex::Projected>()
+            + (s.attrs.capacity() + s.st.capacity()) * 4
+    }
+
     pub fn give_back(s: Scratch) {
+        if bytes(&s) > KEEP_BYTES {
+            return;
+        }
         let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
         if pool.len() < KEEP {
             pool.push(s);
         }
     }
+
+    /// The bytes held by the kept sets (for tests).
+    pub fn kept_bytes() -> usize {
+        POOL.lock().unwrap_or_else(|e| e.into_inner()).iter().map(bytes).sum()
+    }
+}
+
+/// [`RenderError::OutOfMemory`] for `bytes` bytes of `what`.
+pub(crate) fn out_of_memory(bytes: usize, what: &'static str) -> RenderError {
+    RenderError::OutOfMemory { bytes, what }
+}
+
+/// `n` copies of `value` in a fresh vector, or [`RenderError::OutOfMemory`]
+/// naming `what` when the allocation fails (an allocation that fails
+/// through `vec!` aborts the process).
+pub(crate) fn try_filled<T: Clone>(n: usize, value: T, what: &'static str) -> Result<Vec<T>, RenderError> {
+    let mut v = Vec::new();
+    try_resize(&mut v, n, value, what)?;
+    Ok(v)
+}
+
+/// `v.resize(n, value)`, with a failed allocation returned as
+/// [`RenderError::OutOfMemory`].
+pub(crate) fn try_resize<T: Clone>(v: &mut Vec<T>, n: usize, value: T, what: &'static str) -> Result<(), RenderError> {
+    if n > v.len() {
+        v.try_reserve_exact(n - v.len())
+            .map_err(|_| out_of_memory(n.saturating_mul(core::mem::size_of::<T>()), what))?;
+    }
+    v.resize(n, value);
+    Ok(())
 }
 
 /// How the sphere-map coordinates are formed.
@@ -220,6 +265,10 @@ pub enum RenderError {
     Matrix { name: &'static str, error: MatrixError },
     /// A material parameter is out of range.
     Material(String),
+    /// A buffer of `bytes` bytes for `what` could not be allocated.
+    OutOfMemory { bytes: usize, what: &'static str },
+    /// The render was interrupted (the cancel flag of [`crate::parallel`]).
+    Cancelled,
 }
 
 impl core::fmt::Display for RenderError {
@@ -234,6 +283,10 @@ impl core::fmt::Display for RenderError {
             }
             RenderError::Size(s) | RenderError::Texture(s) | RenderError::Material(s) => f.write_str(s),
             RenderError::Matrix { name, error } => write!(f, "{name} {error}"),
+            RenderError::OutOfMemory { bytes, what } => {
+                write!(f, "could not allocate {bytes} bytes for {what}")
+            }
+            RenderError::Cancelled => f.write_str("the render was interrupted"),
         }
     }
 }
@@ -274,8 +327,11 @@ fn check_options(o: &Options) -> Result<(), RenderError> {
                 "material color, reflectivity and ambient must be in [0, 1]".into(),
             ));
         }
-        let l2: f32 = m.light.iter().map(|x| x * x).sum();
-        if !(l2.is_finite() && l2 > 0.0) {
+        // In float64 and scaled by the largest component, so that lengths
+        // near float32's overflow or underflow are still seen as nonzero.
+        let big = m.light.iter().fold(0.0f64, |a, &x| a.max((x as f64).abs()));
+        let l2: f64 = m.light.iter().map(|&x| (x as f64 / big).powi(2)).sum();
+        if !(big.is_finite() && big > 0.0 && l2.is_finite()) {
             return Err(RenderError::Material("material light direction must be finite and nonzero".into()));
         }
     }
@@ -322,6 +378,7 @@ fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
 pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderError> {
     check_options(o)?;
     check_mesh(mesh, o.mode)?;
+    let o = &Options { projection: scaled_projection(&o.projection), ..*o };
     let texture = match o.mode {
         Mode::Coverage => None,
         _ => Some(texture::SphereTexture::new(env, o.filter)?),
@@ -329,8 +386,11 @@ pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderErr
     let k = o.supersample;
     let viewport = vertex::Viewport::new(o.width * k, o.height * k);
     let (verts, st) = vertex::process(mesh, o, &viewport, scratch::take())?;
+    if crate::parallel::cancelled() {
+        return Err(RenderError::Cancelled);
+    }
     let tiling = tiles::Tiling::new(viewport.width, viewport.height);
-    let bins = tiles::bin(mesh.triangles, mesh.positions, &verts, &viewport, &tiling, o.cull_back_faces);
+    let bins = tiles::bin(mesh.triangles, mesh.positions, &verts, &viewport, &tiling, o.cull_back_faces)?;
     let job = shade::Job {
         verts: &verts,
         bins: &bins,
@@ -339,8 +399,31 @@ pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderErr
         options: o,
         indices: mesh.triangles,
     };
-    let tiles_out = crate::parallel::map_tasks(tiling.count(), |t| shade::tile(&job, t));
-    let frame = resolve::frame(&tiles_out, &tiling, o);
+    let tiles_out = crate::parallel::map_tasks(tiling.count(), |t| shade::tile(&job, t))
+        .map_err(|_| RenderError::Cancelled)?
+        .into_iter()
+        .collect::<Result<Vec<_>, RenderError>>()?;
+    drop(bins);
+    let frame = resolve::frame(&tiles_out, &tiling, o)?;
     scratch::give_back(vertex::Scratch { proj: verts.proj, attrs: verts.attrs, st });
     Ok(frame)
+}
+
+/// The projection divided by the power of two nearest its largest entry.
+///
+/// The image does not change when a projection is scaled (clip coordinates
+/// are homogeneous, and depth is z / w), but clip coordinates are rounded
+/// to float32: a projection scaled by 1e-300 would round every vertex to 0
+/// and draw nothing, one scaled by 1e300 would overflow. A power of two
+/// scales exactly.
+fn scaled_projection(p: &Mat4) -> Mat4 {
+    let big = p.iter().flatten().fold(0.0f64, |a, &x| a.max(x.abs()));
+    if big == 0.0 || !big.is_finite() {
+        return *p;
+    }
+    let e = big.log2().round() as i32;
+    // Two factors, each a power of two within float64's normal range.
+    let (s1, s2) = (2.0f64.powi(-(e / 2)), 2.0f64.powi(-(e - e / 2)));
+    let scale = |x: f64| x * s1 * s2;
+    p.map(|row| row.map(scale))
 }

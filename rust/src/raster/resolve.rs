@@ -7,7 +7,7 @@
 
 use super::shade::TileOut;
 use super::tiles::Tiling;
-use super::{Frame, Mode, Options};
+use super::{try_filled, Frame, Mode, Options, RenderError};
 
 /// Packed `r | g << 8 | b << 16` pixels to RGB bytes (`dst.len() == 3 * src.len()`).
 ///
@@ -24,11 +24,13 @@ fn unpack_row(src: &[u32], dst: &mut [u8]) {
     dst[3 * n..3 * n + 3].copy_from_slice(&last.to_le_bytes()[..3]);
 }
 
-pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Frame {
+/// # Errors
+/// [`RenderError::OutOfMemory`] when the frame cannot be allocated.
+pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Result<Frame, RenderError> {
     let (sw, sh) = (tiling.width, tiling.height);
     let mut f = Frame { width: o.width, height: o.height, ..Frame::default() };
     if o.mode == Mode::Coverage {
-        let mut count = vec![0u32; sw * sh];
+        let mut count = try_filled(sw * sh, 0u32, "the frame")?;
         for t in tiles {
             for y in 0..t.height {
                 let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
@@ -36,11 +38,11 @@ pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Frame {
             }
         }
         f.coverage = Some(count);
-        return f;
+        return Ok(f);
     }
     // Samples, top row first.
-    let mut rgb = vec![0u8; 3 * sw * sh];
-    let mut depth = vec![1.0f32; if o.depth || o.supersample > 1 { sw * sh } else { 0 }];
+    let mut rgb = try_filled(3 * sw * sh, 0u8, "the frame")?;
+    let mut depth = try_filled(if o.depth || o.supersample > 1 { sw * sh } else { 0 }, 1.0f32, "the depth buffer")?;
     for t in tiles {
         for y in 0..t.height {
             let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
@@ -54,11 +56,11 @@ pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Frame {
     if k == 1 {
         f.color = rgb;
         f.depth = o.depth.then_some(depth);
-        return f;
+        return Ok(f);
     }
     let (w, h) = (o.width, o.height);
-    let mut color = vec![0u8; 3 * w * h];
-    let mut near = vec![1.0f32; w * h];
+    let mut color = try_filled(3 * w * h, 0u8, "the frame")?;
+    let mut near = try_filled(w * h, 1.0f32, "the depth buffer")?;
     let half = (k * k / 2) as u32;
     for y in 0..h {
         for x in 0..w {
@@ -82,5 +84,5 @@ pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Frame {
     }
     f.color = color;
     f.depth = o.depth.then_some(near);
-    f
+    Ok(f)
 }

@@ -41,7 +41,7 @@ use super::setup::{setup, Setup};
 use super::texture::SphereTexture;
 use super::tiles::{Bins, Tiling, TILE};
 use super::vertex::{diffuse, unit_light, Vertices};
-use super::{Mode, Options};
+use super::{out_of_memory, try_filled, try_resize, Mode, Options, RenderError};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Precision, Texgen};
 use crate::simd::Isa;
@@ -235,7 +235,9 @@ fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
 /// carries (0, 2, 3 or 6: [`super::vertex::stride`]), so that every loop
 /// over attributes has a constant length; with the count a run-time value
 /// the loop overhead was an eighth of a render of small triangles.
-pub fn tile(job: &Job, t: usize) -> TileOut {
+/// # Errors
+/// [`RenderError::OutOfMemory`] when the tile's buffers cannot be allocated.
+pub fn tile(job: &Job, t: usize) -> Result<TileOut, RenderError> {
     match job.verts.stride {
         0 => tile_on::<0>(job, t),
         2 => tile_on::<2>(job, t),
@@ -244,7 +246,7 @@ pub fn tile(job: &Job, t: usize) -> TileOut {
     }
 }
 
-fn tile_on<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
+fn tile_on<const STRIDE: usize>(job: &Job, t: usize) -> Result<TileOut, RenderError> {
     #[cfg(target_arch = "x86_64")]
     if Isa::active() >= Isa::Avx2 {
         // SAFETY: `Isa::active` only returns instruction sets the CPU
@@ -256,42 +258,44 @@ fn tile_on<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize) -> TileOut {
+unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize) -> Result<TileOut, RenderError> {
     tile_body::<STRIDE>(job, t, true)
 }
 
 /// `avx2`: the CPU has AVX2 and FMA (the caller checked). `STRIDE` is
 /// `job.verts.stride`.
 #[inline(always)]
-fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> TileOut {
+fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> Result<TileOut, RenderError> {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = STRIDE;
-    let mut b = take_buffers(stride, o.mode == Mode::Coverage);
+    let mut b = take_buffers(stride, o.mode == Mode::Coverage)?;
     let (tx, ty) = (x0 as i64, y0 as i64);
     let rect = (tx, ty, tw as i64, th as i64);
+    let (col, row) = (x0 / TILE, y0 / TILE);
     for (c, bin) in job.bins.chunks.iter().enumerate() {
-        let ids = &bin.ids[bin.offsets[t] as usize..bin.offsets[t + 1] as usize];
-        for &id in ids {
+        bin.for_each_in_tile(col, row, |id| {
             let tri = job.bins.triangle::<STRIDE>(c, id, job.indices, job.verts);
-            let Some(s) = setup::<STRIDE>(&tri, o.cull_back_faces, rect) else { continue };
+            let Some(s) = setup::<STRIDE>(&tri, o.cull_back_faces, rect) else { return };
             if o.mode == Mode::Coverage {
                 count(&s, tx, ty, &mut b);
             } else {
                 raster::<STRIDE>(&s, tx, ty, &mut b);
             }
-        }
+        });
     }
     let mut out = TileOut { x0, y0, width: tw, height: th, rgb: Vec::new(), depth: Vec::new(), count: Vec::new() };
-    if o.mode == Mode::Coverage {
-        out.count = compact(&b.count, tw, th);
-        give_back(b);
-        return out;
-    }
-    out.rgb = shade(job, &mut b, tw, th, avx2);
-    out.depth = compact(&b.depth, tw, th);
+    let done = (|| {
+        if o.mode == Mode::Coverage {
+            out.count = compact(&b.count, tw, th)?;
+            return Ok(());
+        }
+        out.rgb = shade(job, &mut b, tw, th, avx2)?;
+        out.depth = compact(&b.depth, tw, th)?;
+        Ok(())
+    })();
     give_back(b);
-    out
+    done.map(|()| out)
 }
 
 thread_local! {
@@ -305,24 +309,25 @@ thread_local! {
 /// 1/w and the attributes keep whatever the last tile left: they are only
 /// used where a fragment of this tile has written them (uncovered lanes of
 /// the vector passes compute with stale values and are masked off).
-fn take_buffers(stride: usize, coverage: bool) -> Buffers {
+fn take_buffers(stride: usize, coverage: bool) -> Result<Buffers, RenderError> {
     let mut b = BUFFERS.with(|c| c.borrow_mut().take()).unwrap_or(Buffers {
         depth: Vec::new(),
         inv_w: Vec::new(),
         attrs: Vec::new(),
         count: Vec::new(),
     });
+    let what = "a tile's buffers";
     b.depth.clear();
-    b.depth.resize(AREA + LANES, 1.0);
-    b.inv_w.resize(AREA + LANES, 1.0);
+    try_resize(&mut b.depth, AREA + LANES, 1.0, what)?;
+    try_resize(&mut b.inv_w, AREA + LANES, 1.0, what)?;
     if b.attrs.len() < stride * AREA + LANES {
-        b.attrs.resize(stride * AREA + LANES, 0.0);
+        try_resize(&mut b.attrs, stride * AREA + LANES, 0.0, what)?;
     }
     b.count.clear();
     if coverage {
-        b.count.resize(AREA, 0);
+        try_resize(&mut b.count, AREA, 0, what)?;
     }
-    b
+    Ok(b)
 }
 
 fn give_back(b: Buffers) {
@@ -330,12 +335,13 @@ fn give_back(b: Buffers) {
 }
 
 /// The tile's `tw x th` corner of a `TILE x TILE` buffer.
-fn compact<T: Copy>(buf: &[T], tw: usize, th: usize) -> Vec<T> {
-    let mut v = Vec::with_capacity(tw * th);
+fn compact<T: Copy>(buf: &[T], tw: usize, th: usize) -> Result<Vec<T>, RenderError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(tw * th).map_err(|_| out_of_memory(tw * th * core::mem::size_of::<T>(), "a tile"))?;
     for y in 0..th {
         v.extend_from_slice(&buf[y * TILE..y * TILE + tw]);
     }
-    v
+    Ok(v)
 }
 
 /// `r | g << 8 | b << 16`.
@@ -345,13 +351,13 @@ fn pack(c: [u8; 3]) -> u32 {
 }
 
 #[inline(always)]
-fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u32> {
+fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Result<Vec<u32>, RenderError> {
     let o = job.options;
     let tex = job.texture.expect("a texture in the shading modes");
     let background = pack(o.background);
-    let mut rgb = vec![background; tw * th];
+    let mut rgb = try_filled(tw * th, background, "a tile")?;
     if !b.depth[..AREA].iter().any(|&z| z < 1.0) {
-        return rgb;
+        return Ok(rgb);
     }
     let light = o.material.as_ref().map(unit_light);
     // Perspective division: (s, t) and the diffuse term of every pixel, in
@@ -361,8 +367,8 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
         // list of covered pixels to gather and scatter: that took longer
         // than the kernel). Uncovered pixels get a benign vertex the
         // kernel's vector path handles.
-        let mut pos = vec![0.0f32; 3 * AREA];
-        let mut nrm = vec![0.0f32; 3 * AREA];
+        let mut pos = try_filled(3 * AREA, 0.0f32, "a tile")?;
+        let mut nrm = try_filled(3 * AREA, 0.0f32, "a tile")?;
         for p in 0..AREA {
             let covered = b.depth[p] < 1.0;
             let w = 1.0 / b.inv_w[p];
@@ -372,7 +378,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
                 nrm[3 * p + c] = if covered { nc } else { [0.0, 0.0, 1.0][c] };
             }
         }
-        let mut st = vec![0.0f32; 2 * AREA];
+        let mut st = try_filled(2 * AREA, 0.0f32, "a tile")?;
         if o.mapping == Mapping::Sphere {
             let g = Texgen::eye_space(Precision::Exact);
             texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
@@ -427,7 +433,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
             // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
             unsafe { shade_row_avx2(tex, o, &b.depth, s, t, d, y, tw, &mut rgb[y * tw..(y + 1) * tw]) };
         }
-        return rgb;
+        return Ok(rgb);
     }
     let _ = avx2;
     for y in 0..th {
@@ -439,7 +445,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Vec<u3
             }
         }
     }
-    rgb
+    Ok(rgb)
 }
 
 /// The material's mix of a reflection colour `c` (0..=255) with the

@@ -127,7 +127,7 @@ impl SphereTexture {
                 return Err(RenderError::Texture("envmap holds NaN".into()));
             }
         }
-        let mut texels = vec![[0u8; 4]; w * h];
+        let mut texels = super::try_filled(w * h, [0u8; 4], "the sphere map")?;
         for j in 0..h {
             // GL row j is image row h - 1 - j.
             let src_row = (h - 1 - j) * w * ch;

@@ -2,17 +2,29 @@
 //!
 //! The screen is cut into [`TILE`] x [`TILE`] tiles (64, as llvmpipe). The
 //! triangles are cut into chunks of [`CHUNK`]; each chunk, on any thread,
-//! lists for every tile the triangles whose pixel bounding box touches it,
-//! in a compressed-row table (counts, prefix sums, ids). A tile later walks
-//! the chunks in order and each chunk's list in order, so it sees its
-//! triangles in submission order, which GL_LESS needs to resolve equal
+//! bins its triangles in compressed-row tables (counts, prefix sums,
+//! entries). A tile later walks the chunks in order and, within a chunk,
+//! its entries in submission order, which GL_LESS needs to resolve equal
 //! depths the way GL does (the first one drawn wins).
 //!
+//! # Memory bounded per triangle
+//!
+//! A triangle is binned into one of several grids, whose cells are
+//! `TILE << sx` by `TILE << sy` samples: the finest grid in which its pixel
+//! box spans at most [`SPAN`] cells along each axis. So a triangle makes at
+//! most `SPAN * SPAN` entries, however many tiles its box touches (listing
+//! it in every tile cost 64 KiB per frame-spanning triangle at 8192^2, and
+//! gigabytes for a few ten thousand slivers), while a triangle within a few
+//! tiles stays in the finest grid, listed exactly in the tiles it touches.
+//! A tile reads the cell that holds it in each grid the chunk uses and
+//! merges the lists by their sequence numbers (an entry is the triangle's
+//! position among the chunk's kept triangles); setup then drops, cheaply,
+//! the triangles of a coarse cell whose box misses the tile.
+//!
 //! Only triangle ids are binned: setup is redone per tile from the shared
-//! vertex arrays (most triangles of a large mesh touch one tile, and the
-//! bins stay at four bytes per entry). Triangles that needed clipping are
-//! stored, already clipped and projected, in their chunk, and binned with
-//! the [`CLIPPED`] tag.
+//! vertex arrays (most triangles of a large mesh touch one tile). Triangles
+//! that needed clipping are stored, already clipped and projected, in their
+//! chunk, and their ids carry the [`CLIPPED`] tag.
 //!
 //! Triangles are dropped here, once, rather than in every tile they touch:
 //! those with a NaN or infinite vertex, those wholly outside one clip
@@ -22,6 +34,7 @@
 
 use super::clip::{clip_triangle, ClipVertex};
 use super::setup::{area2, pixel_bounds};
+use super::RenderError;
 use super::vertex::{clip_of, ScreenVertex, Vertices, Viewport, MAX_ATTRS, OUT_INVALID};
 
 pub const TILE: usize = 64;
@@ -30,6 +43,12 @@ pub const TILE: usize = 64;
 pub const CHUNK: usize = 1 << 14;
 /// Tag of ids that index a chunk's clipped triangles.
 pub const CLIPPED: u32 = 1 << 31;
+/// Most cells a triangle spans along each axis of its grid (so at most
+/// `SPAN * SPAN` entries per triangle).
+pub const SPAN: usize = 4;
+/// Grid shifts per axis: a side of at most `MAX_SIDE` samples is
+/// `MAX_SIDE / TILE = 256` tiles, one cell at shift 8.
+pub const SHIFTS: usize = 9;
 
 /// The screen's tiles, in samples.
 #[derive(Clone, Copy, Debug)]
@@ -63,13 +82,75 @@ pub struct Triangle {
     pub attrs: [[f32; MAX_ATTRS]; 3],
 }
 
+/// One grid of a chunk's bins: cells of `TILE << sx` by `TILE << sy`
+/// samples, `cols` to a row.
+#[derive(Debug, Default)]
+pub struct Grid {
+    pub sx: u32,
+    pub sy: u32,
+    pub cols: usize,
+    /// `seq[offsets[c]..offsets[c + 1]]` are cell c's entries, ascending.
+    pub offsets: Vec<u32>,
+    /// Positions in [`Bin::ids`].
+    pub seq: Vec<u32>,
+}
+
 /// One chunk's bins.
 #[derive(Debug, Default)]
 pub struct Bin {
-    /// `ids[offsets[t]..offsets[t + 1]]` are tile t's triangles.
-    pub offsets: Vec<u32>,
+    /// The ids of the chunk's kept triangles, in submission order: a
+    /// triangle index within the chunk, or [`CLIPPED`] and an index into
+    /// `clipped`.
     pub ids: Vec<u32>,
+    /// The grids in use, finest first.
+    pub grids: Vec<Grid>,
     pub clipped: Vec<Triangle>,
+}
+
+/// Most grids a chunk can use.
+const MAX_GRIDS: usize = SHIFTS * SHIFTS;
+
+impl Bin {
+    /// Calls `f(id)` for every triangle binned where tile `(tx, ty)` is
+    /// (in tile units), in submission order.
+    #[inline(always)]
+    pub fn for_each_in_tile(&self, tx: usize, ty: usize, mut f: impl FnMut(u32)) {
+        let mut lists: [&[u32]; MAX_GRIDS] = [&[]; MAX_GRIDS];
+        let mut n = 0;
+        for g in &self.grids {
+            let cell = (ty >> g.sy) * g.cols + (tx >> g.sx);
+            let list = &g.seq[g.offsets[cell] as usize..g.offsets[cell + 1] as usize];
+            if !list.is_empty() {
+                lists[n] = list;
+                n += 1;
+            }
+        }
+        if n == 1 {
+            for &s in lists[0] {
+                f(self.ids[s as usize]);
+            }
+            return;
+        }
+        // A merge of a few ascending lists: the smallest head each time.
+        let lists = &mut lists[..n];
+        loop {
+            let mut best = usize::MAX;
+            let mut best_seq = u32::MAX;
+            for (k, l) in lists.iter().enumerate() {
+                if let Some(&s) = l.first() {
+                    if s < best_seq {
+                        best_seq = s;
+                        best = k;
+                    }
+                }
+            }
+            if best == usize::MAX {
+                return;
+            }
+            lists[best] = &lists[best][1..];
+            f(self.ids[best_seq as usize]);
+        }
+    }
 }
 
 /// All chunks' bins, in chunk order.
@@ -116,12 +197,13 @@ fn bin_chunk(
     vp: &Viewport,
     tiling: &Tiling,
     cull: bool,
-) -> Bin {
+) -> Result<Bin, RenderError> {
     let first = c * CHUNK;
     let count = (indices.len() / 3 - first).min(CHUNK);
     let mut clipped: Vec<Triangle> = Vec::new();
     // (id, tile range) of every triangle that survives, in order.
-    let mut kept: Vec<(u32, [u16; 4])> = Vec::with_capacity(count);
+    let mut kept: Vec<(u32, [u16; 4])> = Vec::new();
+    kept.try_reserve_exact(count).map_err(|_| super::out_of_memory(count * 12, "the tile bins"))?;
     for k in 0..count {
         let t = first + k;
         let i = [indices[3 * t] as usize, indices[3 * t + 1] as usize, indices[3 * t + 2] as usize];
@@ -158,35 +240,101 @@ fn bin_chunk(
             }
         }
     }
-    let tiles = tiling.count();
-    let mut offsets = vec![0u32; tiles + 1];
-    for (_, r) in &kept {
-        for ty in r[2]..=r[3] {
-            for tx in r[0]..=r[1] {
-                offsets[ty as usize * tiling.cols + tx as usize + 1] += 1;
-            }
+    grid_bins(kept, tiling, clipped)
+}
+
+/// The grid shift along one axis for a box over tiles `lo..=hi`: the
+/// smallest that leaves at most [`SPAN`] cells.
+#[inline]
+fn shift_for(lo: u16, hi: u16) -> u32 {
+    let mut s = 0;
+    while ((hi >> s) - (lo >> s)) as usize >= SPAN {
+        s += 1;
+    }
+    s
+}
+
+/// A vector of `n` copies of `value`, or [`RenderError::OutOfMemory`].
+fn filled<T: Clone>(n: usize, value: T) -> Result<Vec<T>, RenderError> {
+    super::try_filled(n, value, "the tile bins")
+}
+
+/// The chunk's bins from its kept triangles.
+fn grid_bins(kept: Vec<(u32, [u16; 4])>, tiling: &Tiling, clipped: Vec<Triangle>) -> Result<Bin, RenderError> {
+    // Which grid each triangle goes to, and how many go to each.
+    let mut grid_of = filled(kept.len(), 0u8)?;
+    let mut used = [0usize; MAX_GRIDS];
+    for ((_, r), g) in kept.iter().zip(grid_of.iter_mut()) {
+        let k = shift_for(r[0], r[1]) as usize * SHIFTS + shift_for(r[2], r[3]) as usize;
+        *g = k as u8;
+        used[k] += 1;
+    }
+    let mut slot = [usize::MAX; MAX_GRIDS];
+    let mut grids = Vec::new();
+    for (k, &count) in used.iter().enumerate() {
+        if count == 0 {
+            continue;
+        }
+        let (sx, sy) = ((k / SHIFTS) as u32, (k % SHIFTS) as u32);
+        let cols = ((tiling.cols - 1) >> sx) + 1;
+        let rows = ((tiling.rows - 1) >> sy) + 1;
+        slot[k] = grids.len();
+        grids.push(Grid { sx, sy, cols, offsets: filled(cols * rows + 1, 0u32)?, seq: Vec::new() });
+    }
+    fn cells(r: &[u16; 4], g: &Grid) -> impl Iterator<Item = usize> {
+        let (x0, x1) = ((r[0] >> g.sx) as usize, (r[1] >> g.sx) as usize);
+        let (y0, y1) = ((r[2] >> g.sy) as usize, (r[3] >> g.sy) as usize);
+        let cols = g.cols;
+        (y0..=y1).flat_map(move |y| (x0..=x1).map(move |x| y * cols + x))
+    }
+    for ((_, r), &k) in kept.iter().zip(&grid_of) {
+        let g = &mut grids[slot[k as usize]];
+        for c in cells(r, g) {
+            g.offsets[c + 1] += 1;
         }
     }
-    for t in 0..tiles {
-        offsets[t + 1] += offsets[t];
+    let mut fills = Vec::with_capacity(grids.len());
+    for g in &mut grids {
+        for c in 0..g.offsets.len() - 1 {
+            g.offsets[c + 1] += g.offsets[c];
+        }
+        g.seq = filled(*g.offsets.last().unwrap_or(&0) as usize, 0u32)?;
+        let mut fill = filled(g.offsets.len(), 0u32)?;
+        fill.copy_from_slice(&g.offsets);
+        fills.push(fill);
     }
-    let mut fill = offsets.clone();
-    let mut ids = vec![0u32; offsets[tiles] as usize];
-    for (id, r) in &kept {
-        for ty in r[2]..=r[3] {
-            for tx in r[0]..=r[1] {
-                let t = ty as usize * tiling.cols + tx as usize;
-                ids[fill[t] as usize] = *id;
-                fill[t] += 1;
-            }
+    for (s, ((_, r), &k)) in kept.iter().zip(&grid_of).enumerate() {
+        let i = slot[k as usize];
+        let g = &mut grids[i];
+        let fill = &mut fills[i];
+        for c in cells(r, g) {
+            g.seq[fill[c] as usize] = s as u32;
+            fill[c] += 1;
         }
     }
-    Bin { offsets, ids, clipped }
+    let mut ids = filled(kept.len(), 0u32)?;
+    for (d, (id, _)) in ids.iter_mut().zip(&kept) {
+        *d = *id;
+    }
+    Ok(Bin { ids, grids, clipped })
 }
 
 /// Bins every triangle, chunks spread over the thread pool.
-pub fn bin(indices: &[i64], positions: &[f32], verts: &Vertices, vp: &Viewport, tiling: &Tiling, cull: bool) -> Bins {
+///
+/// # Errors
+/// [`RenderError::OutOfMemory`] when a bin cannot be allocated,
+/// [`RenderError::Cancelled`] when the call was interrupted.
+pub fn bin(
+    indices: &[i64],
+    positions: &[f32],
+    verts: &Vertices,
+    vp: &Viewport,
+    tiling: &Tiling,
+    cull: bool,
+) -> Result<Bins, RenderError> {
     let chunks = (indices.len() / 3).div_ceil(CHUNK);
-    let chunks = crate::parallel::map_tasks(chunks, |c| bin_chunk(c, indices, positions, verts, vp, tiling, cull));
-    Bins { chunks, tris_per_chunk: CHUNK }
+    let chunks = crate::parallel::map_tasks(chunks, |c| bin_chunk(c, indices, positions, verts, vp, tiling, cull))
+        .map_err(|_| RenderError::Cancelled)?;
+    let chunks = chunks.into_iter().collect::<Result<Vec<Bin>, RenderError>>()?;
+    Ok(Bins { chunks, tris_per_chunk: CHUNK })
 }

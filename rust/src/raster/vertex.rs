@@ -25,7 +25,7 @@
 //!   turned into a reflection per pixel by the shading stage;
 //! * coverage: none.
 
-use super::{Material, Mesh, Mode, Options, RenderError};
+use super::{try_resize, Material, Mesh, Mode, Options, RenderError};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Precision, Texgen};
 use crate::kernels::transform::{self, Mat4};
@@ -276,8 +276,9 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     };
 
     let Scratch { mut proj, mut attrs, mut st } = scratch;
+    let what = "the vertex buffers";
     proj.clear();
-    proj.resize(count, Projected::default());
+    try_resize(&mut proj, count, Projected::default(), what)?;
     // Positions: outcodes and window coordinates, on the widest instruction
     // set (float64 arithmetic with FMA and single-instruction rounding:
     // twice as fast as the x86-64 baseline).
@@ -294,7 +295,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     });
 
     attrs.clear();
-    attrs.resize(count * stride, 0.0);
+    try_resize(&mut attrs, count * stride, 0.0, what)?;
     match (o.mode, eye) {
         (Mode::Vertex, Some(xf)) if stride == 2 && o.mapping == Mapping::Sphere => {
             // (s, t) are all there is: the kernel writes them in place.
@@ -304,7 +305,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
         (Mode::Vertex, Some(xf)) => {
             let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
             st.clear();
-            st.resize(2 * count, 0.0);
+            try_resize(&mut st, 2 * count, 0.0, what)?;
             if o.mapping == Mapping::Sphere {
                 texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut st);
             } else {
