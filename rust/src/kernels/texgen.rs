@@ -645,7 +645,20 @@ fn reflection_f64(p: [f64; 3], n: [f64; 3], g: &Texgen) -> ([f64; 3], [f64; 3]) 
             apply(&xf.linear, p_dir)
         } else {
             let (q, t) = (apply(&xf.linear, p), xf.translation);
-            [q[0] + t[0], q[1] + t[1], q[2] + t[2]]
+            let moved = [q[0] + t[0], q[1] + t[1], q[2] + t[2]];
+            if moved.iter().all(|x| x.is_finite()) {
+                moved
+            } else {
+                // The product overflowed (a position near float64's largest
+                // value, turned by a rotation, sums to infinity, and then
+                // infinity minus infinity): only the direction is used, so
+                // move the position and the translation scaled by the same
+                // power of two, which brings the position to about 1.
+                let e = frexp_exponent(p[0].abs().max(p[1].abs()).max(p[2].abs()));
+                let q = apply(&xf.linear, p.map(|x| ldexp(x, -e)));
+                let t = t.map(|x| ldexp(x, -e));
+                [q[0] + t[0], q[1] + t[1], q[2] + t[2]]
+            }
         };
         pe = rescale(limit_direction(moved).0);
         ne = rescale(limit_direction(apply(&xf.normal, ne)).0);
