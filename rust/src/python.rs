@@ -13,7 +13,7 @@ use crate::kernels::texgen::{Precision, Texgen};
 use crate::simd::Isa;
 use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, RenderError, Texels};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyReadwriteArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyMemoryError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 fn precision(name: &str) -> PyResult<Precision> {
@@ -76,18 +76,17 @@ fn matrix_error(name: &str, e: transform::MatrixError) -> PyErr {
     PyValueError::new_err(format!("{name} {e}"))
 }
 
-/// Read-only contiguous view of a float array, or a `TypeError` naming it.
+/// Read-only contiguous view of an array, or a `ValueError` naming it.
 fn view<'py, T: numpy::Element>(name: &str, a: &'py PyReadonlyArrayDyn<'py, T>) -> PyResult<&'py [T]> {
-    a.as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
+    a.as_slice().map_err(|_| layout_error(name, a.is_c_contiguous()))
 }
 
-fn view_mut<'a, 'py, T: numpy::Element>(
-    name: &str,
-    a: &'a mut PyReadwriteArrayDyn<'py, T>,
-) -> PyResult<&'a mut [T]> {
-    a.as_slice_mut()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
+fn layout_error(name: &str, c_contiguous: bool) -> PyErr {
+    if c_contiguous {
+        PyValueError::new_err(format!("{name} must be aligned to its element size"))
+    } else {
+        PyValueError::new_err(format!("{name} must be C-contiguous"))
+    }
 }
 
 fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
@@ -117,10 +116,135 @@ fn float_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<Float<'py>> {
     )))
 }
 
-fn borrow_error(name: &str) -> PyErr {
-    PyValueError::new_err(format!(
-        "{name} must be a writeable array of the input dtype that does not overlap the inputs"
-    ))
+/// The bytes `a` spans, as addresses.
+fn span<T>(a: &[T]) -> core::ops::Range<usize> {
+    let start = a.as_ptr() as usize;
+    start..start + core::mem::size_of_val(a)
+}
+
+fn overlaps(a: &core::ops::Range<usize>, b: &core::ops::Range<usize>) -> bool {
+    a.start < b.end && b.start < a.end
+}
+
+/// `out` as a writeable slice that shares no byte with any of `inputs`
+/// (name, slice), or a `ValueError` that says which rule it breaks.
+///
+/// Overlap is decided by address range, not by which Python objects own
+/// the memory: two views of one buffer made through different objects
+/// (two `memoryview`s of a `bytearray`, say) are caught too.
+fn out_view<'a, 'py, T: numpy::Element>(
+    out: &'a Bound<'py, PyAny>,
+    holder: &'a mut Option<PyReadwriteArrayDyn<'py, T>>,
+    inputs: &[(&str, &[T])],
+) -> PyResult<&'a mut [T]> {
+    let overlap_error = |range: &core::ops::Range<usize>| {
+        inputs.iter().find(|(_, a)| !a.is_empty() && overlaps(range, &span(a))).map(|(name, _)| {
+            PyValueError::new_err(format!(
+                "out must not overlap the inputs, but it shares memory with {name} (pass a separate array)"
+            ))
+        })
+    };
+    let typed = out.cast::<numpy::PyArrayDyn<T>>().map_err(|_| {
+        PyValueError::new_err("out must be a numpy array of the inputs' dtype")
+    })?;
+    if !typed.is_c_contiguous() || (typed.data() as usize) % core::mem::align_of::<T>() != 0 {
+        return Err(layout_error("out", typed.is_c_contiguous()));
+    }
+    let range = {
+        let start = typed.data() as usize;
+        start..start + typed.len() * core::mem::size_of::<T>()
+    };
+    if typed.len() > 0 {
+        if let Some(e) = overlap_error(&range) {
+            return Err(e);
+        }
+    }
+    let rw = match typed.try_readwrite() {
+        Ok(rw) => rw,
+        Err(numpy::BorrowError::NotWriteable) => return Err(PyValueError::new_err("out must be writeable")),
+        Err(_) => {
+            return Err(PyValueError::new_err(
+                "out is already in use: another call (in another thread) is writing it or reading it \
+                 at the same time, or it shares memory with an input",
+            ))
+        }
+    };
+    let slot = holder.insert(rw);
+    slot.as_slice_mut().map_err(|_| layout_error("out", true))
+}
+
+/// Calls that touch at least this many array elements run so that Ctrl-C
+/// can stop them (see [`detach_polling`]); smaller ones take well under a
+/// millisecond and just run.
+const POLL_MIN_ELEMENTS: usize = 1 << 20;
+
+/// How often a long call looks for a signal.
+const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// Runs `work` with the GIL released and returns its result.
+///
+/// With `heavy` set, `work` runs on another thread (a worker of the pool,
+/// or a thread of its own when the pool has one thread) under a cancel flag
+/// ([`crate::parallel::with_cancel`]), while this thread wakes every
+/// [`POLL_INTERVAL`] to let Python run its signal handlers, as a long
+/// numpy or Python loop would. When a handler raises (Ctrl-C gives
+/// `KeyboardInterrupt`), the flag stops the work at its next task or block
+/// and that exception is returned; outputs are then partly written.
+/// Signal handlers only run on Python's main thread, so a call from another
+/// thread is not interrupted (the exception goes to the main thread).
+fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::mpsc::{channel, RecvTimeoutError};
+    use std::sync::{Arc, Mutex};
+    if !heavy {
+        return Ok(py.detach(work));
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    let result: Mutex<Option<T>> = Mutex::new(None);
+    let interrupt = py.detach(|| {
+        let (done_tx, done_rx) = channel::<()>();
+        let job = || {
+            // Dropped when the job ends, also by a panic: that wakes the
+            // poller too.
+            let _done = done_tx;
+            let r = crate::parallel::with_cancel(flag.clone(), work);
+            *result.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+        };
+        let poll = || {
+            let mut interrupt = None;
+            loop {
+                match done_rx.recv_timeout(POLL_INTERVAL) {
+                    Err(RecvTimeoutError::Timeout) if interrupt.is_none() => {
+                        if let Err(e) = Python::attach(|py| py.check_signals()) {
+                            flag.store(true, Ordering::Relaxed);
+                            interrupt = Some(e);
+                        }
+                    }
+                    Err(RecvTimeoutError::Timeout) => {}
+                    _ => return interrupt,
+                }
+            }
+        };
+        match crate::parallel::pool_always() {
+            Some(pool) => pool.in_place_scope(|s| {
+                s.spawn(|_| job());
+                poll()
+            }),
+            None => std::thread::scope(|s| {
+                let worker = s.spawn(job);
+                let interrupt = poll();
+                if let Err(panic) = worker.join() {
+                    std::panic::resume_unwind(panic);
+                }
+                interrupt
+            }),
+        }
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    let r = result.into_inner().unwrap_or_else(|e| e.into_inner());
+    r.ok_or_else(|| PyRuntimeError::new_err("the call ended without a result"))
 }
 
 /// The instruction set the kernels use.
@@ -140,7 +264,14 @@ fn set_num_threads(n: i64) -> PyResult<()> {
     if n < 0 {
         return Err(PyValueError::new_err(format!("n must be a non-negative integer, got {n}")));
     }
-    crate::parallel::set_num_threads(n as usize).map_err(PyValueError::new_err)
+    let max = crate::parallel::max_threads();
+    if n as u64 > max as u64 {
+        return Err(PyValueError::new_err(format!(
+            "n must be at most {max} ({} threads per core on this machine), got {n}",
+            crate::parallel::THREADS_PER_CORE
+        )));
+    }
+    crate::parallel::set_num_threads(n as usize).map_err(PyRuntimeError::new_err)
 }
 
 #[pyfunction]
@@ -171,27 +302,29 @@ fn sphere_texcoords(
     let isa = isa_arg(isa_name)?;
     match (float_array("positions", positions)?, float_array("normals", normals)?) {
         (Float::F32(p), Float::F32(n)) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (p, n, o) = (view("positions", &p)?, view("normals", &n)?, view_mut("out", &mut o)?);
+            let (p, n) = (view("positions", &p)?, view("normals", &n)?);
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("positions", p), ("normals", n)])?;
             check_len("normals", n.len(), p.len())?;
             check_len("out", o.len(), p.len() / 3 * 2)?;
             check_len("positions", p.len() % 3, 0)?;
-            py.detach(|| {
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
                 if isa_name.is_some() {
                     texgen::sphere_texcoords_f32_on(isa, &g, p, n, o)
                 } else {
                     texgen::sphere_texcoords_f32(&g, p, n, o)
                 }
-            });
+            })?;
             Ok(())
         }
         (Float::F64(p), Float::F64(n)) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (p, n, o) = (view("positions", &p)?, view("normals", &n)?, view_mut("out", &mut o)?);
+            let (p, n) = (view("positions", &p)?, view("normals", &n)?);
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("positions", p), ("normals", n)])?;
             check_len("normals", n.len(), p.len())?;
             check_len("out", o.len(), p.len() / 3 * 2)?;
             check_len("positions", p.len() % 3, 0)?;
-            py.detach(|| texgen::sphere_texcoords_f64(&g, p, n, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || texgen::sphere_texcoords_f64(&g, p, n, o))?;
             Ok(())
         }
         _ => Err(PyTypeError::new_err("positions and normals must have the same dtype")),
@@ -211,22 +344,24 @@ fn rsqrt_into(
     let isa = isa_arg(isa_name)?;
     match float_array("x", x)? {
         Float::F32(x) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (x, o) = (view("x", &x)?, view_mut("out", &mut o)?);
+            let x = view("x", &x)?;
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("x", x)])?;
             check_len("out", o.len(), x.len())?;
-            py.detach(|| {
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
                 if isa_name.is_some() {
                     rsqrt::rsqrt_f32_on(isa, p, x, o)
                 } else {
                     rsqrt::rsqrt_f32(p, x, o)
                 }
-            });
+            })?;
         }
         Float::F64(x) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (x, o) = (view("x", &x)?, view_mut("out", &mut o)?);
+            let x = view("x", &x)?;
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("x", x)])?;
             check_len("out", o.len(), x.len())?;
-            py.detach(|| rsqrt::rsqrt_f64_slice(x, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || rsqrt::rsqrt_f64_slice(x, o))?;
         }
     }
     Ok(())
@@ -245,24 +380,26 @@ fn normalize_into(
     let isa = isa_arg(isa_name)?;
     match float_array("v", v)? {
         Float::F32(v) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (v, o) = (view("v", &v)?, view_mut("out", &mut o)?);
+            let v = view("v", &v)?;
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("v", v)])?;
             check_len("out", o.len(), v.len())?;
             check_len("v", v.len() % 3, 0)?;
-            py.detach(|| {
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
                 if isa_name.is_some() {
                     vector::normalize_f32_on(isa, p, v, o)
                 } else {
                     vector::normalize_f32(p, v, o)
                 }
-            });
+            })?;
         }
         Float::F64(v) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (v, o) = (view("v", &v)?, view_mut("out", &mut o)?);
+            let v = view("v", &v)?;
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("v", v)])?;
             check_len("out", o.len(), v.len())?;
             check_len("v", v.len() % 3, 0)?;
-            py.detach(|| vector::normalize_f64_slice(v, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || vector::normalize_f64_slice(v, o))?;
         }
     }
     Ok(())
@@ -280,27 +417,29 @@ fn reflect_into(
     let isa = isa_arg(isa_name)?;
     match (float_array("incident", incident)?, float_array("normal", normal)?) {
         (Float::F32(i), Float::F32(n)) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (i, n, o) = (view("incident", &i)?, view("normal", &n)?, view_mut("out", &mut o)?);
+            let (i, n) = (view("incident", &i)?, view("normal", &n)?);
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("incident", i), ("normal", n)])?;
             check_len("normal", n.len(), i.len())?;
             check_len("out", o.len(), i.len())?;
             check_len("incident", i.len() % 3, 0)?;
-            py.detach(|| {
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
                 if isa_name.is_some() {
                     vector::reflect_f32_on(isa, i, n, o)
                 } else {
                     vector::reflect_f32(i, n, o)
                 }
-            });
+            })?;
             Ok(())
         }
         (Float::F64(i), Float::F64(n)) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (i, n, o) = (view("incident", &i)?, view("normal", &n)?, view_mut("out", &mut o)?);
+            let (i, n) = (view("incident", &i)?, view("normal", &n)?);
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("incident", i), ("normal", n)])?;
             check_len("normal", n.len(), i.len())?;
             check_len("out", o.len(), i.len())?;
             check_len("incident", i.len() % 3, 0)?;
-            py.detach(|| vector::reflect_f64_slice(i, n, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || vector::reflect_f64_slice(i, n, o))?;
             Ok(())
         }
         _ => Err(PyTypeError::new_err("incident and normal must have the same dtype")),
@@ -335,18 +474,20 @@ fn transform_points_into(
     };
     match float_array("p", p)? {
         Float::F32(p) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (p, o) = (view("p", &p)?, view_mut("out", &mut o)?);
+            let p = view("p", &p)?;
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("p", p)])?;
             check_len("out", o.len(), p.len())?;
             check_len("p", p.len() % 3, 0)?;
-            py.detach(|| transform::transform_points(&xf, p, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_points(&xf, p, o))?;
         }
         Float::F64(p) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (p, o) = (view("p", &p)?, view_mut("out", &mut o)?);
+            let p = view("p", &p)?;
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("p", p)])?;
             check_len("out", o.len(), p.len())?;
             check_len("p", p.len() % 3, 0)?;
-            py.detach(|| transform::transform_points(&xf, p, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_points(&xf, p, o))?;
         }
     }
     Ok(())
@@ -363,18 +504,20 @@ fn transform_normals_into(
     let nm = transform::normal_matrix(&mat4("m", m)?).map_err(|e| matrix_error("m", e))?;
     match float_array("n", n)? {
         Float::F32(n) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (n, o) = (view("n", &n)?, view_mut("out", &mut o)?);
+            let n = view("n", &n)?;
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("n", n)])?;
             check_len("out", o.len(), n.len())?;
             check_len("n", n.len() % 3, 0)?;
-            py.detach(|| transform::transform_normals(&nm, renormalize, n, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_normals(&nm, renormalize, n, o))?;
         }
         Float::F64(n) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (n, o) = (view("n", &n)?, view_mut("out", &mut o)?);
+            let n = view("n", &n)?;
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("n", n)])?;
             check_len("out", o.len(), n.len())?;
             check_len("n", n.len() % 3, 0)?;
-            py.detach(|| transform::transform_normals(&nm, renormalize, n, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_normals(&nm, renormalize, n, o))?;
         }
     }
     Ok(())
@@ -384,18 +527,20 @@ fn transform_normals_into(
 fn sphere_directions_into(py: Python<'_>, st: &Bound<'_, PyAny>, out: &Bound<'_, PyAny>) -> PyResult<()> {
     match float_array("st", st)? {
         Float::F32(st) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f32>>().map_err(|_| borrow_error("out"))?;
-            let (st, o) = (view("st", &st)?, view_mut("out", &mut o)?);
+            let st = view("st", &st)?;
+            let mut holder = None;
+            let o = out_view::<f32>(out, &mut holder, &[("st", st)])?;
             check_len("st", st.len() % 2, 0)?;
             check_len("out", o.len(), st.len() / 2 * 3)?;
-            py.detach(|| transform::sphere_directions(st, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::sphere_directions(st, o))?;
         }
         Float::F64(st) => {
-            let mut o = out.extract::<PyReadwriteArrayDyn<'_, f64>>().map_err(|_| borrow_error("out"))?;
-            let (st, o) = (view("st", &st)?, view_mut("out", &mut o)?);
+            let st = view("st", &st)?;
+            let mut holder = None;
+            let o = out_view::<f64>(out, &mut holder, &[("st", st)])?;
             check_len("st", st.len() % 2, 0)?;
             check_len("out", o.len(), st.len() / 2 * 3)?;
-            py.detach(|| transform::sphere_directions(st, o));
+            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::sphere_directions(st, o))?;
         }
     }
     Ok(())
@@ -404,6 +549,7 @@ fn sphere_directions_into(py: Python<'_>, st: &Bound<'_, PyAny>, out: &Bound<'_,
 fn render_error(e: RenderError) -> PyErr {
     match e {
         RenderError::IndexOutOfRange { .. } => PyIndexError::new_err(e.to_string()),
+        RenderError::OutOfMemory { .. } => PyMemoryError::new_err(e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
     }
 }
@@ -496,7 +642,9 @@ fn render_frame<'py>(
     };
     let mesh = Mesh { positions: pv, normals: nv, triangles: tv };
     let env = EnvMap { width: tw, height: th, channels: tc, texels };
-    py.detach(|| raster::render(&mesh, &env, &options)).map_err(render_error)
+    let samples = size.0.saturating_mul(size.1).saturating_mul(supersample.saturating_mul(supersample));
+    let heavy = samples >= 1 << 18 || tv.len() >= 3 << 16 || pv.len() >= POLL_MIN_ELEMENTS;
+    detach_polling(py, heavy, || raster::render(&mesh, &env, &options))?.map_err(render_error)
 }
 
 fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
