@@ -39,9 +39,22 @@ def float_type(*arrays: np.ndarray) -> np.dtype:
     """float32 if every input fits in float32 (float32, float16, small ints), else float64.
 
     This is numpy's own promotion against float32: float32 in gives float32
-    out, float64 or int64 in gives float64.
+    out, float64 or int64 in gives float64. Wider floats (``np.longdouble``)
+    are computed, and returned, in float64: the kernels have no wider type.
     """
-    return np.result_type(np.float32, *[a.dtype for a in arrays])
+    dtype = np.result_type(np.float32, *[a.dtype for a in arrays])
+    if dtype.itemsize > 8:
+        return np.dtype(np.float64)
+    return dtype
+
+
+def kernel_array(arr: np.ndarray, dtype: Any) -> np.ndarray:
+    """arr as a C-contiguous, aligned array of dtype, copying only when needed.
+
+    ``np.ascontiguousarray`` keeps an unaligned array (a view at an odd byte
+    offset of a buffer) as it is; the kernels read whole aligned elements.
+    """
+    return np.require(arr, dtype=dtype, requirements=["C", "A"])
 
 
 def check_trailing(name: str, arr: np.ndarray, size: int) -> None:
@@ -53,7 +66,7 @@ def rows(arr: np.ndarray, lead: Tuple[int, ...], size: int, dtype: np.dtype) -> 
     """A C-contiguous (count, size) array of dtype, copying only when needed."""
     if arr.shape[:-1] != lead:
         arr = np.broadcast_to(arr, lead + (size,))
-    return np.ascontiguousarray(arr, dtype=dtype).reshape(-1, size)
+    return kernel_array(arr, dtype).reshape(-1, size)
 
 
 def broadcast_lead(names: Tuple[str, ...], arrays: Tuple[np.ndarray, ...]) -> Tuple[int, ...]:
@@ -82,7 +95,7 @@ def output(out: Optional[np.ndarray], shape: Tuple[int, ...], dtype: np.dtype) -
         raise ValueError(f"out must have dtype {dtype}, got {out.dtype}")
     if not out.flags.writeable:
         raise ValueError("out must be writeable")
-    if out.flags.c_contiguous:
+    if out.flags.c_contiguous and out.flags.aligned:
         return out, out
     return out, np.empty(shape, dtype=dtype)
 

@@ -77,7 +77,7 @@ def _vertices(name: str, a: ArrayLike) -> np.ndarray:
     arr = _arrays.as_real_array(name, a)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (N, 3), got shape {arr.shape}")
-    return np.ascontiguousarray(arr, dtype=np.float32)
+    return _arrays.kernel_array(arr, np.float32)
 
 
 def _triangles(t: ArrayLike, vertex_count: int) -> np.ndarray:
@@ -89,7 +89,7 @@ def _triangles(t: ArrayLike, vertex_count: int) -> np.ndarray:
     if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size and arr.max() > np.iinfo(np.int64).max:
         bad = int(np.argmax((arr > np.iinfo(np.int64).max).any(axis=1)))
         raise IndexError(f"triangle {bad} has vertex index {int(arr[bad].max())}, outside 0..{vertex_count}")
-    return np.ascontiguousarray(arr, dtype=np.int64)
+    return _arrays.kernel_array(arr, np.int64)
 
 
 def _envmap(e: ArrayLike) -> np.ndarray:
@@ -101,9 +101,9 @@ def _envmap(e: ArrayLike) -> np.ndarray:
     if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise ValueError(f"envmap must not be empty, got shape {arr.shape}")
     if arr.dtype == np.uint8:
-        return np.ascontiguousarray(arr)
+        return _arrays.kernel_array(arr, np.uint8)
     if arr.dtype.kind == "f":
-        return np.ascontiguousarray(arr, dtype=np.float32)
+        return _arrays.kernel_array(arr, np.float32)
     raise TypeError(f"envmap must be uint8 or float in [0, 1], got dtype {arr.dtype}")
 
 
@@ -167,7 +167,10 @@ def render(
         (``GL_NORMALIZE``).
     projection : array_like, shape (4, 4)
         Eye to clip space, as ``glFrustum``/``gluPerspective`` (or
-        ``glOrtho``) build it, same convention.
+        ``glOrtho``) build it, same convention. Clip coordinates are
+        homogeneous, so a projection times a positive factor, however small
+        or large, draws the same image (exactly the same for a power of two:
+        the matrix is brought to entries near 1 by one before use).
     size : (width, height) or int
         Image size in pixels (an int means a square image).
     mode : {"vertex", "pixel"}
@@ -220,6 +223,14 @@ def render(
     TypeError
         Non-integer triangles, a map of another dtype, a material that is
         not a :class:`Material`.
+    MemoryError
+        The frame, the bins or the vertex buffers could not be allocated
+        (the message says which and how many bytes); nothing is drawn and
+        the process goes on.
+    KeyboardInterrupt
+        Ctrl-C (or any signal handler that raises) during a large render,
+        on Python's main thread: the render stops within a few tens of
+        milliseconds.
 
     Notes
     -----

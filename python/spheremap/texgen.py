@@ -122,6 +122,9 @@ def sphere_texcoords(
     * a vertex at the eye is taken to lie straight ahead, ``u = (0, 0, -1)``;
     * a vector with an infinite component is replaced by its limiting
       direction (infinite components become +-1, finite ones 0);
+    * a finite position whose product with the modelview would overflow
+      (float64 values near 1.8e308 under a rotation) is moved scaled by a
+      power of two, which keeps its direction: finite, never NaN;
     * NaN in a vertex's position or normal gives NaN in that vertex only.
 
     Examples
@@ -149,6 +152,8 @@ def sphere_texcoords(
         and normals.dtype == positions.dtype
         and positions.flags.c_contiguous
         and normals.flags.c_contiguous
+        and positions.flags.aligned
+        and normals.flags.aligned
     ):
         shape = (positions.shape[0], 2)
         if out is None:
@@ -158,6 +163,7 @@ def sphere_texcoords(
             and out.shape == shape
             and out.dtype == positions.dtype
             and out.flags.c_contiguous
+            and out.flags.aligned
         ):
             return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
         # The kernel checks that out is writeable and does not overlap.

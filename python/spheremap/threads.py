@@ -17,6 +17,16 @@ def set_num_threads(n: int) -> None:
     the calling thread. The pool is spheremap's own and does not affect other
     libraries' thread pools.
 
+    At most 8 threads per core are allowed (more only add start-up time:
+    every thread starts when the pool is built): a larger ``n`` raises
+    ``ValueError``, and a larger ``SPHEREMAP_NUM_THREADS`` is capped. When
+    the threads cannot be started, ``RuntimeError`` is raised and the
+    previous pool stays in use.
+
+    A process forked from one that used the pool (``multiprocessing`` with
+    the ``fork`` start method, say) starts a pool of its own at its first
+    parallel call: the parent's threads do not exist in the child.
+
     Examples
     --------
     >>> import spheremap
@@ -28,8 +38,8 @@ def set_num_threads(n: int) -> None:
     count = _arrays.index("n", n)
     if count < 0:
         raise ValueError(f"n must be a non-negative integer, got {count}")
-    if count > 4096:
-        raise ValueError(f"n must be at most 4096 threads, got {count}")
+    if count > 1 << 31:  # the core states the exact cap; this keeps count in range
+        raise ValueError(f"n must be at most 8 threads per core, got {count}")
     _core.set_num_threads(count)
 
 

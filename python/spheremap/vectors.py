@@ -59,7 +59,7 @@ def rsqrt(x: ArrayLike, *, precision: str = "exact", out: Optional[np.ndarray] =
     a = _arrays.as_real_array("x", x)
     dtype = _arrays.float_type(a)
     res, buf = _arrays.output(out, a.shape, dtype)
-    _core.rsqrt_into(np.ascontiguousarray(a, dtype=dtype), buf, precision)
+    _core.rsqrt_into(_arrays.kernel_array(a, dtype), buf, precision)
     return _arrays.finish(res, buf)
 
 
