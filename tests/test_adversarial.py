@@ -134,17 +134,18 @@ def test_fork_pool_after_the_parent_used_the_thread_pool():
 
 
 def test_fork_child_can_resize_the_pool():
-    """After os.fork the child resizes the pool and runs parallel work; the parent's pool still works."""
+    """After os.fork the child gets a pool of the parent's size and can resize it; the parent's pool still works."""
     result = run_child(
         """
-        spheremap.set_num_threads(2)
+        spheremap.set_num_threads(3)
         x = np.linspace(0.5, 4.0, 1 << 18).astype(np.float32)
         want = spheremap.rsqrt(x)
         pid = os.fork()
         if pid == 0:
-            ok = bool((spheremap.rsqrt(x) == want).all())
-            spheremap.set_num_threads(3)
-            ok = ok and bool((spheremap.rsqrt(x) == want).all()) and spheremap.get_num_threads() == 3
+            # The child's pool has the parent's size.
+            ok = bool((spheremap.rsqrt(x) == want).all()) and spheremap.get_num_threads() == 3
+            spheremap.set_num_threads(2)
+            ok = ok and bool((spheremap.rsqrt(x) == want).all()) and spheremap.get_num_threads() == 2
             os._exit(0 if ok else 1)
         _, status = os.waitpid(pid, 0)
         done(child_status=status, parent_ok=bool((spheremap.rsqrt(x) == want).all()))

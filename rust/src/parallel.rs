@@ -121,9 +121,13 @@ pub fn num_threads() -> usize {
             return guard.threads;
         }
     }
-    // First use, or first use after a fork: build the default pool. If
-    // that fails, run single-threaded.
-    if set_num_threads(0).is_err() {
+    // First use: build the default pool. First use after a fork: build a
+    // pool of the parent's size. If that fails, run single-threaded.
+    let inherited = {
+        let guard = POOL.read().unwrap_or_else(|e| e.into_inner());
+        if guard.pid != std::process::id() { guard.threads } else { 0 }
+    };
+    if set_num_threads(inherited).is_err() {
         let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());
         guard.pool = None;
         guard.threads = 1;
