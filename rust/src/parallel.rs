@@ -79,22 +79,18 @@ pub fn set_num_threads(n: usize) -> Result<(), String> {
     let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());
     let pid = std::process::id();
     forget_if_forked(&mut guard, pid);
-    if guard.threads == threads && (threads == 1 || guard.pool.is_some()) {
+    if guard.threads == threads && guard.pool.is_some() {
         return Ok(());
     }
     // Build the new pool before dropping the old one, so that a failure
-    // leaves the old pool, and the count reported for it, in place.
-    let pool = if threads > 1 {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("spheremap-{i}"))
-            .build()
-            .map_err(|e| format!("could not start {threads} threads: {e}"))?;
-        Some(Arc::new(pool))
-    } else {
-        None
-    };
-    guard.pool = pool;
+    // leaves the old pool, and the count reported for it, in place. A
+    // count of one still gets its one worker: see [`worker_pool`].
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("spheremap-{i}"))
+        .build()
+        .map_err(|e| format!("could not start {threads} threads: {e}"))?;
+    guard.pool = Some(Arc::new(pool));
     guard.threads = threads;
     guard.pid = pid;
     Ok(())
@@ -258,6 +254,16 @@ pub fn pool_always() -> Option<Arc<rayon::ThreadPool>> {
     if num_threads() <= 1 {
         return None;
     }
+    POOL.read().unwrap_or_else(|e| e.into_inner()).pool.clone()
+}
+
+/// The pool, also when it has a single thread: for a caller that hands a
+/// whole call to a worker (the bindings, which poll for signals meanwhile).
+/// A long-lived worker, rather than a thread per call, keeps the
+/// allocator's memory warm: with a fresh thread per render the page faults
+/// of its buffers were a few percent of a 256k-triangle render.
+pub fn worker_pool() -> Option<Arc<rayon::ThreadPool>> {
+    num_threads();
     POOL.read().unwrap_or_else(|e| e.into_inner()).pool.clone()
 }
 

@@ -183,8 +183,8 @@ const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(20);
 
 /// Runs `work` with the GIL released and returns its result.
 ///
-/// With `heavy` set, `work` runs on another thread (a worker of the pool,
-/// or a thread of its own when the pool has one thread) under a cancel flag
+/// With `heavy` set, `work` runs on a worker of the pool (a thread of its
+/// own if the pool could not be started) under a cancel flag
 /// ([`crate::parallel::with_cancel`]), while this thread wakes every
 /// [`POLL_INTERVAL`] to let Python run its signal handlers, as a long
 /// numpy or Python loop would. When a handler raises (Ctrl-C gives
@@ -225,7 +225,7 @@ fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T
                 }
             }
         };
-        match crate::parallel::pool_always() {
+        match crate::parallel::worker_pool() {
             Some(pool) => pool.in_place_scope(|s| {
                 s.spawn(|_| job());
                 poll()

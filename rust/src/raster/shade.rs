@@ -274,28 +274,34 @@ fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> Result<Til
     let rect = (tx, ty, tw as i64, th as i64);
     let (col, row) = (x0 / TILE, y0 / TILE);
     for (c, bin) in job.bins.chunks.iter().enumerate() {
-        bin.for_each_in_tile(col, row, |id| {
+        for id in bin.in_tile(col, row) {
             let tri = job.bins.triangle::<STRIDE>(c, id, job.indices, job.verts);
-            let Some(s) = setup::<STRIDE>(&tri, o.cull_back_faces, rect) else { return };
+            let Some(s) = setup::<STRIDE>(&tri, o.cull_back_faces, rect) else { continue };
             if o.mode == Mode::Coverage {
                 count(&s, tx, ty, &mut b);
             } else {
                 raster::<STRIDE>(&s, tx, ty, &mut b);
             }
-        });
+        }
     }
     let mut out = TileOut { x0, y0, width: tw, height: th, rgb: Vec::new(), depth: Vec::new(), count: Vec::new() };
-    let done = (|| {
-        if o.mode == Mode::Coverage {
-            out.count = compact(&b.count, tw, th)?;
-            return Ok(());
-        }
-        out.rgb = shade(job, &mut b, tw, th, avx2)?;
-        out.depth = compact(&b.depth, tw, th)?;
-        Ok(())
-    })();
+    // Straight-line code, no closure: `shade` must be inlined into this
+    // `#[target_feature]` body (see the module notes).
+    if o.mode == Mode::Coverage {
+        let count = compact(&b.count, tw, th);
+        give_back(b);
+        out.count = count?;
+        return Ok(out);
+    }
+    let rgb = shade(job, &mut b, tw, th, avx2);
+    let depth = match rgb {
+        Ok(_) => compact(&b.depth, tw, th),
+        Err(_) => Ok(Vec::new()),
+    };
     give_back(b);
-    done.map(|()| out)
+    out.rgb = rgb?;
+    out.depth = depth?;
+    Ok(out)
 }
 
 thread_local! {

@@ -111,10 +111,10 @@ pub struct Bin {
 const MAX_GRIDS: usize = SHIFTS * SHIFTS;
 
 impl Bin {
-    /// Calls `f(id)` for every triangle binned where tile `(tx, ty)` is
-    /// (in tile units), in submission order.
+    /// The triangles binned where tile `(tx, ty)` is (in tile units), in
+    /// submission order.
     #[inline(always)]
-    pub fn for_each_in_tile(&self, tx: usize, ty: usize, mut f: impl FnMut(u32)) {
+    pub fn in_tile(&self, tx: usize, ty: usize) -> TileEntries<'_> {
         let mut lists: [&[u32]; MAX_GRIDS] = [&[]; MAX_GRIDS];
         let mut n = 0;
         for g in &self.grids {
@@ -125,31 +125,48 @@ impl Bin {
                 n += 1;
             }
         }
-        if n == 1 {
-            for &s in lists[0] {
-                f(self.ids[s as usize]);
-            }
-            return;
+        TileEntries { ids: &self.ids, lists, n }
+    }
+}
+
+/// The ids of one tile's triangles in a chunk, from [`Bin::in_tile`].
+///
+/// An iterator, not a callback: the tile stage's loop body (setup and the
+/// AVX2 row loops) must stay in the `#[target_feature]` function, and a
+/// closure handed to a helper is not reliably inlined there
+/// (ARCHITECTURE.md).
+pub struct TileEntries<'a> {
+    ids: &'a [u32],
+    lists: [&'a [u32]; MAX_GRIDS],
+    n: usize,
+}
+
+impl Iterator for TileEntries<'_> {
+    type Item = u32;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<u32> {
+        if self.n == 1 {
+            let (&s, rest) = self.lists[0].split_first()?;
+            self.lists[0] = rest;
+            return Some(self.ids[s as usize]);
         }
         // A merge of a few ascending lists: the smallest head each time.
-        let lists = &mut lists[..n];
-        loop {
-            let mut best = usize::MAX;
-            let mut best_seq = u32::MAX;
-            for (k, l) in lists.iter().enumerate() {
-                if let Some(&s) = l.first() {
-                    if s < best_seq {
-                        best_seq = s;
-                        best = k;
-                    }
+        let mut best = usize::MAX;
+        let mut best_seq = u32::MAX;
+        for (k, l) in self.lists[..self.n].iter().enumerate() {
+            if let Some(&s) = l.first() {
+                if s < best_seq {
+                    best_seq = s;
+                    best = k;
                 }
             }
-            if best == usize::MAX {
-                return;
-            }
-            lists[best] = &lists[best][1..];
-            f(self.ids[best_seq as usize]);
         }
+        if best == usize::MAX {
+            return None;
+        }
+        self.lists[best] = &self.lists[best][1..];
+        Some(self.ids[best_seq as usize])
     }
 }
 
@@ -201,9 +218,11 @@ fn bin_chunk(
     let first = c * CHUNK;
     let count = (indices.len() / 3 - first).min(CHUNK);
     let mut clipped: Vec<Triangle> = Vec::new();
-    // (id, tile range) of every triangle that survives, in order.
-    let mut kept: Vec<(u32, [u16; 4])> = Vec::new();
-    kept.try_reserve_exact(count).map_err(|_| super::out_of_memory(count * 12, "the tile bins"))?;
+    // The id and tile range of every triangle that survives, in order.
+    let mut ids: Vec<u32> = Vec::new();
+    let mut ranges: Vec<[u16; 4]> = Vec::new();
+    ids.try_reserve_exact(count).map_err(|_| super::out_of_memory(count * 4, "the tile bins"))?;
+    ranges.try_reserve_exact(count).map_err(|_| super::out_of_memory(count * 8, "the tile bins"))?;
     for k in 0..count {
         let t = first + k;
         let i = [indices[3 * t] as usize, indices[3 * t + 1] as usize, indices[3 * t + 2] as usize];
@@ -214,7 +233,8 @@ fn bin_chunk(
         }
         if or == 0 {
             if let Some(r) = tile_range(&[p[0].screen, p[1].screen, p[2].screen], tiling, cull) {
-                kept.push((k as u32, r));
+                ids.push(k as u32);
+                ranges.push(r);
             }
             continue;
         }
@@ -235,12 +255,13 @@ fn bin_chunk(
                 attrs: [poly.v[0].attrs, poly.v[j].attrs, poly.v[j + 1].attrs],
             };
             if let Some(r) = tile_range(&tri.v, tiling, cull) {
-                kept.push((CLIPPED | clipped.len() as u32, r));
+                ids.push(CLIPPED | clipped.len() as u32);
+                ranges.push(r);
                 clipped.push(tri);
             }
         }
     }
-    grid_bins(kept, tiling, clipped)
+    grid_bins(ids, &ranges, tiling, clipped)
 }
 
 /// The grid shift along one axis for a box over tiles `lo..=hi`: the
@@ -259,17 +280,27 @@ fn filled<T: Clone>(n: usize, value: T) -> Result<Vec<T>, RenderError> {
     super::try_filled(n, value, "the tile bins")
 }
 
-/// The chunk's bins from its kept triangles.
-fn grid_bins(kept: Vec<(u32, [u16; 4])>, tiling: &Tiling, clipped: Vec<Triangle>) -> Result<Bin, RenderError> {
-    // Which grid each triangle goes to, and how many go to each.
-    let mut grid_of = filled(kept.len(), 0u8)?;
+/// The chunk's bins from its kept triangles' ids and tile ranges.
+fn grid_bins(ids: Vec<u32>, ranges: &[[u16; 4]], tiling: &Tiling, clipped: Vec<Triangle>) -> Result<Bin, RenderError> {
+    // Which grid each triangle goes to, and how many go to each. Usually
+    // every one goes to the finest grid: then `grid_of` stays empty (all
+    // zeros) and is not written, a pass less over a chunk.
+    let grid_index = |r: &[u16; 4]| shift_for(r[0], r[1]) as usize * SHIFTS + shift_for(r[2], r[3]) as usize;
     let mut used = [0usize; MAX_GRIDS];
-    for ((_, r), g) in kept.iter().zip(grid_of.iter_mut()) {
-        let k = shift_for(r[0], r[1]) as usize * SHIFTS + shift_for(r[2], r[3]) as usize;
-        *g = k as u8;
-        used[k] += 1;
+    let mut grid_of = Vec::new();
+    if let Some(first) = ranges.iter().position(|r| grid_index(r) != 0) {
+        grid_of = filled(ranges.len(), 0u8)?;
+        used[0] = first;
+        for (r, g) in ranges[first..].iter().zip(grid_of[first..].iter_mut()) {
+            let k = grid_index(r);
+            *g = k as u8;
+            used[k] += 1;
+        }
+    } else {
+        used[0] = ranges.len();
     }
-    let mut slot = [usize::MAX; MAX_GRIDS];
+    let grid_of = |s: usize| grid_of.get(s).copied().unwrap_or(0);
+    let mut slot = [0u8; MAX_GRIDS];
     let mut grids = Vec::new();
     for (k, &count) in used.iter().enumerate() {
         if count == 0 {
@@ -278,19 +309,19 @@ fn grid_bins(kept: Vec<(u32, [u16; 4])>, tiling: &Tiling, clipped: Vec<Triangle>
         let (sx, sy) = ((k / SHIFTS) as u32, (k % SHIFTS) as u32);
         let cols = ((tiling.cols - 1) >> sx) + 1;
         let rows = ((tiling.rows - 1) >> sy) + 1;
-        slot[k] = grids.len();
+        slot[k] = grids.len() as u8;
         grids.push(Grid { sx, sy, cols, offsets: filled(cols * rows + 1, 0u32)?, seq: Vec::new() });
     }
-    fn cells(r: &[u16; 4], g: &Grid) -> impl Iterator<Item = usize> {
+    // Counts per cell (shifted by one), then prefix sums, then the entries;
+    // plain nested loops over the cells a triangle's box covers.
+    for (s, r) in ranges.iter().enumerate() {
+        let g = &mut grids[slot[grid_of(s) as usize] as usize];
         let (x0, x1) = ((r[0] >> g.sx) as usize, (r[1] >> g.sx) as usize);
-        let (y0, y1) = ((r[2] >> g.sy) as usize, (r[3] >> g.sy) as usize);
-        let cols = g.cols;
-        (y0..=y1).flat_map(move |y| (x0..=x1).map(move |x| y * cols + x))
-    }
-    for ((_, r), &k) in kept.iter().zip(&grid_of) {
-        let g = &mut grids[slot[k as usize]];
-        for c in cells(r, g) {
-            g.offsets[c + 1] += 1;
+        for y in (r[2] >> g.sy) as usize..=(r[3] >> g.sy) as usize {
+            let row = y * g.cols + 1;
+            for x in x0..=x1 {
+                g.offsets[row + x] += 1;
+            }
         }
     }
     let mut fills = Vec::with_capacity(grids.len());
@@ -303,18 +334,18 @@ fn grid_bins(kept: Vec<(u32, [u16; 4])>, tiling: &Tiling, clipped: Vec<Triangle>
         fill.copy_from_slice(&g.offsets);
         fills.push(fill);
     }
-    for (s, ((_, r), &k)) in kept.iter().zip(&grid_of).enumerate() {
-        let i = slot[k as usize];
-        let g = &mut grids[i];
-        let fill = &mut fills[i];
-        for c in cells(r, g) {
-            g.seq[fill[c] as usize] = s as u32;
-            fill[c] += 1;
+    for (s, r) in ranges.iter().enumerate() {
+        let i = slot[grid_of(s) as usize] as usize;
+        let (g, fill) = (&mut grids[i], &mut fills[i]);
+        let (x0, x1) = ((r[0] >> g.sx) as usize, (r[1] >> g.sx) as usize);
+        for y in (r[2] >> g.sy) as usize..=(r[3] >> g.sy) as usize {
+            let row = y * g.cols;
+            for x in x0..=x1 {
+                let c = row + x;
+                g.seq[fill[c] as usize] = s as u32;
+                fill[c] += 1;
+            }
         }
-    }
-    let mut ids = filled(kept.len(), 0u32)?;
-    for (d, (id, _)) in ids.iter_mut().zip(&kept) {
-        *d = *id;
     }
     Ok(Bin { ids, grids, clipped })
 }
