@@ -276,7 +276,10 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     bounds.push(triangle_count);
     bounds.dedup();
     let input = Input { mesh, scheme, normals: &normals, edge_levels: &edge_levels, straight: &straight };
-    let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]));
+    // Interrupted only where the caller installed a cancel flag (a Ctrl-C
+    // during a render that refines).
+    let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]))
+        .map_err(|_| RefineError::Mesh(crate::raster::RenderError::Cancelled))?;
 
     let new_vertices: usize = chunks.iter().map(|c| c.positions.len() / 3).sum();
     let new_triangles: usize = chunks.iter().map(|c| c.triangles.len() / 3).sum();
