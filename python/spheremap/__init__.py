@@ -56,6 +56,11 @@ from .images import load_image, save_animation, save_image
 
 __version__ = "0.1.0"
 
+from .threads import _check_environment
+
+_check_environment()
+del _check_environment
+
 __all__ = [
     "sphere_texcoords",
     "sphere_texcoords_object",

@@ -9,6 +9,7 @@ and what was expected.
 from __future__ import annotations
 
 import math
+import os
 import operator
 from typing import Any, Optional, Tuple
 
@@ -25,6 +26,8 @@ def check_precision(precision: object) -> str:
 
 def as_real_array(name: str, a: object) -> np.ndarray:
     """An ndarray of a real numeric dtype (bool and integers allowed), or TypeError."""
+    if isinstance(a, (str, bytes, os.PathLike)):
+        raise TypeError(f"{name} must be a numeric array-like, got the string {os.fsdecode(a)!r}")
     try:
         arr = np.asarray(a)
     except (ValueError, TypeError) as exc:  # ragged nested lists and the like
@@ -122,3 +125,46 @@ def positive(name: str, value: object) -> float:
     if not (math.isfinite(x) and x > 0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
     return x
+
+
+def not_a_path(name: str, value: object, expected: str) -> None:
+    """TypeError when a file name is given where an array is expected, pointing to the loader."""
+    if isinstance(value, (str, bytes, os.PathLike)):
+        raise TypeError(
+            f"{name} must be {expected}, got the path {os.fsdecode(value)!r}: "
+            f"read the file first, e.g. spheremap.load_image({os.fsdecode(value)!r})"
+        )
+
+
+def unit_range(name: str, image: np.ndarray) -> None:
+    """ValueError when a float image is not in [0, 1], saying what it looks like and the fix."""
+    if image.size == 0:
+        return
+    if not np.isfinite(image).all():
+        raise ValueError(f"{name} has a NaN or infinite value")
+    low, high = float(image.min()), float(image.max())
+    if low >= 0.0 and high <= 1.0:
+        return
+    if high > 1.0 and low >= 0.0 and high <= 255.0 and np.median(image) > 1.0:
+        hint = "looks like 0..255: divide by 255 (or pass uint8)"
+    elif high > 1.0:
+        hint = "HDR values: tone-map or clip them to [0, 1] first"
+    else:
+        hint = "negative values: clip them to [0, 1]"
+    raise ValueError(f"{name} as a float image must be in [0, 1], got values {low:g}..{high:g}: {hint}")
+
+
+def colour255(name: str, value: object) -> Tuple[int, int, int]:
+    """An (r, g, b) colour in 0..255 as ints; floats all in [0, 1] (except black) are refused."""
+    try:
+        items = list(value)  # type: ignore[call-overload]
+        values = tuple(float(c) for c in items)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be (r, g, b) in 0..255, got {value!r}") from None
+    if len(values) != 3 or not all(0 <= c <= 255 for c in values):
+        raise ValueError(f"{name} must be three values in 0..255, got {value!r}")
+    floats = all(isinstance(c, (float, np.floating)) for c in items)
+    if floats and max(values) <= 1.0 and max(values) > 0.0:
+        scaled = tuple(int(round(c * 255)) for c in values)
+        raise ValueError(f"{name}={tuple(values)} looks like a colour in [0, 1]; colours are 0..255: give {scaled}")
+    return tuple(int(round(c)) for c in values)  # type: ignore[return-value]

@@ -84,6 +84,7 @@ DirectionFunction = Callable[[np.ndarray], ArrayLike]
 
 def _image(name: str, a: ArrayLike) -> np.ndarray:
     """An (H, W, 3|4) image as float32 values (uint8 and uint16 scaled to [0, 1])."""
+    _arrays.not_a_path(name, a, "an image array (H, W, 3|4)")
     arr = np.asarray(a)
     if arr.dtype == np.bool_ or arr.dtype.kind not in "uif":
         raise TypeError(f"{name} must be a uint8, uint16 or float image, got dtype {arr.dtype}")
@@ -421,7 +422,16 @@ def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float)
     return out
 
 
-def _sphere_map(source: _Source, size: int, samples: int, rotation: Optional[np.ndarray]) -> np.ndarray:
+Progress = Optional[Callable[[float], None]]
+
+
+def _sphere_map(
+    source: _Source,
+    size: int,
+    samples: int,
+    rotation: Optional[np.ndarray],
+    progress: Progress = None,
+) -> np.ndarray:
     delta = 2.0 / size
     x = (np.arange(size) + 0.5) * delta - 1.0
     y = 1.0 - (np.arange(size) + 0.5) * delta
@@ -443,6 +453,8 @@ def _sphere_map(source: _Source, size: int, samples: int, rotation: Optional[np.
 
     values = np.empty((cx.shape[0], source.channels), dtype=np.float32)
     key = n_rad * 1024 + n_tan
+    work = float(max(1, int((n_rad * n_tan).sum())))  # samples in all, the measure of work done
+    done = 0.0
     for k in np.unique(key):
         group = np.nonzero(key == k)[0]
         nr, nt = int(k // 1024), int(k % 1024)
@@ -462,6 +474,9 @@ def _sphere_map(source: _Source, size: int, samples: int, rotation: Optional[np.
             if rotation is not None:
                 d = d @ rotation  # world = eye_from_world.T @ eye
             values[sel] = _resolve(source, d, ok.astype(np.float32), group_spacing)
+            done += sel.size * aa.size
+            if progress is not None:
+                progress(done / work)
     out[inside] = values
     _fill_outside(out, inside)
     return out
@@ -524,7 +539,7 @@ def equirect_directions(width: int, height: Optional[int] = None) -> NDArray[np.
     return np.stack([np.cos(lat) * np.sin(lon), np.sin(lat), -np.cos(lat) * np.cos(lon)], axis=-1)
 
 
-def _equirect(source: _Source, width: int, height: int, samples: int) -> np.ndarray:
+def _equirect(source: _Source, width: int, height: int, samples: int, progress: Progress = None) -> np.ndarray:
     out = np.empty((height, width, source.channels), dtype=np.float32)
     dlon = 2 * math.pi / width
     dlat = math.pi / height
@@ -544,6 +559,8 @@ def _equirect(source: _Source, width: int, height: int, samples: int) -> np.ndar
         c = np.cos(lat_g)
         d = np.stack([c * np.sin(lon_g), np.sin(lat_g), -c * np.cos(lon_g)], axis=-1).reshape(width, -1, 3)
         out[i] = _resolve(source, d, np.ones(d.shape[:2], dtype=np.float32), spacing)
+        if progress is not None:
+            progress((i + 1) / height)
     return out
 
 
@@ -592,7 +609,7 @@ def cube_directions(size: int) -> NDArray[np.float64]:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def _cube(source: _Source, size: int, samples: int) -> np.ndarray:
+def _cube(source: _Source, size: int, samples: int, progress: Progress = None) -> np.ndarray:
     delta = 2.0 / size
     c = (np.arange(size) + 0.5) * delta - 1.0
     off = ((np.arange(samples) + 0.5) / samples - 0.5) * delta
@@ -612,7 +629,40 @@ def _cube(source: _Source, size: int, samples: int) -> np.ndarray:
             d = d / np.linalg.norm(d, axis=-1, keepdims=True)
             values = _resolve(source, d, weight, delta / samples)
             out[k, first:first + band.size] = values.reshape(band.size, size, -1)
+        if progress is not None:
+            progress(min(1.0, (first + band.size) / size))
     return out
+
+
+def _callback(progress: object) -> Progress:
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable or None, got {type(progress).__name__}")
+    return progress  # type: ignore[return-value]
+
+
+def _pixel_directions(projection: np.ndarray, width: int, height: int) -> Tuple[np.ndarray, float]:
+    """Unit eye-space directions (W H, 3) of the rays through the pixel centres, row 0 at the top,
+    and the largest angle between neighbouring rays (radians)."""
+    try:
+        inverse = np.linalg.inv(projection)
+    except np.linalg.LinAlgError:
+        raise ValueError("projection must be invertible") from None
+    x = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
+    y = 1.0 - (np.arange(height) + 0.5) * (2.0 / height)
+    xx, yy = (g.reshape(-1) for g in np.meshgrid(x, y))
+    ends = []
+    for z in (-1.0, 1.0):  # the near and the far plane in normalised device coordinates
+        clip = np.stack([xx, yy, np.full_like(xx, z), np.ones_like(xx)], axis=-1)
+        eye = clip @ inverse.T
+        ends.append(eye[:, :3] / eye[:, 3:4])
+    d = _unit_rows(ends[1] - ends[0])
+    # Neighbouring rays are closest at the image's centre for a perspective lens; the
+    # widest step is at the centre too (gnomonic), so one value serves every pixel.
+    centre = (height // 2) * width + width // 2
+    step = 0.0
+    for neighbour in (centre + 1 if width > 1 else centre, centre + width if height > 1 else centre):
+        step = max(step, float(np.arccos(np.clip(d[centre] @ d[neighbour], -1.0, 1.0))))
+    return d, step
 
 
 # ---------------------------------------------------------------------------
@@ -702,8 +752,60 @@ class Environment:
             raise ValueError("directions has a NaN or infinite component")
         return self._source.read(flat, 0.0).reshape(d.shape[:-1] + (self.channels,))
 
+    def view(
+        self, projection: ArrayLike, size: Union[int, Sequence[int]], *, eye_from_world: Optional[ArrayLike] = None
+    ) -> NDArray[np.uint8]:
+        """The environment as a camera sees it: the picture behind every object.
+
+        Each pixel shows the environment in the direction of the eye ray
+        through its centre, averaged over the pixel's angular size (read
+        from the matching mip level), clipped to [0, 1] and rounded to
+        uint8, as ``spheremap.render`` draws its pictures.
+
+        Parameters
+        ----------
+        projection : array_like, shape (4, 4)
+            The camera's eye-to-clip matrix (numpy convention), as passed
+            to ``spheremap.render``.
+        size : int or (width, height)
+        eye_from_world : array_like, shape (3, 3) or (4, 4), optional
+            The camera's rotation (a view matrix; only its 3x3 part is
+            used); default identity.
+
+        Returns
+        -------
+        ndarray of uint8, shape (height, width, 3), row 0 at the top
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from spheremap import Environment
+        >>> env = Environment.from_function(lambda d: 0.5 + 0.5 * d)
+        >>> ortho = np.diag([1.0, 1.0, -1.0, 1.0])  # every ray along -z
+        >>> env.view(ortho, (4, 2))[0, 0].tolist()  # (0.5, 0.5, 0) in 0..255
+        [128, 128, 0]
+        """
+        from .render import _size as _image_size
+
+        width, height = _image_size(size)
+        pr = _arrays.matrix("projection", projection)
+        rotation = _rotation(eye_from_world)
+        d, spacing = _pixel_directions(pr, width, height)
+        if rotation is not None:
+            d = d @ rotation  # world = eye_from_world.T @ eye
+        values = np.empty((d.shape[0], self.channels), dtype=np.float32)
+        for first in range(0, d.shape[0], _CHUNK):
+            values[first:first + _CHUNK] = self._source.read(d[first:first + _CHUNK], spacing)
+        picture = np.clip(values[:, :3], 0.0, 1.0) * 255.0 + 0.5
+        return picture.astype(np.uint8).reshape(height, width, 3)
+
     def sphere_map(
-        self, size: int = 512, *, eye_from_world: Optional[ArrayLike] = None, samples: int = 4
+        self,
+        size: int = 512,
+        *,
+        eye_from_world: Optional[ArrayLike] = None,
+        samples: int = 4,
+        progress: Optional[Callable[[float], None]] = None,
     ) -> NDArray[np.float32]:
         """The sphere map of this environment seen from the eye frame ``eye_from_world``.
 
@@ -718,6 +820,9 @@ class Environment:
         samples : int, 1..16
             Samples per texel side in the map's interior (``samples**2`` a
             texel), more along the radius toward the rim (module notes).
+        progress : callable, optional
+            Called now and then with the share of the work done, 0..1
+            (ending with 1), e.g. to drive a progress bar.
 
         Returns
         -------
@@ -726,9 +831,15 @@ class Environment:
             of their radius.
         """
         size = _size("size", size)
-        return _sphere_map(self._source, size, _samples(samples), _rotation(eye_from_world))
+        return _sphere_map(self._source, size, _samples(samples), _rotation(eye_from_world), _callback(progress))
 
-    def equirect(self, size: Union[int, Tuple[int, int]] = 1024, *, samples: int = 3) -> NDArray[np.float32]:
+    def equirect(
+        self,
+        size: Union[int, Tuple[int, int]] = 1024,
+        *,
+        samples: int = 3,
+        progress: Optional[Callable[[float], None]] = None,
+    ) -> NDArray[np.float32]:
         """The environment as an equirectangular panorama.
 
         Parameters
@@ -738,6 +849,8 @@ class Environment:
         samples : int, 1..16
             Samples per pixel side (fewer in longitude toward the poles, where
             pixels are narrow), each read at the source's matching mip level.
+        progress : callable, optional
+            As for :meth:`sphere_map`.
 
         Returns
         -------
@@ -751,15 +864,18 @@ class Environment:
         else:
             width = _size("size", size)
             height = width // 2
-        return _equirect(self._source, width, height, _samples(samples))
+        return _equirect(self._source, width, height, _samples(samples), _callback(progress))
 
-    def cube(self, size: int = 256, *, samples: int = 3) -> NDArray[np.float32]:
+    def cube(
+        self, size: int = 256, *, samples: int = 3, progress: Optional[Callable[[float], None]] = None
+    ) -> NDArray[np.float32]:
         """The environment as the six faces of a cube map, (6, size, size, C).
 
         Face order and orientation as :func:`cube_directions`; each texel
         averages ``samples**2`` points of its face, weighted by solid angle.
+        ``progress`` as for :meth:`sphere_map`.
         """
-        return _cube(self._source, _size("size", size, 1), _samples(samples))
+        return _cube(self._source, _size("size", size, 1), _samples(samples), _callback(progress))
 
 
 def sphere_map_from_function(

@@ -18,7 +18,7 @@ from typing import Sequence, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["load_image", "save_image", "save_animation", "check_mp4_support", "to_uint8"]
+__all__ = ["load_image", "save_image", "save_animation", "gif_frame_rate", "check_mp4_support", "to_uint8"]
 
 PathLike = Union[str, Path]
 
@@ -145,7 +145,9 @@ def save_image(path: PathLike, image: ArrayLike) -> Path:
 def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.0) -> Path:
     """Write frames (each (H, W, 3)) as an animated GIF (Pillow) or an MP4 (imageio-ffmpeg).
 
-    The GIF loops forever; each frame gets its own 256-colour palette.
+    The GIF loops forever; each frame gets its own 256-colour palette. A
+    GIF holds frame times in 1/100 s, from 2 up: the rate it plays at is
+    :func:`gif_frame_rate` of ``fps``.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -168,12 +170,32 @@ def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.
         return path
     Image = _pillow()
     images = [Image.fromarray(np.ascontiguousarray(to_uint8(_check_image(f))[..., :3])) for f in frames]
-    duration = max(20, int(round(1000.0 / fps)))
+    duration = 10 * _gif_centiseconds(fps)
     try:
         images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=False)
     except (OSError, ValueError) as exc:
         raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
     return path
+
+
+def _gif_centiseconds(fps: float) -> int:
+    rate = float(fps)
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"fps must be positive and finite, got {fps!r}")
+    # GIF stores frame delays in 1/100 s; browsers show delays under 2/100 s as 10/100 s.
+    return max(2, int(round(100.0 / rate)))
+
+
+def gif_frame_rate(fps: float) -> float:
+    """The frame rate an animated GIF holds when asked for ``fps``: 100 / a whole number of 1/100 s, at most 50.
+
+    Examples
+    --------
+    >>> from spheremap.images import gif_frame_rate
+    >>> gif_frame_rate(25), gif_frame_rate(20), gif_frame_rate(1000)
+    (25.0, 20.0, 50.0)
+    """
+    return 100.0 / _gif_centiseconds(fps)
 
 
 def check_mp4_support() -> None:

@@ -88,11 +88,12 @@ def _triangles(t: ArrayLike, vertex_count: int) -> np.ndarray:
         raise ValueError(f"triangles must have shape (M, 3), got shape {arr.shape}")
     if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size and arr.max() > np.iinfo(np.int64).max:
         bad = int(np.argmax((arr > np.iinfo(np.int64).max).any(axis=1)))
-        raise IndexError(f"triangle {bad} has vertex index {int(arr[bad].max())}, outside 0..{vertex_count}")
+        raise IndexError(f"triangle {bad} has vertex index {int(arr[bad].max())}, outside 0..{vertex_count - 1}")
     return np.ascontiguousarray(arr, dtype=np.int64)
 
 
 def _envmap(e: ArrayLike) -> np.ndarray:
+    _arrays.not_a_path("envmap", e, "a sphere map array")
     arr = np.asarray(e)
     if arr.dtype.kind not in "uif" or arr.dtype == np.bool_:
         raise TypeError(f"envmap must be a uint8 or float array, got dtype {arr.dtype}")
@@ -100,21 +101,48 @@ def _envmap(e: ArrayLike) -> np.ndarray:
         raise ValueError(f"envmap must have shape (H, W, 3) or (H, W, 4), got shape {arr.shape}")
     if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise ValueError(f"envmap must not be empty, got shape {arr.shape}")
+    h, w = arr.shape[:2]
+    if w == 2 * h:
+        raise ValueError(
+            f"envmap is {w}x{h}, a 2:1 image: that is an equirectangular panorama, not a sphere map; "
+            "make one with spheremap.sphere_map_from_equirect(panorama)"
+        )
     if arr.dtype == np.uint8:
         return np.ascontiguousarray(arr)
     if arr.dtype.kind == "f":
-        return np.ascontiguousarray(arr, dtype=np.float32)
+        out = np.ascontiguousarray(arr, dtype=np.float32)
+        _arrays.unit_range("envmap", out)
+        return out
     raise TypeError(f"envmap must be uint8 or float in [0, 1], got dtype {arr.dtype}")
 
 
-def _background(b: Any) -> Tuple[int, int, int]:
-    try:
-        values = tuple(float(c) for c in b)
-    except TypeError:
-        raise TypeError(f"background must be (r, g, b), got {b!r}") from None
-    if len(values) != 3 or not all(0 <= c <= 255 for c in values):
-        raise ValueError(f"background must be three values in 0..255, got {b!r}")
-    return tuple(int(round(c)) for c in values)  # type: ignore[return-value]
+def _background(b: Any, width: int, height: int) -> Union[str, np.ndarray, Tuple[int, int, int]]:
+    """'environment', an (height, width, 3) uint8 picture, or an (r, g, b) colour in 0..255."""
+    if isinstance(b, str):
+        if b != "environment":
+            raise ValueError(f"background must be (r, g, b) in 0..255, an image or 'environment', got {b!r}")
+        return b
+    if isinstance(b, np.ndarray) and b.ndim == 3:
+        if b.shape != (height, width, 3) or b.dtype != np.uint8:
+            raise ValueError(
+                f"background as an image must be uint8 of shape ({height}, {width}, 3) (the picture's), "
+                f"got {b.dtype} {b.shape}"
+            )
+        return b
+    return _arrays.colour255("background", b)
+
+
+def _composite(over_black: np.ndarray, over_white: np.ndarray, behind: np.ndarray) -> np.ndarray:
+    """The picture drawn over ``behind``, from the same picture drawn over black and over white.
+
+    A pixel's uncovered share ``1 - c`` is ``(white - black) / 255`` (the
+    rasterizer blends its samples linearly), so the result is
+    ``black + (1 - c) * behind``, within one step of rounding of drawing
+    over ``behind`` directly.
+    """
+    empty = (over_white.astype(np.float32) - over_black.astype(np.float32)) / 255.0
+    out = over_black.astype(np.float32) + empty * behind.astype(np.float32)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
 def render(
@@ -128,7 +156,7 @@ def render(
     size: Union[int, Sequence[int]],
     mode: str = "vertex",
     filter: str = "bilinear",
-    background: Sequence[float] = (0, 0, 0),
+    background: Union[str, Sequence[float], ArrayLike] = (0, 0, 0),
     cull: bool = False,
     supersample: int = 1,
     material: Optional[Material] = None,
@@ -159,7 +187,9 @@ def render(
     envmap : array_like, shape (H, W, 3) or (H, W, 4)
         The sphere map, uint8 or float in [0, 1], row 0 at the top (t = 1).
         A fourth channel is ignored. Only texels whose centres lie inside
-        the map's disk are ever used (see Notes).
+        the map's disk are ever used (see Notes). A float map with values
+        outside [0, 1] (0..255 data, or HDR) and a 2:1 panorama are refused
+        with the fix in the message.
     modelview : array_like, shape (4, 4)
         Object to eye space in numpy's convention (column vectors,
         ``eye = M @ [x, y, z, 1]``); affine with an invertible upper 3x3.
@@ -178,8 +208,16 @@ def render(
         removes the smearing of per-vertex interpolation at silhouettes.
     filter : {"bilinear", "nearest"}
         ``GL_LINEAR`` or ``GL_NEAREST`` sampling, with GL's texel centres.
-    background : (r, g, b), each in 0..255
-        Colour of pixels no triangle covers.
+    background : (r, g, b) in 0..255, "environment", or an image
+        What pixels no triangle covers show: a colour; ``"environment"``,
+        the world the sphere map holds, in the direction of each pixel's
+        eye ray (as a viewer draws the world behind a mirror object; what
+        lies ahead of the camera comes from the map's rim, which has the
+        least resolution, so it is blurred; ``Scene.render`` draws it from
+        the world-fixed environment instead); or an (height, width, 3)
+        uint8 picture. Partly covered pixels blend with it. A colour of
+        floats all in [0, 1] other than black is refused (it would be
+        nearly black in 0..255).
     cull : bool
         Drop back faces (clockwise in window coordinates, GL's default
         front face being counter-clockwise).
@@ -265,7 +303,7 @@ def render(
     env = _envmap(envmap)
     mv = _arrays.matrix("modelview", modelview)
     pr = _arrays.matrix("projection", projection)
-    bg = _background(background)
+    bg = _background(background, width, height)
     k = _arrays.index("supersample", supersample)
     if not 1 <= k <= 16:
         raise ValueError(f"supersample must be in 1..16, got {k}")
@@ -274,9 +312,21 @@ def render(
     packed = None if material is None else material._packed()
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
-    image, depth = _core.render(
-        v, n, t, env, mv, pr, width, height, mode, filter, bg, bool(cull), k, packed, bool(return_depth), mapping
-    )
+    def draw(colour: Tuple[int, int, int], depth: bool) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+        return _core.render(  # type: ignore[no-any-return]
+            v, n, t, env, mv, pr, width, height, mode, filter, colour, bool(cull), k, packed, depth, mapping
+        )
+
+    if isinstance(bg, tuple):
+        image, depth = draw(bg, bool(return_depth))
+    else:
+        if isinstance(bg, str):
+            from .envmap import Environment
+
+            bg = Environment.from_sphere_map(env).view(pr, (width, height))
+        image, depth = draw((0, 0, 0), bool(return_depth))
+        over_white, _ = draw((255, 255, 255), False)
+        image = _composite(image, over_white, bg)
     if return_depth:
         assert depth is not None
         return image, depth

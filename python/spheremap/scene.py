@@ -51,6 +51,7 @@ __all__ = [
     "Material",
     "Scene",
     "vertex_normals",
+    "crease_normals",
     "MAPPINGS",
 ]
 
@@ -102,6 +103,117 @@ def vertex_normals(vertices: ArrayLike, triangles: ArrayLike) -> NDArray[np.floa
         np.add.at(n, t[:, k], face)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.where(length > 0, n / np.where(length > 0, length, 1.0), 0.0).astype(np.float32)
+
+
+def crease_normals(
+    vertices: ArrayLike, triangles: ArrayLike, crease_angle: float = 45.0
+) -> Tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.int64]]:
+    """Split a mesh's vertices at sharp edges and give each part a smooth normal, as auto smooth does.
+
+    Around every vertex the triangles that use it are gathered into fans:
+    two triangles sharing an edge at that vertex fall in one fan when the
+    angle between their normals is at most ``crease_angle`` degrees. Each
+    fan gets its own copy of the vertex, with the normal of the fan's
+    triangles weighted by their angles at the vertex (as Blender and
+    trimesh weight them: a face counts the same however it is
+    triangulated), so edges sharper than the angle stay hard (a box keeps
+    flat faces) while the rest is smooth. A crease that ends inside a
+    smooth region is smoothed out where the fan closes around it, as in
+    Blender. ``crease_angle=180`` smooths everything, 0 makes every
+    triangle flat unless it is coplanar with its neighbour.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (N, 3)
+    triangles : array_like of int, shape (M, 3)
+        Vertices used by several triangles are shared (merge duplicates
+        first: a triangle soup has no edges to smooth across).
+    crease_angle : float, degrees in [0, 180]
+
+    Returns
+    -------
+    vertices, normals : ndarray of float32, shape (K, 3)
+        K >= the number of vertices used.
+    triangles : ndarray of int64, shape (M, 3)
+        The same triangles in the same order, on the split vertices.
+
+    Examples
+    --------
+    >>> from spheremap.scene import crease_normals
+    >>> v = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]  # two faces of a tetrahedron's corner
+    >>> t = [[0, 1, 2], [0, 3, 1]]  # at 90 degrees, sharing the edge 0-1
+    >>> len(crease_normals(v, t, 45)[0]), len(crease_normals(v, t, 100)[0])
+    (6, 4)
+    """
+    v = _vertices("vertices", vertices).astype(np.float64)
+    t = _triangles(triangles, v.shape[0])
+    try:
+        angle = float(crease_angle)
+    except (TypeError, ValueError):
+        raise TypeError(f"crease_angle must be a number of degrees, got {type(crease_angle).__name__}") from None
+    if not 0.0 <= angle <= 180.0:
+        raise ValueError(f"crease_angle must be in 0..180 degrees, got {crease_angle!r}")
+    m = t.shape[0]
+    if m == 0:
+        return v.astype(np.float32), np.zeros_like(v, dtype=np.float32), t
+    face = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])  # length: twice the area
+    length = np.linalg.norm(face, axis=1)
+    unit = face / np.where(length > 0, length, 1.0)[:, None]
+    # Corners: 3 f + k is vertex t[f, k] of triangle f. Half-edge k of f runs t[f, k] -> t[f, k + 1].
+    start = t.reshape(-1)
+    end = t[:, [1, 2, 0]].reshape(-1)
+    key = np.minimum(start, end) * (v.shape[0] + 1) + np.maximum(start, end)
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    first = order[:-1][same]  # each half-edge paired with the next one on the same edge
+    second = order[1:][same]
+    fa, fb = first // 3, second // 3
+    cos_limit = math.cos(math.radians(angle))
+    smooth = np.einsum("ij,ij->i", unit[fa], unit[fb]) >= cos_limit - 1e-12
+    if angle >= 180.0:
+        smooth[:] = True
+    fa, fb, first, second = fa[smooth], fb[smooth], first[smooth], second[smooth]
+    # The corners at the edge's two ends, in either face: join them.
+    links = []
+    ka, kb = first % 3, second % 3
+    # the half-edge's start corner is (f, k), its end corner (f, k + 1)
+    a_start, a_end = 3 * fa + ka, 3 * fa + (ka + 1) % 3
+    b_start, b_end = 3 * fb + kb, 3 * fb + (kb + 1) % 3
+    a_start_vertex = start[first]
+    b_start_vertex = start[second]
+    # Opposite windings meet start-to-end; equal windings (a flipped face) start-to-start.
+    flipped = a_start_vertex == b_start_vertex
+    links.append(np.stack([a_start, np.where(flipped, b_start, b_end)], axis=1))
+    links.append(np.stack([a_end, np.where(flipped, b_end, b_start)], axis=1))
+    pairs = np.concatenate(links) if links else np.zeros((0, 2), np.int64)
+    label = np.arange(3 * m)
+    while pairs.size:  # min-label propagation with pointer jumping: a few rounds for a fan
+        low = np.minimum(label[pairs[:, 0]], label[pairs[:, 1]])
+        new = label.copy()
+        np.minimum.at(new, pairs[:, 0], low)
+        np.minimum.at(new, pairs[:, 1], low)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    groups, corner_vertex = np.unique(label, return_inverse=True)
+    corner_vertex = corner_vertex.reshape(-1)
+    out_v = np.empty((groups.size, 3))
+    out_v[corner_vertex] = v[start]
+    # Each corner adds its triangle's unit normal times the corner's angle (Blender's and
+    # trimesh's weighting): unlike area weights, independent of how a face is triangulated.
+    corners = v[t]
+    weight = np.empty((m, 3))
+    for k in range(3):
+        e1 = corners[:, (k + 1) % 3] - corners[:, k]
+        e2 = corners[:, (k + 2) % 3] - corners[:, k]
+        cos = np.einsum("ij,ij->i", e1, e2) / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+        weight[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
+    out_n = np.zeros((groups.size, 3))
+    np.add.at(out_n, corner_vertex, (unit[:, None, :] * weight[:, :, None]).reshape(-1, 3))
+    n_len = np.linalg.norm(out_n, axis=1, keepdims=True)
+    out_n = np.where(n_len > 0, out_n / np.where(n_len > 0, n_len, 1.0), 0.0)
+    return out_v.astype(np.float32), out_n.astype(np.float32), corner_vertex.reshape(m, 3).astype(np.int64)
 
 
 def _vertices(name: str, a: ArrayLike) -> np.ndarray:
@@ -228,15 +340,18 @@ class Mesh:
         return centre, float(np.sqrt(((v - centre) ** 2).sum(axis=1).max()))
 
     @classmethod
-    def load(cls, path: Union[str, Path], *, merge: bool = True) -> "Mesh":
+    def load(cls, path: Union[str, Path], *, merge: bool = True, crease_angle: float = 45.0) -> "Mesh":
         """Load a mesh file (OBJ, PLY, STL, glTF/GLB, OFF, ...) with trimesh.
 
         Every mesh in the file is placed by its scene-graph transform and
-        all are joined into one. Normals stored in the file are used (put
-        through each node's normal matrix); a file without them gets
-        area-weighted normals, after vertices at the same position are
-        merged (``merge=True``) so that triangle soups such as STL files
-        come out smooth rather than faceted.
+        all are joined into one, in the file's own units. Normals stored in
+        the file are used (put through each node's normal matrix). A file
+        without them gets normals as a modelling tool's auto smooth makes
+        them (:func:`crease_normals`): vertices at the same position are
+        merged first (``merge=True``, so that triangle soups such as STL
+        files have edges to smooth across), then split again at edges
+        sharper than ``crease_angle`` degrees, so a box keeps its flat
+        faces and a curved surface comes out smooth.
 
         Raises
         ------
@@ -250,6 +365,8 @@ class Mesh:
             an index, or ``pip install trimesh``.
         """
         path = Path(path)
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a folder, not a mesh file")
         if not path.is_file():
             raise FileNotFoundError(f"no such mesh file: {path}")
         try:
@@ -262,7 +379,7 @@ class Mesh:
         try:
             loaded = trimesh.load_scene(str(path), process=False)
         except Exception as exc:
-            raise ValueError(f"cannot read {path} as a mesh: {_reason(exc)}") from None
+            raise ValueError(f"cannot read {path} as a mesh: {_load_failure(path, exc)}") from None
         parts = []
         for node in loaded.graph.nodes_geometry:
             matrix, geometry_name = loaded.graph[node]
@@ -285,16 +402,53 @@ class Mesh:
         if has_normals:
             normals: Optional[np.ndarray] = np.concatenate([n for _, n, _ in parts])  # type: ignore[misc]
         else:
-            normals = None
             if merge:
                 vertices, inverse = np.unique(vertices, axis=0, return_inverse=True)
                 triangles = inverse.reshape(-1)[triangles]
+            vertices, normals, triangles = crease_normals(vertices, triangles, crease_angle)
         return cls(vertices, normals, triangles, name=path.name)
 
 
 def _reason(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+def _load_failure(path: Path, exc: BaseException) -> str:
+    """Why trimesh could not read ``path``, in the file's terms rather than trimesh's internals."""
+    suffix = path.suffix.lower()
+    if suffix == ".obj" and isinstance(exc, IndexError):
+        bad = _bad_obj_face(path)
+        if bad:
+            return bad
+    if isinstance(exc, ImportError):
+        # trimesh falls back on optional modules (text-encoding detection, ...) when a file is
+        # not what its name says; the missing module is not the user's problem.
+        what = {".stl": "a binary STL's length does not match its triangle count, and it is not ASCII STL either"}
+        return what.get(suffix, f"it is truncated or not a {suffix or 'mesh'} file")
+    if isinstance(exc, (IndexError, KeyError)):
+        return f"it is truncated or malformed ({_reason(exc)})"
+    return _reason(exc)
+
+
+def _bad_obj_face(path: Path) -> Optional[str]:
+    """The first OBJ face line naming a vertex that does not exist, counted from 1 as OBJ counts."""
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    count = sum(1 for line in lines if line.startswith("v "))
+    for number, line in enumerate(lines, 1):
+        if not line.startswith("f "):
+            continue
+        for item in line.split()[1:]:
+            try:
+                index = int(item.split("/")[0])
+            except ValueError:
+                return f"line {number}: face item {item!r} is not a vertex number"
+            if index == 0 or index > count or index < -count:
+                return f"line {number}: a face names vertex {index}, but the file has {count} vertices (1..{count})"
+    return None
 
 
 # ---------------------------------------------------------------------------
@@ -558,6 +712,74 @@ class Camera:
         top = self.near * math.tan(math.radians(self.fovy) / 2)
         return frustum(-top * aspect, top * aspect, -top, top, self.near, self.far)
 
+    @classmethod
+    def framing(
+        cls,
+        points: ArrayLike,
+        *,
+        direction: ArrayLike = (0.0, 0.9, 4.2),
+        up: ArrayLike = (0.0, 1.0, 0.0),
+        aspect: float = 1.0,
+        fovy: float = 40.0,
+        orthographic: bool = False,
+        margin: float = 1.1,
+    ) -> "Camera":
+        """A camera that frames ``points`` (N, 3), as a viewer's "view all" does.
+
+        It looks at the centre of their bounding box from along
+        ``direction`` (from the centre towards the eye), at the distance
+        where the sphere around that centre through the farthest point
+        fits the view both ways, times ``margin``. An orthographic camera
+        gets the view height that fits it. Near and far hug the sphere.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from spheremap import Camera
+        >>> cam = Camera.framing(np.array([[99, -1, 0], [101, 1, 0]]), direction=(0, 0, 1), fovy=90, margin=1)
+        >>> cam.target.tolist(), cam.eye.round(3).tolist()  # sqrt(2) / sin(45 degrees) = 2 away
+        ([100.0, 0.0, 0.0], [100.0, 0.0, 2.0])
+        """
+        p = _arrays.as_real_array("points", points).astype(np.float64)
+        if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
+            raise ValueError(f"points must have shape (N, 3) with N >= 1, got shape {p.shape}")
+        if not np.isfinite(p).all():
+            raise ValueError("points has a NaN or infinite value")
+        d = _vector3("direction", direction)
+        if not np.linalg.norm(d) > 0:
+            raise ValueError("direction must not be zero")
+        d = d / np.linalg.norm(d)
+        aspect = _arrays.positive("aspect", aspect)
+        fovy = cls._check_fovy(fovy)
+        margin = _arrays.positive("margin", margin)
+        centre = (p.min(axis=0) + p.max(axis=0)) / 2
+        radius = float(np.sqrt(((p - centre) ** 2).sum(axis=1).max()))
+        scale = float(np.abs(p).max())
+        radius = max(radius, 1e-6 * max(scale, 1.0))  # a single point still gets a view
+        half = math.radians(fovy) / 2
+        narrowest = min(half, math.atan(aspect * math.tan(half)))
+        distance = margin * radius / math.sin(narrowest)
+        height = 2 * margin * radius / min(1.0, aspect)
+        camera = cls(centre + d * distance, centre, up, fovy=fovy, orthographic=bool(orthographic), height=height)
+        camera.hug(centre, radius)
+        return camera
+
+    def hug(self, centre: ArrayLike, radius: float) -> None:
+        """Set near and far to enclose the sphere (``centre``, ``radius``) with a little room.
+
+        Near stays above ``far / 10**5`` (depth precision), so an eye inside
+        the sphere sees everything from that distance on.
+        """
+        c = _vector3("centre", centre)
+        r = float(radius)
+        if not (math.isfinite(r) and r >= 0):
+            raise ValueError(f"radius must be a non-negative number, got {radius!r}")
+        distance = float(np.linalg.norm(self._eye - c))
+        far = (distance + r) * 1.01 + 1e-9
+        near = max((distance - r) * 0.99, far * 1e-5)
+        self._near, self._far = near, far
+        self._changed()
+
     def orbited(self, degrees: float, axis: Optional[ArrayLike] = None) -> "Camera":
         """A copy moved around ``target`` by ``degrees`` about ``axis`` (default ``up``)."""
         r = Transform.rotation(degrees, self.up if axis is None else axis).matrix[:3, :3]
@@ -593,7 +815,10 @@ class Transform:
     def __init__(self, matrix: Optional[ArrayLike] = None) -> None:
         m = np.eye(4) if matrix is None else _arrays.matrix("matrix", matrix)
         if np.abs(m[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
-            raise ValueError(f"matrix must be affine (last row 0, 0, 0, 1), got last row {m[3].tolist()}")
+            hint = ""
+            if np.abs(m[:, 3] - [0.0, 0.0, 0.0, 1.0]).max() <= 1e-12:
+                hint = "; it looks column-major (OpenGL's order, the translation in the last row): pass its transpose"
+            raise ValueError(f"matrix must be affine (last row 0, 0, 0, 1), got last row {m[3].tolist()}{hint}")
         normal_matrix(m)  # raises ValueError when singular
         self._matrix = _readonly(np.array(m, dtype=np.float64))
         self.version = next(_versions)
@@ -822,7 +1047,8 @@ class Scene:
         """The sphere map this scene renders with, for the current camera.
 
         An array envmap is returned as it is; an Environment's map is built
-        for the camera's orientation and cached until the camera turns.
+        for the camera's orientation, clipped to [0, 1] (what an 8-bit
+        texture holds), and cached until the camera turns.
         """
         env = self.envmap
         if env is None:
@@ -840,10 +1066,57 @@ class Scene:
 
             image = default_environment(self.envmap_size, eye_from_world=rotation)
         else:
-            image = _readonly(env.sphere_map(self.envmap_size, eye_from_world=rotation))
+            # Clipped to [0, 1], as GL clamps an HDR map uploaded to an 8-bit texture.
+            image = _readonly(np.clip(env.sphere_map(self.envmap_size, eye_from_world=rotation), 0.0, 1.0))
         self.stats["sphere_maps"] += 1
         self._sphere_map_cache = (key, image)
         return image
+
+    def background(self, size: Union[int, Sequence[int]] = 512) -> NDArray[np.uint8]:
+        """The world behind the model as the camera sees it, (H, W, 3) uint8.
+
+        From the world-fixed Environment (the built-in sky when ``envmap``
+        is None) at full resolution, or from an eye-fixed sphere-map array
+        along each eye ray (see :meth:`Environment.view`).
+        """
+        from .render import _size
+
+        width, height = _size(size)
+        projection = self.camera.projection_matrix(width / height)
+        env = self.envmap
+        if env is None:
+            from .builtin import default_sky_environment
+
+            env = default_sky_environment()
+        if isinstance(env, Environment):
+            return env.view(projection, (width, height), eye_from_world=self.camera.view_matrix())
+        return Environment.from_sphere_map(np.asarray(env)).view(projection, (width, height))
+
+    def in_view(self, size: Union[int, Sequence[int]] = 512) -> bool:
+        """False when no triangle of the mesh can reach the picture.
+
+        A triangle whose three vertices lie beyond one plane of the view
+        volume (in clip space) cannot be drawn; when that holds for every
+        triangle the picture shows the background only. A True answer is
+        not a promise that something is drawn (a triangle can pass a
+        corner of the volume without entering it), a False one is exact.
+        """
+        from .render import _size
+
+        width, height = _size(size)
+        mvp = self.camera.projection_matrix(width / height) @ self.modelview()
+        v = self.mesh.vertices.astype(np.float64)
+        clip = v @ mvp[:3, :3].T + mvp[:3, 3], v @ mvp[3, :3] + mvp[3, 3]
+        xyz, w = clip
+        t = self.mesh.triangles
+        if t.shape[0] == 0:
+            return False
+        outside = np.zeros(t.shape[0], dtype=bool)
+        for axis in range(3):
+            for sign in (1.0, -1.0):
+                beyond = sign * xyz[:, axis] > w  # x > w, -x > w, ...
+                outside |= beyond[t].all(axis=1)
+        return not bool(outside.all())
 
     def render_normals(self, mapping: str = "sphere") -> NDArray[np.float32]:
         """Object-space normals that make GL_SPHERE_MAP texgen produce ``mapping``'s coordinates.
@@ -874,8 +1147,8 @@ class Scene:
         mode: str = "vertex",
         mapping: str = "sphere",
         filter: str = "bilinear",
-        background: Sequence[float] = (0, 0, 0),
-        supersample: int = 1,
+        background: Union[str, Sequence[float]] = "environment",
+        supersample: int = 2,
         **options: Any,
     ) -> NDArray[np.uint8]:
         """Render the scene with ``spheremap.render``: an (H, W, 3) uint8 image.
@@ -890,14 +1163,24 @@ class Scene:
         mapping : {"sphere", "normal", "matcap"}
             GL_SPHERE_MAP, or one of the fakes of :mod:`spheremap.fakes`,
             passed to ``spheremap.render``.
-        filter, background, supersample, **options
-            Passed to ``spheremap.render`` as they are.
+        background : "environment" or (r, g, b) in 0..255
+            ``"environment"`` (the default, as ``spheremap render``) draws
+            the world behind the model: a world-fixed Environment (the
+            built-in sky by default) seen through each pixel, sharp; a
+            sphere-map array read along each eye ray (blurred ahead of the
+            camera, where the map's rim is). A colour is passed on.
+        filter, supersample, **options
+            Passed to ``spheremap.render`` as they are. The defaults are
+            the command line's (2x2 supersampling).
         """
         from .render import _size
 
         mapping = _check_mapping(mapping)
         width, height = _size(size)
         render = _render_function()
+        projection = self.camera.projection_matrix(width / height)
+        if isinstance(background, str) and background == "environment":
+            background = self.background((width, height))
         if self.material is not None:
             options.setdefault("material", self.material)
         if mapping != "sphere":
@@ -908,7 +1191,7 @@ class Scene:
             self.mesh.triangles,
             self.sphere_map(),
             modelview=self.modelview(),
-            projection=self.camera.projection_matrix(width / height),
+            projection=projection,
             size=(width, height),
             mode=mode,
             filter=filter,

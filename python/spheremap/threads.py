@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import warnings
 from typing import List
 
 from . import _arrays, _core
@@ -50,3 +52,45 @@ def isa() -> str:
 def supported_isas() -> List[str]:
     """Every instruction set this CPU can run, narrowest first."""
     return list(_core.supported_isas())
+
+
+_ISAS = ("scalar", "sse2", "avx2", "avx512")
+
+
+def _check_environment() -> None:
+    """Warn (RuntimeWarning) about a SPHEREMAP_NUM_THREADS or SPHEREMAP_ISA the core will ignore.
+
+    The core reads both once and falls back quietly on a value it cannot
+    use; a user who set one means something by it, so say what was done.
+    """
+    threads = os.environ.get("SPHEREMAP_NUM_THREADS")
+    if threads is not None and threads.strip():
+        try:
+            ok = int(threads.strip()) > 0
+        except ValueError:
+            ok = False
+        if not ok:
+            warnings.warn(
+                f"SPHEREMAP_NUM_THREADS={threads!r} is not a positive whole number of threads; ignored, "
+                f"using {os.cpu_count() or 1} (the cores)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    name = os.environ.get("SPHEREMAP_ISA")
+    if name is not None and name.strip():
+        wanted = name.strip().lower()
+        supported = supported_isas()
+        if wanted not in _ISAS:
+            warnings.warn(
+                f"SPHEREMAP_ISA={name!r} is not an instruction set name; ignored, using {isa()} "
+                f"(names: {', '.join(_ISAS)}; this CPU runs {', '.join(supported)})",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        elif wanted not in supported:
+            warnings.warn(
+                f"SPHEREMAP_ISA={name!r} cannot run on this CPU; ignored, using {isa()} "
+                f"(this CPU runs {', '.join(supported)})",
+                RuntimeWarning,
+                stacklevel=3,
+            )

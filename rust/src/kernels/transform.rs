@@ -38,7 +38,10 @@ impl core::fmt::Display for MatrixError {
         f.write_str(match self {
             MatrixError::NotFinite => "has a NaN or infinite entry",
             MatrixError::Singular => "is singular: its upper 3x3 has no inverse",
-            MatrixError::NotAffine => "is not affine: its last row must be (0, 0, 0, 1)",
+            MatrixError::NotAffine => {
+                "is not affine: its last row must be (0, 0, 0, 1); a matrix read from OpenGL \
+                 (column-major, the translation in its last row) must be transposed first"
+            }
         })
     }
 }

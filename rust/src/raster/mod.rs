@@ -225,9 +225,13 @@ pub enum RenderError {
 impl core::fmt::Display for RenderError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
+            RenderError::IndexOutOfRange { triangle, index, vertices: 0 } => {
+                write!(f, "triangle {triangle} has vertex index {index}, but there are no vertices")
+            }
             RenderError::IndexOutOfRange { triangle, index, vertices } => write!(
                 f,
-                "triangle {triangle} has vertex index {index}, outside 0..{vertices}"
+                "triangle {triangle} has vertex index {index}, outside 0..{}",
+                vertices - 1
             ),
             RenderError::Length { what, got, expected } => {
                 write!(f, "{what} has {got} elements, expected {expected}")

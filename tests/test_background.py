@@ -1,0 +1,140 @@
+"""The world behind the model (background="environment"), and framing a model in its own units."""
+
+import numpy as np
+import pytest
+
+import spheremap
+from spheremap import Camera, Environment, Mesh, Scene, Transform
+from spheremap.builtin import default_sky_environment
+
+
+def smooth(d):
+    return 0.5 + 0.5 * d
+
+
+def test_an_orthographic_view_shows_one_direction():
+    env = Environment.from_function(smooth)
+    picture = env.view(np.diag([1.0, 1.0, -1.0, 1.0]), (5, 3))
+    want = np.round(np.clip(env.sample([[0.0, 0.0, -1.0]])[0], 0, 1) * 255)
+    assert picture.shape == (3, 5, 3) and picture.dtype == np.uint8
+    assert (picture == want).all()
+
+
+@pytest.mark.parametrize("aspect", [1.0, 2.0, 0.5])
+def test_each_pixel_shows_its_eye_ray(aspect):
+    cam = Camera([0, 0, 0], [0, 0, -1], fovy=90, near=0.1, far=10)
+    width, height = int(32 * aspect), 32
+    picture = Environment.from_function(smooth).view(cam.projection_matrix(width / height), (width, height))
+    # the ray through pixel (i, j) of a 90-degree view: (x * aspect, y, -1) in the eye frame
+    j, i = np.meshgrid(np.arange(width), np.arange(height))
+    x = ((j + 0.5) / width * 2 - 1) * aspect
+    y = 1 - (i + 0.5) / height * 2
+    d = np.stack([x, y, -np.ones_like(x)], axis=-1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    want = np.round((0.5 + 0.5 * d) * 255)
+    assert np.abs(picture.astype(int) - want).max() <= 1
+
+
+def test_the_view_follows_the_camera_rotation():
+    env = Environment.from_function(smooth)
+    cam = Camera([0, 0, 0], [1, 0, 0], fovy=10, near=0.1, far=10)  # looking along +x
+    picture = env.view(cam.projection_matrix(1.0), 9, eye_from_world=cam.view_matrix())
+    assert np.abs(picture[4, 4].astype(int) - np.round(smooth(np.array([1.0, 0, 0])) * 255)).max() <= 2
+
+
+def quad_call(**kw):
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
+    n = np.tile(np.float32([0, 0, 1]), (4, 1))
+    t = np.array([[0, 1, 2], [0, 2, 3]])
+    mv = np.eye(4)
+    mv[2, 3] = -3.0
+    cam = Camera([0, 0, 3], [0, 0, 0], fovy=50, near=0.5, far=10)
+    env = spheremap.sphere_map_from_function(smooth, 32)
+    args = dict(modelview=mv, projection=cam.projection_matrix(1.0), size=(24, 24))
+    args.update(kw)
+    return spheremap.render(v, n, t, env, **args), env, args
+
+
+@pytest.mark.parametrize("supersample", [1, 3])
+def test_a_background_picture_blends_as_a_background_colour_does(supersample):
+    colour = (200, 40, 90)
+    plain, _, args = quad_call(background=colour, supersample=supersample)
+    picture = np.empty((24, 24, 3), np.uint8)
+    picture[...] = colour
+    drawn, _, _ = quad_call(background=picture, supersample=supersample)
+    assert np.abs(plain.astype(int) - drawn.astype(int)).max() <= 1
+    inside = (plain != colour).any(axis=2)
+    assert 0.1 < inside.mean() < 0.9
+
+
+def test_environment_background_shows_the_map_where_nothing_is_drawn():
+    image, env, args = quad_call(background="environment")
+    plain, _, _ = quad_call(background=(1, 2, 3))
+    behind = Environment.from_sphere_map(env).view(args["projection"], args["size"])
+    empty = (plain == (1, 2, 3)).all(axis=2)
+    assert empty.any() and (~empty).any()
+    assert (image[empty] == behind[empty]).all()
+    assert np.abs(image[~empty].astype(int) - plain[~empty].astype(int)).max() <= 1
+
+
+def test_background_picture_of_the_wrong_shape_is_refused():
+    with pytest.raises(ValueError, match="background as an image.*uint8.*24, 24"):
+        quad_call(background=np.zeros((10, 10, 3), np.uint8))
+    with pytest.raises(ValueError, match="background.*'environment'"):
+        quad_call(background="sky")
+
+
+def test_scene_background_is_the_world_fixed_environment():
+    scene = spheremap.default_scene()
+    cam = scene.camera
+    want = default_sky_environment().view(cam.projection_matrix(1.5), (48, 32), eye_from_world=cam.view_matrix())
+    assert (scene.background((48, 32)) == want).all()
+
+
+def test_scene_render_defaults_match_the_command_line(monkeypatch):
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs)
+        w, h = kwargs["size"]
+        return np.zeros((h, w, 3), np.uint8)
+
+    monkeypatch.setattr(spheremap, "render", fake)
+    scene = Scene(spheremap.sphere_mesh(stacks=6, slices=8), Camera([0, 0, 4]), envmap=None, envmap_size=16)
+    scene.render((16, 8))
+    assert seen["supersample"] == 2
+    assert isinstance(seen["background"], np.ndarray) and seen["background"].shape == (8, 16, 3)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_framing_puts_every_point_in_view_and_fills_it(seed):
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(200, 3)) * rng.uniform(0.01, 100, 3) + rng.uniform(-1000, 1000, 3)
+    direction = rng.normal(size=3)
+    aspect = float(rng.uniform(0.3, 3))
+    fovy = float(rng.uniform(10, 120))
+    cam = Camera.framing(points, direction=direction, up=np.cross(direction, [1.0, 0.3, 0.1]), aspect=aspect,
+                         fovy=fovy)
+    clip = np.c_[points, np.ones(len(points))] @ (cam.projection_matrix(aspect) @ cam.view_matrix()).T
+    ndc = clip[:, :3] / clip[:, 3:]
+    assert (np.abs(ndc) <= 1).all()  # in the picture, and between near and far
+    assert np.abs(ndc[:, :2]).max() > 0.3  # and not lost in the middle of it
+
+
+def test_framing_an_orthographic_view():
+    points = np.array([[0, 0, 0], [10, 2, 1]], float)
+    cam = Camera.framing(points, orthographic=True, aspect=2.0)
+    clip = np.c_[points, np.ones(2)] @ (cam.projection_matrix(2.0) @ cam.view_matrix()).T
+    assert (np.abs(clip[:, :3]) <= 1).all()
+
+
+def test_in_view():
+    mesh = spheremap.sphere_mesh(stacks=6, slices=8)
+    scene = Scene(mesh, Camera([0, 0, 5]), envmap=None)
+    assert scene.in_view(32)
+    scene.transform = Transform.translation([0, 0, 20])  # behind the camera
+    assert not scene.in_view(32)
+    scene.transform = Transform.translation([50, 0, 0])  # off to the side
+    assert not scene.in_view(32)
+    scene.mesh = Mesh(mesh.vertices, mesh.normals, np.zeros((0, 3), int))
+    assert not scene.in_view(32)
