@@ -80,6 +80,12 @@ def files(tmp_path_factory):
     spheremap.save_image(d / "odd.png", np.zeros((10, 30, 3), np.uint8))
     (d / "junk.png").write_bytes(b"this is not an image")
     (d / "tet.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    (d / "bad.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    import trimesh
+
+    trimesh.creation.box().export(d / "box.stl")
+    whole = (d / "box.stl").read_bytes()
+    (d / "trunc.stl").write_bytes(whole[: len(whole) // 2])
     return d
 
 
@@ -107,7 +113,7 @@ def test_no_command_prints_help():
         (["render", "--eye", "1,2"], ["--eye", "3 numbers"], 2),
         (["render", "--mode", "wire"], ["--mode", "invalid choice"], 2),
         (["render", "--fov", "-3"], ["--fov", "positive"], 2),
-        (["render", "--eye", "0,0,0"], ["bad camera", "eye and target must differ"], 2),
+        (["render", "--eye", "1,2,3", "--target", "1,2,3"], ["bad camera", "eye and target must differ"], 2),
         (["render", "-o", "{d}/nowhere/a.png"], ["no such folder"], 1),
         (["render", "-o", "{d}/a.txt"], ["must end in"], 2),
         (["envmap", "{d}/junk.png", "{d}/x.png"], ["cannot read", "junk.png"], 1),
@@ -119,6 +125,16 @@ def test_no_command_prints_help():
         (["turntable", "--frames", "0"], ["--frames"], 2),
         (["bench", "--repo", "{d}"], ["checkout", "--repo"], 1),
         (["bench", "--repo", str(REPO), "--only", "gpu"], ["--only"], 2),
+        (["render", "--mesh", "{d}"], ["is a folder, not a mesh file"], 1),
+        (["render", "--mesh", "{d}/bad.obj"], ["bad.obj", "line 4", "vertex 9", "1..3"], 1),
+        (["render", "--mesh", "{d}/trunc.stl"], ["trunc.stl", "STL"], 1),
+        (["render", "--env", "{d}/pano.png", "--env-kind", "sphere"], ["--env-kind sphere", "equirect"], 2),
+        (["render", "--size", "2000", "--supersample", "16"], ["--supersample 16", "--supersample 4 or less"], 2),
+        (["render", "--size", "16384x16384"], ["--size", "pixels"], 2),
+        (["render", "--background", "0.5"], ["--background", "environment"], 2),
+        (["render", "--crease-angle", "200"], ["--crease-angle", "0..180"], 2),
+        (["envmap", "{d}/pano.png", "{d}/pano.png"], ["is the input", "another output"], 2),
+        (["envmap", "{d}/pano.png", "{d}/x.png", "--from", "sphere"], ["--from sphere", "2:1", "equirect"], 2),
         (["frobnicate"], ["invalid choice"], 2),
     ],
 )
@@ -129,7 +145,8 @@ def test_errors_are_one_line(files, args, words, status):
 
 @pytest.mark.parametrize("mode", ["vertex", "pixel"])
 def test_render_default_scene_for_real(tmp_path, mode):
-    done = run("render", "--size", "64", "--envmap-size", "64", "--mode", mode, "-o", tmp_path / "a.png")
+    done = run("render", "--size", "64", "--envmap-size", "64", "--mode", mode, "--background", "255,255,255",
+               "-o", tmp_path / "a.png")
     assert done.returncode == 0, done.stderr
     image = spheremap.load_image(tmp_path / "a.png").astype(int)
     drawn = (image != 255).any(axis=2)
@@ -144,12 +161,12 @@ def test_mp4_needs_imageio_ffmpeg(tmp_path):
 
 
 def test_render_default_scene_with_a_fake_rasterizer(tmp_path):
-    done = run("render", "--size", "48x32", "--envmap-size", "32", fake=True, cwd=tmp_path)
+    done = run("render", "--size", "48x32", "--envmap-size", "32", "--background", "#ffffff", fake=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "wrote spheremap.png (48x32, trefoil" in done.stdout
     image = spheremap.load_image(tmp_path / "spheremap.png")
     assert image.shape == (32, 48, 3)
-    assert (image[-1, 0] == 255).all()  # the default white background went through
+    assert (image[-1, 0] == 255).all()  # the white background went through
 
 
 @pytest.mark.parametrize(
@@ -175,10 +192,11 @@ def test_fake_mapping_in_pixel_mode_renders(tmp_path):
     assert spheremap.load_image(tmp_path / "a.png").shape == (64, 64, 3)
 
 
-def test_turntable_gif_with_progress(tmp_path):
+def test_turntable_gif(tmp_path):
     done = run("turntable", "--frames", "3", "--size", "24", "--envmap-size", "16", "-o", tmp_path / "t.gif", fake=True)
     assert done.returncode == 0, done.stderr
-    assert "3/3 frames" in done.stderr and "wrote" in done.stdout
+    assert done.stderr == ""  # no progress bar when stderr is not a terminal
+    assert "wrote" in done.stdout
     from PIL import Image
 
     with Image.open(tmp_path / "t.gif") as gif:
@@ -212,7 +230,7 @@ def test_bench_runs_the_scripts_of_a_checkout(tmp_path):
     done = run("bench", "--repo", tmp_path, "--quick")
     assert done.returncode == 0, done.stderr
     assert "| kernel table | ['--quick']" in done.stdout and "| scene table |" in done.stdout
-    assert "bench_render.py is not in this checkout" in done.stdout
+    assert "benches/bench_render.py is not in this checkout" in done.stdout
     (tmp_path / "benches" / "bench_scene.py").write_text("raise SystemExit(3)")
     done = run("bench", "--repo", tmp_path, "--only", "scene")
     assert done.returncode == 1 and "exited with status 3" in done.stderr
@@ -240,3 +258,228 @@ def test_missing_trimesh_says_how_to_install(files):
                           capture_output=True, text=True, timeout=60)
     one_line_error(done, "needs trimesh", "pip install '.[scene]'", status=1)
     assert "spheremap[scene]" in done.stderr
+
+
+# ---------------------------------------------------------------------------
+# Framing in model units, the model's orientation, and a warning for an empty frame
+
+
+def coverage(path, background=(255, 0, 255)):
+    image = spheremap.load_image(path).astype(int)
+    return (np.abs(image - background).sum(axis=2) > 30)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    trimesh = pytest.importorskip("trimesh")
+    d = tmp_path_factory.mktemp("models")
+    ico = trimesh.creation.icosphere(subdivisions=3)
+    ico.apply_scale(50.0)
+    ico.apply_translation([100.0, 0.0, 0.0])
+    ico.export(d / "ico.stl")
+    trimesh.creation.capsule(height=3.0, radius=0.5).export(d / "capsule.obj")  # along z
+    return d
+
+
+def render_real(tmp_path, *args, name="a.png"):
+    done = run("render", "--size", "64", "--envmap-size", "32", "--background", "255,0,255",
+               *args, "-o", tmp_path / name)
+    assert done.returncode == 0, done.stderr
+    return done, coverage(tmp_path / name)
+
+
+def test_a_large_model_far_from_the_origin_is_framed(models, tmp_path):
+    done, drawn = render_real(tmp_path, "--mesh", models / "ico.stl")
+    assert "warning" not in done.stderr
+    assert 0.3 < drawn.mean() < 0.8  # the sphere fills much of the view, with a margin
+    assert not drawn[0].any() and not drawn[-1].any() and not drawn[:, 0].any() and not drawn[:, -1].any()
+
+
+def test_camera_options_are_in_the_model_units(models, tmp_path):
+    done, drawn = render_real(tmp_path, "--mesh", models / "ico.stl", "--eye", "100,0,200", "--target", "100,0,0")
+    assert "warning" not in done.stderr
+    # radius 50 at distance 200 with a 35-degree view
+    rows = np.nonzero(drawn.any(axis=1))[0]
+    assert 0.7 < (rows.max() - rows.min() + 1) / 64 < 0.9  # tan(asin(50/200)) / tan(17.5 degrees) = 0.82
+    assert abs(rows.mean() - 31.5) < 2  # centred
+
+
+def test_nothing_in_view_is_a_warning_with_bounds_and_camera(models, tmp_path):
+    done, drawn = render_real(tmp_path, "--mesh", models / "ico.stl", "--eye", "0,0,5", "--target", "0,0,0")
+    assert not drawn.any()
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "warning: nothing of the mesh is in view" in lines[0]
+    assert "x 50..150" in lines[0] and "camera is at 0,0,5" in lines[0]
+
+
+def test_with_eye_and_fit_the_direction_is_kept(models, tmp_path):
+    done, drawn = render_real(tmp_path, "--mesh", models / "ico.stl", "--eye", "100,0,100000", "--fit")
+    assert "warning" not in done.stderr and 0.3 < drawn.mean() < 0.8
+
+
+def extent(drawn):
+    rows, cols = np.nonzero(drawn.any(axis=1))[0], np.nonzero(drawn.any(axis=0))[0]
+    return rows.max() - rows.min() + 1, cols.max() - cols.min() + 1
+
+
+def test_up_axis_z_stands_a_z_up_model_up(models, tmp_path):
+    _, end_on = render_real(tmp_path, "--mesh", models / "capsule.obj", name="y.png")
+    _, upright = render_real(tmp_path, "--mesh", models / "capsule.obj", "--up-axis", "z", name="z.png")
+    h, w = extent(upright)
+    assert h > 2 * w  # seen from the side: tall and thin
+    h, w = extent(end_on)
+    assert h < 1.5 * w  # seen from the end (well, from a little above): not tall
+
+
+def test_rotate_turns_the_model(models, tmp_path):
+    _, turned = render_real(tmp_path, "--mesh", models / "capsule.obj", "--rotate=-90,0,0")
+    h, w = extent(turned)
+    assert h > 2 * w
+    _, across = render_real(tmp_path, "--mesh", models / "capsule.obj", "--rotate", "0,90,0", name="x.png")
+    h, w = extent(across)
+    assert w > 2 * h
+
+
+def test_up_axis_z_reads_the_camera_in_file_coordinates(models, tmp_path):
+    # A camera on the file's -y axis (Blender's front view) with z up sees the capsule from the side.
+    done, drawn = render_real(tmp_path, "--mesh", models / "capsule.obj", "--up-axis", "z", "--eye", "0,-10,0",
+                              "--target", "0,0,0")
+    assert "warning" not in done.stderr
+    h, w = extent(drawn)
+    assert h > 2 * w
+
+
+def test_default_background_is_the_environment(tmp_path):
+    done = run("render", "--size", "64", "--envmap-size", "32", "-o", tmp_path / "a.png")
+    assert done.returncode == 0, done.stderr
+    image = spheremap.load_image(tmp_path / "a.png").astype(int)
+    # the built-in sky above (blue over red), its ground below; no flat colour anywhere
+    assert image[0, :, 2].mean() > image[0, :, 0].mean() + 20
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
+
+
+def test_default_supersampling_steps_down_to_fit_the_rasterizer():
+    from argparse import Namespace
+
+    from spheremap import cli
+
+    assert cli._supersample(Namespace(size=(512, 512), supersample=None)) == 2
+    assert cli._supersample(Namespace(size=(5000, 5000), supersample=None)) == 1
+    assert cli._supersample(Namespace(size=(5000, 5000), supersample=1)) == 1
+    with pytest.raises(cli.UsageError, match="--supersample 1 or less"):
+        cli._supersample(Namespace(size=(5000, 5000), supersample=2))
+
+
+def test_cube_face_lists_may_have_spaces(files, tmp_path):
+    faces = ", ".join(str(files / f"{f}.png") for f in ("px", "nx", "py", "ny", "pz", "nz"))
+    done = run("envmap", faces, tmp_path / "s.png", "--size", "16")
+    assert done.returncode == 0, done.stderr
+    assert "cube -> sphere" in done.stdout
+
+
+def test_render_output_onto_its_environment_is_refused(files, tmp_path):
+    import shutil
+
+    shutil.copy(files / "sphere.png", tmp_path / "s.png")
+    before = (tmp_path / "s.png").read_bytes()
+    one_line_error(run("render", "--env", tmp_path / "s.png", "-o", tmp_path / "s.png", fake=True),
+                   "is the input", status=2)
+    assert (tmp_path / "s.png").read_bytes() == before
+
+
+def test_gif_fps_reported_is_what_the_file_holds(tmp_path):
+    from PIL import Image
+
+    done = run("turntable", "--frames", "3", "--size", "16", "--envmap-size", "16", "--fps", "1000",
+               "-o", tmp_path / "t.gif", fake=True)
+    assert done.returncode == 0, done.stderr
+    assert "at 50 fps" in done.stdout and "1000 fps is written as 50" in done.stderr
+    with Image.open(tmp_path / "t.gif") as gif:
+        assert gif.info["duration"] == 20
+
+
+# ---------------------------------------------------------------------------
+# Progress bars: on a terminal only, and not with --quiet
+
+
+def run_on_terminal(*args):
+    """Run the command with stderr on a pseudo-terminal; (status, stdout, what the terminal showed)."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # rows, columns
+    env = {k: v for k, v in os.environ.items() if k != "SPHEREMAP_DEBUG"}
+    proc = subprocess.Popen([sys.executable, "-m", "spheremap.cli", *[str(a) for a in args]],
+                            stdout=subprocess.PIPE, stderr=slave, text=True, env=env)
+    os.close(slave)
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the other end closed
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    out, _ = proc.communicate(timeout=300)
+    return proc.returncode, out, shown.decode(errors="replace")
+
+
+def test_conversion_shows_progress_on_a_terminal(files, tmp_path):
+    status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "512")
+    assert status == 0 and "wrote" in out
+    assert "equirect -> sphere" in shown and "%|" in shown and "/100" in shown
+    status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "512", "--quiet")
+    assert status == 0 and shown == ""
+
+
+def test_turntable_shows_frames_on_a_terminal(tmp_path):
+    status, out, shown = run_on_terminal("turntable", "--orbit", "--frames", "4", "--size", "32", "--envmap-size", "256",
+                                         "-o", tmp_path / "t.gif")
+    assert status == 0, shown
+    assert "turntable" in shown and "/4" in shown
+
+
+# ---------------------------------------------------------------------------
+# spheremap bench outside a checkout, and without Mesa
+
+
+OUTSIDE_CHECKOUT = """
+import sys
+import spheremap.cli as cli
+cli.__file__ = "/nonexistent/python/spheremap/cli.py"  # as from an installed wheel
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_bench_outside_a_checkout_runs_the_package_benchmark(tmp_path):
+    done = subprocess.run([sys.executable, "-c", OUTSIDE_CHECKOUT, "bench", "--quick"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "== package (1/4)" in done.stdout and "Mvert/s" in done.stdout
+    for name in ("kernel", "render", "scene"):
+        skipped = [line for line in done.stdout.splitlines() if line.startswith(f"({name} benchmark skipped")]
+        assert len(skipped) == 1 and "checkout" in skipped[0]
+    assert "Traceback" not in done.stderr
+
+
+WITHOUT_OPENGL = """
+import importlib.util as _util, sys
+_find_spec = _util.find_spec
+_util.find_spec = lambda name, *a, **k: None if name == "OpenGL" else _find_spec(name, *a, **k)
+from spheremap.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_bench_without_pyopengl_skips_the_render_table_in_one_line(tmp_path):
+    done = subprocess.run([sys.executable, "-c", WITHOUT_OPENGL, "bench", "--repo", REPO, "--only", "render"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines() == [
+        "(render benchmark skipped: needs PyOpenGL and Mesa's EGL (pip install PyOpenGL; "
+        "apt-get install libegl-mesa0 libgl1-mesa-dri))"]

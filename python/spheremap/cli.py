@@ -27,6 +27,9 @@ import numpy as np
 __all__ = ["main"]
 
 _MESHES = ("knot", "sphere", "torus")
+# The rasterizer's limits (rust/src/raster/mod.rs: MAX_SIDE, MAX_SAMPLES), in samples.
+_MAX_SIDE = 16384
+_MAX_SAMPLES = 1 << 26
 _ENV_KINDS = ("auto", "equirect", "sphere", "cube")
 
 
@@ -70,8 +73,11 @@ def _size(text: str) -> Tuple[int, int]:
         values = []
     if len(values) == 1:
         values = values * 2
-    if len(values) != 2 or not all(1 <= v <= 16384 for v in values):
-        raise argparse.ArgumentTypeError(f"size must be N or WxH with each in 1..16384, got {text!r}")
+    if len(values) != 2 or not all(1 <= v <= _MAX_SIDE for v in values):
+        raise argparse.ArgumentTypeError(f"size must be N or WxH with each in 1..{_MAX_SIDE}, got {text!r}")
+    if values[0] * values[1] > _MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"size {values[0]}x{values[1]} has more than {_MAX_SAMPLES} pixels, "
+                                         "the rasterizer's limit")
     return values[0], values[1]
 
 
@@ -115,10 +121,33 @@ def _colour(text: str) -> Tuple[int, int, int]:
 # Building the scene from options
 
 
+_DEFAULT_VIEW = (0.0, 0.9, 4.2)  # from the front and a little above, as the default scene
+_BACKGROUNDS = "environment, R,G,B or #rrggbb"
+
+
+def _background_option(text: str):
+    if text.strip().lower() in ("environment", "env"):
+        return "environment"
+    try:
+        return _colour(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"background must be {_BACKGROUNDS}, got {text!r}") from None
+
+
 def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> None:
     g = p.add_argument_group("scene")
     g.add_argument("--mesh", default="knot", metavar="FILE|knot|sphere|torus",
-                   help="a mesh file (OBJ, PLY, STL, glTF/GLB, OFF) or a built-in mesh (default: knot)")
+                   help="a mesh file (OBJ, PLY, STL, glTF/GLB, OFF) or a built-in mesh (default: knot). "
+                        "A file is used in its own units, not rescaled")
+    g.add_argument("--up-axis", choices=("y", "z"), default="y",
+                   help="the file's up axis: y (glTF, OBJ from most tools) or z (Blender, CAD, many STL); "
+                        "camera options stay in the file's coordinates (default: y)")
+    g.add_argument("--rotate", type=_vec3("rotate"), metavar="RX,RY,RZ",
+                   help="turn the model about its centre by these degrees about x, then y, then z "
+                        "(--rotate=-90,0,0 when the first is negative)")
+    g.add_argument("--crease-angle", type=_angle, default=45.0, metavar="DEGREES",
+                   help="for a file without normals: edges sharper than this stay hard, the rest are "
+                        "smoothed, like Blender's auto smooth (default: 45; 180 smooths all, 0 is faceted)")
     g.add_argument("--env", metavar="FILE[,FILE...]",
                    help="environment: an equirectangular panorama, a sphere map, a cube map as one 6:1 strip "
                         "or six files +x,-x,+y,-y,+z,-z (default: the built-in sky)")
@@ -126,15 +155,19 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
                    help="what --env is; auto: 2:1 panorama, 1:1 sphere map, 6:1 or six files cube (default: auto)")
     g.add_argument("--envmap-size", type=_int_range(8, 4096), default=512, metavar="N",
                    help="side of the sphere map made from a panorama or cube map (default: 512)")
-    c = p.add_argument_group("camera")
-    c.add_argument("--eye", type=_vec3("eye"), metavar="X,Y,Z", help="camera position (default: 0,0.9,3.6)")
-    c.add_argument("--target", type=_vec3("target"), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
-                   help="point looked at (default: 0,0,0)")
-    c.add_argument("--up", type=_vec3("up"), default=(0.0, 1.0, 0.0), metavar="X,Y,Z", help="up direction (default: 0,1,0)")
+    c = p.add_argument_group("camera", "Positions are in the mesh's own units and coordinates.")
+    c.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
+                   help="frame the mesh's bounds: aim at their centre and stand back until they fill the view "
+                        "(default: on unless --eye is given; with --eye, keeps its direction)")
+    c.add_argument("--eye", type=_vec3("eye"), metavar="X,Y,Z",
+                   help="camera position (default: framed, from the front and a little above)")
+    c.add_argument("--target", type=_vec3("target"), metavar="X,Y,Z",
+                   help="point looked at (default: the centre of the mesh's bounds)")
+    c.add_argument("--up", type=_vec3("up"), metavar="X,Y,Z", help="up direction (default: the --up-axis)")
     c.add_argument("--fov", type=_positive_float, default=35.0, metavar="DEGREES",
                    help="vertical field of view (default: 35)")
-    c.add_argument("--ortho", type=_positive_float, metavar="HEIGHT",
-                   help="orthographic view this many units tall, instead of perspective")
+    c.add_argument("--ortho", type=_positive_float, nargs="?", const=0.0, metavar="HEIGHT",
+                   help="orthographic view this many units tall (no value: fitted), instead of perspective")
     r = p.add_argument_group("rendering")
     r.add_argument("--size", type=_size, default=size, metavar="WxH", help=f"image size (default: {size[0]}x{size[1]})")
     r.add_argument("--mode", choices=("vertex", "pixel"), default="vertex",
@@ -142,10 +175,33 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
     r.add_argument("--mapping", choices=("sphere", "normal", "matcap"), default="sphere",
                    help="GL_SPHERE_MAP, or a cheaper fake: normal-only or matcap (default: sphere)")
     r.add_argument("--filter", choices=("bilinear", "nearest"), default="bilinear", help="texture filter (default: bilinear)")
-    r.add_argument("--supersample", type=_int_range(1, 16), default=2, metavar="K",
-                   help="K x K samples per pixel (default: 2)")
-    r.add_argument("--background", type=_colour, default=(255, 255, 255), metavar="R,G,B",
-                   help="colour where no surface is (default: 255,255,255)")
+    r.add_argument("--supersample", type=_int_range(1, 16), metavar="K",
+                   help="K x K samples per pixel (default: 2, or 1 where 2 would exceed the "
+                        f"rasterizer's {_MAX_SIDE} samples a side or {_MAX_SAMPLES} in all)")
+    r.add_argument("--background", type=_background_option, default="environment", metavar="COLOUR",
+                   help=f"what shows where no surface is: {_BACKGROUNDS} (default: environment, the world "
+                        "the model reflects, as a viewer draws it)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _angle(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected degrees, got {text!r}") from None
+    if not 0.0 <= value <= 180.0:
+        raise argparse.ArgumentTypeError(f"must be in 0..180 degrees, got {text!r}")
+    return value
+
+
+def _split_files(text: str) -> List[str]:
+    return [f.strip() for f in text.split(",") if f.strip()]
+
+
+def _not_the_input(out: Path, inputs: Sequence[str]) -> None:
+    for name in inputs:
+        if Path(name).exists() and out.exists() and out.resolve() == Path(name).resolve():
+            raise UsageError(f"the output {out} is the input {name}: give another output file")
 
 
 def _load_env(args: argparse.Namespace):
@@ -155,7 +211,7 @@ def _load_env(args: argparse.Namespace):
 
     if args.env is None:
         return None
-    files = [f for f in args.env.split(",") if f]
+    files = _split_files(args.env)
     kind = args.env_kind
     if len(files) == 6:
         if kind not in ("auto", "cube"):
@@ -164,21 +220,33 @@ def _load_env(args: argparse.Namespace):
     if len(files) != 1:
         raise UsageError(f"--env takes one file or six (a cube map), got {len(files)}")
     image = images.load_image(files[0])
-    h, w = image.shape[:2]
-    if kind == "auto":
-        if w == 2 * h:
-            kind = "equirect"
-        elif w == h:
-            kind = "sphere"
-        elif w == 6 * h or h == 6 * w:
-            kind = "cube"
-        else:
-            raise UsageError(f"cannot tell what kind of environment {files[0]} is ({w}x{h}); give --env-kind")
+    kind = _map_kind(image, files[0], kind, "--env-kind")
     if kind == "equirect":
         return Environment.from_equirect(image)
     if kind == "cube":
         return Environment.from_cube(_split_strip(image, files[0]))
+    if image.dtype.kind == "f":  # an HDR sphere map: GL clamps it on upload to an 8-bit texture
+        image = np.clip(image, 0.0, 1.0)
     return image
+
+
+def _map_kind(image: np.ndarray, name: str, kind: str, option: str) -> str:
+    """The kind of one map file: as given (checked against its shape), or told from its aspect."""
+    h, w = image.shape[:2]
+    if kind == "auto":
+        if w == 2 * h:
+            return "equirect"
+        if w == h:
+            return "sphere"
+        if w == 6 * h or h == 6 * w:
+            return "cube"
+        raise UsageError(f"cannot tell what kind of map {name} is ({w}x{h}); give {option}")
+    if kind == "sphere" and w != h:
+        likely = ("a 2:1 panorama", "equirect") if w == 2 * h else (
+            ("a cube-map strip", "cube") if w == 6 * h or h == 6 * w else None)
+        hint = f"; it looks like {likely[0]}: {option} {likely[1]}" if likely else ""
+        raise UsageError(f"{option} sphere needs a square sphere map, {name} is {w}x{h}{hint}")
+    return kind
 
 
 def _split_strip(image: np.ndarray, name: str) -> List[np.ndarray]:
@@ -190,7 +258,12 @@ def _split_strip(image: np.ndarray, name: str) -> List[np.ndarray]:
     raise UsageError(f"a cube map in one file must be a 6:1 or 1:6 strip of faces +x,-x,+y,-y,+z,-z, {name} is {w}x{h}")
 
 
-def _scene(args: argparse.Namespace):
+# The file's axes into the scene's (y up): Blender's Z-up front (-y) faces the default camera (+z).
+_UP_AXES = {"y": np.eye(3), "z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
+
+
+def _scene(args: argparse.Namespace, progress=None):
+    """The Scene the options describe; camera options are read in the file's coordinates."""
     from . import builtin
     from .scene import Camera, Mesh, Scene, Transform
 
@@ -201,26 +274,114 @@ def _scene(args: argparse.Namespace):
         }
         mesh = makers[args.mesh]()
         # The knot as the default scene turns it; the torus tipped towards the eye to show its hole.
-        transform = {"knot": default.transform,
-                     "torus": Transform.fit(mesh, 1.1).then(Transform.rotation(55, [1.0, 0.0, 0.0])),
-                     "sphere": Transform()}[args.mesh]
+        placed = {"knot": default.transform,
+                  "torus": Transform.fit(mesh, 1.1).then(Transform.rotation(55, [1.0, 0.0, 0.0])),
+                  "sphere": Transform()}[args.mesh]
     else:
-        if not Path(args.mesh).exists():
+        path = Path(args.mesh)
+        if path.is_dir():
+            raise IsADirectoryError(f"--mesh {args.mesh} is a folder, not a mesh file")
+        if not path.exists():
             raise FileNotFoundError(f"no such mesh file: {args.mesh} (or give a built-in: {', '.join(_MESHES)})")
-        mesh = Mesh.load(args.mesh)
-        transform = Transform.fit(mesh)
-    eye = args.eye if args.eye is not None else tuple(default.camera.eye)
+        mesh = Mesh.load(args.mesh, crease_angle=args.crease_angle)
+        placed = Transform()
+    if progress is not None:
+        progress("mesh loaded")
+    # file coordinates -> scene coordinates (y up); the camera options are turned the same way
+    axes = np.eye(4)
+    axes[:3, :3] = _UP_AXES[args.up_axis]
+    to_scene = Transform(axes)
+    model = placed
+    if args.rotate is not None:
+        placed_points = _points_through(placed.matrix, mesh.vertices)
+        middle = (placed_points.min(axis=0) + placed_points.max(axis=0)) / 2
+        turn = Transform()
+        for degrees, axis in zip(args.rotate, np.eye(3)):
+            turn = turn.then(Transform.rotation(degrees, axis))
+        model = model.then(Transform.translation(-middle)).then(turn).then(Transform.translation(middle))
+    model = model.then(to_scene)
+    world = _points_through(model.matrix, mesh.vertices)
+    centre = (world.min(axis=0) + world.max(axis=0)) / 2
+    radius = float(np.sqrt(((world - centre) ** 2).sum(axis=1).max()))
+
+    def scene_point(p):
+        return None if p is None else axes[:3, :3] @ np.asarray(p, dtype=np.float64)
+
+    up = scene_point(args.up) if args.up is not None else np.array([0.0, 1.0, 0.0])
+    target = scene_point(args.target)
+    eye = scene_point(args.eye)
+    fit = args.fit if args.fit is not None else args.eye is None
+    aspect = args.size[0] / args.size[1]
     try:
-        camera = Camera(eye, args.target, args.up, fovy=args.fov, near=0.05, far=100.0,
-                        orthographic=args.ortho is not None, height=args.ortho or 2.0)
+        if fit:
+            look_from = target if target is not None else centre
+            direction = (eye - look_from) if eye is not None else np.array(_DEFAULT_VIEW)
+            camera = Camera.framing(world, direction=direction, up=up, aspect=aspect, fovy=args.fov,
+                                    orthographic=args.ortho is not None)
+            if target is not None:  # aim where asked, from the framed distance
+                distance = float(np.linalg.norm(camera.eye - camera.target))
+                unit = direction / np.linalg.norm(direction)
+                camera = Camera(target + unit * distance, target, up, fovy=args.fov,
+                                orthographic=args.ortho is not None, height=camera.height)
+        else:
+            look_at = target if target is not None else centre
+            if eye is None:
+                eye = look_at + np.array(_DEFAULT_VIEW)
+            camera = Camera(eye, look_at, up, fovy=args.fov, orthographic=args.ortho is not None,
+                            height=2.0 * radius * 1.05)
+        if args.ortho:
+            camera.height = args.ortho
+        # A turning model sweeps the sphere about the target through its farthest point.
+        reach = radius + float(np.linalg.norm(centre - camera.target))
+        camera.hug(camera.target, reach)
     except ValueError as exc:
         raise UsageError(f"bad camera: {exc}") from None
-    return Scene(mesh, camera, transform, envmap=_load_env(args), envmap_size=args.envmap_size)
+    return Scene(mesh, camera, model, envmap=_load_env(args), envmap_size=args.envmap_size)
+
+
+def _points_through(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return points.astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def _nothing_in_view(prog: str, args: argparse.Namespace, scene) -> None:
+    """A warning on stderr when no triangle can reach the picture."""
+    if scene.in_view(args.size):
+        return
+    axes = _UP_AXES[args.up_axis]
+    in_file = _points_through(scene.transform.matrix, scene.mesh.vertices) @ axes  # scene -> file: R.T
+    lo, hi = in_file.min(axis=0), in_file.max(axis=0)
+
+    def file_point(p):
+        return ",".join(f"{v:g}" for v in (axes.T @ p))
+
+    bounds = " ".join(f"{a} {l:g}..{h:g}" for a, l, h in zip("xyz", lo, hi))
+    lens = f"ortho {scene.camera.height:g} tall" if scene.camera.orthographic else f"fov {scene.camera.fovy:g}"
+    print(f"{prog}: warning: nothing of the mesh is in view: its bounds are {bounds}; the camera is at "
+          f"{file_point(scene.camera.eye)} looking at {file_point(scene.camera.target)} ({lens}, "
+          f"near {scene.camera.near:g}, far {scene.camera.far:g}); leave out --eye to frame it (--fit)",
+          file=sys.stderr)
+
+
+def _supersample(args: argparse.Namespace) -> int:
+    """--supersample as given (checked against the size), or 2 where that fits, else 1."""
+    w, h = args.size
+
+    def fits(k: int) -> bool:
+        return w * k <= _MAX_SIDE and h * k <= _MAX_SIDE and w * h * k * k <= _MAX_SAMPLES
+
+    if args.supersample is None:
+        return 2 if fits(2) else 1
+    if not fits(args.supersample):
+        largest = max(k for k in range(1, 17) if fits(k) or k == 1)
+        raise UsageError(f"--size {w}x{h} with --supersample {args.supersample} is {w * args.supersample}x"
+                         f"{h * args.supersample} samples, beyond the rasterizer's {_MAX_SIDE} a side and "
+                         f"{_MAX_SAMPLES} in all: give --supersample {largest} or less")
+    return int(args.supersample)
 
 
 def _render_options(args: argparse.Namespace) -> dict:
     return dict(mode=args.mode, mapping=args.mapping, filter=args.filter,
-                background=args.background, supersample=args.supersample)
+                background=args.background, supersample=_supersample(args))
 
 
 def _check_output(path: str, suffixes: Sequence[str]) -> Path:
@@ -236,14 +397,80 @@ def _check_output(path: str, suffixes: Sequence[str]) -> Path:
 # Commands
 
 
+class _Progress:
+    """A progress bar on stderr (tqdm), shown only on a terminal and without --quiet.
+
+    ``update(n)`` advances by ``n`` of ``total`` steps; ``stage(text)`` names
+    what is being done. Bars appear after half a second, so quick commands
+    print nothing.
+    """
+
+    def __init__(self, total: float, label: str, args: argparse.Namespace, unit: str = "step") -> None:
+        self.bar = None
+        if getattr(args, "quiet", False) or not sys.stderr.isatty():
+            return
+        try:
+            from tqdm import tqdm
+        except ImportError:  # a broken install: the command still works, without a bar
+            return
+        try:
+            width = os.get_terminal_size(sys.stderr.fileno()).columns
+        except (OSError, ValueError):
+            width = 0
+        # A terminal that reports no width (a bare pseudo-terminal) gets 80 columns.
+        sizing = dict(dynamic_ncols=True) if width > 0 else dict(ncols=80)
+        self.bar = tqdm(total=total, desc=label, unit=unit, delay=0.5, leave=False, file=sys.stderr,
+                        **sizing, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                        "[{elapsed}<{remaining}]{postfix}")
+
+    def update(self, n: float = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def stage(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=True)
+
+    def fraction(self, scale: float) -> Callable[[float], None]:
+        """A callback taking the done share (0..1) of a part worth ``scale`` steps."""
+        start = self.bar.n if self.bar is not None else 0.0
+
+        def report(done: float) -> None:
+            if self.bar is not None:
+                self.bar.update(int(round(start + scale * done)) - self.bar.n)
+
+        return report
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     from . import images
 
     out = _check_output(args.output, (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"))
-    scene = _scene(args)  # reads and checks the input files first
-    start = time.perf_counter()
-    image = scene.render(args.size, **_render_options(args))
-    images.save_image(out, image)
+    _not_the_input(out, ([args.mesh] if args.mesh not in _MESHES else []) + _split_files(args.env or ""))
+    options = _render_options(args)
+    progress = _Progress(4, "render", args)
+    try:
+        progress.stage("reading the mesh and the environment")
+        scene = _scene(args)  # reads and checks the input files first
+        progress.update()
+        _nothing_in_view("spheremap render", args, scene)
+        start = time.perf_counter()
+        progress.stage("the sphere map")
+        scene.sphere_map()
+        progress.update()
+        progress.stage("drawing")
+        image = scene.render(args.size, **options)
+        progress.update()
+        progress.stage("writing")
+        images.save_image(out, image)
+        progress.update()
+    finally:
+        progress.close()
     w, h = args.size
     print(f"wrote {out} ({w}x{h}, {scene.mesh.name or 'mesh'}, {len(scene.mesh)} vertices, "
           f"{args.mode} mode, {time.perf_counter() - start:.2f} s)")
@@ -255,18 +482,17 @@ def _cmd_envmap(args: argparse.Namespace) -> int:
     from .envmap import Environment
 
     out = _check_output(args.output, (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".hdr"))
-    files = [f for f in args.input.split(",") if f]
+    files = _split_files(args.input)
+    _not_the_input(out, files)
     kind = args.source
     if len(files) == 6:
+        if kind not in ("auto", "cube"):
+            raise UsageError(f"six input files make a cube map, not --from {kind}")
         kind = "cube"
         env = Environment.from_cube([images.load_image(f) for f in files])
     elif len(files) == 1:
         image = images.load_image(files[0])
-        h, w = image.shape[:2]
-        if kind == "auto":
-            kind = {2 * h: "equirect", h: "sphere", 6 * h: "cube"}.get(w) or ("cube" if h == 6 * w else "")
-            if not kind:
-                raise UsageError(f"cannot tell what kind of map {files[0]} is ({w}x{h}); give --from")
+        kind = _map_kind(image, files[0], kind, "--from")
         if kind == "equirect":
             env = Environment.from_equirect(image)
         elif kind == "cube":
@@ -278,41 +504,22 @@ def _cmd_envmap(args: argparse.Namespace) -> int:
     target = args.to or ("equirect" if kind == "sphere" else "sphere")
     size = args.size
     start = time.perf_counter()
-    if target == "sphere":
-        result = env.sphere_map(size or 512, samples=args.samples)
-    elif target == "equirect":
-        result = env.equirect(size or 1024, samples=args.samples)
-    else:
-        faces = env.cube(size or 256, samples=args.samples)
-        result = np.concatenate(list(faces), axis=1)  # a 6:1 strip, +x,-x,+y,-y,+z,-z
+    progress = _Progress(100, f"{kind} -> {target}", args, unit="%")
+    try:
+        report = progress.fraction(100)
+        if target == "sphere":
+            result = env.sphere_map(size or 512, samples=args.samples, progress=report)
+        elif target == "equirect":
+            result = env.equirect(size or 1024, samples=args.samples, progress=report)
+        else:
+            faces = env.cube(size or 256, samples=args.samples, progress=report)
+            result = np.concatenate(list(faces), axis=1)  # a 6:1 strip, +x,-x,+y,-y,+z,-z
+    finally:
+        progress.close()
     images.save_image(out, result)
     h, w = result.shape[:2]
     print(f"wrote {out}: {kind} -> {target}, {w}x{h} ({time.perf_counter() - start:.2f} s)")
     return 0
-
-
-class _Progress:
-    """A text progress bar on stderr: redrawn in place on a terminal, a line per 10% otherwise."""
-
-    def __init__(self, total: int, label: str) -> None:
-        self.total, self.label = total, label
-        self.tty = sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.shown = -1
-
-    def update(self, done: int) -> None:
-        fraction = done / self.total
-        width = 30
-        bar = "#" * int(round(fraction * width))
-        elapsed = time.perf_counter() - self.start
-        eta = elapsed / done * (self.total - done) if done else 0.0
-        line = f"{self.label} [{bar:<{width}}] {done}/{self.total} frames, {elapsed:.1f} s, {eta:.1f} s left"
-        if self.tty:
-            sys.stderr.write("\r" + line + ("\n" if done == self.total else ""))
-            sys.stderr.flush()
-        elif int(fraction * 10) > self.shown:
-            self.shown = int(fraction * 10)
-            sys.stderr.write(line + "\n")
 
 
 def _cmd_turntable(args: argparse.Namespace) -> int:
@@ -320,61 +527,118 @@ def _cmd_turntable(args: argparse.Namespace) -> int:
     from .scene import Transform
 
     out = _check_output(args.output, (".gif", ".mp4"))
+    _not_the_input(out, ([args.mesh] if args.mesh not in _MESHES else []) + _split_files(args.env or ""))
     if out.suffix.lower() == ".mp4":
         images.check_mp4_support()
+    fps = args.fps
+    if out.suffix.lower() == ".gif":
+        fps = images.gif_frame_rate(args.fps)
+        if abs(fps - args.fps) > 1e-9:
+            print(f"spheremap turntable: note: a GIF holds frame times in 1/100 s and players show at most "
+                  f"50 frames a second: {args.fps:g} fps is written as {fps:g}", file=sys.stderr)
+    options = _render_options(args)
     scene = _scene(args)
+    _nothing_in_view("spheremap turntable", args, scene)
     base_camera, base_transform = scene.camera, scene.transform
-    progress = _Progress(args.frames, "turntable")
+    progress = _Progress(args.frames, "turntable", args, unit="frame")
     frames = []
-    for k in range(args.frames):
-        degrees = 360.0 * k / args.frames
-        if args.orbit:
-            # The camera circles the target; a world-fixed environment is re-seen from each place.
-            scene.camera = base_camera.orbited(degrees)
-        else:
-            # The model turns about the up axis through the target; camera and environment stay.
-            spin = Transform.translation(-base_camera.target).then(
-                Transform.rotation(degrees, base_camera.up)).then(Transform.translation(base_camera.target))
-            scene.transform = base_transform.then(spin)
-        frames.append(scene.render(args.size, **_render_options(args)))
-        progress.update(k + 1)
-    images.save_animation(out, frames, fps=args.fps)
-    print(f"wrote {out} ({args.frames} frames at {args.fps:g} fps, {'orbit' if args.orbit else 'turntable'})")
+    try:
+        for k in range(args.frames):
+            degrees = 360.0 * k / args.frames
+            if args.orbit:
+                # The camera circles the target; a world-fixed environment is re-seen from each place.
+                scene.camera = base_camera.orbited(degrees)
+            else:
+                # The model turns about the up axis through the target; camera and environment stay.
+                spin = Transform.translation(-base_camera.target).then(
+                    Transform.rotation(degrees, base_camera.up)).then(Transform.translation(base_camera.target))
+                scene.transform = base_transform.then(spin)
+            frames.append(scene.render(args.size, **options))
+            progress.update()
+    finally:
+        progress.close()
+    images.save_animation(out, frames, fps=fps)
+    print(f"wrote {out} ({args.frames} frames at {fps:g} fps, {'orbit' if args.orbit else 'turntable'})")
     return 0
 
 
-def _repository(path: Optional[str]) -> Path:
-    candidates = [Path(path)] if path else [Path(__file__).resolve().parents[2], Path.cwd()]
-    for root in candidates:
+def _repository(path: Optional[str]) -> Optional[Path]:
+    """The checkout whose benches/ to run: --repo (which must be one), else the package's or the current folder's."""
+    if path:
+        if not (Path(path) / "benches" / "bench_texcoords.py").is_file():
+            raise FileNotFoundError(f"--repo {path} is not a checkout of the spheremap repository (no benches/ there)")
+        return Path(path)
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
         if (root / "benches" / "bench_texcoords.py").is_file():
             return root
-    where = path or "the installed package's checkout or the current folder"
-    raise FileNotFoundError(
-        f"the benchmarks live in a checkout of the spheremap repository (benches/), not found in {where}; "
-        "run from a clone or give --repo"
-    )
+    return None
 
 
-_BENCHES = {"kernel": "bench_texcoords.py", "render": "bench_render.py", "scene": "bench_scene.py"}
+# What each table needs besides the package: a script of a checkout, and peers it cannot do without.
+_BENCHES = {"package": None, "kernel": "bench_texcoords.py", "render": "bench_render.py", "scene": "bench_scene.py"}
+
+_MESA_PROBE = """
+import sys
+sys.path.insert(0, sys.argv[1])
+try:
+    import mesa_gl
+    ok, why = mesa_gl.available()
+except Exception as exc:
+    ok, why = False, f"{type(exc).__name__}: {exc}"
+print(why.strip().splitlines()[0] if why.strip() else "")
+sys.exit(0 if ok else 3)
+"""
+
+
+def _missing_peer(name: str, root: Path) -> Optional[str]:
+    """Why a table cannot run here (one line), or None."""
+    import importlib.util
+
+    if name == "render":
+        if importlib.util.find_spec("OpenGL") is None:
+            return "needs PyOpenGL and Mesa's EGL (pip install PyOpenGL; apt-get install libegl-mesa0 libgl1-mesa-dri)"
+        probe = subprocess.run([sys.executable, "-c", _MESA_PROBE, str(root / "tests")],
+                               capture_output=True, text=True, timeout=120)
+        if probe.returncode != 0:
+            return f"needs a Mesa OpenGL context: {probe.stdout.strip() or probe.stderr.strip()[-200:]}"
+    return None
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     root = _repository(args.repo)
-    wanted = [w for w in (args.only or "kernel,render,scene").split(",") if w]
+    wanted = [w.strip() for w in (args.only or ",".join(_BENCHES)).split(",") if w.strip()]
     for name in wanted:
         if name not in _BENCHES:
             raise UsageError(f"--only takes a comma list of {', '.join(_BENCHES)}, got {name!r}")
     status = 0
-    for name in wanted:
-        script = root / "benches" / _BENCHES[name]
-        if not script.is_file():
-            print(f"({name} benchmark: {script.relative_to(root)} is not in this checkout, skipped)")
-            continue
-        command = [sys.executable, str(script)] + (["--quick"] if args.quick else [])
-        print(f"== {name}: {' '.join([Path(command[0]).name] + command[1:])}", flush=True)
-        done = subprocess.run(command, cwd=root)
+    for number, name in enumerate(wanted, 1):
+        script_name = _BENCHES[name]
+        if script_name is None:  # ships with the package
+            command = [sys.executable, "-m", "spheremap"] + (["--vertices", "200000"] if args.quick else [])
+            where: Optional[Path] = None
+        else:
+            if root is None:
+                print(f"({name} benchmark skipped: it needs a checkout of the spheremap repository "
+                      f"(benches/{script_name}); run from a clone or give --repo)", flush=True)
+                continue
+            script = root / "benches" / script_name
+            if not script.is_file():
+                print(f"({name} benchmark skipped: benches/{script_name} is not in this checkout)", flush=True)
+                continue
+            why = _missing_peer(name, root)
+            if why:
+                print(f"({name} benchmark skipped: {why})", flush=True)
+                continue
+            command = [sys.executable, str(script)] + (["--quick"] if args.quick else [])
+            where = root
+        shown = " ".join([Path(command[0]).name] + command[1:])
+        print(f"== {name} ({number}/{len(wanted)}): {shown}", flush=True)
+        quiet = args.quiet or not sys.stderr.isatty()
+        done = subprocess.run(command, cwd=where, stderr=subprocess.PIPE if quiet else None, text=True)
         if done.returncode != 0:
-            print(f"spheremap bench: error: {script.name} exited with status {done.returncode}", file=sys.stderr)
+            if quiet and done.stderr:
+                sys.stderr.write("\n".join(done.stderr.rstrip().splitlines()[-5:]) + "\n")
+            print(f"spheremap bench: error: the {name} benchmark exited with status {done.returncode}", file=sys.stderr)
             status = 1
     return status
 
@@ -407,6 +671,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="output size: sphere-map side (512), panorama width (1024), cube face (256)")
     p.add_argument("--samples", type=_int_range(1, 16), default=4, metavar="K",
                    help="samples per output texel side (default: 4)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_cmd_envmap)
 
     p = sub.add_parser("turntable", help="render a turning model or an orbit to an animated GIF or MP4",
@@ -414,18 +679,24 @@ def _parser() -> argparse.ArgumentParser:
                                    "camera circling it) into an animated GIF, or an MP4 with imageio-ffmpeg.")
     _add_scene_options(p, (256, 256))
     p.add_argument("--frames", type=_int_range(1, 3600), default=36, metavar="N", help="frames (default: 36)")
-    p.add_argument("--fps", type=_positive_float, default=18.0, help="frames per second (default: 18)")
+    p.add_argument("--fps", type=_positive_float, default=20.0,
+                   help="frames per second (default: 20; a GIF holds 100/N, at most 50)")
     p.add_argument("--orbit", action="store_true", help="move the camera around the model instead of turning it")
     p.add_argument("-o", "--output", default="turntable.gif", metavar="FILE",
                    help="animation to write, .gif or .mp4 (default: turntable.gif)")
     p.set_defaults(run=_cmd_turntable)
 
-    p = sub.add_parser("bench", help="run the benchmarks in benches/ and print their tables",
-                       description="Run the kernel (benches/bench_texcoords.py), rasterizer (bench_render.py, "
-                                   "when present) and scene-cache (bench_scene.py) benchmarks from a checkout.")
+    p = sub.add_parser("bench", help="run the benchmarks and print their tables",
+                       description="Run the package's own benchmark (python -m spheremap) and, from a checkout, "
+                                   "the kernel (benches/bench_texcoords.py), rasterizer against Mesa "
+                                   "(bench_render.py) and scene-cache (bench_scene.py) benchmarks. A table "
+                                   "that needs a checkout or a missing peer (Mesa, numba, gcc) is skipped with "
+                                   "one line saying why.")
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats, for a quick look")
-    p.add_argument("--only", metavar="LIST", help="comma list of kernel, render, scene (default: all)")
+    p.add_argument("--only", metavar="LIST", help=f"comma list of {', '.join(_BENCHES)} (default: all)")
     p.add_argument("--repo", metavar="DIR", help="the repository checkout (default: found from the package)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="keep the benchmarks' progress lines off stderr (shown if one fails)")
     p.set_defaults(run=_cmd_bench)
     return parser
 
