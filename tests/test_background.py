@@ -138,3 +138,10 @@ def test_in_view():
     assert not scene.in_view(32)
     scene.mesh = Mesh(mesh.vertices, mesh.normals, np.zeros((0, 3), int))
     assert not scene.in_view(32)
+
+
+@pytest.mark.parametrize("size", [(1, 1), (4, 2), (1, 5), (5, 1), (2, 2)])
+def test_views_of_tiny_pictures(size):
+    cam = Camera([0, 0, 0], [0, 0, -1], fovy=60)
+    picture = Environment.from_function(smooth).view(cam.projection_matrix(size[0] / size[1]), size)
+    assert picture.shape == (size[1], size[0], 3)

@@ -71,3 +71,11 @@ def render_coverage(
     supersample: int = 1,
 ) -> np.ndarray: ...
 def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...
+def envmap_sphere_map(
+    kind: str,
+    pyramids: List[List[Tuple[np.ndarray, Optional[np.ndarray]]]],
+    size: int,
+    samples: int,
+    eye_from_world: Optional[np.ndarray] = None,
+    source_eye_from_world: Optional[np.ndarray] = None,
+) -> np.ndarray: ...

@@ -36,6 +36,13 @@ read at the mip level whose pixels match that sample spacing, trilinearly,
 so a source of any resolution is averaged, not aliased; a function is
 evaluated at every sample.
 
+**Compiled.** Sphere maps from panoramas, cube maps and sphere maps are
+resampled by ``rust/src/envmap/``, the same computation compiled and
+threaded (the mip pyramids are made here); a function source, and the
+panorama and cube-map targets, run the numpy code below, which stays as
+the reference (``spheremap.reference.environment_sphere_map``; the tests
+hold the two together).
+
 **Outside the disk.** A sphere map's texels whose centres lie outside the
 unit disk hold no direction. They are filled with the value of the nearest
 inside texel along the same radius (the rim colour extended outwards), so
@@ -425,13 +432,53 @@ def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float)
 Progress = Optional[Callable[[float], None]]
 
 
+def _levels(pyramid: "_Pyramid") -> list:
+    return [(np.ascontiguousarray(v, dtype=np.float32), None if w is None else np.ascontiguousarray(w, dtype=np.float32))
+            for v, w in pyramid.levels]
+
+
+def _compiled_sphere_map(
+    source: _Source, size: int, samples: int, rotation: Optional[np.ndarray], progress: Progress
+) -> Optional[np.ndarray]:
+    """The sphere map from the compiled resampler (rust/src/envmap/), or None for a function source."""
+    from . import _core
+
+    if isinstance(source, _EquirectSource):
+        args: tuple = ("equirect", [_levels(source.pyramid)])
+        source_rotation = None
+    elif isinstance(source, _CubeSource):
+        args = ("cube", [_levels(p) for p in source.pyramids])
+        source_rotation = None
+    elif isinstance(source, _SphereMapSource):
+        args = ("sphere", [_levels(source.pyramid)])
+        source_rotation = source.rotation
+    else:
+        return None
+    out = _core.envmap_sphere_map(*args, size, samples, rotation, source_rotation)
+    if progress is not None:
+        progress(0.97)
+    delta = 2.0 / size
+    centres = (np.arange(size) + 0.5) * delta - 1.0
+    inside = np.hypot(centres[None, :], centres[::-1, None]) <= 1.0
+    _fill_outside(out, inside)
+    if progress is not None:
+        progress(1.0)
+    return out
+
+
 def _sphere_map(
     source: _Source,
     size: int,
     samples: int,
     rotation: Optional[np.ndarray],
     progress: Progress = None,
+    *,
+    compiled: bool = True,
 ) -> np.ndarray:
+    if compiled:
+        out = _compiled_sphere_map(source, size, samples, rotation, progress)
+        if out is not None:
+            return out
     delta = 2.0 / size
     x = (np.arange(size) + 0.5) * delta - 1.0
     y = 1.0 - (np.arange(size) + 0.5) * delta
@@ -656,11 +703,18 @@ def _pixel_directions(projection: np.ndarray, width: int, height: int) -> Tuple[
         eye = clip @ inverse.T
         ends.append(eye[:, :3] / eye[:, 3:4])
     d = _unit_rows(ends[1] - ends[0])
-    # Neighbouring rays are closest at the image's centre for a perspective lens; the
-    # widest step is at the centre too (gnomonic), so one value serves every pixel.
-    centre = (height // 2) * width + width // 2
+    # Through a perspective lens (gnomonic) neighbouring rays are farthest apart at the
+    # image's centre; that angle picks the mip level for every pixel (the edges are read
+    # a little blurrier than they could be, never aliased).
+    ci, cj = height // 2, width // 2
+    centre = ci * width + cj
+    neighbours = []
+    if width > 1:
+        neighbours.append(centre + 1 if cj + 1 < width else centre - 1)
+    if height > 1:
+        neighbours.append(centre + width if ci + 1 < height else centre - width)
     step = 0.0
-    for neighbour in (centre + 1 if width > 1 else centre, centre + width if height > 1 else centre):
+    for neighbour in neighbours:
         step = max(step, float(np.arccos(np.clip(d[centre] @ d[neighbour], -1.0, 1.0))))
     return d, step
 

@@ -19,6 +19,8 @@ Two forms of the sphere-map index are given:
 
 from __future__ import annotations
 
+from typing import Any, Optional
+
 import numpy as np
 
 __all__ = [
@@ -32,6 +34,7 @@ __all__ = [
     "sphere_texcoords_textbook",
     "sphere_texcoords_object",
     "sphere_directions",
+    "environment_sphere_map",
 ]
 
 
@@ -282,3 +285,21 @@ def sphere_directions(st: object) -> np.ndarray:
     return np.stack([2.0 * z * x, 2.0 * z * y, 1.0 - 2.0 * rho2], axis=-1) * np.where(
         rho2 <= 1.0, 1.0, np.nan
     )[..., None]
+
+
+def environment_sphere_map(
+    environment: Any, size: int = 512, *, eye_from_world: Optional[object] = None, samples: int = 4
+) -> np.ndarray:
+    """``Environment.sphere_map`` computed by the numpy resampler instead of the compiled one.
+
+    The filter is the one ``spheremap.envmap``'s notes describe; the tests
+    hold the compiled resampler (``rust/src/envmap/``) to this.
+    """
+    from . import envmap
+
+    if not isinstance(environment, envmap.Environment):
+        raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
+    return envmap._sphere_map(
+        environment._source, envmap._size("size", size), envmap._samples(samples), envmap._rotation(eye_from_world),
+        compiled=False,
+    )

@@ -11,6 +11,9 @@
 //! * [`raster`]: a CPU rasterizer for sphere-mapped meshes, one file per
 //!   pipeline stage (vertex, clip, tiles, setup, shade, texture, resolve);
 //!   it calls the texgen kernel for its texture coordinates.
+//! * [`envmap`]: sphere maps resampled from panoramas, cube maps and other
+//!   sphere maps, each texel averaged over its footprint (one file per
+//!   source kind, plus the mip pyramid).
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * `python` (feature `python`): the only module that knows about Python;
 //!   it converts numpy arrays to slices, releases the GIL and maps errors.
@@ -18,6 +21,7 @@
 //! The core has no Python dependency: `cargo test` runs it without an
 //! interpreter.
 
+pub mod envmap;
 pub mod kernels;
 pub mod parallel;
 pub mod raster;

@@ -7,6 +7,7 @@
 //! functions take C-contiguous float32 or float64 arrays only and say so
 //! when handed anything else.
 
+use crate::envmap;
 use crate::kernels::{rsqrt, texgen, transform, vector};
 use crate::kernels::fakes::Mapping;
 use crate::kernels::texgen::{Precision, Texgen};
@@ -605,6 +606,64 @@ fn sample_envmap<'py>(
     Ok(PyArray1::from_vec(py, out).reshape([stv.len() / 2, 3])?.into_any())
 }
 
+/// One mip level as the Python side lends it: values (h, w, c) and an optional coverage (h, w).
+type LevelArrays<'py> = (PyReadonlyArrayDyn<'py, f32>, Option<PyReadonlyArrayDyn<'py, f32>>);
+
+fn pyramid<'a>(levels: &'a [LevelArrays<'a>], wrap_x: bool) -> PyResult<envmap::pyramid::Pyramid<'a>> {
+    let mut out = Vec::with_capacity(levels.len());
+    let mut channels = 0;
+    for (values, weights) in levels {
+        let shape = values.shape();
+        if shape.len() != 3 {
+            return Err(PyValueError::new_err(format!("a pyramid level must be (h, w, c), got shape {shape:?}")));
+        }
+        channels = shape[2];
+        let weights = match weights {
+            Some(w) => {
+                check_len("coverage", w.len(), shape[0] * shape[1])?;
+                Some(view("coverage", w)?)
+            }
+            None => None,
+        };
+        out.push(envmap::pyramid::Level { values: view("level", values)?, weights, width: shape[1], height: shape[0] });
+    }
+    Ok(envmap::pyramid::Pyramid { levels: out, channels, wrap_x })
+}
+
+/// A sphere map resampled from mip pyramids of a panorama ("equirect", one
+/// pyramid), a cube map ("cube", six) or a sphere map ("sphere", one, with
+/// coverage), for `envmap.py`.
+#[pyfunction]
+#[pyo3(signature = (kind, pyramids, size, samples, eye_from_world=None, source_eye_from_world=None))]
+fn envmap_sphere_map<'py>(
+    py: Python<'py>,
+    kind: &str,
+    pyramids: Vec<Vec<LevelArrays<'py>>>,
+    size: usize,
+    samples: usize,
+    eye_from_world: Option<&Bound<'py, PyAny>>,
+    source_eye_from_world: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
+    let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
+    let source = match (kind, pyramids.len()) {
+        ("equirect", 1) => envmap::Source::Equirect(pyramid(&pyramids[0], true)?),
+        ("sphere", 1) => envmap::Source::SphereMap { pyramid: pyramid(&pyramids[0], false)?, eye_from_world: source_rotation },
+        ("cube", 6) => envmap::Source::Cube(pyramids.iter().map(|p| pyramid(p, false)).collect::<PyResult<_>>()?),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "kind must be 'equirect' or 'sphere' with one pyramid or 'cube' with six, got {kind:?} with {}",
+                pyramids.len()
+            )))
+        }
+    };
+    let channels = source.channels();
+    let out = py
+        .detach(|| envmap::sphere_map(&source, size, samples, rotation))
+        .map_err(PyValueError::new_err)?;
+    Ok(PyArray1::from_vec(py, out).reshape([size, size, channels])?.into_any())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(isa, m)?)?;
@@ -622,5 +681,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(render_coverage, m)?)?;
     m.add_function(wrap_pyfunction!(sample_envmap, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_sphere_map, m)?)?;
     Ok(())
 }

@@ -1,0 +1,122 @@
+//! Environments read by direction: an equirectangular panorama, the six
+//! faces of a cube map, a sphere map. Each turns a unit world direction
+//! into coordinates of its images and reads them at a mip level chosen by
+//! the spacing of the samples (`envmap.py`'s `_Source` classes, the same
+//! formulas).
+
+use super::pyramid::{Colour, Pyramid};
+use core::f64::consts::PI;
+
+/// Row-major 3x3 rotation.
+pub type Mat3 = [[f64; 3]; 3];
+
+pub enum Source<'a> {
+    /// Centre column along `-z`, longitude growing to the right, row 0 up.
+    Equirect(Pyramid<'a>),
+    /// OpenGL's faces `+x, -x, +y, -y, +z, -z`, each row 0 first.
+    Cube(Vec<Pyramid<'a>>),
+    /// A sphere map made for the eye frame `eye_from_world` (None: identity).
+    SphereMap { pyramid: Pyramid<'a>, eye_from_world: Option<Mat3> },
+}
+
+impl Source<'_> {
+    pub fn check(&self) -> Result<(), String> {
+        match self {
+            Source::Equirect(p) | Source::SphereMap { pyramid: p, .. } => p.check(),
+            Source::Cube(faces) => {
+                if faces.len() != 6 {
+                    return Err(format!("a cube map has six faces, got {}", faces.len()));
+                }
+                let first = (faces[0].levels.first().map(|l| (l.width, l.height)), faces[0].channels);
+                for f in faces {
+                    f.check()?;
+                    if (f.levels.first().map(|l| (l.width, l.height)), f.channels) != first {
+                        return Err("the cube faces must all have one size".into());
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    pub fn channels(&self) -> usize {
+        match self {
+            Source::Equirect(p) | Source::SphereMap { pyramid: p, .. } => p.channels,
+            Source::Cube(faces) => faces[0].channels,
+        }
+    }
+
+    /// Angle between neighbouring texels of the finest level, radians.
+    fn texel_angle(&self) -> f64 {
+        match self {
+            Source::Equirect(p) => PI / p.levels[0].height as f64,
+            Source::Cube(faces) => 2.0 / faces[0].levels[0].width as f64,
+            Source::SphereMap { pyramid: p, .. } => {
+                4.0 / ((p.levels[0].height * p.levels[0].width) as f64).sqrt()
+            }
+        }
+    }
+
+    /// The mip level whose texels match samples `spacing` radians apart.
+    pub fn level(&self, spacing: f64) -> f64 {
+        let texel = self.texel_angle();
+        if texel <= 0.0 || spacing <= texel {
+            0.0
+        } else {
+            (spacing / texel).log2()
+        }
+    }
+
+    /// The colour in the unit world direction `d`, read at `level`.
+    pub fn read(&self, d: [f64; 3], level: f64) -> Colour {
+        match self {
+            Source::Equirect(p) => {
+                let lon = d[0].atan2(-d[2]);
+                let lat = d[1].clamp(-1.0, 1.0).asin();
+                p.read((lon + PI) / (2.0 * PI), (PI / 2.0 - lat) / PI, level)
+            }
+            Source::Cube(faces) => {
+                let (face, s, t) = cube_face_coords(d);
+                faces[face].read(s, t, level)
+            }
+            Source::SphereMap { pyramid, eye_from_world } => {
+                let e = match eye_from_world {
+                    None => d,
+                    Some(r) => core::array::from_fn(|i| r[i][0] * d[0] + r[i][1] * d[1] + r[i][2] * d[2]),
+                };
+                // GL_SPHERE_MAP's index of the reflection direction e (a vertex straight
+                // ahead whose mirror reflects the eye ray into e).
+                let m = 2.0 * (e[0] * e[0] + e[1] * e[1] + (e[2] + 1.0) * (e[2] + 1.0)).sqrt();
+                let (s, t) = if m > 0.0 { (e[0] / m + 0.5, e[1] / m + 0.5) } else { (1.0, 0.5) };
+                pyramid.read(s, 1.0 - t, level)
+            }
+        }
+    }
+}
+
+/// (face, s, t) of a unit direction by OpenGL's cube-map table (4.6, table
+/// 8.19); ties between axes go to x, then y.
+fn cube_face_coords(d: [f64; 3]) -> (usize, f64, f64) {
+    let [x, y, z] = d;
+    let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
+    let major = if ax >= ay && ax >= az {
+        0
+    } else if ay >= az {
+        1
+    } else {
+        2
+    };
+    let component = [x, y, z][major];
+    let face = 2 * major + usize::from(component < 0.0);
+    let (sc, tc) = match face {
+        0 => (-z, -y),
+        1 => (z, -y),
+        2 => (x, z),
+        3 => (x, -z),
+        4 => (x, -y),
+        _ => (-x, -y),
+    };
+    let ma = [ax, ay, az][major];
+    let ma = if ma > 0.0 { ma } else { 1.0 };
+    (face, (sc / ma + 1.0) / 2.0, (tc / ma + 1.0) / 2.0)
+}
