@@ -460,8 +460,8 @@ def test_bench_outside_a_checkout_runs_the_package_benchmark(tmp_path):
     done = subprocess.run([sys.executable, "-c", OUTSIDE_CHECKOUT, "bench", "--quick"], capture_output=True,
                           text=True, cwd=tmp_path, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert "== package (1/4)" in done.stdout and "Mvert/s" in done.stdout
-    for name in ("kernel", "render", "scene"):
+    assert "== package (1/5)" in done.stdout and "Mvert/s" in done.stdout
+    for name in ("kernel", "render", "scene", "envmap"):
         skipped = [line for line in done.stdout.splitlines() if line.startswith(f"({name} benchmark skipped")]
         assert len(skipped) == 1 and "checkout" in skipped[0]
     assert "Traceback" not in done.stderr

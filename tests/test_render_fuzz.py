@@ -69,8 +69,12 @@ def test_render_never_crashes(scene):
         assert ((tri < 0) | (tri >= len(v))).any()
         return
     except ValueError as exc:
-        # Only the modelview can be refused here (singular, or not affine).
-        assert "modelview" in str(exc), exc
+        # Only the modelview (singular, or not affine) and a 2:1 map (a panorama, not a
+        # sphere map) can be refused here.
+        if env.shape[1] == 2 * env.shape[0]:
+            assert "envmap" in str(exc) and "2:1" in str(exc), exc
+        else:
+            assert "modelview" in str(exc), exc
         return
     assert ((tri >= 0) & (tri < len(v))).all()
     assert img.shape == (size[1], size[0], 3) and img.dtype == np.uint8

@@ -5,6 +5,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 __all__ = [
+    "envmap_sphere_map",
     "get_num_threads",
     "isa",
     "normal_matrix",

@@ -410,7 +410,7 @@ class _Progress:
         if getattr(args, "quiet", False) or not sys.stderr.isatty():
             return
         try:
-            from tqdm import tqdm
+            from tqdm import tqdm  # type: ignore[import-untyped]
         except ImportError:  # a broken install: the command still works, without a bar
             return
         try:
@@ -575,7 +575,8 @@ def _repository(path: Optional[str]) -> Optional[Path]:
 
 
 # What each table needs besides the package: a script of a checkout, and peers it cannot do without.
-_BENCHES = {"package": None, "kernel": "bench_texcoords.py", "render": "bench_render.py", "scene": "bench_scene.py"}
+_BENCHES = {"package": None, "kernel": "bench_texcoords.py", "render": "bench_render.py", "scene": "bench_scene.py",
+            "envmap": "bench_envmap.py"}
 
 _MESA_PROBE = """
 import sys
@@ -689,7 +690,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="run the benchmarks and print their tables",
                        description="Run the package's own benchmark (python -m spheremap) and, from a checkout, "
                                    "the kernel (benches/bench_texcoords.py), rasterizer against Mesa "
-                                   "(bench_render.py) and scene-cache (bench_scene.py) benchmarks. A table "
+                                   "(bench_render.py), scene-cache (bench_scene.py) and environment-map "
+                                   "against FFmpeg (bench_envmap.py) benchmarks. A table "
                                    "that needs a checkout or a missing peer (Mesa, numba, gcc) is skipped with "
                                    "one line saying why.")
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats, for a quick look")

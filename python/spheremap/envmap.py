@@ -55,7 +55,7 @@ texels); reading a sphere map here does the same.
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -432,7 +432,7 @@ def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float)
 Progress = Optional[Callable[[float], None]]
 
 
-def _levels(pyramid: "_Pyramid") -> list:
+def _levels(pyramid: "_Pyramid") -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
     return [(np.ascontiguousarray(v, dtype=np.float32), None if w is None else np.ascontiguousarray(w, dtype=np.float32))
             for v, w in pyramid.levels]
 
@@ -443,18 +443,17 @@ def _compiled_sphere_map(
     """The sphere map from the compiled resampler (rust/src/envmap/), or None for a function source."""
     from . import _core
 
+    source_rotation = None
     if isinstance(source, _EquirectSource):
-        args: tuple = ("equirect", [_levels(source.pyramid)])
-        source_rotation = None
+        kind, pyramids = "equirect", [_levels(source.pyramid)]
     elif isinstance(source, _CubeSource):
-        args = ("cube", [_levels(p) for p in source.pyramids])
-        source_rotation = None
+        kind, pyramids = "cube", [_levels(p) for p in source.pyramids]
     elif isinstance(source, _SphereMapSource):
-        args = ("sphere", [_levels(source.pyramid)])
+        kind, pyramids = "sphere", [_levels(source.pyramid)]
         source_rotation = source.rotation
     else:
         return None
-    out = _core.envmap_sphere_map(*args, size, samples, rotation, source_rotation)
+    out = _core.envmap_sphere_map(kind, pyramids, size, samples, rotation, source_rotation)
     if progress is not None:
         progress(0.97)
     delta = 2.0 / size
@@ -681,7 +680,7 @@ def _cube(source: _Source, size: int, samples: int, progress: Progress = None) -
     return out
 
 
-def _callback(progress: object) -> Progress:
+def _callback(progress: Any) -> Progress:
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable or None, got {type(progress).__name__}")
     return progress  # type: ignore[return-value]

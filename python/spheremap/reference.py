@@ -288,7 +288,7 @@ def sphere_directions(st: object) -> np.ndarray:
 
 
 def environment_sphere_map(
-    environment: Any, size: int = 512, *, eye_from_world: Optional[object] = None, samples: int = 4
+    environment: Any, size: int = 512, *, eye_from_world: Optional[Any] = None, samples: int = 4
 ) -> np.ndarray:
     """``Environment.sphere_map`` computed by the numpy resampler instead of the compiled one.
 

@@ -1147,7 +1147,7 @@ class Scene:
         mode: str = "vertex",
         mapping: str = "sphere",
         filter: str = "bilinear",
-        background: Union[str, Sequence[float]] = "environment",
+        background: Union[str, Sequence[float], np.ndarray] = "environment",
         supersample: int = 2,
         **options: Any,
     ) -> NDArray[np.uint8]:
