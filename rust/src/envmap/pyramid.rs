@@ -25,6 +25,19 @@ pub struct Pyramid<'a> {
 /// Colours have at most four channels.
 pub type Colour = [f32; 4];
 
+/// `floor(x)` for |x| below 2^62, without a call: the x86-64 baseline has no
+/// rounding instruction, and `f64::floor` there is a libm call that
+/// measured 4% of a conversion (perf). NaN gives 0.
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    let i = x as i64 as f64;
+    if i > x {
+        i - 1.0
+    } else {
+        i
+    }
+}
+
 impl Pyramid<'_> {
     /// Checks every level's lengths; the reads below index within them.
     pub fn check(&self) -> Result<(), String> {
@@ -52,7 +65,7 @@ impl Pyramid<'_> {
     pub fn read(&self, u: f64, v: f64, level: f64) -> Colour {
         let top = (self.levels.len() - 1) as f64;
         let level = level.clamp(0.0, top);
-        let lo = level.floor();
+        let lo = floor(level);
         let frac = level - lo;
         let lo = lo as usize;
         let a = self.read_level(lo, u, v);
@@ -74,7 +87,7 @@ impl Pyramid<'_> {
     /// by it too and renormalised (plain taps where all four are uncovered).
     fn bilinear(&self, l: &Level<'_>, row: f64, col: f64) -> Colour {
         let (h, w) = (l.height as i64, l.width as i64);
-        let (r0f, c0f) = (row.floor(), col.floor());
+        let (r0f, c0f) = (floor(row), floor(col));
         let fr = (row - r0f) as f32;
         let fc = (col - c0f) as f32;
         // Saturating casts: a NaN or huge coordinate lands on an edge, never out of bounds.
@@ -99,6 +112,17 @@ impl Pyramid<'_> {
         };
         let mut out = [0.0f32; 4];
         match l.weights {
+            None if n == 3 => {
+                // The common case written out, so the channel loop unrolls.
+                for &(r, c, k) in &taps {
+                    let at = (r * l.width + c) * 3;
+                    if let Some(t) = l.values.get(at..at + 3) {
+                        out[0] += k * t[0];
+                        out[1] += k * t[1];
+                        out[2] += k * t[2];
+                    }
+                }
+            }
             None => {
                 for &(r, c, k) in &taps {
                     for (o, &x) in out.iter_mut().zip(texel(r, c)) {
