@@ -406,7 +406,7 @@ def test_cli_turntable_through_a_cluster_and_resume(client, tmp_path):
     common = ["turntable", "--frames", "4", "--size", "24", "--envmap-size", "16", "--supersample", "1"]
     done = _cli(*common, "--frames-dir", frames, "--scheduler", address, "-o", tmp_path / "a.gif")
     assert done.returncode == 0, done.stderr
-    assert "4/4 frames" in done.stderr and "frames in" in done.stdout
+    assert "4 frames" in done.stdout and "frames in" in done.stdout
     pngs = sorted(frames.glob("frame-*.png"))
     assert [p.name for p in pngs] == [f"frame-{k:05d}.png" for k in range(4)]
     # the GIF is the frames; the same as the one-process command's

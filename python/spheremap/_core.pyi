@@ -5,6 +5,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 __all__ = [
+    "envmap_sphere_map",
     "get_num_threads",
     "isa",
     "normal_matrix",
@@ -86,3 +87,11 @@ def refine(
     scheme: str = "pn",
 ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]: ...
 def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...
+def envmap_sphere_map(
+    kind: str,
+    pyramids: List[List[Tuple[np.ndarray, Optional[np.ndarray]]]],
+    size: int,
+    samples: int,
+    eye_from_world: Optional[np.ndarray] = None,
+    source_eye_from_world: Optional[np.ndarray] = None,
+) -> np.ndarray: ...

@@ -14,6 +14,9 @@
 //! * [`refine`]: curved refinement of coarse meshes (PN triangles), to a
 //!   uniform level or by edge length on screen, watertight across shared and
 //!   hard edges; the renderer's `refine` option runs it before drawing.
+//! * [`envmap`]: sphere maps resampled from panoramas, cube maps and other
+//!   sphere maps, each texel averaged over its footprint (one file per
+//!   source kind, plus the mip pyramid).
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * `python` (feature `python`): the only module that knows about Python;
 //!   it converts numpy arrays to slices, releases the GIL and maps errors.
@@ -21,6 +24,7 @@
 //! The core has no Python dependency: `cargo test` runs it without an
 //! interpreter.
 
+pub mod envmap;
 pub mod kernels;
 pub mod parallel;
 pub mod raster;
