@@ -32,7 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 LOCK = ROOT / "requirements" / "test-lock.txt"
 # The extras whose tools the tests, the benches and the wheel build install.
-EXTRAS = ("scene", "video", "test", "bench")
+EXTRAS = ("scene", "video", "dask", "test", "bench")
 
 
 def requirements() -> list[str]:

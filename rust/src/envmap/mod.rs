@@ -130,5 +130,6 @@ pub fn sphere_map(
         }
         out
     });
-    Ok(blocks.concat())
+    // Interrupted only where the caller installed a cancel flag.
+    Ok(blocks.map_err(|_| "the conversion was interrupted".to_string())?.concat())
 }
