@@ -236,6 +236,22 @@ def test_bench_runs_the_scripts_of_a_checkout(tmp_path):
     assert done.returncode == 1 and "exited with status 3" in done.stderr
 
 
+def test_bench_pareto_runs_the_picture_script_alone(tmp_path):
+    (tmp_path / "benches").mkdir()
+    (tmp_path / "benches" / "bench_pareto.py").write_text("import sys; print('| pareto |', sys.argv[1:])")
+    (tmp_path / "benches" / "bench_texcoords.py").write_text("print('| kernel table |')")
+    done = run("bench", "--repo", tmp_path, "--pareto", "--quick")
+    assert done.returncode == 0, done.stderr
+    assert "kernel table" not in done.stdout
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:  # the bench extra is not installed here
+        assert "(pareto benchmark skipped: needs matplotlib" in done.stdout, done.stdout
+    else:
+        assert "| pareto | ['--quick']" in done.stdout, done.stdout
+    one_line_error(run("bench", "--repo", tmp_path, "--pareto", "--only", "kernel"), "--pareto", "--only", status=2)
+
+
 def test_console_script_is_installed():
     script = Path(sys.executable).parent / "spheremap"
     if not script.exists():

@@ -84,8 +84,6 @@ RENDER_UNDER_LIMIT = textwrap.dedent(
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="address-space limit through RLIMIT_AS")
-@pytest.mark.xfail(reason="issue 14 turns the rasterizer's failed allocations into MemoryError; until it lands, "
-                          "Rust aborts the process", strict=False)
 def test_render_whose_buffers_cannot_be_allocated_raises_memory_error():
     done = subprocess.run([sys.executable, "-c", RENDER_UNDER_LIMIT], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0 and done.stdout.startswith("MemoryError"), (done.returncode, done.stdout, done.stderr[-500:])

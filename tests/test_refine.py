@@ -368,8 +368,10 @@ def test_render_refuses_bad_refine_values(mesh, value, error, match):
 def test_scene_render_passes_refine_through():
     scene = spheremap.Scene(spheremap.sphere_mesh(stacks=6, slices=12), spheremap.Camera([0, 0.5, 3.5]),
                             envmap=an.envmap(64))
-    plain = scene.render(96)
-    auto = scene.render(96, refine="auto")
+    # render's own defaults (Scene.render's are the command line's: the sky behind, 2x2 samples)
+    flat = dict(background=(0, 0, 0), supersample=1)
+    plain = scene.render(96, **flat)
+    auto = scene.render(96, refine="auto", **flat)
     direct = spheremap.render(scene.mesh.vertices, scene.mesh.normals, scene.mesh.triangles, an.envmap(64),
                               modelview=scene.modelview(), projection=scene.camera.projection_matrix(1.0),
                               size=96, refine="auto")

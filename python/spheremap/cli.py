@@ -628,6 +628,8 @@ def _repository(path: Optional[str]) -> Optional[Path]:
 # What each table needs besides the package: a script of a checkout, and peers it cannot do without.
 _BENCHES = {"package": None, "kernel": "bench_texcoords.py", "render": "bench_render.py", "scene": "bench_scene.py",
             "envmap": "bench_envmap.py"}
+# Not part of the default set (it reruns the kernel table): `spheremap bench --pareto`.
+_PARETO = {"pareto": "bench_pareto.py"}
 
 _MESA_PROBE = """
 import sys
@@ -646,6 +648,8 @@ def _missing_peer(name: str, root: Path) -> Optional[str]:
     """Why a table cannot run here (one line), or None."""
     import importlib.util
 
+    if name == "pareto" and importlib.util.find_spec("matplotlib") is None:
+        return "needs matplotlib (pip install matplotlib, or '.[bench]' from the clone)"
     if name == "render":
         if importlib.util.find_spec("OpenGL") is None:
             return "needs PyOpenGL and Mesa's EGL (pip install PyOpenGL; apt-get install libegl-mesa0 libgl1-mesa-dri)"
@@ -658,13 +662,17 @@ def _missing_peer(name: str, root: Path) -> Optional[str]:
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     root = _repository(args.repo)
+    if args.pareto and args.only:
+        raise UsageError("--pareto draws one picture of its own; it does not combine with --only")
     wanted = [w.strip() for w in (args.only or ",".join(_BENCHES)).split(",") if w.strip()]
     for name in wanted:
         if name not in _BENCHES:
             raise UsageError(f"--only takes a comma list of {', '.join(_BENCHES)}, got {name!r}")
+    if args.pareto:
+        wanted = list(_PARETO)
     status = 0
     for number, name in enumerate(wanted, 1):
-        script_name = _BENCHES[name]
+        script_name = {**_BENCHES, **_PARETO}[name]
         if script_name is None:  # ships with the package
             command = [sys.executable, "-m", "spheremap"] + (["--vertices", "200000"] if args.quick else [])
             where: Optional[Path] = None
@@ -756,6 +764,9 @@ def _parser() -> argparse.ArgumentParser:
                                    "one line saying why.")
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats, for a quick look")
     p.add_argument("--only", metavar="LIST", help=f"comma list of {', '.join(_BENCHES)} (default: all)")
+    p.add_argument("--pareto", action="store_true",
+                   help="instead: the speed-against-error picture (benches/bench_pareto.py: PNG, SVG and JSON "
+                        "in docs/images/pareto.*; needs matplotlib)")
     p.add_argument("--repo", metavar="DIR", help="the repository checkout (default: found from the package)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="keep the benchmarks' progress lines off stderr (shown if one fails)")

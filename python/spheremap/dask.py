@@ -306,6 +306,11 @@ def _render_frame(scene: Scene, camera: Camera, transform: Optional[Transform], 
     )
     made = _sphere_map(frame)
     if made is not None:  # the same map Scene.render would make, made once per view
+        background = options.get("background", "environment")
+        if isinstance(background, str) and background == "environment":
+            # The world behind the model comes from the Environment itself (sharp),
+            # as Scene.render draws it, not from the sphere map made of it.
+            options = dict(options, background=frame.background(_frame_size(options)))
         frame.envmap = made
     image = frame.render(**options)
     _frames.write_atomic(path, image)
