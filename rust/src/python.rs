@@ -182,10 +182,29 @@ const POLL_MIN_ELEMENTS: usize = 1 << 20;
 /// How often a long call looks for a signal.
 const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(20);
 
+/// The claim on a one-thread pool's only worker, given back when dropped
+/// (also when the job panics).
+struct SoleWorker;
+
+static SOLE_WORKER_BUSY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+impl SoleWorker {
+    fn claim() -> Option<SoleWorker> {
+        (!SOLE_WORKER_BUSY.swap(true, std::sync::atomic::Ordering::Acquire)).then_some(SoleWorker)
+    }
+}
+
+impl Drop for SoleWorker {
+    fn drop(&mut self) {
+        SOLE_WORKER_BUSY.store(false, std::sync::atomic::Ordering::Release);
+    }
+}
+
 /// Runs `work` with the GIL released and returns its result.
 ///
 /// With `heavy` set, `work` runs on a worker of the pool (a thread of its
-/// own if the pool could not be started) under a cancel flag
+/// own if the pool could not be started, or if it has one thread and that
+/// one is busy with another call) under a cancel flag
 /// ([`crate::parallel::with_cancel`]), while this thread wakes every
 /// [`POLL_INTERVAL`] to let Python run its signal handlers, as a long
 /// numpy or Python loop would. When a handler raises (Ctrl-C gives
@@ -226,12 +245,18 @@ fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T
                 }
             }
         };
-        match crate::parallel::worker_pool() {
-            Some(pool) => pool.in_place_scope(|s| {
+        // A pool of one thread has one worker: a second Python thread's call
+        // would queue behind the first, so it gets a thread of its own
+        // instead (measured: two Python threads ran at 1.07 cores without this).
+        let pool = crate::parallel::worker_pool();
+        let sole = pool.is_some() && crate::parallel::num_threads() <= 1;
+        let claimed = sole.then(SoleWorker::claim).flatten();
+        match pool {
+            Some(pool) if !sole || claimed.is_some() => pool.in_place_scope(|s| {
                 s.spawn(|_| job());
                 poll()
             }),
-            None => std::thread::scope(|s| {
+            _ => std::thread::scope(|s| {
                 let worker = s.spawn(job);
                 let interrupt = poll();
                 if let Err(panic) = worker.join() {
