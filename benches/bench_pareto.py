@@ -125,6 +125,8 @@ def render_points(quick: bool, threads: int) -> dict:
 
     spheremap.set_num_threads(threads)
     env = A.envmap()
+    if env.dtype != np.uint8:  # one 8-bit map for every renderer, as GL would be given it
+        env = np.clip(np.rint(np.asarray(env, np.float64) * 255.0), 0, 255).astype(np.uint8)
     ok, why = mesa_gl.available()
     contenders = {
         "spheremap vertex": dict(mode="vertex"),
@@ -138,7 +140,7 @@ def render_points(quick: bool, threads: int) -> dict:
     }
     repeat = 3 if quick else 7
     results = []
-    for name in ("sphere 24x12", "torus 32x16 side"):
+    for name in ("sphere 24x12", "torus 32x16, side"):
         case = A.CASES[name]
         v, n, t = case.mesh()
         kw = dict(modelview=case.modelview, projection=case.projection(A.SIZE), size=A.SIZE)
@@ -196,7 +198,7 @@ def draw(doc: dict, out: Path) -> None:
     ax1.legend(fontsize=8, loc="upper left")
 
     rp = doc["render"]["points"]
-    for scene, colour in (("sphere 24x12", "tab:purple"), ("torus 32x16 side", "tab:orange")):
+    for scene, colour in (("sphere 24x12", "tab:purple"), ("torus 32x16, side", "tab:orange")):
         sub = [p for p in rp if p["scene"] == scene]
         xy2 = [(p["ms"], p["psnr_db"]) for p in sub]
         front2 = set(pareto_front(xy2, lambda a, b: a < b, lambda a, b: a > b))
