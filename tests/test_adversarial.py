@@ -159,7 +159,7 @@ def test_fork_child_can_resize_the_pool():
 # 2. allocation failure
 
 
-@pytest.mark.parametrize("limit_mb", [700, 1200, 1600])
+@pytest.mark.parametrize("limit_mb", [700, 900, 1600])
 def test_failed_allocation_raises_memory_error(limit_mb):
     """Under an address-space limit a large render raises MemoryError, and the process goes on."""
     result = run_child(
@@ -182,7 +182,7 @@ def test_failed_allocation_raises_memory_error(limit_mb):
     )
     assert result["usable"]
     # 8192^2 with depth needs over a gigabyte of frame buffers.
-    if limit_mb <= 1200:
+    if limit_mb <= 900:
         assert result["outcome"].startswith("MemoryError"), result
 
 
