@@ -5,8 +5,10 @@
 
 ``--quick``: a 1024x512 panorama to a 512 sphere map, three repeats.
 
-What is timed, each the fastest of the repeats, the contenders interleaved
-repeat by repeat so that load from elsewhere on the machine hits them alike:
+What is timed, the contenders interleaved repeat by repeat so that load
+from elsewhere on the machine hits them alike; the table gives each one's
+fastest time and the median over the repeats of its ratio to FFmpeg's time
+in the same repeat:
 
 * ``ffmpeg v360``: the whole process ``ffmpeg -i pano.png -vf
   v360=input=e:output=ball:d_flip=1:interp=lanczos:w=N:h=N out.png`` (the
@@ -14,7 +16,9 @@ repeat by repeat so that load from elsewhere on the machine hits them alike:
 * ``spheremap envmap``: the whole process ``spheremap envmap pano.png
   out.png --size N`` at its default quality (``--samples 4``: 16 samples a
   texel in the interior, up to 64 x 4 toward the rim, each a trilinear read
-  at the matching mip level), Python's start included;
+  at the matching mip level), Python's start included (with its bytecode
+  cached, in a directory of the bench's own, as an installed package has it;
+  a first untimed run fills it);
 * ``Environment.sphere_map``: the conversion alone, in this process (the
   compiled resampler), and the numpy resampler (``spheremap.reference``)
   once, for the speed-up and the agreement.
@@ -102,19 +106,29 @@ def main(argv=None) -> int:
           f"ffmpeg: {ffmpeg or 'not found'}", file=sys.stderr)
 
     env = spheremap.Environment.from_equirect(pano)
+    # Bytecode cached as in an installed package, whatever this shell says.
+    child_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    child_env["PYTHONPYCACHEPREFIX"] = str(work / "pycache")
+    envmap_cmd = spheremap_cmd + ["envmap", str(pano_path), str(work / "s.png"), "--size", str(n), "--quiet"]
+    timed(envmap_cmd, env=child_env)
     contenders = {
-        "spheremap envmap (process)": lambda: timed(spheremap_cmd + ["envmap", str(pano_path), str(work / "s.png"),
-                                                                       "--size", str(n), "--quiet"]),
+        "spheremap envmap (process)": lambda: timed(envmap_cmd, env=child_env),
         "Environment.sphere_map (in process)": lambda: _time_call(lambda: env.sphere_map(n)),
+        "from_equirect + sphere_map (in process)": lambda: _time_call(
+            lambda: spheremap.Environment.from_equirect(pano).sphere_map(n)),
     }
     if ffmpeg:
         vf = f"v360=input=e:output=ball:d_flip=1:interp=lanczos:w={n}:h={n}"
         contenders["ffmpeg v360 (process)"] = lambda: timed(
             [ffmpeg, "-y", "-v", "error", "-i", str(pano_path), "-vf", vf, str(work / "f.png")])
     best = {name: float("inf") for name in contenders}
+    ratios: dict = {name: [] for name in contenders}
     for k in range(args.repeat):
-        for name, run in contenders.items():
-            best[name] = min(best[name], run())
+        times = {name: run() for name, run in contenders.items()}
+        for name, t in times.items():
+            best[name] = min(best[name], t)
+            if "ffmpeg v360 (process)" in times:
+                ratios[name].append(t / times["ffmpeg v360 (process)"])
         print(f"repeat {k + 1}/{args.repeat} done", file=sys.stderr)
 
     compiled = env.sphere_map(n)
@@ -124,13 +138,17 @@ def main(argv=None) -> int:
     psnr = disk_psnr(compiled, numpy_map)
 
     ref = best.get("ffmpeg v360 (process)")
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"\n{args.width}x{args.width // 2} panorama to a {n}x{n} sphere map; isa {spheremap.isa()}, "
-          f"{spheremap.get_num_threads()} threads, {os.cpu_count()} cores\n")
-    print("| contender | time (s) | vs ffmpeg v360 |")
+          f"{spheremap.get_num_threads()} threads, {os.cpu_count()} cores; load average "
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end; {args.repeat} repeats\n")
+    print("| contender | fastest (s) | vs ffmpeg v360 (median of per-repeat ratios) |")
     print("|---|---:|---:|")
-    for name, t in list(best.items()) + [("numpy resampler (reference, once)", numpy_time)]:
-        ratio = f"{t / ref:.2f}x" if ref else "n/a"
+    for name, t in best.items():
+        ratio = f"{float(np.median(ratios[name])):.2f}x" if ratios[name] else "n/a"
         print(f"| {name} | {t:.3f} | {ratio} |")
+    ratio = f"{numpy_time / ref:.2f}x (against the fastest)" if ref else "n/a"
+    print(f"| numpy resampler (reference, once) | {numpy_time:.3f} | {ratio} |")
     print(f"\ncompiled against numpy over the disk: {psnr:.1f} dB; compiled is "
           f"{numpy_time / best['Environment.sphere_map (in process)']:.1f}x faster than numpy")
     shutil.rmtree(work, ignore_errors=True)

@@ -164,9 +164,13 @@ def test_equirect_sphere_equirect_round_trip():
 def test_eye_from_world_turns_the_environment():
     r = spheremap.Transform.rotation(30, [1, 2, 0]).matrix[:3, :3]
     turned = spheremap.sphere_map_from_function(encode, 32, eye_from_world=r)
-    # world = r.T @ eye, i.e. rows d_eye @ r
+    # world = r.T @ eye, i.e. rows d_eye @ r. Evaluated at every sample (numpy) the two agree to rounding;
+    turned_np = ref.environment_sphere_map(Environment.from_function(encode), 32, eye_from_world=r)
+    same_np = ref.environment_sphere_map(Environment.from_function(lambda d: encode(d @ r)), 32)
+    np.testing.assert_allclose(turned_np, same_np, atol=1e-6)
+    # compiled, from each function's own world-fixed grid, to the grids' interpolation (measured 2.1e-3).
     same = spheremap.sphere_map_from_function(lambda d: encode(d @ r), 32)
-    np.testing.assert_allclose(turned, same, atol=1e-6)
+    np.testing.assert_allclose(turned, same, atol=4e-3)
     # A sphere map made for a view reads back the world directions.
     env = Environment.from_sphere_map(turned, eye_from_world=r)
     eye = np.array([[0.0, 0.0, 1.0], [0.3, 0.6, 0.5], [-0.7, 0.1, 0.2]])

@@ -1,4 +1,9 @@
-"""The compiled resampler (rust/src/envmap/) against the numpy one (spheremap.reference), and its bad input."""
+"""The compiled resampler (rust/src/envmap/) against the numpy one (spheremap.reference), and its bad input.
+
+Every target (sphere map, panorama, cube map) from every source kind, with the
+hard places checked apart from the average: the disk's rim and the map's
+poles, a panorama's seam columns and pole rows, a cube map's face edges.
+"""
 
 import numpy as np
 import pytest
@@ -62,9 +67,105 @@ def test_compiled_agrees_with_numpy(name, size, samples, turned):
     assert np.array_equal(np.isfinite(got), np.isfinite(want))
 
 
-def test_function_sources_stay_on_the_numpy_path():
-    env = Environment.from_function(lambda d: 0.5 + 0.5 * d)
-    assert np.array_equal(env.sphere_map(24), reference.environment_sphere_map(env, 24))
+def rim(size):
+    """The outermost ring of texels inside the disk."""
+    c = (np.arange(size) + 0.5) * (2.0 / size) - 1.0
+    r = np.hypot(c[None, :], c[:, None])
+    return (r <= 1.0) & (r > 1.0 - 2.0 / size)
+
+
+def test_the_hard_places_of_a_sphere_map_agree():
+    # The rim (a texel there averages a sliver reaching far behind the object),
+    # the seam of the panorama behind the viewer, and the map's poles (up, down).
+    env = SOURCES["equirect"]
+    for size in (64, 101):
+        got = env.sphere_map(size, samples=4)
+        want = reference.environment_sphere_map(env, size, samples=4)
+        assert np.abs(got[rim(size)] - want[rim(size)]).max() < 2e-3
+        mid = size // 2
+        for rows, cols in ((slice(0, 3), slice(mid - 1, mid + 2)), (slice(-3, None), slice(mid - 1, mid + 2)),
+                           (slice(mid - 1, mid + 2), slice(None))):
+            assert np.abs(got[rows, cols] - want[rows, cols]).max() < 2e-3
+
+
+IMAGE_SOURCES = [name for name in SOURCES]
+
+
+@pytest.mark.parametrize("name", IMAGE_SOURCES)
+@pytest.mark.parametrize("size, samples", [((32, 16), 1), ((96, 48), 3), ((61, 40), 2)])
+def test_compiled_panorama_agrees_with_numpy(name, size, samples):
+    env = SOURCES[name]
+    got = env.equirect(size, samples=samples)
+    want = reference.environment_equirect(env, size, samples=samples)
+    assert got.shape == want.shape == (size[1], size[0], env.channels) and got.dtype == np.float32
+    everywhere = np.ones(got.shape[:2], bool)
+    assert psnr(got, want, everywhere) >= 80
+    assert np.abs(got - want).max() < 2e-3
+    # The poles (first and last rows) and the seam (first and last columns) on their own.
+    for edge in (got[[0, -1]] - want[[0, -1]], got[:, [0, -1]] - want[:, [0, -1]]):
+        assert np.abs(edge).max() < 2e-3
+
+
+@pytest.mark.parametrize("name", IMAGE_SOURCES)
+@pytest.mark.parametrize("size, samples", [(8, 1), (17, 3), (24, 2)])
+def test_compiled_cube_agrees_with_numpy(name, size, samples):
+    env = SOURCES[name]
+    got = env.cube(size, samples=samples)
+    want = reference.environment_cube(env, size, samples=samples)
+    assert got.shape == want.shape == (6, size, size, env.channels) and got.dtype == np.float32
+    assert psnr(got, want, np.ones(got.shape[:3], bool)) >= 80
+    assert np.abs(got - want).max() < 2e-3
+    # The face edges, where a texel's samples fall on two or three faces of a cube source.
+    edges = np.zeros((size, size), bool)
+    edges[[0, -1], :] = edges[:, [0, -1]] = True
+    assert np.abs(got[:, edges] - want[:, edges]).max() < 2e-3
+
+
+def smooth(d):
+    return 0.5 + 0.4 * d * np.array([1.0, 0.8, -0.6]) + 0.1 * d[..., :1] * d[..., 1:2]
+
+
+# Function sources go through a cube map of the function's values at texel
+# centres half a target texel apart (envmap._FunctionSource.grid), read with
+# the compiled filter. For a smooth function that agrees with evaluating it at
+# every sample (numpy) to the grid's bilinear interpolation; where the function
+# has edges the two filters differ by how they blur them. Measured at these
+# sizes (sphere map, panorama, cube map): smooth 86, 93, 80 dB; the checker
+# 33.7, 26.0, 32.3 dB; the built-in sky (a sun's edge, a floor of ever smaller
+# tiles toward the horizon) 31.9, 30.5, 32.6 dB.
+@pytest.mark.parametrize("target", ["sphere", "equirect", "cube"])
+@pytest.mark.parametrize("fn, bound", [(smooth, 78), (detailed, 24), (spheremap.default_sky, 28)])
+def test_function_sources_agree_with_numpy(target, fn, bound):
+    env = Environment.from_function(fn)
+    if target == "sphere":
+        got, want, mask = env.sphere_map(64), reference.environment_sphere_map(env, 64), disk(64)
+    elif target == "equirect":
+        got, want = env.equirect(128), reference.environment_equirect(env, 128)
+        mask = np.ones(got.shape[:2], bool)
+    else:
+        got, want = env.cube(24), reference.environment_cube(env, 24)
+        mask = np.ones(got.shape[:3], bool)
+    assert got.shape == want.shape and got.dtype == np.float32
+    assert psnr(got, want, mask) >= bound
+
+
+def test_a_function_is_evaluated_once_for_many_maps():
+    calls = []
+
+    def counted(d):
+        calls.append(d.shape[0])
+        return smooth(d)
+
+    env = Environment.from_function(counted)
+    turns = [look_at([0, 0, 0], [np.sin(a), 0.2, -np.cos(a)]) for a in np.linspace(0, 6, 5)]
+    env.sphere_map(48, eye_from_world=turns[0])
+    first = len(calls)
+    for turn in turns[1:]:
+        env.sphere_map(48, eye_from_world=turn)
+    assert len(calls) == first  # the grid is world-fixed: the frames of an orbit reuse it
+    # and the turned maps are the function's: each agrees with numpy's.
+    want = reference.environment_sphere_map(Environment.from_function(smooth), 48, eye_from_world=turns[-1])
+    assert psnr(env.sphere_map(48, eye_from_world=turns[-1]), want, disk(48)) >= 78
 
 
 def test_progress_reaches_one():
@@ -73,22 +174,26 @@ def test_progress_reaches_one():
     assert seen and seen[-1] == 1.0 and all(0 <= a <= b <= 1 for a, b in zip(seen, seen[1:]))
 
 
-def level(h=4, w=8, c=3):
+def image(h=4, w=8, c=3):
     return np.zeros((h, w, c), np.float32)
 
 
 @pytest.mark.parametrize("args, words", [
-    (("dome", [[(level(), None)]], 8, 2), "kind"),
-    (("cube", [[(level(), None)]], 8, 2), "six"),
-    (("equirect", [], 8, 2), "kind"),
-    (("equirect", [[]], 8, 2), "at least one level"),
-    (("equirect", [[(level(c=5), None)]], 8, 2), "channels"),
-    (("equirect", [[(np.zeros((4, 8), np.float32), None)]], 8, 2), "(h, w, c)"),
-    (("sphere", [[(level(), np.zeros((3, 3), np.float32))]], 8, 2), "coverage"),
-    (("equirect", [[(level(), None)]], 1, 2), "size"),
-    (("equirect", [[(level(), None)]], 8, 0), "samples"),
-    (("cube", [[(level(4, 4), None)]] * 5 + [[(level(5, 5), None)]], 8, 2), "one size"),
+    (("dome", [(image(), None)], "sphere", 8, 8, 2), "kind"),
+    (("cube", [(image(), None)], "sphere", 8, 8, 2), "six"),
+    (("equirect", [], "sphere", 8, 8, 2), "kind"),
+    (("equirect", [(image(c=5), None)], "sphere", 8, 8, 2), "channels"),
+    (("equirect", [(np.zeros((4, 8), np.float32), None)], "sphere", 8, 8, 2), "(h, w, c)"),
+    (("equirect", [(np.zeros((0, 8, 3), np.float32), None)], "sphere", 8, 8, 2), "not empty"),
+    (("sphere", [(image(), np.zeros((3, 3), np.float32))], "sphere", 8, 8, 2), "coverage"),
+    (("equirect", [(image(), None)], "sphere", 1, 1, 2), "size"),
+    (("equirect", [(image(), None)], "sphere", 8, 8, 0), "samples"),
+    (("equirect", [(image(), None)], "sphere", 8, 9, 2), "square"),
+    (("equirect", [(image(), None)], "dome", 8, 8, 2), "target"),
+    (("equirect", [(image(), None)], "equirect", 1, 1, 2), "wide"),
+    (("equirect", [(image(), None)], "cube", 0, 0, 2), "size"),
+    (("cube", [(image(4, 4), None)] * 5 + [(image(5, 5), None)], "sphere", 8, 8, 2), "one size"),
 ])
 def test_bad_arguments_to_the_binding_raise_value_error(args, words):
     with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
-        _core.envmap_sphere_map(*args)
+        _core.envmap_resample(*args)

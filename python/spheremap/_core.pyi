@@ -5,7 +5,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 __all__ = [
-    "envmap_sphere_map",
+    "envmap_resample",
     "get_num_threads",
     "isa",
     "normal_matrix",
@@ -87,10 +87,12 @@ def refine(
     scheme: str = "pn",
 ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]: ...
 def sample_envmap(envmap: np.ndarray, st: np.ndarray, filter: str) -> np.ndarray: ...
-def envmap_sphere_map(
+def envmap_resample(
     kind: str,
-    pyramids: List[List[Tuple[np.ndarray, Optional[np.ndarray]]]],
-    size: int,
+    images: List[Tuple[np.ndarray, Optional[np.ndarray]]],
+    target: str,
+    width: int,
+    height: int,
     samples: int,
     eye_from_world: Optional[np.ndarray] = None,
     source_eye_from_world: Optional[np.ndarray] = None,

@@ -36,12 +36,24 @@ read at the mip level whose pixels match that sample spacing, trilinearly,
 so a source of any resolution is averaged, not aliased; a function is
 evaluated at every sample.
 
-**Compiled.** Sphere maps from panoramas, cube maps and sphere maps are
-resampled by ``rust/src/envmap/``, the same computation compiled and
-threaded (the mip pyramids are made here); a function source, and the
-panorama and cube-map targets, run the numpy code below, which stays as
-the reference (``spheremap.reference.environment_sphere_map``; the tests
-hold the two together).
+**Compiled.** Every conversion runs in ``rust/src/envmap/``: the same
+filter (footprints, sample grids, mip levels, trilinear reads) compiled,
+threaded and in float32 lanes, the mip levels made there too. The numpy code
+below stays as the reference (``spheremap.reference.environment_sphere_map``,
+``environment_equirect`` and ``environment_cube``); from image sources the
+two agree to rounding (the tests hold them to 80 dB and 2e-3 everywhere,
+poles, seams, face edges and the disk's rim included; measured 130 dB).
+A function source is evaluated once, vectorised, at the texel centres of a
+cube map whose texels are half a target texel apart (at most 2048 a side),
+kept for the next conversion (a turntable's orbit re-sees one world-fixed
+grid every frame), and that cube map is resampled. For a smooth function
+this agrees with evaluating the function at every sample (numpy's way) to
+the grid's interpolation error (80 to 93 dB in the tests); where the
+function has edges (a checker, the built-in sky's floor and sun) the grid's
+mip levels blur them differently from averaging point samples (26 to 34 dB
+in the tests: a different filter, not a converged one).
+:meth:`Environment.sample` and :meth:`Environment.view` still evaluate the
+function itself at every direction.
 
 **Outside the disk.** A sphere map's texels whose centres lie outside the
 unit disk hold no direction. They are filled with the value of the nearest
@@ -193,17 +205,26 @@ class _Pyramid:
 
     def __init__(self, image: np.ndarray, *, wrap_x: bool, coverage: Optional[np.ndarray] = None) -> None:
         self.wrap_x = wrap_x
-        self.levels: List[Tuple[np.ndarray, Optional[np.ndarray]]] = [(image, coverage)]
-        values, weights = image, coverage
-        while min(values.shape[0], values.shape[1]) >= 2:
-            values, weights = self._halve(values, weights)
-            self.levels.append((values, weights))
+        self.image, self.coverage = image, coverage
+        self._levels: Optional[List[Tuple[np.ndarray, Optional[np.ndarray]]]] = None
+
+    @property
+    def levels(self) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
+        """The levels, finest first, made on first use: the compiled resampler
+        makes its own from the image, so only the numpy path needs these."""
+        if self._levels is None:
+            levels = [(self.image, self.coverage)]
+            values, weights = self.image, self.coverage
+            while min(values.shape[0], values.shape[1]) >= 2:
+                values, weights = self._halve(values, weights)
+                levels.append((values, weights))
+            self._levels = levels
+        return self._levels
 
     def __getstate__(self) -> Dict[str, Any]:
         # The image alone: the coarser levels are remade from it on loading,
         # so a pickled environment is no larger than its source image.
-        image, coverage = self.levels[0]
-        return {"image": image, "coverage": coverage, "wrap_x": self.wrap_x}
+        return {"image": self.image, "coverage": self.coverage, "wrap_x": self.wrap_x}
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
         self.__init__(state["image"], wrap_x=state["wrap_x"], coverage=state["coverage"])  # type: ignore[misc]
@@ -324,6 +345,23 @@ class _FunctionSource(_Source):
             raise ValueError(f"fn returned {out.shape[1]} channels after returning {self.channels}")
         return out
 
+    def grid(self, face: int) -> "_CubeSource":
+        """The function evaluated once at the texel centres of a cube map of
+        ``face``-texel faces, for the compiled resampler; the latest grid is
+        kept, so a turntable's frames evaluate the function once."""
+        cached = getattr(self, "_grid", None)
+        if cached is not None and cached.size == face:
+            return cached
+        d = cube_directions(face).reshape(-1, 3)
+        values = np.empty((d.shape[0], self.channels), dtype=np.float32)
+        for first in range(0, d.shape[0], _CHUNK):
+            values[first:first + _CHUNK] = self.read(d[first:first + _CHUNK], 0.0)
+        self._grid = _CubeSource(values.reshape(6, face, face, self.channels))
+        return self._grid
+
+    def __getstate__(self) -> Dict[str, Any]:
+        return {"fn": self.fn, "channels": self.channels}  # not the grid: remade where needed
+
 
 class _EquirectSource(_Source):
     def __init__(self, panorama: ArrayLike) -> None:
@@ -441,37 +479,46 @@ def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float)
 Progress = Optional[Callable[[float], None]]
 
 
-def _levels(pyramid: "_Pyramid") -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
-    return [(np.ascontiguousarray(v, dtype=np.float32), None if w is None else np.ascontiguousarray(w, dtype=np.float32))
-            for v, w in pyramid.levels]
+#: Largest cube face a function source is evaluated on for the compiled
+#: resampler (6 * 2048**2 colours, 300 MB as float32 RGB).
+_GRID_LIMIT = 2048
 
 
-def _compiled_sphere_map(
-    source: _Source, size: int, samples: int, rotation: Optional[np.ndarray], progress: Progress
-) -> Optional[np.ndarray]:
-    """The sphere map from the compiled resampler (rust/src/envmap/), or None for a function source."""
+def _grid_face(target_angle: float) -> int:
+    """Cube face side whose central texels are half ``target_angle`` (radians) apart."""
+    return int(min(_GRID_LIMIT, max(16, math.ceil(4.0 / target_angle))))
+
+
+def _compiled(
+    source: _Source, target: str, width: int, height: int, samples: int, rotation: Optional[np.ndarray],
+    target_angle: float,
+) -> np.ndarray:
+    """``target`` ("sphere", "equirect" or "cube") made by the compiled resampler (rust/src/envmap/).
+
+    A function source is first evaluated on a cube map whose texels are
+    half ``target_angle`` apart (:meth:`_FunctionSource.grid`), and that is
+    resampled.
+    """
     from . import _core
 
+    if isinstance(source, _FunctionSource):
+        source = source.grid(_grid_face(target_angle))
     source_rotation = None
     if isinstance(source, _EquirectSource):
-        kind, pyramids = "equirect", [_levels(source.pyramid)]
+        kind, images = "equirect", [(source.pyramid.image, None)]
     elif isinstance(source, _CubeSource):
-        kind, pyramids = "cube", [_levels(p) for p in source.pyramids]
+        kind, images = "cube", [(p.image, None) for p in source.pyramids]
     elif isinstance(source, _SphereMapSource):
-        kind, pyramids = "sphere", [_levels(source.pyramid)]
+        kind, images = "sphere", [(source.pyramid.image, source.pyramid.coverage)]
         source_rotation = source.rotation
-    else:
-        return None
-    out = _core.envmap_sphere_map(kind, pyramids, size, samples, rotation, source_rotation)
-    if progress is not None:
-        progress(0.97)
-    delta = 2.0 / size
-    centres = (np.arange(size) + 0.5) * delta - 1.0
-    inside = np.hypot(centres[None, :], centres[::-1, None]) <= 1.0
-    _fill_outside(out, inside)
+    else:  # pragma: no cover - every source kind is handled above
+        raise TypeError(f"no compiled path for {type(source).__name__}")
+    return _core.envmap_resample(kind, images, target, width, height, samples, rotation, source_rotation)
+
+
+def _done(progress: Progress) -> None:
     if progress is not None:
         progress(1.0)
-    return out
 
 
 def _sphere_map(
@@ -484,9 +531,9 @@ def _sphere_map(
     compiled: bool = True,
 ) -> np.ndarray:
     if compiled:
-        out = _compiled_sphere_map(source, size, samples, rotation, progress)
-        if out is not None:
-            return out
+        out = _compiled(source, "sphere", size, size, samples, rotation, 4.0 / size)
+        _done(progress)
+        return out
     delta = 2.0 / size
     x = (np.arange(size) + 0.5) * delta - 1.0
     y = 1.0 - (np.arange(size) + 0.5) * delta
@@ -594,7 +641,13 @@ def equirect_directions(width: int, height: Optional[int] = None) -> NDArray[np.
     return np.stack([np.cos(lat) * np.sin(lon), np.sin(lat), -np.cos(lat) * np.cos(lon)], axis=-1)
 
 
-def _equirect(source: _Source, width: int, height: int, samples: int, progress: Progress = None) -> np.ndarray:
+def _equirect(
+    source: _Source, width: int, height: int, samples: int, progress: Progress = None, *, compiled: bool = True
+) -> np.ndarray:
+    if compiled:
+        out = _compiled(source, "equirect", width, height, samples, None, math.pi / height)
+        _done(progress)
+        return out
     out = np.empty((height, width, source.channels), dtype=np.float32)
     dlon = 2 * math.pi / width
     dlat = math.pi / height
@@ -664,7 +717,11 @@ def cube_directions(size: int) -> NDArray[np.float64]:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def _cube(source: _Source, size: int, samples: int, progress: Progress = None) -> np.ndarray:
+def _cube(source: _Source, size: int, samples: int, progress: Progress = None, *, compiled: bool = True) -> np.ndarray:
+    if compiled:
+        out = _compiled(source, "cube", size, size, samples, None, 2.0 / size)
+        _done(progress)
+        return out
     delta = 2.0 / size
     c = (np.arange(size) + 0.5) * delta - 1.0
     off = ((np.arange(samples) + 0.5) / samples - 0.5) * delta

@@ -35,6 +35,8 @@ __all__ = [
     "sphere_texcoords_object",
     "sphere_directions",
     "environment_sphere_map",
+    "environment_equirect",
+    "environment_cube",
 ]
 
 
@@ -303,3 +305,26 @@ def environment_sphere_map(
         environment._source, envmap._size("size", size), envmap._samples(samples), envmap._rotation(eye_from_world),
         compiled=False,
     )
+
+
+def environment_equirect(environment: Any, size: Any = 1024, *, samples: int = 3) -> np.ndarray:
+    """``Environment.equirect`` computed by the numpy resampler instead of the compiled one."""
+    from . import envmap
+
+    if not isinstance(environment, envmap.Environment):
+        raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
+    if isinstance(size, (tuple, list)):
+        width, height = envmap._size("width", size[0]), envmap._size("height", size[1], 1)
+    else:
+        width = envmap._size("size", size)
+        height = width // 2
+    return envmap._equirect(environment._source, width, height, envmap._samples(samples), compiled=False)
+
+
+def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> np.ndarray:
+    """``Environment.cube`` computed by the numpy resampler instead of the compiled one."""
+    from . import envmap
+
+    if not isinstance(environment, envmap.Environment):
+        raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
+    return envmap._cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples), compiled=False)

@@ -840,62 +840,107 @@ fn sample_envmap<'py>(
     Ok(PyArray1::from_vec(py, out).reshape([stv.len() / 2, 3])?.into_any())
 }
 
-/// One mip level as the Python side lends it: values (h, w, c) and an optional coverage (h, w).
-type LevelArrays<'py> = (PyReadonlyArrayDyn<'py, f32>, Option<PyReadonlyArrayDyn<'py, f32>>);
+/// A source image as the Python side lends it: values (h, w, c) and an optional coverage (h, w).
+type ImageArrays<'py> = (PyReadonlyArrayDyn<'py, f32>, Option<PyReadonlyArrayDyn<'py, f32>>);
 
-fn pyramid<'a>(levels: &'a [LevelArrays<'a>], wrap_x: bool) -> PyResult<envmap::pyramid::Pyramid<'a>> {
-    let mut out = Vec::with_capacity(levels.len());
-    let mut channels = 0;
-    for (values, weights) in levels {
-        let shape = values.shape();
-        if shape.len() != 3 {
-            return Err(PyValueError::new_err(format!("a pyramid level must be (h, w, c), got shape {shape:?}")));
-        }
-        channels = shape[2];
-        let weights = match weights {
-            Some(w) => {
-                check_len("coverage", w.len(), shape[0] * shape[1])?;
-                Some(view("coverage", w)?)
-            }
-            None => None,
-        };
-        out.push(envmap::pyramid::Level { values: view("level", values)?, weights, width: shape[1], height: shape[0] });
+/// The finest level of a pyramid, borrowed from numpy, checked.
+fn base_level<'a>(image: &'a ImageArrays<'a>) -> PyResult<(envmap::pyramid::Level<'a>, usize)> {
+    let (values, weights) = image;
+    let shape = values.shape();
+    if shape.len() != 3 || shape[0] == 0 || shape[1] == 0 {
+        return Err(PyValueError::new_err(format!("a source image must be (h, w, c), not empty, got shape {shape:?}")));
     }
-    Ok(envmap::pyramid::Pyramid { levels: out, channels, wrap_x })
+    let weights = match weights {
+        Some(w) => {
+            check_len("coverage", w.len(), shape[0] * shape[1])?;
+            Some(view("coverage", w)?)
+        }
+        None => None,
+    };
+    let level = envmap::pyramid::Level { values: view("image", values)?, weights, width: shape[1], height: shape[0] };
+    Ok((level, shape[2]))
 }
 
-/// A sphere map resampled from mip pyramids of a panorama ("equirect", one
-/// pyramid), a cube map ("cube", six) or a sphere map ("sphere", one, with
-/// coverage), for `envmap.py`.
+/// A source image resampled into a sphere map ("sphere", size x size, the
+/// outside texels filled), a panorama ("equirect", width x height) or a cube
+/// map ("cube", 6 x size x size). The source is a panorama ("equirect", one
+/// image), a cube map ("cube", six) or a sphere map ("sphere", one, with
+/// coverage); its mip levels are made here. For `envmap.py`.
 #[pyfunction]
-#[pyo3(signature = (kind, pyramids, size, samples, eye_from_world=None, source_eye_from_world=None))]
-fn envmap_sphere_map<'py>(
+#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None))]
+#[allow(clippy::too_many_arguments)]
+fn envmap_resample<'py>(
     py: Python<'py>,
     kind: &str,
-    pyramids: Vec<Vec<LevelArrays<'py>>>,
-    size: usize,
+    images: Vec<ImageArrays<'py>>,
+    target: &str,
+    width: usize,
+    height: usize,
     samples: usize,
     eye_from_world: Option<&Bound<'py, PyAny>>,
     source_eye_from_world: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
     let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
-    let source = match (kind, pyramids.len()) {
-        ("equirect", 1) => envmap::Source::Equirect(pyramid(&pyramids[0], true)?),
-        ("sphere", 1) => envmap::Source::SphereMap { pyramid: pyramid(&pyramids[0], false)?, eye_from_world: source_rotation },
-        ("cube", 6) => envmap::Source::Cube(pyramids.iter().map(|p| pyramid(p, false)).collect::<PyResult<_>>()?),
+    let wrap_x = match (kind, images.len()) {
+        ("equirect", 1) => true,
+        ("sphere", 1) | ("cube", 6) => false,
         _ => {
             return Err(PyValueError::new_err(format!(
-                "kind must be 'equirect' or 'sphere' with one pyramid or 'cube' with six, got {kind:?} with {}",
-                pyramids.len()
+                "kind must be 'equirect' or 'sphere' with one image or 'cube' with six, got {kind:?} with {}",
+                images.len()
             )))
         }
     };
-    let channels = source.channels();
-    let out = py
-        .detach(|| envmap::sphere_map(&source, size, samples, rotation))
-        .map_err(PyValueError::new_err)?;
-    Ok(PyArray1::from_vec(py, out).reshape([size, size, channels])?.into_any())
+    if !["sphere", "equirect", "cube"].contains(&target) {
+        return Err(PyValueError::new_err(format!("target must be 'sphere', 'equirect' or 'cube', got {target:?}")));
+    }
+    if target != "equirect" && width != height {
+        return Err(PyValueError::new_err(format!("a {target} target is square, got {width}x{height}")));
+    }
+    let bases = images.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
+    let out = py.detach(|| -> Result<(Vec<f32>, usize), String> {
+        // Check the finest levels before making the coarser ones from them.
+        let singles: Vec<envmap::pyramid::Pyramid<'_>> = bases
+            .iter()
+            .map(|(l, c)| envmap::pyramid::Pyramid {
+                levels: vec![*l],
+                channels: *c,
+                wrap_x,
+            })
+            .collect();
+        for p in &singles {
+            p.check()?;
+        }
+        let owned: Vec<Vec<envmap::pyramid::OwnedLevel>> =
+            bases.iter().map(|(l, c)| envmap::pyramid::mip_levels(l, *c, wrap_x)).collect();
+        let mut pyramids = singles;
+        for (p, extra) in pyramids.iter_mut().zip(&owned) {
+            p.levels.extend(extra.iter().map(|l| l.as_level()));
+        }
+        let source = match kind {
+            "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
+            "sphere" => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world: source_rotation },
+            _ => envmap::Source::Cube(pyramids),
+        };
+        let channels = source.channels();
+        let out = match target {
+            "sphere" => {
+                let mut out = envmap::sphere_map(&source, width, samples, rotation)?;
+                envmap::fill_outside(&mut out, width, channels)?;
+                out
+            }
+            "equirect" => envmap::equirect(&source, width, height, samples)?,
+            _ => envmap::cube(&source, width, samples)?,
+        };
+        Ok((out, channels))
+    });
+    let (out, channels) = out.map_err(PyValueError::new_err)?;
+    let array = PyArray1::from_vec(py, out);
+    Ok(match target {
+        "cube" => array.reshape([6, width, width, channels])?.into_any(),
+        _ => array.reshape([height, width, channels])?.into_any(),
+    })
 }
 
 #[pymodule]
@@ -916,6 +961,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render_coverage, m)?)?;
     m.add_function(wrap_pyfunction!(refine, m)?)?;
     m.add_function(wrap_pyfunction!(sample_envmap, m)?)?;
-    m.add_function(wrap_pyfunction!(envmap_sphere_map, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_resample, m)?)?;
     Ok(())
 }

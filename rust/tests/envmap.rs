@@ -1,7 +1,7 @@
 //! Cargo tests of the sphere-map resampler, without an interpreter.
 
-use spheremap::envmap::pyramid::{Level, Pyramid};
-use spheremap::envmap::{sphere_map, Source};
+use spheremap::envmap::pyramid::{mip_levels, Level, Pyramid};
+use spheremap::envmap::{cube, equirect, fill_outside, sphere_map, Source};
 
 fn constant(width: usize, height: usize, colour: [f32; 3]) -> Vec<f32> {
     (0..width * height).flat_map(|_| colour).collect()
@@ -70,4 +70,76 @@ fn bad_arguments_are_errors_not_panics() {
     assert!(sphere_map(&none, 8, 2, None).is_err());
     let five = Source::Cube(Vec::new());
     assert!(sphere_map(&five, 8, 2, None).unwrap_err().contains("six"));
+}
+
+#[test]
+fn the_other_targets_of_a_constant_source_are_constant() {
+    // Through the vector pass and both read paths (the gathered panorama, the scalar cube).
+    let colour = [0.25, 0.5, 0.75];
+    let pano = constant(64, 32, colour);
+    let faces: Vec<Vec<f32>> = (0..6).map(|_| constant(8, 8, colour)).collect();
+    let sources = [
+        Source::Equirect(single_level(&pano, 64, 32, true)),
+        Source::Cube(faces.iter().map(|f| single_level(f, 8, 8, false)).collect()),
+    ];
+    for source in &sources {
+        for (name, out) in [("equirect", equirect(source, 40, 17, 3).unwrap()), ("cube", cube(source, 9, 2).unwrap())] {
+            assert_eq!(out.len(), if name == "cube" { 6 * 81 * 3 } else { 40 * 17 * 3 });
+            for (k, v) in out.iter().enumerate() {
+                assert!((v - colour[k % 3]).abs() < 1e-6, "{name}: value {k} is {v}");
+            }
+        }
+    }
+    assert!(equirect(&sources[0], 1, 1, 2).unwrap_err().contains("wide"));
+    assert!(cube(&sources[0], 0, 2).unwrap_err().contains("size"));
+    assert!(cube(&sources[0], 4, 0).unwrap_err().contains("samples"));
+}
+
+#[test]
+fn mip_levels_halve_to_one_texel_and_keep_the_mean() {
+    // An odd size on both axes: padded with the last row and, wrapping, the first column.
+    let (w, h) = (7usize, 5usize);
+    let values: Vec<f32> = (0..w * h).flat_map(|k| [k as f32, 1.0, 2.0]).collect();
+    let base = Level { values: &values, weights: None, width: w, height: h };
+    let levels = mip_levels(&base, 3, true);
+    let sizes: Vec<(usize, usize)> = levels.iter().map(|l| (l.width, l.height)).collect();
+    assert_eq!(sizes, [(4, 3), (2, 2), (1, 1)]);
+    // The first texel of level 1 averages texels 0, 1, 7 and 8.
+    assert_eq!(levels[0].values[..3], [(0.0 + 1.0 + 7.0 + 8.0) / 4.0, 1.0, 2.0]);
+    // The last column of level 1 pairs column 6 with column 0 (wrapping).
+    let at = 3 * 3;
+    assert_eq!(levels[0].values[at], (6.0 + 0.0 + 13.0 + 7.0) / 4.0);
+    // Coverage: an uncovered texel never contributes, and the coverage is averaged.
+    let cover: Vec<f32> = (0..w * h).map(|k| if k == 0 { 0.0 } else { 1.0 }).collect();
+    let base = Level { values: &values, weights: Some(&cover), width: w, height: h };
+    let levels = mip_levels(&base, 3, false);
+    assert_eq!(levels[0].values[0], (1.0 + 7.0 + 8.0) / 3.0);
+    assert_eq!(levels[0].weights.as_ref().unwrap()[0], 0.75);
+}
+
+#[test]
+fn outside_texels_take_the_rim_colour_of_their_radius() {
+    let size = 16;
+    let mut image = vec![0.0f32; size * size];
+    for i in 0..size {
+        for j in 0..size {
+            if inside(size, i, j) {
+                image[i * size + j] = (i * size + j) as f32;
+            }
+        }
+    }
+    fill_outside(&mut image, size, 1).unwrap();
+    for i in 0..size {
+        for j in 0..size {
+            let v = image[i * size + j] as usize;
+            assert!(inside(size, v / size, v % size), "texel ({i}, {j}) holds {v}, not an inside texel");
+            if !inside(size, i, j) {
+                // The same side of the centre on both axes: along the radius.
+                let (a, b) = (v / size, v % size);
+                assert_eq!((2 * a + 1 > size) as u8, (2 * i + 1 > size) as u8, "({i}, {j}) from ({a}, {b})");
+                assert_eq!((2 * b + 1 > size) as u8, (2 * j + 1 > size) as u8, "({i}, {j}) from ({a}, {b})");
+            }
+        }
+    }
+    assert!(fill_outside(&mut image, 15, 1).is_err());
 }

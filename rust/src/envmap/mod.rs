@@ -13,11 +13,29 @@
 //! spacing; here a first pass finds that widest spacing per sample count,
 //! so that every texel reads the same level as in numpy.
 //!
+//! The sample loop runs a row of texels at a time in three passes over
+//! buffers kept for the row (no allocation per texel or sample): the
+//! target lays out its samples (disk points or directions, float64 where
+//! they cancel, stored as float32) and weights; a vector pass
+//! ([`coords`]) turns them into world directions and the source's image
+//! coordinates; a scalar pass reads the source and averages per texel. The
+//! same driver serves the three targets: sphere maps ([`sphere_map`]),
+//! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
+//! layout of `envmap.py`'s `_sphere_map`, `_equirect` and `_cube`.
+//!
+//! Measured on a 2048x1024 panorama to a 1024² map (Xeon, AVX-512, one
+//! thread): scalar float64 with libm took about 4 s, the float32 vector
+//! form below about a fifth of that (`BENCHMARKS.md`).
+//!
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
-//! cube map, sphere map by direction).
+//! cube map, sphere map by direction), [`coords`] (the vector pass).
 
+pub mod coords;
+mod gather;
 pub mod pyramid;
 pub mod sources;
+
+use crate::simd::Isa;
 
 pub use sources::{Mat3, Source};
 
@@ -38,9 +56,110 @@ fn counts(r: f64, delta: f64, samples: usize) -> (usize, usize, f64, f64) {
     (n_rad, n_tan, extent_radial, extent_tangential)
 }
 
+
+/// One row's samples, laid out by a target and consumed by [`resolve_row`].
+#[derive(Default)]
+struct Samples {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    weight: Vec<f32>,
+    u: Vec<f32>,
+    v: Vec<f32>,
+    /// Per output texel: its samples end here, its level, its place in the row.
+    texels: Vec<(usize, usize, f32, usize)>,
+}
+
+impl Samples {
+    fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.weight.clear();
+        self.texels.clear();
+    }
+
+    #[inline(always)]
+    fn push(&mut self, x: f32, y: f32, z: f32, weight: f32) {
+        self.x.push(x);
+        self.y.push(y);
+        self.z.push(z);
+        self.weight.push(weight);
+    }
+
+    /// Ends the current texel, to be read at `(lo, frac)` into texel `at` of the row.
+    fn end_texel(&mut self, lo: usize, frac: f32, at: usize) {
+        self.texels.push((self.x.len(), lo, frac, at));
+    }
+}
+
+/// Reads and averages one row's samples into `out` (the row, `channels` per
+/// texel): the weighted mean of each texel's samples of positive weight;
+/// texels without any are left as they are.
+fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) {
+    let n = s.x.len();
+    if let Some(p) = source.projection() {
+        s.u.resize(n, 0.0);
+        s.v.resize(n, 0.0);
+        coords::world_to_uv(isa, p, &s.x, &s.y, &s.z, &mut s.u, &mut s.v);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if let Source::Equirect(p) = source {
+        if isa >= Isa::Avx2 && gather::applies(p) {
+            // Eight zeros past the end: whole vectors read past a texel's last sample.
+            for b in [&mut s.u, &mut s.v, &mut s.weight] {
+                b.resize(n + 8, 0.0);
+            }
+            // SAFETY: Isa::Avx2 and above are only active where the CPU has AVX2
+            // and FMA; the pyramid passed `applies` and `check`; the levels come
+            // from its own `split_level`.
+            unsafe { gather::resolve_texels(p, &s.texels, &s.u, &s.v, &s.weight, out) };
+            return;
+        }
+    }
+    let cube = source.projection().is_none();
+    let mut first = 0;
+    for &(end, lo, frac, at) in &s.texels {
+        let mut sum = [0.0f32; 4];
+        let mut total = 0.0f32;
+        for k in first..end {
+            let w = s.weight[k];
+            if w <= 0.0 {
+                continue;
+            }
+            let d = [s.x[k], s.y[k], s.z[k]];
+            let (u, v) = if cube { (0.0, 0.0) } else { (s.u[k], s.v[k]) };
+            let c = source.read_f32(d, u, v, lo, frac);
+            for ch in 0..4 {
+                sum[ch] += w * c[ch];
+            }
+            total += w;
+        }
+        if total > 0.0 {
+            let o = &mut out[at * channels..(at + 1) * channels];
+            for (ch, o) in o.iter_mut().enumerate() {
+                *o = sum[ch] / total;
+            }
+        }
+        first = end;
+    }
+}
+
+fn check_samples(samples: usize) -> Result<(), String> {
+    if !(1..=16).contains(&samples) {
+        return Err(format!("samples must be in 1..16, got {samples}"));
+    }
+    Ok(())
+}
+
+fn interrupted<T>(r: Result<T, crate::parallel::Cancelled>) -> Result<T, String> {
+    // Interrupted only where the caller installed a cancel flag.
+    r.map_err(|_| "the conversion was interrupted".to_string())
+}
+
 /// The sphere map of `source` seen from the eye frame `eye_from_world`:
 /// `size * size * channels` values, row 0 at `t = 1`. Texels whose centres
-/// lie outside the disk are left 0 (the caller fills them).
+/// lie outside the disk are left 0 ([`fill_outside`] fills them).
 ///
 /// `samples` (1..=16) is the number of samples per texel side in the
 /// interior, as `Environment.sphere_map` takes it.
@@ -54,82 +173,235 @@ pub fn sphere_map(
     if !(2..=16384).contains(&size) {
         return Err(format!("size must be in 2..16384, got {size}"));
     }
-    if !(1..=16).contains(&samples) {
-        return Err(format!("samples must be in 1..16, got {samples}"));
-    }
+    check_samples(samples)?;
     let channels = source.channels();
+    let isa = Isa::active();
     let delta = 2.0 / size as f64;
     let centre = |i: usize, j: usize| ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
 
-    // The widest sample spacing per (radial, tangential) count, as numpy's groups have it.
+    // Each texel's sample counts (0 outside the disk), and the widest sample
+    // spacing per (radial, tangential) count, as numpy's groups have it.
     let max_rad = RIM_FACTOR * samples;
-    let mut widest = vec![0.0f64; (max_rad + 1) * (samples + 1)];
-    for i in 0..size {
-        for j in 0..size {
+    let groups = (max_rad + 1) * (samples + 1);
+    let count_rows = interrupted(crate::parallel::map_tasks(size, |i| {
+        let mut widest = vec![0.0f64; groups];
+        let mut row = vec![(0u16, 0u16); size];
+        for (j, cell) in row.iter_mut().enumerate() {
             let (cx, cy) = centre(i, j);
             let r = cx.hypot(cy);
             if r <= 1.0 {
                 let (nr, nt, er, et) = counts(r, delta, samples);
-                let cell = &mut widest[nr * (samples + 1) + nt];
-                *cell = cell.max(er / nr as f64).max(et / nt as f64);
+                let g = &mut widest[nr * (samples + 1) + nt];
+                *g = g.max(er / nr as f64).max(et / nt as f64);
+                *cell = (nr as u16, nt as u16);
             }
         }
+        (row, widest)
+    }))?;
+    let mut widest = vec![0.0f64; groups];
+    for (_, w) in &count_rows {
+        for (a, b) in widest.iter_mut().zip(w) {
+            *a = a.max(*b);
+        }
     }
-    let widest = &widest;
+    let levels: Vec<(usize, f32)> = widest.iter().map(|&w| source.split_level(w.max(1e-12))).collect();
+    let (levels, count_rows) = (&levels, &count_rows);
+    let m = eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
 
     let rows_per_task = 4usize;
     let tasks = size.div_ceil(rows_per_task);
-    let blocks = crate::parallel::map_tasks(tasks, |task| {
+    let blocks = interrupted(crate::parallel::map_tasks(tasks, |task| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut out = vec![0.0f32; (last - first) * size * channels];
+        let mut s = Samples::default();
         for i in first..last {
+            s.clear();
             for j in 0..size {
-                let (cx, cy) = centre(i, j);
-                let r = cx.hypot(cy);
-                if r > 1.0 {
+                let (nr, nt) = count_rows[i].0[j];
+                if nr == 0 {
                     continue;
                 }
-                let (nr, nt, _, _) = counts(r, delta, samples);
-                let spacing = widest[nr * (samples + 1) + nt].max(1e-12);
-                let level = source.level(spacing);
+                let (nr, nt) = (nr as usize, nt as usize);
+                let (cx, cy) = centre(i, j);
+                let r = (cx * cx + cy * cy).sqrt();
                 let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-                let mut sum = [0.0f32; 4];
-                let mut count = 0.0f32;
-                for a in 0..nr {
-                    let a = ((a as f64 + 0.5) / nr as f64 - 0.5) * delta;
-                    for b in 0..nt {
-                        let b = ((b as f64 + 0.5) / nt as f64 - 0.5) * delta;
-                        let px = cx + a * ex - b * ey;
-                        let py = cy + a * ey + b * ex;
-                        let rho2 = px * px + py * py;
-                        if rho2 > 1.0 {
-                            continue;
-                        }
-                        // The inverse sphere map (transform::sphere_directions).
-                        let z = (1.0 - rho2).sqrt();
-                        let d = [2.0 * z * px, 2.0 * z * py, 1.0 - 2.0 * rho2];
-                        let world = match eye_from_world {
-                            None => d,
-                            Some(m) => core::array::from_fn(|k| d[0] * m[0][k] + d[1] * m[1][k] + d[2] * m[2][k]),
-                        };
-                        let colour = source.read(world, level);
-                        for c in 0..channels {
-                            sum[c] += colour[c];
-                        }
-                        count += 1.0;
+                // Written into slices sized up front: pushing to four vectors
+                // one sample at a time measured 17% of a conversion (perf).
+                let at = s.x.len();
+                let len = at + nr * nt;
+                for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
+                    b.resize(len, 0.0);
+                }
+                let (xs, ys, ws, ks) =
+                    (&mut s.x[at..len], &mut s.y[at..len], &mut s.z[at..len], &mut s.weight[at..len]);
+                for ia in 0..nr {
+                    let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
+                    let (ax, ay) = (cx + a * ex, cy + a * ey);
+                    for ib in 0..nt {
+                        let b = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
+                        let px = ax - b * ey;
+                        let py = ay + b * ex;
+                        // 1 - |p|^2, which cancels toward the rim, in float64.
+                        let w = (1.0 - px * px) - py * py;
+                        let k = ia * nt + ib;
+                        xs[k] = px as f32;
+                        ys[k] = py as f32;
+                        ws[k] = w as f32;
+                        ks[k] = if w >= 0.0 { 1.0 } else { 0.0 };
                     }
                 }
-                if count > 0.0 {
-                    let at = ((i - first) * size + j) * channels;
-                    for c in 0..channels {
-                        out[at + c] = sum[c] / count;
-                    }
-                }
+                let (lo, frac) = levels[nr * (samples + 1) + nt];
+                s.end_texel(lo, frac, (i - first) * size + j);
             }
+            let Samples { x, y, z, .. } = &mut s;
+            coords::disk_to_world(isa, x, y, z, m);
+            resolve_row(isa, source, &mut s, &mut out, channels);
         }
         out
-    });
-    // Interrupted only where the caller installed a cancel flag.
-    Ok(blocks.map_err(|_| "the conversion was interrupted".to_string())?.concat())
+    }))?;
+    Ok(blocks.concat())
+}
+
+/// Gives each texel of a sphere map (`size * size * channels`) whose centre
+/// lies outside the disk the value of the nearest inside texel along its
+/// radius (`envmap._fill_outside`, the same steps).
+pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
+    if size == 0 || image.len() != size * size * channels {
+        return Err(format!("a sphere map of {size}x{size}x{channels} has {} values", size * size * channels));
+    }
+    let delta = 2.0 / size as f64;
+    // hypot, as sphere_map and numpy decide which texels are inside.
+    let inside = |i: usize, j: usize| {
+        let (x, y) = ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
+        x.hypot(y) <= 1.0
+    };
+    let top = (size - 1) as f64;
+    for row in 0..size {
+        for col in 0..size {
+            if inside(row, col) {
+                continue;
+            }
+            let (x, y) = ((col as f64 + 0.5) * delta - 1.0, 1.0 - (row as f64 + 0.5) * delta);
+            let r = x.hypot(y);
+            let mut from = (size / 2, size / 2);
+            for step in 1..8 {
+                let radius = 1.0 - (step as f64 - 0.5) * delta * 0.5;
+                let j = ((x / r * radius + 1.0) / delta).floor().clamp(0.0, top) as usize;
+                let i = ((1.0 - y / r * radius) / delta).floor().clamp(0.0, top) as usize;
+                if inside(i, j) {
+                    from = (i, j);
+                    break;
+                }
+            }
+            let (a, b) = ((row * size + col) * channels, (from.0 * size + from.1) * channels);
+            image.copy_within(b..b + channels, a);
+        }
+    }
+    Ok(())
+}
+
+/// The environment as an equirectangular panorama, `height * width *
+/// channels` values (`envmap._equirect`'s samples: `samples` steps of equal
+/// solid angle in latitude per pixel, fewer in longitude toward the poles).
+pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize) -> Result<Vec<f32>, String> {
+    use core::f64::consts::PI;
+    source.check()?;
+    if !(2..=16384).contains(&width) || !(1..=16384).contains(&height) {
+        return Err(format!("a panorama must be 2..16384 wide and 1..16384 high, got {width}x{height}"));
+    }
+    check_samples(samples)?;
+    let channels = source.channels();
+    let isa = Isa::active();
+    let (dlon, dlat) = (2.0 * PI / width as f64, PI / height as f64);
+    let (lo, frac) = source.split_level(dlat / samples as f64);
+    let n_lon = |i: usize| {
+        let top = PI / 2.0 - i as f64 * dlat;
+        let bottom = top - dlat;
+        let widest = if bottom < 0.0 && 0.0 < top { 0.0 } else { top.abs().min(bottom.abs()) };
+        ((samples as f64 * dlon * widest.cos() / dlat - 1e-9).ceil()).clamp(1.0, samples as f64) as usize
+    };
+    // sin and cos of every column's longitude samples, per longitude count in use.
+    let mut tables: Vec<Vec<(f64, f64)>> = vec![Vec::new(); samples + 1];
+    for i in 0..height {
+        let k = n_lon(i);
+        if tables[k].is_empty() {
+            tables[k] = (0..width)
+                .flat_map(|j| (0..k).map(move |m| j as f64 * dlon - PI + (m as f64 + 0.5) / k as f64 * dlon))
+                .map(|lon| lon.sin_cos())
+                .collect();
+        }
+    }
+    let tables = &tables;
+    let rows = interrupted(crate::parallel::map_tasks(height, |i| {
+        let mut out = vec![0.0f32; width * channels];
+        let mut s = Samples::default();
+        let top = PI / 2.0 - i as f64 * dlat;
+        let bottom = top - dlat;
+        let lats: Vec<(f64, f64)> = (0..samples)
+            .map(|k| {
+                let sin_lat = bottom.sin() + (k as f64 + 0.5) / samples as f64 * (top.sin() - bottom.sin());
+                let lat = sin_lat.asin();
+                (lat.sin(), lat.cos())
+            })
+            .collect();
+        let k = n_lon(i);
+        let table = &tables[k];
+        for j in 0..width {
+            for &(sin_lon, cos_lon) in &table[j * k..(j + 1) * k] {
+                for &(sin_lat, cos_lat) in &lats {
+                    s.push((cos_lat * sin_lon) as f32, sin_lat as f32, (-cos_lat * cos_lon) as f32, 1.0);
+                }
+            }
+            s.end_texel(lo, frac, j);
+        }
+        resolve_row(isa, source, &mut s, &mut out, channels);
+        out
+    }))?;
+    Ok(rows.concat())
+}
+
+/// The environment as the six faces of a cube map, `6 * size * size *
+/// channels` values in OpenGL's face order (`envmap._cube`'s samples:
+/// `samples^2` per texel, weighted by the solid angle of their patch).
+pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>, String> {
+    source.check()?;
+    if !(1..=16384).contains(&size) {
+        return Err(format!("size must be in 1..16384, got {size}"));
+    }
+    check_samples(samples)?;
+    let channels = source.channels();
+    let isa = Isa::active();
+    let delta = 2.0 / size as f64;
+    let (lo, frac) = source.split_level(delta / samples as f64);
+    let c = |i: usize| (i as f64 + 0.5) * delta - 1.0;
+    let off = |k: usize| ((k as f64 + 0.5) / samples as f64 - 0.5) * delta;
+    let rows = interrupted(crate::parallel::map_tasks(6 * size, |task| {
+        let (face, i) = (task / size, task % size);
+        let mut out = vec![0.0f32; size * channels];
+        let mut s = Samples::default();
+        for j in 0..size {
+            for p in 0..samples {
+                let tc = c(i) + off(p);
+                for q in 0..samples {
+                    let sc = c(j) + off(q);
+                    let weight = (1.0 + sc * sc + tc * tc).powf(-1.5);
+                    let d = match face {
+                        0 => [1.0, -tc, -sc],
+                        1 => [-1.0, -tc, sc],
+                        2 => [sc, 1.0, tc],
+                        3 => [sc, -1.0, -tc],
+                        4 => [sc, -tc, 1.0],
+                        _ => [-sc, -tc, -1.0],
+                    };
+                    let inv = 1.0 / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    s.push((d[0] * inv) as f32, (d[1] * inv) as f32, (d[2] * inv) as f32, weight as f32);
+                }
+            }
+            s.end_texel(lo, frac, j);
+        }
+        resolve_row(isa, source, &mut s, &mut out, channels);
+        out
+    }))?;
+    Ok(rows.concat())
 }

@@ -1,12 +1,18 @@
 //! Mip pyramids of an image and their bilinear and trilinear reads.
 //!
-//! The levels are made by the Python side (`envmap._Pyramid`, box 2x2
-//! averages, weighted by coverage for sphere maps) and lent here as slices;
-//! this file reads them exactly as `envmap._bilinear` and `_Pyramid.read`
-//! do, so that the compiled resampler and the numpy one agree to rounding.
+//! The coarser levels are made here ([`mip_levels`]) as `envmap._Pyramid`
+//! makes them for the numpy path: box 2x2 averages, weighted by coverage for
+//! sphere maps. Building them in numpy took 0.99 s of a 2048x1024 panorama's
+//! conversion (perf, one thread; numpy's `mean(axis=(1, 3))` over a reshaped
+//! view), here a few milliseconds. The reads follow `envmap._bilinear` and
+//! `_Pyramid.read`, so that the compiled resampler and the numpy one agree
+//! to rounding; [`Pyramid::read_f32`] is the float32 form the resampler's
+//! sample loop uses (the coordinates' rounding is under 1e-3 texel on a
+//! 16384-texel level).
 
 /// One level: `height * width * channels` values, row-major, row 0 at the top,
 /// and optionally a coverage weight per texel (`height * width`).
+#[derive(Clone, Copy)]
 pub struct Level<'a> {
     pub values: &'a [f32],
     pub weights: Option<&'a [f32]>,
@@ -33,6 +39,89 @@ fn floor(x: f64) -> f64 {
     let i = x as i64 as f64;
     if i > x {
         i - 1.0
+    } else {
+        i
+    }
+}
+
+/// A level made by [`mip_levels`], owning its values.
+pub struct OwnedLevel {
+    pub values: Vec<f32>,
+    pub weights: Option<Vec<f32>>,
+    pub width: usize,
+    pub height: usize,
+}
+
+impl OwnedLevel {
+    pub fn as_level(&self) -> Level<'_> {
+        Level { values: &self.values, weights: self.weights.as_deref(), width: self.width, height: self.height }
+    }
+}
+
+/// The levels below `base` (finest first, `base` itself excluded), each the
+/// 2x2 box average of the one before until a side is 1 (`_Pyramid._halve`):
+/// an odd row count is padded with its last row, an odd column count with
+/// its first column (`wrap_x`) or its last. With coverage weights the
+/// averages are weighted by them (plain where all four are 0) and the
+/// weights themselves averaged.
+///
+/// `base` must have been checked ([`Pyramid::check`] of a one-level pyramid).
+#[must_use]
+pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedLevel> {
+    let mut out: Vec<OwnedLevel> = Vec::new();
+    let (mut h, mut w) = (base.height, base.width);
+    while h.min(w) >= 2 {
+        let (values, weights) = match out.last() {
+            Some(l) => (&l.values[..], l.weights.as_deref()),
+            None => (base.values, base.weights),
+        };
+        let (h2, w2) = (h.div_ceil(2), w.div_ceil(2));
+        let col = |j: usize| if j < w { j } else if wrap_x { 0 } else { w - 1 };
+        let row = |i: usize| i.min(h - 1);
+        let mut next = vec![0.0f32; h2 * w2 * channels];
+        let mut next_weights = weights.map(|_| vec![0.0f32; h2 * w2]);
+        for i in 0..h2 {
+            let (ra, rb) = (row(2 * i), row(2 * i + 1));
+            for j in 0..w2 {
+                let (ca, cb) = (col(2 * j), col(2 * j + 1));
+                let taps = [ra * w + ca, ra * w + cb, rb * w + ca, rb * w + cb];
+                let at = (i * w2 + j) * channels;
+                match (weights, next_weights.as_mut()) {
+                    (Some(wt), Some(nw)) => {
+                        let k = taps.map(|t| wt[t]);
+                        let total = k[0] + k[1] + k[2] + k[3];
+                        for c in 0..channels {
+                            let v = taps.map(|t| values[t * channels + c]);
+                            next[at + c] = if total > 0.0 {
+                                (k[0] * v[0] + k[1] * v[1] + k[2] * v[2] + k[3] * v[3]) / total
+                            } else {
+                                (v[0] + v[1] + v[2] + v[3]) / 4.0
+                            };
+                        }
+                        nw[i * w2 + j] = total / 4.0;
+                    }
+                    _ => {
+                        for c in 0..channels {
+                            let v = taps.map(|t| values[t * channels + c]);
+                            next[at + c] = (v[0] + v[1] + v[2] + v[3]) / 4.0;
+                        }
+                    }
+                }
+            }
+        }
+        out.push(OwnedLevel { values: next, weights: next_weights, width: w2, height: h2 });
+        (h, w) = (h2, w2);
+    }
+    out
+}
+
+/// `floor(x)` of a float32 as an integer, for |x| below 2^31 (saturating
+/// beyond, NaN gives 0), without a call or SSE4.1's rounding instruction.
+#[inline(always)]
+fn floor_i32(x: f32) -> i32 {
+    let i = x as i32;
+    if (i as f32) > x {
+        i - 1
     } else {
         i
     }
@@ -75,6 +164,107 @@ impl Pyramid<'_> {
             return core::array::from_fn(|c| wa * a[c] + wb * b[c]);
         }
         a
+    }
+
+    /// [`Pyramid::read`] in float32, with the level split into its finer
+    /// level `lo` and the weight `frac` (0 for none) of the next one.
+    #[inline(always)]
+    pub fn read_f32(&self, u: f32, v: f32, lo: usize, frac: f32) -> Colour {
+        let l = &self.levels[lo];
+        let a = self.bilinear_f32(l, v * l.height as f32 - 0.5, u * l.width as f32 - 0.5);
+        if frac > 0.0 {
+            let l = &self.levels[lo + 1];
+            let b = self.bilinear_f32(l, v * l.height as f32 - 0.5, u * l.width as f32 - 0.5);
+            let wa = 1.0 - frac;
+            return core::array::from_fn(|c| wa * a[c] + frac * b[c]);
+        }
+        a
+    }
+
+    /// The finer level and the weight of the next for a continuous `level`,
+    /// as [`Pyramid::read`] splits it.
+    pub fn split_level(&self, level: f64) -> (usize, f32) {
+        let top = (self.levels.len() - 1) as f64;
+        let level = level.clamp(0.0, top);
+        let lo = floor(level);
+        let frac = level - lo;
+        let lo = lo as usize;
+        if frac > 1e-6 && lo + 1 < self.levels.len() {
+            (lo, frac as f32)
+        } else {
+            (lo, 0.0)
+        }
+    }
+
+    /// [`Pyramid::bilinear`] in float32.
+    #[inline(always)]
+    fn bilinear_f32(&self, l: &Level<'_>, row: f32, col: f32) -> Colour {
+        let (h, w) = (l.height as i32, l.width as i32);
+        let (r0, c0) = (floor_i32(row), floor_i32(col));
+        let fr = row - r0 as f32;
+        let fc = col - c0 as f32;
+        let r1 = r0.saturating_add(1).clamp(0, h - 1) as usize;
+        let r0 = r0.clamp(0, h - 1) as usize;
+        let (c0, c1) = if self.wrap_x {
+            // In range (-1..w) for every coordinate the sources make; anything else the slow way.
+            if (-1..w).contains(&c0) {
+                let c1 = if c0 + 1 == w { 0 } else { c0 + 1 };
+                ((if c0 < 0 { c0 + w } else { c0 }) as usize, c1 as usize)
+            } else {
+                (c0.rem_euclid(w) as usize, c0.saturating_add(1).rem_euclid(w) as usize)
+            }
+        } else {
+            (c0.clamp(0, w - 1) as usize, c0.saturating_add(1).clamp(0, w - 1) as usize)
+        };
+        let taps = [
+            (r0 * l.width + c0, (1.0 - fr) * (1.0 - fc)),
+            (r0 * l.width + c1, (1.0 - fr) * fc),
+            (r1 * l.width + c0, fr * (1.0 - fc)),
+            (r1 * l.width + c1, fr * fc),
+        ];
+        let n = self.channels;
+        let mut out = [0.0f32; 4];
+        match l.weights {
+            None if n == 3 => {
+                for &(t, k) in &taps {
+                    if let Some(x) = l.values.get(t * 3..t * 3 + 3) {
+                        out[0] += k * x[0];
+                        out[1] += k * x[1];
+                        out[2] += k * x[2];
+                    }
+                }
+            }
+            None => {
+                for &(t, k) in &taps {
+                    for (o, &x) in out.iter_mut().zip(&l.values[t * n..t * n + n]) {
+                        *o += k * x;
+                    }
+                }
+            }
+            Some(weights) => {
+                let mut total = 0.0f32;
+                for &(t, k) in &taps {
+                    let k = k * weights[t];
+                    for (o, &x) in out.iter_mut().zip(&l.values[t * n..t * n + n]) {
+                        *o += k * x;
+                    }
+                    total += k;
+                }
+                if total <= 0.0 {
+                    out = [0.0; 4];
+                    for &(t, k) in &taps {
+                        for (o, &x) in out.iter_mut().zip(&l.values[t * n..t * n + n]) {
+                            *o += k * x;
+                        }
+                    }
+                } else {
+                    for o in out.iter_mut().take(n) {
+                        *o /= total;
+                    }
+                }
+            }
+        }
+        out
     }
 
     fn read_level(&self, level: usize, u: f64, v: f64) -> Colour {

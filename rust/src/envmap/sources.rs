@@ -4,6 +4,7 @@
 //! the spacing of the samples (`envmap.py`'s `_Source` classes, the same
 //! formulas).
 
+use super::coords::Projection;
 use super::pyramid::{Colour, Pyramid};
 use core::f64::consts::PI;
 
@@ -67,6 +68,41 @@ impl Source<'_> {
         }
     }
 
+    /// The finer mip level and the next one's weight for samples `spacing`
+    /// radians apart (every source's levels have one count).
+    pub fn split_level(&self, spacing: f64) -> (usize, f32) {
+        let level = self.level(spacing);
+        match self {
+            Source::Equirect(p) | Source::SphereMap { pyramid: p, .. } => p.split_level(level),
+            Source::Cube(faces) => faces[0].split_level(level),
+        }
+    }
+
+    /// How the vector pass turns directions into this source's coordinates
+    /// (None for a cube map, whose face is chosen per sample in [`Source::read_f32`]).
+    pub fn projection(&self) -> Option<Projection> {
+        match self {
+            Source::Equirect(_) => Some(Projection::Equirect),
+            Source::SphereMap { eye_from_world, .. } => {
+                Some(Projection::Sphere(eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)))))
+            }
+            Source::Cube(_) => None,
+        }
+    }
+
+    /// The colour of one sample in float32: at the coordinates `(u, v)` the
+    /// projection gave, or for a cube map in the world direction `d`.
+    #[inline(always)]
+    pub fn read_f32(&self, d: [f32; 3], u: f32, v: f32, lo: usize, frac: f32) -> Colour {
+        match self {
+            Source::Equirect(p) | Source::SphereMap { pyramid: p, .. } => p.read_f32(u, v, lo, frac),
+            Source::Cube(faces) => {
+                let (face, s, t) = cube_face_coords_f32(d);
+                faces[face].read_f32(s, t, lo, frac)
+            }
+        }
+    }
+
     /// The colour in the unit world direction `d`, read at `level`.
     pub fn read(&self, d: [f64; 3], level: f64) -> Colour {
         match self {
@@ -119,4 +155,22 @@ fn cube_face_coords(d: [f64; 3]) -> (usize, f64, f64) {
     let ma = [ax, ay, az][major];
     let ma = if ma > 0.0 { ma } else { 1.0 };
     (face, (sc / ma + 1.0) / 2.0, (tc / ma + 1.0) / 2.0)
+}
+
+/// [`cube_face_coords`] in float32.
+#[inline(always)]
+fn cube_face_coords_f32(d: [f32; 3]) -> (usize, f32, f32) {
+    let [x, y, z] = d;
+    let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
+    let (face, sc, tc, ma) = if ax >= ay && ax >= az {
+        if x < 0.0 { (1, z, -y, ax) } else { (0, -z, -y, ax) }
+    } else if ay >= az {
+        if y < 0.0 { (3, x, -z, ay) } else { (2, x, z, ay) }
+    } else if z < 0.0 {
+        (5, -x, -y, az)
+    } else {
+        (4, x, -y, az)
+    };
+    let half = if ma > 0.0 { 0.5 / ma } else { 0.5 };
+    (face, sc * half + 0.5, tc * half + 0.5)
 }

@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""The cost of a `spheremap turntable --orbit` frame, side by side with a plain turntable frame.
+
+    python benches/bench_orbit.py [--frames 12] [--repeat 3] [--quick]
+
+Frames are rendered in this process exactly as ``spheremap turntable``
+renders them (its parser, scene, options and camera path, default
+arguments: the knot in the built-in sky, 512x512, a 512 sphere map). An
+orbit moves the camera, so every frame needs the world-fixed sky's sphere
+map re-seen from a new place; a plain turntable turns the model and keeps
+one map. Three contenders, interleaved repeat by repeat:
+
+* ``turntable``: the plain turntable's frames;
+* ``orbit``: the orbit's frames, sphere maps by the compiled resampler from
+  the sky evaluated once on a cube-map grid (what ships);
+* ``orbit, numpy maps``: the same frames with each map made by the numpy
+  resampler evaluating the sky at every sample, as before the compiled
+  path took function sources (``spheremap.reference``'s path).
+
+Per frame: the fastest repeat's total over its frames, divided by the
+frame count; the first frame of each run is included (the orbit's grid is
+made there). Also timed alone: one orbit map, compiled (grid kept) and by
+numpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+
+def frames_time(argv, numpy_maps: bool = False) -> float:
+    from spheremap import builtin, cli, envmap
+
+    args = cli._parser().parse_args(["turntable", "-q"] + argv)
+    builtin._MAPS.clear()
+    builtin._SKY.clear()  # a fresh sky: its grid is made within the timed frames
+    scene = cli._scene(args)
+    options = cli._render_options(args)
+    cameras, transforms = cli._turntable_views(args, scene)
+    original = envmap._sphere_map
+    if numpy_maps:
+        envmap._sphere_map = lambda *a, **k: original(*a, **{**k, "compiled": False})
+    try:
+        start = time.perf_counter()
+        for camera, transform in zip(cameras, transforms):
+            scene.camera, scene.transform = camera, transform
+            scene.render(args.size, **options)
+        return time.perf_counter() - start
+    finally:
+        envmap._sphere_map = original
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--frames", type=int, default=12)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="6 frames, 2 repeats")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.frames, args.repeat = 6, 2
+    import spheremap
+    from spheremap import reference
+    from spheremap.scene import look_at
+
+    frames = ["--frames", str(args.frames)]
+    contenders = {
+        "turntable": lambda: frames_time(frames),
+        "orbit": lambda: frames_time(frames + ["--orbit"]),
+        "orbit, numpy maps (before)": lambda: frames_time(frames + ["--orbit"], numpy_maps=True),
+    }
+    best = {name: float("inf") for name in contenders}
+    for k in range(args.repeat):
+        for name, run in contenders.items():
+            best[name] = min(best[name], run())
+        print(f"repeat {k + 1}/{args.repeat} done", file=sys.stderr)
+
+    sky = spheremap.Environment.from_function(spheremap.default_sky)
+    view = look_at([0.0, 0.9, 4.2], [0.0, 0.0, 0.0])
+    start = time.perf_counter()
+    sky.sphere_map(512, eye_from_world=view, samples=3)
+    first_map = time.perf_counter() - start
+    start = time.perf_counter()
+    sky.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3)
+    next_map = time.perf_counter() - start
+    start = time.perf_counter()
+    reference.environment_sphere_map(sky, 512, eye_from_world=view, samples=3)
+    numpy_map = time.perf_counter() - start
+
+    load = os.getloadavg()
+    plain = best["turntable"] / args.frames
+    print(f"\n{args.frames} frames of `spheremap turntable` (512x512, knot, built-in sky, 512 map); isa "
+          f"{spheremap.isa()}, {spheremap.get_num_threads()} threads, {os.cpu_count()} cores; load average "
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end; fastest of {args.repeat}\n")
+    print("| contender | per frame (s) | vs turntable |")
+    print("|---|---:|---:|")
+    for name, t in best.items():
+        print(f"| {name} | {t / args.frames:.3f} | {t / args.frames / plain:.2f}x |")
+    print(f"\none orbit map (512, samples 3): compiled {first_map:.3f} s with the grid made, {next_map:.3f} s "
+          f"with it kept; numpy {numpy_map:.3f} s; a plain frame {plain:.3f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
