@@ -12,7 +12,7 @@ one map. Three contenders, interleaved repeat by repeat:
 
 * ``turntable``: the plain turntable's frames;
 * ``orbit``: the orbit's frames, sphere maps by the compiled resampler from
-  the sky evaluated once on a cube-map grid (what ships);
+  the sky evaluated once on a panorama grid (what ships);
 * ``orbit, numpy maps``: the same frames with each map made by the numpy
   resampler evaluating the sky at every sample, as before the compiled
   path took function sources (``spheremap.reference``'s path).

@@ -125,16 +125,16 @@ def smooth(d):
     return 0.5 + 0.4 * d * np.array([1.0, 0.8, -0.6]) + 0.1 * d[..., :1] * d[..., 1:2]
 
 
-# Function sources go through a cube map of the function's values at texel
+# Function sources go through a panorama of the function's values at pixel
 # centres half a target texel apart (envmap._FunctionSource.grid), read with
 # the compiled filter. For a smooth function that agrees with evaluating it at
 # every sample (numpy) to the grid's bilinear interpolation; where the function
 # has edges the two filters differ by how they blur them. Measured at these
-# sizes (sphere map, panorama, cube map): smooth 86, 93, 80 dB; the checker
-# 33.7, 26.0, 32.3 dB; the built-in sky (a sun's edge, a floor of ever smaller
-# tiles toward the horizon) 31.9, 30.5, 32.6 dB.
+# sizes (sphere map, panorama, cube map): smooth 90.8, 95.7, 85.9 dB; the
+# checker 27.5, 30.2, 31.2 dB; the built-in sky (a sun's edge, a floor of ever
+# smaller tiles toward the horizon) 30.8, 33.5, 27.7 dB.
 @pytest.mark.parametrize("target", ["sphere", "equirect", "cube"])
-@pytest.mark.parametrize("fn, bound", [(smooth, 78), (detailed, 24), (spheremap.default_sky, 28)])
+@pytest.mark.parametrize("fn, bound", [(smooth, 84), (detailed, 26), (spheremap.default_sky, 26)])
 def test_function_sources_agree_with_numpy(target, fn, bound):
     env = Environment.from_function(fn)
     if target == "sphere":
@@ -165,7 +165,7 @@ def test_a_function_is_evaluated_once_for_many_maps():
     assert len(calls) == first  # the grid is world-fixed: the frames of an orbit reuse it
     # and the turned maps are the function's: each agrees with numpy's.
     want = reference.environment_sphere_map(Environment.from_function(smooth), 48, eye_from_world=turns[-1])
-    assert psnr(env.sphere_map(48, eye_from_world=turns[-1]), want, disk(48)) >= 78
+    assert psnr(env.sphere_map(48, eye_from_world=turns[-1]), want, disk(48)) >= 84
 
 
 def test_progress_reaches_one():

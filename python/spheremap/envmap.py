@@ -43,14 +43,14 @@ below stays as the reference (``spheremap.reference.environment_sphere_map``,
 ``environment_equirect`` and ``environment_cube``); from image sources the
 two agree to rounding (the tests hold them to 80 dB and 2e-3 everywhere,
 poles, seams, face edges and the disk's rim included; measured 130 dB).
-A function source is evaluated once, vectorised, at the texel centres of a
-cube map whose texels are half a target texel apart (at most 2048 a side),
+A function source is evaluated once, vectorised, at the pixel centres of a
+panorama whose pixels are half a target texel apart (at most 4096x2048),
 kept for the next conversion (a turntable's orbit re-sees one world-fixed
 grid every frame), and that cube map is resampled. For a smooth function
 this agrees with evaluating the function at every sample (numpy's way) to
-the grid's interpolation error (80 to 93 dB in the tests); where the
+the grid's interpolation error (86 to 96 dB in the tests); where the
 function has edges (a checker, the built-in sky's floor and sun) the grid's
-mip levels blur them differently from averaging point samples (26 to 34 dB
+mip levels blur them differently from averaging point samples (27 to 34 dB
 in the tests: a different filter, not a converged one).
 :meth:`Environment.sample` and :meth:`Environment.view` still evaluate the
 function itself at every direction.
@@ -345,18 +345,20 @@ class _FunctionSource(_Source):
             raise ValueError(f"fn returned {out.shape[1]} channels after returning {self.channels}")
         return out
 
-    def grid(self, face: int) -> "_CubeSource":
-        """The function evaluated once at the texel centres of a cube map of
-        ``face``-texel faces, for the compiled resampler; the latest grid is
-        kept, so a turntable's frames evaluate the function once."""
+    def grid(self, height: int) -> "_EquirectSource":
+        """The function evaluated once at the pixel centres of a ``2 height x
+        height`` panorama, for the compiled resampler; the latest grid is
+        kept, so a turntable's frames evaluate the function once. (A panorama
+        rather than a cube map: the compiled read of three-channel panoramas
+        is the vectorised one.)"""
         cached = getattr(self, "_grid", None)
-        if cached is not None and cached.size == face:
+        if cached is not None and cached.pyramid.image.shape[0] == height:
             return cached
-        d = cube_directions(face).reshape(-1, 3)
+        d = equirect_directions(2 * height, height).reshape(-1, 3)
         values = np.empty((d.shape[0], self.channels), dtype=np.float32)
         for first in range(0, d.shape[0], _CHUNK):
             values[first:first + _CHUNK] = self.read(d[first:first + _CHUNK], 0.0)
-        self._grid = _CubeSource(values.reshape(6, face, face, self.channels))
+        self._grid = _EquirectSource(values.reshape(height, 2 * height, self.channels))
         return self._grid
 
     def __getstate__(self) -> Dict[str, Any]:
@@ -479,14 +481,14 @@ def _resolve(source: _Source, d: np.ndarray, weight: np.ndarray, spacing: float)
 Progress = Optional[Callable[[float], None]]
 
 
-#: Largest cube face a function source is evaluated on for the compiled
-#: resampler (6 * 2048**2 colours, 300 MB as float32 RGB).
+#: Largest panorama height a function source is evaluated on for the compiled
+#: resampler (2 * 2048**2 colours, 100 MB as float32 RGB).
 _GRID_LIMIT = 2048
 
 
-def _grid_face(target_angle: float) -> int:
-    """Cube face side whose central texels are half ``target_angle`` (radians) apart."""
-    return int(min(_GRID_LIMIT, max(16, math.ceil(4.0 / target_angle))))
+def _grid_height(target_angle: float) -> int:
+    """Panorama height whose pixels are half ``target_angle`` (radians) apart in latitude."""
+    return int(min(_GRID_LIMIT, max(16, math.ceil(2.0 * math.pi / target_angle))))
 
 
 def _compiled(
@@ -495,15 +497,16 @@ def _compiled(
 ) -> np.ndarray:
     """``target`` ("sphere", "equirect" or "cube") made by the compiled resampler (rust/src/envmap/).
 
-    A function source is first evaluated on a cube map whose texels are
+    A function source is first evaluated on a panorama whose pixels are
     half ``target_angle`` apart (:meth:`_FunctionSource.grid`), and that is
     resampled.
     """
     from . import _core
 
     if isinstance(source, _FunctionSource):
-        source = source.grid(_grid_face(target_angle))
+        source = source.grid(_grid_height(target_angle))
     source_rotation = None
+    images: List[Tuple[np.ndarray, Optional[np.ndarray]]]
     if isinstance(source, _EquirectSource):
         kind, images = "equirect", [(source.pyramid.image, None)]
     elif isinstance(source, _CubeSource):
@@ -826,7 +829,11 @@ class Environment:
 
         ``fn`` is called on batches of directions (float64) and must return
         a real array of shape (N, 3) or (N, 4), finite; colours are usually
-        in [0, 1].
+        in [0, 1]. Conversions (:meth:`sphere_map`, :meth:`equirect`,
+        :meth:`cube`) evaluate it once on a panorama's grid of directions,
+        kept for the next conversion, and resample that (module notes: for
+        a smooth ``fn`` this agrees with evaluating it at every sample to
+        86 dB and more, for one with sharp edges to 27 dB and more).
         """
         return cls(_FunctionSource(fn), "function")
 

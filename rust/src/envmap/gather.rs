@@ -1,9 +1,10 @@
 //! The read pass for three-channel panoramas in AVX2 gathers, eight samples
 //! at a time.
 //!
-//! The scalar read (`Pyramid::read_f32`) measured about two thirds of a
-//! conversion once the vector pass had taken the directions (perf, one
-//! thread, 2048x1024 to 512²). This is the same bilinear or trilinear read
+//! The scalar read (`Pyramid::read_f32`) measured about two thirds of the
+//! compiled part of a conversion once the vector pass had taken the
+//! directions (perf, one thread, 2048x1024 to 512²), and this cut the
+//! conversion's time by a third. This is the same bilinear or trilinear read
 //! lane by lane, with one difference that no source makes: a column outside
 //! `-1..width` (a coordinate `u` outside [0, 1] by more than half a texel)
 //! is clamped instead of wrapped.

@@ -23,9 +23,10 @@
 //! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
 //! layout of `envmap.py`'s `_sphere_map`, `_equirect` and `_cube`.
 //!
-//! Measured on a 2048x1024 panorama to a 1024² map (Xeon, AVX-512, one
-//! thread): scalar float64 with libm took about 4 s, the float32 vector
-//! form below about a fifth of that (`BENCHMARKS.md`).
+//! Measured on a 2048x1024 panorama to a 1024² map (Xeon, AVX-512, two
+//! threads, a loaded machine): the scalar float64 loop with libm's `atan2`
+//! and `asin` took 2.5 times FFmpeg v360's whole process, this about 1.0
+//! times (`BENCHMARKS.md`, "Environment maps").
 //!
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
 //! cube map, sphere map by direction), [`coords`] (the vector pass).
@@ -235,11 +236,15 @@ pub fn sphere_map(
                 }
                 let (xs, ys, ws, ks) =
                     (&mut s.x[at..len], &mut s.y[at..len], &mut s.z[at..len], &mut s.weight[at..len]);
+                // The tangential offsets once per texel, not a division per sample.
+                let mut offsets = [0.0f64; 16];
+                for (ib, o) in offsets.iter_mut().enumerate().take(nt) {
+                    *o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
+                }
                 for ia in 0..nr {
                     let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
                     let (ax, ay) = (cx + a * ex, cy + a * ey);
-                    for ib in 0..nt {
-                        let b = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
+                    for (ib, &b) in offsets[..nt].iter().enumerate() {
                         let px = ax - b * ey;
                         let py = ay + b * ex;
                         // 1 - |p|^2, which cancels toward the rim, in float64.
