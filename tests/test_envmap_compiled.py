@@ -197,3 +197,39 @@ def image(h=4, w=8, c=3):
 def test_bad_arguments_to_the_binding_raise_value_error(args, words):
     with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
         _core.envmap_resample(*args)
+
+
+_ISA_SCRIPT = """
+import sys
+import numpy as np
+import spheremap
+from spheremap import Environment, reference
+sys.path.insert(0, {tests!r})
+from test_envmap_compiled import SOURCES, disk, psnr
+worst = np.inf
+for name in ("equirect", "cube", "turned sphere map"):
+    env = SOURCES[name]
+    got, want = env.sphere_map(33, samples=3), reference.environment_sphere_map(env, 33, samples=3)
+    worst = min(worst, psnr(got, want, disk(33)))
+    got, want = env.equirect((40, 20), samples=2), reference.environment_equirect(env, (40, 20), samples=2)
+    worst = min(worst, psnr(got, want, np.ones(got.shape[:2], bool)))
+print(spheremap.isa(), worst)
+"""
+
+
+@pytest.mark.parametrize("isa", ["scalar", "sse2", "avx2"])
+def test_every_instruction_set_agrees_with_numpy(isa):
+    # The vector pass on each backend, and the scalar read where the AVX2 gathers are not used.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if isa not in spheremap.supported_isas():
+        pytest.skip(f"this CPU has no {isa}")
+    env = dict(os.environ, SPHEREMAP_ISA=isa)
+    script = _ISA_SCRIPT.format(tests=str(Path(__file__).parent))
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    name, worst = done.stdout.split()
+    assert name == isa and float(worst) >= 80

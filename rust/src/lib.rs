@@ -14,9 +14,10 @@
 //! * [`refine`]: curved refinement of coarse meshes (PN triangles), to a
 //!   uniform level or by edge length on screen, watertight across shared and
 //!   hard edges; the renderer's `refine` option runs it before drawing.
-//! * [`envmap`]: sphere maps resampled from panoramas, cube maps and other
-//!   sphere maps, each texel averaged over its footprint (one file per
-//!   source kind, plus the mip pyramid).
+//! * [`envmap`]: panoramas, cube maps and sphere maps resampled into sphere
+//!   maps, panoramas and cube maps, each output texel averaged over its
+//!   footprint (the sources, the mip pyramid, the vector coordinate pass and
+//!   the gathered panorama reads).
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * `python` (feature `python`): the only module that knows about Python;
 //!   it converts numpy arrays to slices, releases the GIL and maps errors.
