@@ -23,7 +23,7 @@
 
 use super::RefineError;
 use crate::kernels::transform::Mat4;
-use glam::{DVec3, DVec4};
+use glam::{DMat4, DVec3, DVec4, Mat4 as Mat4f, Vec4};
 
 /// The largest level, uniform or chosen: 4096 triangles from one.
 pub const MAX_LEVEL: u32 = 64;
@@ -84,23 +84,40 @@ impl Levels {
     }
 }
 
-/// What the screen rule needs of one vertex, in float32 to keep the pass
-/// over a fine mesh (which usually cuts nothing) light on memory. A vertex
-/// with a NaN or infinite coordinate has `w` NaN.
+/// What the screen rule needs of one vertex, in float32 and two aligned
+/// 16-byte lanes, so that the pass over a fine mesh (which usually cuts
+/// nothing) is light on memory and tests an edge with a few vector
+/// operations. A vertex with a NaN or infinite coordinate has `w` NaN.
 #[derive(Clone, Copy, Debug)]
 pub struct Seen {
-    eye: [f32; 3],
-    /// `w` of the clip-space position.
-    w: f32,
-    /// Window position in pixels (meaningful when `w > 0`).
-    window: [f32; 2],
-    /// Most pixels one eye-space unit covers here (when `w > 0`).
-    pixels_per_unit: f32,
+    /// Eye-space position; the fourth lane is 0.
+    eye: Vec4,
+    /// Window position in pixels (meaningful when `w > 0`), the most pixels
+    /// one eye-space unit covers here (NaN unless `w > 0`, which makes
+    /// [`Screen::short`] false without a test of `w`), and `w` of the
+    /// clip-space position.
+    screen: Vec4,
 }
 
 impl Seen {
     /// The marker of a vertex that cannot be placed.
-    pub const UNSEEN: Seen = Seen { eye: [0.0; 3], w: f32::NAN, window: [0.0; 2], pixels_per_unit: 0.0 };
+    pub const UNSEEN: Seen = Seen { eye: Vec4::ZERO, screen: Vec4::new(0.0, 0.0, f32::NAN, f32::NAN) };
+
+    fn window(&self) -> [f32; 2] {
+        [self.screen.x, self.screen.y]
+    }
+
+    fn pixels_per_unit(&self) -> f32 {
+        self.screen.z
+    }
+
+    fn w(&self) -> f32 {
+        self.screen.w
+    }
+
+    fn eye(&self) -> [f32; 3] {
+        [self.eye.x, self.eye.y, self.eye.z]
+    }
 }
 
 /// The view's per-vertex helpers.
@@ -113,6 +130,20 @@ pub struct Screen {
     planes: [DVec4; 6],
     /// Lengths of their xyz parts.
     plane_lengths: [f64; 6],
+    /// The modelview and projection times modelview in float32, for
+    /// [`Screen::see`] when their entries are moderate (`None` otherwise).
+    fast: Option<(Mat4f, Mat4f)>,
+    /// `max_edge_pixels` squared, and four times that, in float32.
+    target_squared: f32,
+    four_target_squared: f32,
+}
+
+/// A matrix whose entries float32 carries with room to spare: nonzero ones
+/// within 2^-60..2^60 in magnitude, so that a product with a float32
+/// position overflows or underflows only where the float64 one's result,
+/// rounded to float32, would too.
+fn moderate(m: &DMat4) -> bool {
+    m.to_cols_array().iter().all(|&x| x == 0.0 || (x.abs() >= 2f64.powi(-60) && x.abs() <= 2f64.powi(60)))
 }
 
 impl Screen {
@@ -120,19 +151,58 @@ impl Screen {
         let rows = view.projection.map(DVec4::from_array);
         let planes = [rows[3] + rows[0], rows[3] - rows[0], rows[3] + rows[1], rows[3] - rows[1], rows[3] + rows[2], rows[3] - rows[2]];
         let len = |r: &DVec4| r.truncate().length();
+        // glam's matrices are column-major; the view's are row-major.
+        let modelview = DMat4::from_cols_array_2d(&view.modelview).transpose();
+        let clip = DMat4::from_cols_array_2d(&view.projection).transpose() * modelview;
+        let fast = (moderate(&modelview) && moderate(&clip)).then(|| (modelview.as_mat4(), clip.as_mat4()));
         Screen {
             view,
             rows,
             row_lengths: [len(&rows[0]), len(&rows[1]), len(&rows[3])],
             planes,
             plane_lengths: planes.map(|p| len(&p)),
+            fast,
+            target_squared: (view.max_edge_pixels as f32).powi(2),
+            four_target_squared: 4.0 * (view.max_edge_pixels as f32).powi(2),
         }
     }
 
+    /// Where a vertex lands: eye and clip space in float32 SIMD when the
+    /// matrices allow ([`moderate`]), else in float64. The level is a
+    /// length rule with a factor of two to spare either way (a level is a
+    /// count of pieces about `max_edge_pixels` long), so float32's relative
+    /// error of about 1e-7 in these positions cannot matter; what matters
+    /// is that every vertex gets the same answer wherever it is used,
+    /// which a function of the position alone guarantees.
+    #[inline]
     pub fn see(&self, p: [f32; 3]) -> Seen {
         if !p.iter().all(|x| x.is_finite()) {
             return Seen::UNSEEN;
         }
+        let Some((modelview, clip)) = &self.fast else { return self.see_f64(p) };
+        let q = Vec4::new(p[0], p[1], p[2], 1.0);
+        let eye = (*modelview * q) * Vec4::new(1.0, 1.0, 1.0, 0.0);
+        let clip = *clip * q;
+        let w = clip.w;
+        let (half_w, half_h) = (self.view.width as f32 / 2.0, self.view.height as f32 / 2.0);
+        let mut screen = Vec4::new(0.0, 0.0, f32::NAN, w);
+        if w > 0.0 {
+            let inv = 1.0 / w;
+            let (x, y) = (clip.x * inv, clip.y * inv);
+            let [r0, r1, r3] = self.row_lengths.map(|r| r as f32);
+            let along_x = (r0 + x.abs() * r3) * inv * half_w;
+            let along_y = (r1 + y.abs() * r3) * inv * half_h;
+            screen = Vec4::new((x + 1.0) * half_w, (y + 1.0) * half_h, along_x.max(along_y), w);
+        }
+        // As in float64: a window position that overflows (w near 0) is
+        // kept, and makes its edges take the long-edge path.
+        if !(eye.is_finite() && w.is_finite()) {
+            return Seen::UNSEEN;
+        }
+        Seen { eye, screen }
+    }
+
+    fn see_f64(&self, p: [f32; 3]) -> Seen {
         let m = &self.view.modelview;
         let q = DVec4::new(p[0] as f64, p[1] as f64, p[2] as f64, 1.0);
         let eye = DVec3::new(
@@ -144,7 +214,7 @@ impl Screen {
         let clip = self.rows.map(|r| r.dot(e4));
         let w = clip[3];
         let (half_w, half_h) = (self.view.width as f64 / 2.0, self.view.height as f64 / 2.0);
-        let (mut window, mut pixels_per_unit) = ([0.0; 2], 0.0);
+        let (mut window, mut pixels_per_unit) = ([0.0; 2], f32::NAN);
         if w > 0.0 {
             let (x, y) = (clip[0] / w, clip[1] / w);
             window = [((x + 1.0) * half_w) as f32, ((y + 1.0) * half_h) as f32];
@@ -159,7 +229,10 @@ impl Screen {
         if !(w.is_finite() && eye.iter().all(|x| x.is_finite())) {
             return Seen::UNSEEN;
         }
-        Seen { eye, w, window, pixels_per_unit }
+        Seen {
+            eye: Vec4::new(eye[0], eye[1], eye[2], 0.0),
+            screen: Vec4::new(window[0], window[1], pixels_per_unit, w),
+        }
     }
 
     fn outside(&self, e: [f32; 3], plane: usize, margin: f64) -> bool {
@@ -167,38 +240,57 @@ impl Screen {
         self.planes[plane].dot(q) < -margin
     }
 
-    /// The level of the edge between `a` and `b` (symmetric in its arguments).
+    /// Whether the edge between `a` and `b` is surely short enough to keep
+    /// level 1 (symmetric in its arguments): both ends in front of the eye,
+    /// its chord on screen at most the target and half its eye-space length
+    /// times the larger pixels-per-unit too (the first test of
+    /// [`Screen::level`], in float32 squares, with no root or division).
+    #[inline(always)]
+    fn short(&self, a: &Seen, b: &Seen) -> bool {
+        let e = a.eye - b.eye;
+        let s = a.screen - b.screen;
+        let chord = e.length_squared();
+        let [pa, pb] = [a.screen.z, b.screen.z];
+        // on_screen <= target, and end_on = chord ppu / 2 <= target at both
+        // ends (the larger one; a NaN, w <= 0, fails).
+        (s.x * s.x + s.y * s.y <= self.target_squared)
+            & (chord * (pa * pa) <= self.four_target_squared)
+            & (chord * (pb * pb) <= self.four_target_squared)
+    }
+
+    /// The levels of a triangle's three edges, (a, b), (b, c) and (c, a).
     ///
-    /// On a mesh finer than the pixels nearly every edge is decided by the
-    /// first test, in float32 squares (no root, no division), so that
-    /// `refine="auto"` costs little on a mesh it leaves alone.
+    /// On a mesh finer than the pixels nearly every triangle is decided by
+    /// the three [`Screen::short`] tests, made without a branch between
+    /// them, so that `refine="auto"` costs little on a mesh it leaves alone.
     #[inline]
+    pub fn levels(&self, a: &Seen, b: &Seen, c: &Seen) -> [u32; 3] {
+        if self.short(a, b) & self.short(b, c) & self.short(c, a) {
+            return [1; 3];
+        }
+        [self.level(a, b), self.level(b, c), self.level(c, a)]
+    }
+
+    /// The level of the edge between `a` and `b` (symmetric in its arguments).
     pub fn level(&self, a: &Seen, b: &Seen) -> u32 {
-        if a.w > 0.0 && b.w > 0.0 {
-            let (dx, dy) = (a.window[0] - b.window[0], a.window[1] - b.window[1]);
-            let (ex, ey, ez) = (a.eye[0] - b.eye[0], a.eye[1] - b.eye[1], a.eye[2] - b.eye[2]);
-            let ppu = a.pixels_per_unit.max(b.pixels_per_unit);
-            let target = self.view.max_edge_pixels as f32;
-            // on_screen <= target and end_on = chord ppu / 2 <= target.
-            if dx * dx + dy * dy <= target * target && (ex * ex + ey * ey + ez * ez) * ppu * ppu <= 4.0 * target * target {
-                return 1;
-            }
+        if self.short(a, b) {
+            return 1;
         }
         self.level_slow(a, b)
     }
 
     fn level_slow(&self, a: &Seen, b: &Seen) -> u32 {
-        if a.w.is_nan() || b.w.is_nan() {
+        if a.w().is_nan() || b.w().is_nan() {
             return 1;
         }
-        let d = [0, 1, 2].map(|i| a.eye[i] as f64 - b.eye[i] as f64);
+        let d = [0, 1, 2].map(|i| a.eye()[i] as f64 - b.eye()[i] as f64);
         let chord = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         let bulge = chord / 4.0;
         let cap = self.view.max_level;
-        let pieces = if a.w > 0.0 && b.w > 0.0 {
-            let (dx, dy) = (a.window[0] as f64 - b.window[0] as f64, a.window[1] as f64 - b.window[1] as f64);
+        let pieces = if a.w() > 0.0 && b.w() > 0.0 {
+            let (dx, dy) = (a.window()[0] as f64 - b.window()[0] as f64, a.window()[1] as f64 - b.window()[1] as f64);
             let on_screen = (dx * dx + dy * dy).sqrt();
-            let end_on = 2.0 * bulge * (a.pixels_per_unit.max(b.pixels_per_unit) as f64);
+            let end_on = 2.0 * bulge * (a.pixels_per_unit().max(b.pixels_per_unit()) as f64);
             let pieces = (on_screen.max(end_on) / self.view.max_edge_pixels).ceil();
             // Most edges of a fine mesh end here, before the frustum test.
             if pieces <= 1.0 {
@@ -210,7 +302,7 @@ impl Screen {
         };
         for plane in 0..6 {
             let margin = self.plane_lengths[plane] * bulge;
-            if self.outside(a.eye, plane, margin) && self.outside(b.eye, plane, margin) {
+            if self.outside(a.eye(), plane, margin) && self.outside(b.eye(), plane, margin) {
                 return 1;
             }
         }

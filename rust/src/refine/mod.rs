@@ -189,13 +189,16 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
             });
             crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
                 let mut cut = false;
-                for (t, lv) in (first..).zip(chunk.iter_mut()) {
-                    if !in_range(t) {
+                let corners = tris[3 * first..3 * (first + chunk.len())].chunks_exact(3);
+                for ((t, lv), abc) in (first..).zip(chunk.iter_mut()).zip(corners) {
+                    // The bounds check of each read is the index check.
+                    let [Some(a), Some(b), Some(c)] =
+                        [0, 1, 2].map(|k| usize::try_from(abc[k]).ok().and_then(|i| seen.get(i)))
+                    else {
                         first_bad.fetch_min(t, Ordering::Relaxed);
                         continue;
-                    }
-                    let [a, b, c] = [0, 1, 2].map(|k| &seen[corner(t, k)]);
-                    *lv = [screen.level(a, b) as u8, screen.level(b, c) as u8, screen.level(c, a) as u8];
+                    };
+                    *lv = screen.levels(a, b, c).map(|l| l as u8);
                     cut |= *lv != [1; 3];
                 }
                 if cut {
