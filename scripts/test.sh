@@ -6,8 +6,9 @@
 # OpenGL), a virtual environment in .venv with the package built from this
 # tree (editable, so the doctests of the source modules see the extension)
 # and the test tools at the versions pinned in requirements/test-lock.txt,
-# then runs cargo's tests (with the committed Cargo.lock), pytest, the stub
-# checker, and the wheel test (scripts/test_wheel.sh).
+# then runs cargo's tests (with the committed Cargo.lock), the same tests
+# for aarch64 under qemu (its cross toolchain from Debian's packages),
+# pytest, the stub checker, and the wheel test (scripts/test_wheel.sh).
 #
 #   bash scripts/test.sh                        the pinned environment (CI)
 #   SPHEREMAP_DEPS=newest bash scripts/test.sh  the newest releases, in .venv-newest
@@ -54,15 +55,26 @@ echo "test environment ($VENV, ${SPHEREMAP_DEPS:-locked}):" \
     "$("$VENV/bin/python" -m pip freeze | grep -i -E '^(numpy|pillow|pyopengl|pytest|hypothesis|trimesh|mypy)==' | tr '\n' ' ')"
 
 cargo test --release --locked --quiet
-# The portable path must keep building for other architectures; only x86-64
-# can run the tests here, so aarch64 is compiled (lib and tests), not run.
-if rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu \
-    || rustup target add aarch64-unknown-linux-gnu >/dev/null 2>&1; then
-    cargo check --locked --quiet --target aarch64-unknown-linux-gnu --tests
-    echo "aarch64: the crate and its tests compile"
-else
-    echo "aarch64: target not installable here, cross-compile check not run"
+# The portable path on aarch64: the Rust tests cross-compiled and run under
+# qemu's user-mode emulation (Debian's qemu-user, gcc-aarch64-linux-gnu and
+# the arm64 libc). Optimised without LTO: these check results, not speed.
+aarch64_pkgs=()
+for pkg in qemu-user gcc-aarch64-linux-gnu libc6-dev-arm64-cross; do
+    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "ok installed" || aarch64_pkgs+=("$pkg")
+done
+if [ ${#aarch64_pkgs[@]} -gt 0 ]; then
+    echo "installing the aarch64 cross toolchain and emulator: ${aarch64_pkgs[*]}"
+    if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${aarch64_pkgs[@]}" >/dev/null
 fi
+rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu \
+    || rustup target add aarch64-unknown-linux-gnu
+CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc \
+CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -L /usr/aarch64-linux-gnu" \
+CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
+    cargo test --release --locked --quiet --target aarch64-unknown-linux-gnu
+echo "aarch64: the Rust tests passed under qemu-aarch64"
 # The rasterizer's property tests once more in a debug build: integer
 # overflow checks and debug assertions on (its fixed-point arithmetic).
 # Unoptimised, the SIMD kernels inlined into one entry function keep every
