@@ -1,28 +1,38 @@
 #!/usr/bin/env python3
 """Rendering benchmark: spheremap.render against Mesa's llvmpipe, side by side.
 
-    python benches/bench_render.py [--threads 1,2] [--sizes 512,1024]
-                                   [--meshes 8k,64k,256k,1m] [--repeat 7] [--markdown]
-                                   [--wait-idle SECONDS] [--quick]
+    python benches/bench_render.py [--threads 1,2] [--scenes NAME,...] [--repeat 9]
+                                   [--markdown] [--wait-idle SECONDS] [--quick]
 
-``--quick`` (what ``spheremap bench --quick`` passes): one thread, 512
-pixels, the 8k and 256k meshes, two repeats, no waiting for an idle machine.
+``--quick`` (what ``spheremap bench --quick`` passes): one thread, the
+8k-triangle sphere at 512 and 256 pixels, three repeats, no waiting for an
+idle machine.
 
 For each thread count a child process is started with ``LP_NUM_THREADS``
 (llvmpipe reads it once, when its context is made) and
 ``spheremap.set_num_threads`` set to that count, and ``OPENBLAS_NUM_THREADS=1``
 so that numpy's BLAS threads do not spin beside the renderers. In the child,
-every scene is drawn by spheremap (mode "vertex" and mode "pixel") and by
-Mesa (``tests/mesa_gl.render_sphere_mapped``: per-vertex GL_SPHERE_MAP,
-GL_LINEAR, depth test), the three interleaved repeat by repeat so that load
-from elsewhere on the machine hits them alike; each figure is the fastest
-repeat (wall clock).
+every scene is drawn by spheremap (mode "vertex" and mode "pixel" from plain
+numpy arrays, and mode "vertex" again from a prepared ``spheremap.Texture``
+and ``spheremap.PreparedMesh``, as every frame after the first of an
+animation is drawn) and by Mesa (``tests/mesa_gl.render_sphere_mapped``:
+per-vertex GL_SPHERE_MAP, GL_LINEAR, depth test), interleaved repeat by
+repeat so that load from elsewhere on the machine hits them alike. The
+figures are the median over repeats of each contender's time, and the
+ratios the median over repeats of the ratio within each repeat (each pair
+measured back to back).
 
 What is timed is one call each, from numpy arrays in to an image out:
 for Mesa that includes uploading the vertex arrays and the map, drawing,
-glFinish and glReadPixels; for spheremap, returning the image. Scenes are
-UV spheres (mirror balls filling most of the image) and a torus knot (many
-silhouettes), tessellated to the triangle counts asked for.
+glFinish and glReadPixels; for spheremap, returning the image.
+
+The scenes (``SCENES``): the five of issue 9 (a 65k-triangle torus at
+1024^2, an 8k-triangle sphere at 512^2, a squashed torus at 768^2, a torus
+crossing the near plane at 512^2, a 1M-triangle torus at 1024^2), and four
+more that stress one thing each: a small frame (the sphere at 256^2), many
+sub-pixel triangles (the 1M torus at 512^2), a few large triangles (a floor
+seen from above, 1024^2) and clipping (a floor running from under the
+camera to the horizon, crossing the near plane and the guard band).
 
 Progress goes to stderr, the table to stdout (``--markdown > table.md``).
 """
@@ -33,6 +43,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import time
@@ -41,35 +52,66 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ROOT / "tests"
 
-# Triangle counts by name, and the tessellations that give them.
-MESHES = {
-    "8k": ("sphere", (64, 64)),
-    "64k": ("sphere", (128, 256)),
-    "256k": ("knot", (2048, 64)),
-    "1m": ("sphere", (500, 1000)),
-}
 
-
-def build_scene(name: str, size: int):
+def _scene(kind: str, size: int):
+    """(vertices, normals, triangles, modelview, projection, size) of one bench scene."""
     sys.path.insert(0, str(TESTS))
     import numpy as np
     import render_scenes as rs
 
-    kind, (a, b) = MESHES[name]
-    if kind == "sphere":
-        v, n, t = rs.uv_sphere(a, b)
-        mv = rs.look_at((0.3, 0.4, 2.6), (0, 0, 0))
-    else:
-        v, n, t = rs.knot(2, 3, a, b)
-        mv = rs.look_at((0.0, 0.3, 2.4), (0, 0, 0))
     pr = rs.perspective(45, 1.0, 0.5, 20)
-    env = rs.sphere_map(256)
-    return dict(vertices=v, normals=n, triangles=t, envmap=env, modelview=mv, projection=pr,
-                size=(size, size), label=f"{kind} {len(t) / 1000:.0f}k", triangle_count=int(len(t)),
-                np=np)
+    if kind == "sphere":
+        v, n, t = rs.uv_sphere(64, 64)
+        mv = rs.look_at((0.3, 0.4, 2.6), (0, 0, 0))
+    elif kind in ("torus", "squashed"):
+        v, n, t = rs.torus(1.0, 0.4, 256, 128)
+        mv = rs.look_at((0.0, 1.6, 2.6), (0, 0, 0))
+        if kind == "squashed":  # a non-uniform scale: normals through the inverse transpose
+            mv = mv @ np.diag([1.25, 0.45, 1.0, 1.0])
+    elif kind == "near":  # the near part of the ring lies partly in front of the near plane
+        v, n, t = rs.torus(1.0, 0.4, 256, 128)
+        mv = rs.look_at((0.0, 0.55, 1.05), (0.0, 0.0, -0.6))
+    elif kind == "torus1m":
+        v, n, t = rs.torus(1.0, 0.4, 1024, 512)
+        mv = rs.look_at((0.0, 1.6, 2.6), (0, 0, 0))
+    elif kind == "floor":  # 128 large triangles filling most of the frame
+        v, n, t = rs.grid(8, 8, 2.0, y=-1.0)
+        mv = rs.look_at((0.0, 2.2, 2.4), (0, -1.0, 0))
+    elif kind == "horizon":  # from under the camera to far away: near-plane and guard-band clipping
+        v, n, t = rs.grid(16, 16, 60.0, y=-1.0)
+        mv = rs.look_at((0.0, 0.0, 0.0), (0.0, -0.3, -1.0))
+    else:
+        raise KeyError(kind)
+    return v, n, t, mv, pr, size
 
 
-def child(threads: int, sizes, meshes, repeat: int) -> None:
+#: name: (scene kind, image side). The first five are issue 9's.
+SCENES = {
+    "torus-65k-1024": ("torus", 1024),
+    "sphere-8k-512": ("sphere", 512),
+    "squashed-65k-768": ("squashed", 768),
+    "near-plane-65k-512": ("near", 512),
+    "torus-1m-1024": ("torus1m", 1024),
+    "sphere-8k-256": ("sphere", 256),
+    "torus-1m-512": ("torus1m", 512),
+    "floor-128-1024": ("floor", 1024),
+    "horizon-512-512": ("horizon", 512),
+}
+
+
+def build_scene(name: str):
+    import numpy as np
+
+    sys.path.insert(0, str(TESTS))
+    import render_scenes as rs
+
+    kind, side = SCENES[name]
+    v, n, t, mv, pr, size = _scene(kind, side)
+    return dict(vertices=v, normals=n, triangles=t, envmap=rs.sphere_map(256), modelview=mv, projection=pr,
+                size=(size, size), label=name, triangle_count=int(len(t)), np=np)
+
+
+def child(threads: int, names, repeat: int) -> None:
     """Runs in the child process: time every scene, print JSON lines."""
     sys.path.insert(0, str(TESTS))
     import mesa_gl
@@ -79,29 +121,36 @@ def child(threads: int, sizes, meshes, repeat: int) -> None:
     ok, why = mesa_gl.available()
     if not ok:
         raise SystemExit(f"Mesa unavailable: {why}")
-    for mesh in meshes:
-        for size in sizes:
-            s = build_scene(mesh, size)
-            args = (s["vertices"], s["normals"], s["triangles"], s["envmap"])
-            kw = dict(modelview=s["modelview"], projection=s["projection"], size=s["size"])
-            runs = {
-                "vertex": lambda: spheremap.render(*args, mode="vertex", **kw),
-                "pixel": lambda: spheremap.render(*args, mode="pixel", **kw),
-                "mesa": lambda: mesa_gl.render_sphere_mapped(*args, s["modelview"], s["projection"], s["size"]),
-            }
-            best = {k: float("inf") for k in runs}
-            for f in runs.values():  # warm up: first-use costs (pools, JIT, buffers) are not timed
+    prepared = hasattr(spheremap, "Texture")
+    for name in names:
+        s = build_scene(name)
+        args = (s["vertices"], s["normals"], s["triangles"], s["envmap"])
+        kw = dict(modelview=s["modelview"], projection=s["projection"], size=s["size"])
+        runs = {
+            "vertex": lambda: spheremap.render(*args, mode="vertex", **kw),
+            "pixel": lambda: spheremap.render(*args, mode="pixel", **kw),
+            "mesa": lambda: mesa_gl.render_sphere_mapped(*args, s["modelview"], s["projection"], s["size"]),
+        }
+        if prepared:
+            tex = spheremap.Texture(s["envmap"])
+            mesh = spheremap.PreparedMesh(*args[:3])
+            runs["prepared"] = lambda: spheremap.render(mesh, tex, mode="vertex", **kw)
+        times = {k: [] for k in runs}
+        for f in runs.values():  # warm up: first-use costs (pools, JIT, buffers) are not timed
+            f()
+        for _ in range(repeat):
+            for k, f in runs.items():
+                t0 = time.perf_counter()
                 f()
-            for _ in range(repeat):
-                for k, f in runs.items():
-                    t0 = time.perf_counter()
-                    f()
-                    best[k] = min(best[k], time.perf_counter() - t0)
-            print(json.dumps(dict(threads=threads, mesh=mesh, label=s["label"], triangles=s["triangle_count"],
-                                  size=size, **{k: v * 1e3 for k, v in best.items()})), flush=True)
-            print(f"  threads {threads} {s['label']} {size}px: vertex {best['vertex'] * 1e3:.1f} ms, "
-                  f"pixel {best['pixel'] * 1e3:.1f} ms, llvmpipe {best['mesa'] * 1e3:.1f} ms",
-                  file=sys.stderr, flush=True)
+                times[k].append(time.perf_counter() - t0)
+        row = dict(threads=threads, mesh=name, label=name, triangles=s["triangle_count"], size=s["size"][0])
+        for k, ts in times.items():
+            row[k] = statistics.median(ts) * 1e3
+            if k != "mesa":
+                row[k + "_ratio"] = statistics.median(a / b for a, b in zip(ts, times["mesa"]))
+        print(json.dumps(row), flush=True)
+        print(f"  threads {threads} {name}: " + ", ".join(f"{k} {row[k]:.2f} ms" for k in runs),
+              file=sys.stderr, flush=True)
 
 
 def cpu_busy_seconds() -> float:
@@ -130,9 +179,8 @@ def wait_idle(limit: float) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", default="1,2")
-    ap.add_argument("--sizes", default="512,1024")
-    ap.add_argument("--meshes", default=",".join(MESHES))
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--scenes", default=",".join(SCENES), help="comma list of names from SCENES (default all)")
+    ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--wait-idle", type=float, default=30.0,
                     help="before each thread count, wait up to this many seconds for an idle machine")
@@ -140,19 +188,20 @@ def main() -> None:
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.quick:
-        a.threads, a.sizes, a.meshes, a.repeat, a.wait_idle = "1", "512", "8k,256k", 2, 0.0
-    sizes = [int(x) for x in a.sizes.split(",")]
-    meshes = [m.strip().lower() for m in a.meshes.split(",")]
+        a.threads, a.scenes, a.repeat, a.wait_idle = "1", "sphere-8k-512,sphere-8k-256", 3, 0.0
+    names = [m.strip() for m in a.scenes.split(",") if m.strip()]
+    unknown = [m for m in names if m not in SCENES]
+    if unknown:
+        ap.error(f"unknown scenes {unknown}; known: {', '.join(SCENES)}")
     if a.child is not None:
-        child(a.child, sizes, meshes, a.repeat)
+        child(a.child, names, a.repeat)
         return
     rows = []
     for t in [int(x) for x in a.threads.split(",")]:
         env = dict(os.environ, LP_NUM_THREADS=str(t), OPENBLAS_NUM_THREADS="1",
                    PYOPENGL_PLATFORM="egl", EGL_PLATFORM="surfaceless", LIBGL_ALWAYS_SOFTWARE="1")
         print(f"threads {t}:", file=sys.stderr, flush=True)
-        cmd = [sys.executable, __file__, "--child", str(t), "--sizes", a.sizes, "--meshes", ",".join(meshes),
-               "--repeat", str(a.repeat)]
+        cmd = [sys.executable, __file__, "--child", str(t), "--scenes", ",".join(names), "--repeat", str(a.repeat)]
         wait_idle(a.wait_idle)
         busy0, ours0, wall0 = cpu_busy_seconds(), os.times(), time.monotonic()
         out = subprocess.run(cmd, env=env, check=True, stdout=subprocess.PIPE, text=True).stdout
@@ -168,22 +217,40 @@ def main() -> None:
 
 
 def print_table(rows, markdown: bool) -> None:
-    head = ["threads", "scene", "triangles", "pixels", "llvmpipe ms", "vertex ms", "pixel ms",
-            "vertex / llvmpipe", "pixel / llvmpipe"]
-    body = [[str(r["threads"]), r["label"].split()[0], f"{r['triangles']:,}", f"{r['size']}x{r['size']}",
-             f"{r['mesa']:.1f}", f"{r['vertex']:.1f}", f"{r['pixel']:.1f}",
-             f"{r['vertex'] / r['mesa']:.2f}", f"{r['pixel'] / r['mesa']:.2f}"] for r in rows]
+    prepared = all("prepared" in r for r in rows)
+    head = ["threads", "scene", "triangles", "llvmpipe ms", "vertex ms", "pixel ms"]
+    head += ["prepared vertex ms"] if prepared else []
+    head += ["vertex / llvmpipe", "pixel / llvmpipe"] + (["prepared / llvmpipe"] if prepared else [])
+    body = []
+    for r in rows:
+        b = [str(r["threads"]), r["label"], f"{r['triangles']:,}", f"{r['mesa']:.2f}", f"{r['vertex']:.2f}",
+             f"{r['pixel']:.2f}"]
+        b += [f"{r['prepared']:.2f}"] if prepared else []
+        b += [f"{r['vertex_ratio']:.2f}", f"{r['pixel_ratio']:.2f}"]
+        b += [f"{r['prepared_ratio']:.2f}"] if prepared else []
+        body.append(b)
+    # Two threads against one, per contender, where both were run.
+    by = {(r["threads"], r["label"]): r for r in rows}
+    scaling = [(label, {k: by[(1, label)][k] / by[(2, label)][k] for k in ("vertex", "pixel", "mesa")})
+               for (t, label) in by if t == 2 and (1, label) in by]
     if markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "|".join("---:" if i != 1 else "---" for i in range(len(head))) + "|")
         for b in body:
             print("| " + " | ".join(b) + " |")
-        worst_v = max(r["vertex"] / r["mesa"] for r in rows)
-        worst_p = max(r["pixel"] / r["mesa"] for r in rows)
-        print(f"\nWorst ratios: vertex {worst_v:.2f}, pixel {worst_p:.2f} (of llvmpipe's per-vertex time).")
+        worst_v = max(r["vertex_ratio"] for r in rows)
+        worst_p = max(r["pixel_ratio"] for r in rows)
+        print(f"\nWorst ratios: vertex {worst_v:.2f}, pixel {worst_p:.2f} (of llvmpipe's per-vertex time)"
+              + (f", prepared vertex {max(r['prepared_ratio'] for r in rows):.2f}." if prepared else "."))
+        if scaling:
+            print("\n| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
+            print("|---|---:|---:|---:|")
+            for label, s in scaling:
+                print(f"| {label} | {s['vertex']:.2f}x | {s['pixel']:.2f}x | {s['mesa']:.2f}x |")
         loads = sorted({(r["threads"], round(r["other_load"], 2)) for r in rows})
         print("\nOther load on the machine during the runs (cores busy with other work): "
-              + ", ".join(f"{lo:.2f} at {t} thread{'s' if t > 1 else ''}" for t, lo in loads) + ".")
+              + ", ".join(f"{lo:.2f} at {t} thread{'s' if t > 1 else ''}" for t, lo in loads)
+              + f"; load average at the end {os.getloadavg()[0]:.2f}.")
         print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs; "
               f"Python {platform.python_version()}.")
     else:
@@ -191,6 +258,9 @@ def print_table(rows, markdown: bool) -> None:
         print("  ".join(h.rjust(w) for h, w in zip(head, widths)))
         for b in body:
             print("  ".join(c.rjust(w) for c, w in zip(b, widths)))
+        for label, s in scaling:
+            print(f"2 threads / 1, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
+                  f"llvmpipe {s['mesa']:.2f}x")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.transforms`: ``normal_matrix``, ``transform_points``,
   ``transform_normals``
 * :mod:`spheremap.render`: ``render``, ``Material``
+* :mod:`spheremap.prepared`: ``Texture``, ``PreparedMesh`` (a map and a mesh made once for many renders)
 * :mod:`spheremap.precision`: ``choose_precision``, the precision mode a
   map needs
 * :mod:`spheremap.refinement`: ``refine`` (curved refinement of coarse meshes)
@@ -30,6 +31,7 @@ the oracle the tests hold the kernels to.
 """
 
 from .precision import PrecisionChoice, choose_precision
+from .prepared import PreparedMesh, Texture
 from .render import Material, render
 from .refinement import refine
 from .texgen import sphere_directions, sphere_texcoords, sphere_texcoords_object
@@ -82,6 +84,8 @@ __all__ = [
     "supported_isas",
     "render",
     "Material",
+    "Texture",
+    "PreparedMesh",
     "choose_precision",
     "PrecisionChoice",
     "refine",

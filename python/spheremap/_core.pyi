@@ -1,10 +1,12 @@
 """The compiled core. Called by the public modules with validated, C-contiguous arrays."""
 
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
 __all__ = [
+    "PreparedMesh",
+    "Texture",
     "envmap_sphere_map",
     "get_num_threads",
     "isa",
@@ -45,10 +47,10 @@ def transform_points_into(m: np.ndarray, p: np.ndarray, out: np.ndarray) -> None
 def transform_normals_into(m: np.ndarray, n: np.ndarray, out: np.ndarray, renormalize: bool) -> None: ...
 def sphere_directions_into(st: np.ndarray, out: np.ndarray) -> None: ...
 def render(
-    vertices: np.ndarray,
-    normals: np.ndarray,
-    triangles: np.ndarray,
-    envmap: np.ndarray,
+    vertices: Union[np.ndarray, PreparedMesh],
+    normals: Optional[np.ndarray],
+    triangles: Optional[np.ndarray],
+    envmap: Union[np.ndarray, Texture],
     modelview: np.ndarray,
     projection: np.ndarray,
     width: int,
@@ -62,7 +64,22 @@ def render(
     return_depth: bool,
     mapping: str = "sphere",
     precision_name: str = "exact",
-) -> Tuple[np.ndarray, Optional[np.ndarray]]: ...
+    out: Optional[np.ndarray] = None,
+    depth_out: Optional[np.ndarray] = None,
+    behind: Optional[np.ndarray] = None,
+) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]: ...
+
+class Texture:
+    def __new__(cls, envmap: np.ndarray) -> "Texture": ...
+    @property
+    def size(self) -> Tuple[int, int]: ...
+
+class PreparedMesh:
+    def __new__(cls, vertices: np.ndarray, normals: np.ndarray, triangles: np.ndarray) -> "PreparedMesh": ...
+    def arrays(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    @property
+    def counts(self) -> Tuple[int, int]: ...
+
 def render_coverage(
     vertices: np.ndarray,
     triangles: np.ndarray,
@@ -95,3 +112,5 @@ def envmap_sphere_map(
     eye_from_world: Optional[np.ndarray] = None,
     source_eye_from_world: Optional[np.ndarray] = None,
 ) -> np.ndarray: ...
+def _profile_render(enabled: bool) -> None: ...
+def _render_stages() -> Optional[Dict[str, float]]: ...

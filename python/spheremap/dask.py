@@ -62,6 +62,7 @@ except ImportError as _exc:  # pragma: no cover - exercised only without the ext
 
 from . import _arrays, _frames, fakes, texgen
 from .envmap import Environment
+from .prepared import Texture
 from .scene import Camera, Scene, Transform
 
 __all__ = [
@@ -275,12 +276,13 @@ def sphere_directions(st: Any) -> "da.Array":
 # Environment, by (environment, size, view rotation). A turntable that turns
 # the model sees the environment from one camera, so its frames share one
 # map; each entry holds its environment, so the id in its key stays its own.
-_SPHERE_MAPS: "OrderedDict[tuple, Tuple[Environment, np.ndarray]]" = OrderedDict()
+_SPHERE_MAPS: "OrderedDict[tuple, Tuple[Environment, Texture]]" = OrderedDict()
 _SPHERE_MAPS_KEEP = 4
 _SPHERE_MAPS_LOCK = threading.Lock()
 
 
-def _sphere_map(frame: Scene) -> Optional[np.ndarray]:
+def _sphere_map(frame: Scene) -> Optional[Texture]:
+    """The frame's sphere map as a Texture, made once per view and kept (an Environment's only)."""
     env = frame.envmap
     if not isinstance(env, Environment):
         return None
@@ -289,12 +291,12 @@ def _sphere_map(frame: Scene) -> Optional[np.ndarray]:
         hit = _SPHERE_MAPS.get(key)
     if hit is not None:
         return hit[1]
-    image = frame.sphere_map()
+    texture = Texture(frame.sphere_map())
     with _SPHERE_MAPS_LOCK:
-        _SPHERE_MAPS[key] = (env, image)
+        _SPHERE_MAPS[key] = (env, texture)
         while len(_SPHERE_MAPS) > _SPHERE_MAPS_KEEP:
             _SPHERE_MAPS.popitem(last=False)
-    return image
+    return texture
 
 
 def _render_frame(scene: Scene, camera: Camera, transform: Optional[Transform], path: str, options: dict) -> str:
@@ -311,7 +313,7 @@ def _render_frame(scene: Scene, camera: Camera, transform: Optional[Transform], 
             # The world behind the model comes from the Environment itself (sharp),
             # as Scene.render draws it, not from the sphere map made of it.
             options = dict(options, background=frame.background(_frame_size(options)))
-        frame.envmap = made
+        frame.envmap = made  # type: ignore[assignment]
     image = frame.render(**options)
     _frames.write_atomic(path, image)
     return path

@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
 from .precision import choose_precision
+from .prepared import PreparedMesh, Texture
 
 __all__ = ["render", "Material"]
 
@@ -138,19 +139,6 @@ def _background(b: Any, width: int, height: int) -> Union[str, np.ndarray, Tuple
     return _arrays.colour255("background", b)
 
 
-def _composite(over_black: np.ndarray, over_white: np.ndarray, behind: np.ndarray) -> np.ndarray:
-    """The picture drawn over ``behind``, from the same picture drawn over black and over white.
-
-    A pixel's uncovered share ``1 - c`` is ``(white - black) / 255`` (the
-    rasterizer blends its samples linearly), so the result is
-    ``black + (1 - c) * behind``, within one step of rounding of drawing
-    over ``behind`` directly.
-    """
-    empty = (over_white.astype(np.float32) - over_black.astype(np.float32)) / 255.0
-    out = over_black.astype(np.float32) + empty * behind.astype(np.float32)
-    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
-
-
 def _refined(
     refine: Any, v: np.ndarray, n: np.ndarray, t: np.ndarray, mv: np.ndarray, pr: np.ndarray, width: int, height: int
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,10 +165,10 @@ def _refined(
 
 
 def render(
-    vertices: ArrayLike,
-    normals: ArrayLike,
-    triangles: ArrayLike,
-    envmap: ArrayLike,
+    vertices: Union[ArrayLike, PreparedMesh],
+    normals: Union[None, ArrayLike, Texture] = None,
+    triangles: Optional[ArrayLike] = None,
+    envmap: Union[None, ArrayLike, Texture] = None,
     *,
     modelview: ArrayLike,
     projection: ArrayLike,
@@ -195,8 +183,14 @@ def render(
     mapping: str = "sphere",
     precision: str = "auto",
     refine: Union[None, str, int] = None,
+    out: Union[None, NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]] = None,
 ) -> Union[NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]]:
     """Render a sphere-mapped triangle mesh into an RGB image.
+
+    ``render(vertices, normals, triangles, envmap, ...)`` draws from plain
+    arrays; ``render(mesh, envmap, ...)`` from a :class:`PreparedMesh`, and
+    ``envmap`` may be a :class:`Texture` either way: both are converted and
+    checked once, when made, which is what the frames of an animation want.
 
     The scene is drawn as fixed-function OpenGL draws it with
     ``glTexGen(GL_SPHERE_MAP)``, ``GL_REPLACE``, ``GL_CLAMP_TO_EDGE``, depth
@@ -209,7 +203,7 @@ def render(
 
     Parameters
     ----------
-    vertices, normals : array_like, shape (N, 3)
+    vertices, normals : array_like, shape (N, 3); or a PreparedMesh and the envmap
         Object-space positions and normals (any real dtype; used as
         float32). Normals need not be unit length. A vertex with a NaN or
         infinite coordinate in its position or normal drops the triangles
@@ -217,7 +211,7 @@ def render(
     triangles : array_like of int, shape (M, 3)
         Vertex indices. Negative or out-of-range indices raise IndexError
         naming the triangle.
-    envmap : array_like, shape (H, W, 3) or (H, W, 4)
+    envmap : array_like, shape (H, W, 3) or (H, W, 4), or Texture
         The sphere map, uint8 or float in [0, 1], row 0 at the top (t = 1).
         A fourth channel is ignored. Only texels whose centres lie inside
         the map's disk are ever used (see Notes). A float map with values
@@ -284,6 +278,11 @@ def render(
         is drawn as it is); an int cuts every edge into that many pieces.
         Default None: the mesh as given, so that ``mode="vertex"`` stays
         GL's picture.
+    out : ndarray, or (ndarray, ndarray) with ``return_depth``, optional
+        Where to write the image (uint8, shape (height, width, 3)) and the
+        depth (float32, (height, width)) instead of new arrays: C-contiguous,
+        aligned, writeable, sharing no memory with an input (``ValueError``
+        otherwise, naming the rule). They are returned.
 
     Returns
     -------
@@ -353,12 +352,23 @@ def render(
     if not isinstance(filter, str) or filter not in FILTERS:
         raise ValueError(f"filter must be one of 'nearest', 'bilinear', got {filter!r}")
     width, height = _size(size)
-    v = _vertices("vertices", vertices)
-    n = _vertices("normals", normals)
-    if v.shape != n.shape:
-        raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
-    t = _triangles(triangles, v.shape[0])
-    env = _envmap(envmap)
+    prepared: Optional[PreparedMesh] = None
+    if isinstance(vertices, PreparedMesh):
+        if triangles is not None or (normals is not None and envmap is not None):
+            raise TypeError("with a PreparedMesh, call render(mesh, envmap, ...): the mesh holds its normals and triangles")
+        prepared, envmap = vertices, (envmap if normals is None else normals)
+        if envmap is None:
+            raise TypeError("render(mesh, envmap, ...) needs the envmap")
+    elif normals is None or triangles is None or envmap is None:
+        raise TypeError("render needs vertices, normals, triangles and envmap (or a PreparedMesh and the envmap)")
+    if isinstance(envmap, Texture):
+        texture: Optional[Texture] = envmap
+        env: Union[np.ndarray, Any] = envmap._core
+        map_size = envmap.size
+    else:
+        texture = None
+        env = _envmap(envmap)
+        map_size = max(env.shape[0], env.shape[1])
     mv = _arrays.matrix("modelview", modelview)
     pr = _arrays.matrix("projection", projection)
     bg = _background(background, width, height)
@@ -371,27 +381,69 @@ def render(
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
     if precision == "auto":
-        precision = choose_precision(max(env.shape[0], env.shape[1])).precision
+        precision = choose_precision(map_size).precision
     precision = _arrays.check_precision(precision)
-    v, n, t = _refined(refine, v, n, t, mv, pr, width, height)
-
-    def draw(colour: Tuple[int, int, int], depth: bool) -> Tuple[np.ndarray, Optional[np.ndarray]]:
-        return _core.render(  # type: ignore[no-any-return]
-            v, n, t, env, mv, pr, width, height, mode, filter, colour, bool(cull), k, packed, depth, mapping,
-            precision,
-        )
-
-    if isinstance(bg, tuple):
-        image, depth = draw(bg, bool(return_depth))
+    image_out, depth_out = _outputs(out, bool(return_depth), width, height)
+    if prepared is not None and refine is None:
+        v: Any = prepared._core
+        n: Any = None
+        t: Any = None
     else:
-        if isinstance(bg, str):
-            from .envmap import Environment
+        if prepared is not None:
+            v, n, t = prepared.arrays()
+        else:
+            v = _vertices("vertices", vertices)  # type: ignore[arg-type]
+            n = _vertices("normals", normals)  # type: ignore[arg-type]
+            if v.shape != n.shape:
+                raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
+            t = _triangles(triangles, v.shape[0])  # type: ignore[arg-type]
+        v, n, t = _refined(refine, v, n, t, mv, pr, width, height)
 
-            bg = Environment.from_sphere_map(env).view(pr, (width, height))
-        image, depth = draw((0, 0, 0), bool(return_depth))
-        over_white, _ = draw((255, 255, 255), False)
-        image = _composite(image, over_white, bg)
+    colour: Tuple[int, int, int] = (0, 0, 0)
+    behind = None
+    if isinstance(bg, tuple):
+        colour = bg
+    elif isinstance(bg, str):
+        from .envmap import Environment
+
+        behind = Environment.from_sphere_map(env if texture is None else texture.image).view(pr, (width, height))
+    else:
+        behind = np.ascontiguousarray(bg)
+    # The picture behind is blended in by the rasterizer, where nothing
+    # covers a sample: one pass, as drawing over a colour.
+    image, depth = _core.render(
+        v, n, t, env, mv, pr, width, height, mode, filter, colour, bool(cull), k, packed, bool(return_depth),
+        mapping, precision, out=image_out, depth_out=depth_out, behind=behind,
+    )
+    if image_out is not None:
+        image = image_out
+    if depth_out is not None:
+        depth = depth_out
+    assert image is not None
     if return_depth:
         assert depth is not None
         return image, depth
     return image
+
+
+def _outputs(out: Any, return_depth: bool, width: int, height: int) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    """``out`` as (image, depth) arrays, shapes and dtypes checked (the rest is checked in the core)."""
+    if out is None:
+        return None, None
+    if return_depth:
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise TypeError("out must be a tuple (image, depth) with return_depth=True")
+        image, depth = out
+    else:
+        if isinstance(out, tuple):
+            raise TypeError("out must be one image array (a tuple (image, depth) only with return_depth=True)")
+        image, depth = out, None
+    for name, a, shape, dtype in (("out", image, (height, width, 3), np.uint8),
+                                  ("depth out", depth, (height, width), np.float32)):
+        if a is None:
+            continue
+        if not isinstance(a, np.ndarray):
+            raise TypeError(f"{name} must be a numpy array, got {type(a).__name__}")
+        if a.dtype != dtype or a.shape != shape:
+            raise ValueError(f"{name} must be {np.dtype(dtype).name} of shape {shape}, got {a.dtype} {a.shape}")
+    return image, depth

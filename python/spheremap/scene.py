@@ -77,6 +77,12 @@ def _loaded(a: Any, dtype: Any) -> np.ndarray:
     return np.require(a, dtype=dtype, requirements=["C", "A"])
 
 
+def _texture_class() -> Any:
+    from .prepared import Texture
+
+    return Texture
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -319,6 +325,17 @@ class Mesh:
     def __repr__(self) -> str:
         label = f" {self.name!r}" if self.name else ""
         return f"<Mesh{label}: {len(self)} vertices, {self._triangles.shape[0]} triangles>"
+
+    def prepared(self) -> Any:
+        """This mesh as a :class:`spheremap.PreparedMesh`, made once per version and kept."""
+        from .prepared import PreparedMesh
+
+        hit = getattr(self, "_prepared", None)
+        if hit is not None and hit[0] == self.version:
+            return hit[1]
+        made = PreparedMesh(self._vertices, self._normals, self._triangles)
+        self._prepared = (self.version, made)
+        return made
 
     @property
     def vertices(self) -> NDArray[np.float32]:
@@ -1031,6 +1048,8 @@ class Scene:
         self.stats: Dict[str, int] = {"texcoords": 0, "sphere_maps": 0}
         self._texcoord_cache: Dict[Tuple[str, str], Tuple[Tuple[int, ...], np.ndarray]] = {}
         self._sphere_map_cache: Optional[Tuple[Tuple[Any, ...], np.ndarray]] = None
+        self._texture_cache: Optional[Tuple[np.ndarray, Any]] = None
+        self._background_cache: Optional[Tuple[Tuple[Any, ...], np.ndarray]] = None
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name == "mesh" and not isinstance(value, Mesh):
@@ -1039,7 +1058,7 @@ class Scene:
             raise TypeError(f"camera must be a spheremap.Camera, got {type(value).__name__}")
         if name == "transform" and not isinstance(value, Transform):
             raise TypeError(f"transform must be a spheremap.Transform, got {type(value).__name__}")
-        if name == "envmap" and value is not None and not isinstance(value, Environment):
+        if name == "envmap" and value is not None and not isinstance(value, (Environment, _texture_class())):
             value = np.asarray(value)
             if value.ndim != 3 or value.shape[2] not in (3, 4):
                 raise ValueError(f"envmap must be a sphere map (H, W, 3|4) or an Environment, got shape {value.shape}")
@@ -1061,6 +1080,8 @@ class Scene:
         self.stats = {"texcoords": 0, "sphere_maps": 0}
         self._texcoord_cache = {}
         self._sphere_map_cache = None
+        self._texture_cache = None
+        self._background_cache = None
 
     def modelview(self) -> NDArray[np.float64]:
         """Object-to-eye matrix: the camera's view matrix times the model matrix."""
@@ -1108,6 +1129,8 @@ class Scene:
             from .builtin import default_sky_environment
 
             env = default_sky_environment()
+        if isinstance(env, _texture_class()):
+            return env.image
         if not isinstance(env, Environment):
             return np.asarray(env)
         rotation = self.camera.view_matrix()[:3, :3]
@@ -1125,6 +1148,25 @@ class Scene:
         self._sphere_map_cache = (key, image)
         return image
 
+    def texture(self) -> Any:
+        """:meth:`sphere_map` as a :class:`spheremap.Texture`, made once per map and kept.
+
+        A map the scene made (from an Environment) or a read-only array is
+        kept while it stays the scene's map; a writeable array (which could
+        change in place) is uploaded anew on every call.
+        """
+        Texture = _texture_class()
+        if isinstance(self.envmap, Texture):
+            return self.envmap
+        image = self.sphere_map()
+        hit = self._texture_cache
+        if hit is not None and hit[0] is image:
+            return hit[1]
+        made = Texture(image)
+        if not image.flags.writeable:
+            self._texture_cache = (image, made)
+        return made
+
     def background(self, size: Union[int, Sequence[int]] = 512) -> NDArray[np.uint8]:
         """The world behind the model as the camera sees it, (H, W, 3) uint8.
 
@@ -1135,15 +1177,27 @@ class Scene:
         from .render import _size
 
         width, height = _size(size)
-        projection = self.camera.projection_matrix(width / height)
         env = self.envmap
         if env is None:
             from .builtin import default_sky_environment
 
             env = default_sky_environment()
+        # Kept while the camera, the size and the environment stay (a
+        # turntable's frames share one); an array envmap could change in
+        # place, so only a world-fixed Environment or a Texture is kept.
+        key = (id(env), self.camera.version, width, height)
+        hit = self._background_cache
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        projection = self.camera.projection_matrix(width / height)
         if isinstance(env, Environment):
-            return env.view(projection, (width, height), eye_from_world=self.camera.view_matrix())
-        return Environment.from_sphere_map(np.asarray(env)).view(projection, (width, height))
+            picture = env.view(projection, (width, height), eye_from_world=self.camera.view_matrix())
+        else:
+            image = env.image if isinstance(env, _texture_class()) else np.asarray(env)
+            picture = Environment.from_sphere_map(image).view(projection, (width, height))
+        if isinstance(env, (Environment, _texture_class())):
+            self._background_cache = (key, _readonly(picture))
+        return picture
 
     def in_view(self, size: Union[int, Sequence[int]] = 512) -> bool:
         """False when no triangle of the mesh can reach the picture.
@@ -1245,6 +1299,23 @@ class Scene:
             options["mapping"] = mapping
         if refine is not None:
             options["refine"] = refine
+        from .render import render as real_render
+
+        if render is real_render:
+            # The mesh and the map as prepared once and kept (a stand-in for
+            # render, in tests, is handed the arrays).
+            return render(  # type: ignore[return-value]
+                self.mesh.prepared(),
+                self.texture(),
+                modelview=self.modelview(),
+                projection=projection,
+                size=(width, height),
+                mode=mode,
+                filter=filter,
+                background=background,
+                supersample=supersample,
+                **options,
+            )
         return render(
             self.mesh.vertices,
             self.mesh.normals,

@@ -311,3 +311,27 @@ pub fn for_each_chunk_mut<T: Send>(data: &mut [T], chunk: usize, f: impl Fn(usiz
         }),
     }
 }
+
+/// `f(i, chunk_i)` for each `chunk`-long chunk of `data`, on the pool
+/// whenever it has more than one thread (however few the chunks: each is a
+/// task of its own, as the rasterizer's tiles are), balanced dynamically;
+/// results in chunk order.
+///
+/// # Errors
+/// [`Cancelled`] when the cancel flag was raised before every chunk ran.
+pub fn map_chunks_mut<T: Send, R: Send>(
+    data: &mut [T],
+    chunk: usize,
+    f: impl Fn(usize, &mut [T]) -> R + Sync + Send,
+) -> Result<Vec<R>, Cancelled> {
+    let chunk = chunk.max(1);
+    let cancel = current_cancel();
+    let task = |(i, c): (usize, &mut [T])| if raised(&cancel) { None } else { Some(f(i, c)) };
+    let done: Option<Vec<R>> = match pool_always() {
+        None => data.chunks_mut(chunk).enumerate().map(task).collect(),
+        // One chunk per task: rayon would otherwise split the range in
+        // halves, and a heavy half could keep one thread busy alone.
+        Some(pool) => pool.install(|| data.par_chunks_mut(chunk).with_max_len(1).enumerate().map(task).collect()),
+    };
+    done.ok_or(Cancelled)
+}

@@ -138,18 +138,35 @@ fn out_view<'a, 'py, T: numpy::Element>(
     holder: &'a mut Option<PyReadwriteArrayDyn<'py, T>>,
     inputs: &[(&str, &[T])],
 ) -> PyResult<&'a mut [T]> {
+    let spans: Vec<(&str, core::ops::Range<usize>)> = inputs.iter().map(|(name, a)| (*name, span(a))).collect();
+    out_view_spans("out", out, holder, &spans)
+}
+
+/// [`out_view`] for an output called `what`, against the byte ranges of
+/// inputs of any type (empty ranges never overlap).
+fn out_view_spans<'a, 'py, T: numpy::Element>(
+    what: &str,
+    out: &'a Bound<'py, PyAny>,
+    holder: &'a mut Option<PyReadwriteArrayDyn<'py, T>>,
+    inputs: &[(&str, core::ops::Range<usize>)],
+) -> PyResult<&'a mut [T]> {
     let overlap_error = |range: &core::ops::Range<usize>| {
-        inputs.iter().find(|(_, a)| !a.is_empty() && overlaps(range, &span(a))).map(|(name, _)| {
+        inputs.iter().find(|(_, a)| !a.is_empty() && overlaps(range, a)).map(|(name, _)| {
             PyValueError::new_err(format!(
-                "out must not overlap the inputs, but it shares memory with {name} (pass a separate array)"
+                "{what} must not overlap the inputs, but it shares memory with {name} (pass a separate array)"
             ))
         })
     };
     let typed = out.cast::<numpy::PyArrayDyn<T>>().map_err(|_| {
-        PyValueError::new_err("out must be a numpy array of the inputs' dtype")
+        let want = core::any::type_name::<T>();
+        if what == "out" && want != "u8" && want != "f32" {
+            PyValueError::new_err("out must be a numpy array of the inputs' dtype")
+        } else {
+            PyValueError::new_err(format!("{what} must be a numpy array of dtype {}", if want == "u8" { "uint8" } else if want == "f32" { "float32" } else { want }))
+        }
     })?;
     if !typed.is_c_contiguous() || (typed.data() as usize) % core::mem::align_of::<T>() != 0 {
-        return Err(layout_error("out", typed.is_c_contiguous()));
+        return Err(layout_error(what, typed.is_c_contiguous()));
     }
     let range = {
         let start = typed.data() as usize;
@@ -162,16 +179,16 @@ fn out_view<'a, 'py, T: numpy::Element>(
     }
     let rw = match typed.try_readwrite() {
         Ok(rw) => rw,
-        Err(numpy::BorrowError::NotWriteable) => return Err(PyValueError::new_err("out must be writeable")),
+        Err(numpy::BorrowError::NotWriteable) => return Err(PyValueError::new_err(format!("{what} must be writeable"))),
         Err(_) => {
-            return Err(PyValueError::new_err(
-                "out is already in use: another call (in another thread) is writing it or reading it \
-                 at the same time, or it shares memory with an input",
-            ))
+            return Err(PyValueError::new_err(format!(
+                "{what} is already in use: another call (in another thread) is writing it or reading it \
+                 at the same time, or it shares memory with an input"
+            )))
         }
     };
     let slot = holder.insert(rw);
-    slot.as_slice_mut().map_err(|_| layout_error("out", true))
+    slot.as_slice_mut().map_err(|_| layout_error(what, true))
 }
 
 /// Calls that touch at least this many array elements run so that Ctrl-C
@@ -271,6 +288,34 @@ fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T
     }
     let r = result.into_inner().unwrap_or_else(|e| e.into_inner());
     r.ok_or_else(|| PyRuntimeError::new_err("the call ended without a result"))
+}
+
+/// Turns the rasterizer's stage clocks on or off (`raster::profile`).
+#[pyfunction]
+fn _profile_render(enabled: bool) {
+    raster::profile::set_enabled(enabled);
+}
+
+/// The seconds each stage of the last profiled render took, as a dict, or
+/// None if no render finished while the clocks were on.
+#[pyfunction]
+fn _render_stages(py: Python<'_>) -> PyResult<Option<Bound<'_, pyo3::types::PyDict>>> {
+    let Some(s) = raster::profile::last() else { return Ok(None) };
+    let d = pyo3::types::PyDict::new(py);
+    for (k, v) in [
+        ("check", s.check),
+        ("texture", s.texture),
+        ("vertex", s.vertex),
+        ("bin", s.bin),
+        ("tiles", s.tiles),
+        ("raster_cpu", s.raster_cpu),
+        ("shade_cpu", s.shade_cpu),
+        ("resolve", s.resolve),
+        ("total", s.total),
+    ] {
+        d.set_item(k, v)?;
+    }
+    Ok(Some(d))
 }
 
 /// The instruction set the kernels use.
@@ -602,12 +647,100 @@ fn f32_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArray
         .map_err(|_| PyTypeError::new_err(format!("{name} must be a float32 numpy array")))
 }
 
+/// A sphere map uploaded once: its texels as the renderer reads them (8-bit,
+/// GL's row order, the disk mask), for many renders.
+#[pyclass(frozen, module = "spheremap._core", name = "Texture")]
+struct PyTexture {
+    inner: raster::texture::SphereTexture,
+}
+
+#[pymethods]
+impl PyTexture {
+    /// Uploads an (height, width, 3 or 4) uint8 or float32 (in [0, 1]) array.
+    #[new]
+    fn new(py: Python<'_>, envmap: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let tex = texture_array(envmap)?;
+        let (w, h, c) = match &tex {
+            Texture::U8(a) => texture_shape(a.shape())?,
+            Texture::F32(a) => texture_shape(a.shape())?,
+        };
+        let texels = match &tex {
+            Texture::U8(a) => Texels::U8(view("envmap", a)?),
+            Texture::F32(a) => Texels::F32(view("envmap", a)?),
+        };
+        let env = EnvMap { width: w, height: h, channels: c, texels };
+        let inner = py.detach(|| raster::texture::SphereTexture::new(&env, Filter::Bilinear)).map_err(render_error)?;
+        Ok(PyTexture { inner })
+    }
+
+    /// (width, height) in texels.
+    #[getter]
+    fn size(&self) -> (usize, usize) {
+        self.inner.size()
+    }
+}
+
+/// A mesh checked and copied once (float32 positions and normals, int64
+/// triangles, every index in range), for many renders.
+#[pyclass(frozen, module = "spheremap._core", name = "PreparedMesh")]
+struct PyPreparedMesh {
+    inner: raster::PreparedMesh,
+}
+
+#[pymethods]
+impl PyPreparedMesh {
+    #[new]
+    fn new(vertices: &Bound<'_, PyAny>, normals: &Bound<'_, PyAny>, triangles: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let p = f32_array("vertices", vertices)?;
+        let n = f32_array("normals", normals)?;
+        let t = triangles
+            .extract::<PyReadonlyArrayDyn<'_, i64>>()
+            .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
+        let inner = raster::PreparedMesh::new(
+            view("vertices", &p)?.to_vec(),
+            view("normals", &n)?.to_vec(),
+            view("triangles", &t)?.to_vec(),
+        )
+        .map_err(render_error)?;
+        Ok(PyPreparedMesh { inner })
+    }
+
+    /// Copies of the arrays: (vertices (N, 3) float32, normals (N, 3)
+    /// float32, triangles (M, 3) int64).
+    #[allow(clippy::type_complexity)]
+    fn arrays<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let m = self.inner.mesh();
+        let (k, t) = (m.positions.len() / 3, m.triangles.len() / 3);
+        Ok((
+            PyArray1::from_slice(py, m.positions).reshape([k, 3])?.into_any(),
+            PyArray1::from_slice(py, m.normals).reshape([k, 3])?.into_any(),
+            PyArray1::from_slice(py, m.triangles).reshape([t, 3])?.into_any(),
+        ))
+    }
+
+    /// (vertices, triangles): how many of each.
+    #[getter]
+    fn counts(&self) -> (usize, usize) {
+        let m = self.inner.mesh();
+        (m.positions.len() / 3, m.triangles.len() / 3)
+    }
+}
+
+/// Where a render writes: the caller's arrays, checked as the kernels'
+/// `out` is (dtype, C order, alignment, writeable, no shared byte with an
+/// input), and the picture behind the model.
+struct Outputs<'a, 'py> {
+    color: Option<&'a Bound<'py, PyAny>>,
+    depth: Option<&'a Bound<'py, PyAny>>,
+    behind: Option<&'a Bound<'py, PyAny>>,
+}
+
 #[allow(clippy::too_many_arguments)]
 fn render_frame<'py>(
     py: Python<'py>,
     positions: &Bound<'py, PyAny>,
     normals: Option<&Bound<'py, PyAny>>,
-    triangles: &Bound<'py, PyAny>,
+    triangles: Option<&Bound<'py, PyAny>>,
     envmap: Option<&Bound<'py, PyAny>>,
     modelview: &Bound<'py, PyAny>,
     projection: &Bound<'py, PyAny>,
@@ -621,12 +754,8 @@ fn render_frame<'py>(
     depth: bool,
     mapping: Mapping,
     precision_name: &str,
+    outputs: Outputs<'_, 'py>,
 ) -> PyResult<raster::Frame> {
-    let p = f32_array("vertices", positions)?;
-    let n = normals.map(|n| f32_array("normals", n)).transpose()?;
-    let t = triangles
-        .extract::<PyReadonlyArrayDyn<'_, i64>>()
-        .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
     let filter = Filter::from_name(filter).ok_or_else(|| {
         PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}"))
     })?;
@@ -650,29 +779,92 @@ fn render_frame<'py>(
         depth,
         precision: precision(precision_name)?,
     };
-    let tex = envmap.map(texture_array).transpose()?;
+    // The mesh: prepared, or arrays borrowed for this call.
+    let prepared_mesh = positions.cast::<PyPreparedMesh>().ok().map(|m| m.get());
+    let (p, n, t) = match prepared_mesh {
+        Some(_) => (None, None, None),
+        None => {
+            let t = triangles.ok_or_else(|| PyTypeError::new_err("triangles are needed with vertex arrays"))?;
+            (
+                Some(f32_array("vertices", positions)?),
+                normals.map(|n| f32_array("normals", n)).transpose()?,
+                Some(
+                    t.extract::<PyReadonlyArrayDyn<'_, i64>>()
+                        .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?,
+                ),
+            )
+        }
+    };
+    let pv = p.as_ref().map(|p| view("vertices", p)).transpose()?.unwrap_or(&[]);
+    let nv = n.as_ref().map(|n| view("normals", n)).transpose()?.unwrap_or(&[]);
+    let tv = t.as_ref().map(|t| view("triangles", t)).transpose()?.unwrap_or(&[]);
+    let mesh = Mesh { positions: pv, normals: nv, triangles: tv };
+    // The map: prepared, or an array uploaded by this call.
+    let prepared_map = envmap.and_then(|e| e.cast::<PyTexture>().ok()).map(|t| t.get());
+    let tex = match (envmap, prepared_map) {
+        (Some(e), None) => Some(texture_array(e)?),
+        _ => None,
+    };
     let (tw, th, tc) = match &tex {
         Some(Texture::U8(a)) => texture_shape(a.shape())?,
         Some(Texture::F32(a)) => texture_shape(a.shape())?,
         None => (1, 1, 3),
     };
-    let pv = view("vertices", &p)?;
-    let nv = match &n {
-        Some(n) => view("normals", n)?,
-        None => &[][..],
-    };
-    let tv = view("triangles", &t)?;
     let white = [255u8; 3];
     let texels = match &tex {
         Some(Texture::U8(a)) => Texels::U8(view("envmap", a)?),
         Some(Texture::F32(a)) => Texels::F32(view("envmap", a)?),
         None => Texels::U8(&white),
     };
-    let mesh = Mesh { positions: pv, normals: nv, triangles: tv };
     let env = EnvMap { width: tw, height: th, channels: tc, texels };
+    let behind_array = outputs
+        .behind
+        .map(|b| {
+            b.extract::<PyReadonlyArrayDyn<'_, u8>>()
+                .map_err(|_| PyTypeError::new_err("background must be a uint8 numpy array"))
+        })
+        .transpose()?;
+    let behind = behind_array.as_ref().map(|b| view("background", b)).transpose()?;
+    // Every input's bytes, for the overlap checks of the outputs.
+    let mut inputs: Vec<(&str, core::ops::Range<usize>)> =
+        vec![("vertices", span(pv)), ("normals", span(nv)), ("triangles", span(tv))];
+    match env.texels {
+        Texels::U8(t) => inputs.push(("envmap", span(t))),
+        Texels::F32(t) => inputs.push(("envmap", span(t))),
+    }
+    if let Some(b) = behind {
+        inputs.push(("background", span(b)));
+    }
+    let mut color_holder = None;
+    let mut depth_holder = None;
+    let color = outputs.color.map(|o| out_view_spans::<u8>("out", o, &mut color_holder, &inputs)).transpose()?;
+    if let Some(c) = &color {
+        inputs.push(("out", span(c)));
+    }
+    let depth_out = match outputs.depth {
+        Some(d) => Some(out_view_spans::<f32>("depth out", d, &mut depth_holder, &inputs)?),
+        None => None,
+    };
+    let target = raster::Target { color, depth: depth_out, behind };
+    let mesh_source = match prepared_mesh {
+        Some(m) => raster::MeshSource::Prepared(&m.inner),
+        None => raster::MeshSource::Arrays(&mesh),
+    };
+    let map = match (mode, prepared_map) {
+        (Mode::Coverage, _) => raster::MapSource::None,
+        (_, Some(t)) => raster::MapSource::Prepared(&t.inner),
+        (_, None) => raster::MapSource::Texels(&env),
+    };
+    let (vertex_elems, index_elems) = match prepared_mesh {
+        Some(m) => {
+            let (v, t) = m.counts();
+            (3 * v, 3 * t)
+        }
+        None => (pv.len(), tv.len()),
+    };
     let samples = size.0.saturating_mul(size.1).saturating_mul(supersample.saturating_mul(supersample));
-    let heavy = samples >= 1 << 18 || tv.len() >= 3 << 16 || pv.len() >= POLL_MIN_ELEMENTS;
-    detach_polling(py, heavy, || raster::render(&mesh, &env, &options))?.map_err(render_error)
+    let heavy = samples >= 1 << 18 || index_elems >= 3 << 16 || vertex_elems >= POLL_MIN_ELEMENTS;
+    detach_polling(py, heavy, || raster::render_into(mesh_source, map, &options, target))?.map_err(render_error)
 }
 
 fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
@@ -685,14 +877,18 @@ fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
 }
 
 /// Renders; returns (image (h, w, 3) uint8, depth (h, w) float32 or None).
+///
+/// `vertices` may be a `PreparedMesh` (then `normals` and `triangles` are
+/// None) and `envmap` a `Texture`. With `out` (and `depth_out`) the image
+/// (and depth) are written there and returned as None.
 #[pyfunction]
-#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere", precision_name="exact"))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere", precision_name="exact", out=None, depth_out=None, behind=None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn render<'py>(
     py: Python<'py>,
     vertices: &Bound<'py, PyAny>,
-    normals: &Bound<'py, PyAny>,
-    triangles: &Bound<'py, PyAny>,
+    normals: Option<&Bound<'py, PyAny>>,
+    triangles: Option<&Bound<'py, PyAny>>,
     envmap: &Bound<'py, PyAny>,
     modelview: &Bound<'py, PyAny>,
     projection: &Bound<'py, PyAny>,
@@ -707,7 +903,10 @@ fn render<'py>(
     return_depth: bool,
     mapping: &str,
     precision_name: &str,
-) -> PyResult<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)> {
+    out: Option<&Bound<'py, PyAny>>,
+    depth_out: Option<&Bound<'py, PyAny>>,
+    behind: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Option<Bound<'py, PyAny>>, Option<Bound<'py, PyAny>>)> {
     let mode = match Mode::from_name(mode) {
         Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
         _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
@@ -715,12 +914,22 @@ fn render<'py>(
     let mapping = Mapping::from_name(mapping).ok_or_else(|| {
         PyValueError::new_err(format!("mapping must be one of 'sphere', 'normal', 'matcap', got {mapping:?}"))
     })?;
+    if normals.is_none() && vertices.cast::<PyPreparedMesh>().is_err() {
+        return Err(PyTypeError::new_err("normals are needed with vertex arrays"));
+    }
+    if depth_out.is_some() && !return_depth {
+        return Err(PyValueError::new_err("depth out needs return_depth"));
+    }
+    let outputs = Outputs { color: out, depth: depth_out, behind };
     let f = render_frame(
-        py, vertices, Some(normals), triangles, Some(envmap), modelview, projection, (width, height), mode,
-        filter, background, cull, supersample, material, return_depth, mapping, precision_name,
+        py, vertices, normals, triangles, Some(envmap), modelview, projection, (width, height), mode,
+        filter, background, cull, supersample, material, return_depth, mapping, precision_name, outputs,
     )?;
     let (w, h) = (f.width, f.height);
-    let image = PyArray1::from_vec(py, f.color).reshape([h, w, 3])?.into_any();
+    let image = match out {
+        Some(_) => None,
+        None => Some(PyArray1::from_vec(py, f.color).reshape([h, w, 3])?.into_any()),
+    };
     let depth = match f.depth {
         Some(d) => Some(PyArray1::from_vec(py, d).reshape([h, w])?.into_any()),
         None => None,
@@ -801,9 +1010,10 @@ fn render_coverage<'py>(
     cull: bool,
     supersample: usize,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let outputs = Outputs { color: None, depth: None, behind: None };
     let f = render_frame(
-        py, vertices, None, triangles, None, modelview, projection, (width, height), Mode::Coverage,
-        "nearest", [0; 3], cull, supersample, None, false, Mapping::Sphere, "exact",
+        py, vertices, None, Some(triangles), None, modelview, projection, (width, height), Mode::Coverage,
+        "nearest", [0; 3], cull, supersample, None, false, Mapping::Sphere, "exact", outputs,
     )?;
     let counts = f.coverage.unwrap_or_default();
     Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())
@@ -901,6 +1111,8 @@ fn envmap_sphere_map<'py>(
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(isa, m)?)?;
+    m.add_function(wrap_pyfunction!(_profile_render, m)?)?;
+    m.add_function(wrap_pyfunction!(_render_stages, m)?)?;
     m.add_function(wrap_pyfunction!(supported_isas, m)?)?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
@@ -913,6 +1125,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(transform_normals_into, m)?)?;
     m.add_function(wrap_pyfunction!(sphere_directions_into, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_class::<PyTexture>()?;
+    m.add_class::<PyPreparedMesh>()?;
     m.add_function(wrap_pyfunction!(render_coverage, m)?)?;
     m.add_function(wrap_pyfunction!(refine, m)?)?;
     m.add_function(wrap_pyfunction!(sample_envmap, m)?)?;

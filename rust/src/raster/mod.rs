@@ -36,6 +36,7 @@
 //! the tile keeps.
 
 pub mod clip;
+pub mod profile;
 pub mod resolve;
 pub mod setup;
 pub mod shade;
@@ -377,42 +378,226 @@ fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
     Ok(count)
 }
 
+/// A mesh checked once and kept, as a GL program keeps a vertex buffer:
+/// positions, normals and triangles owned here, every index known to be in
+/// range, so that a render from it checks nothing per triangle.
+#[derive(Clone, Debug)]
+pub struct PreparedMesh {
+    positions: Vec<f32>,
+    normals: Vec<f32>,
+    triangles: Vec<i64>,
+}
+
+impl PreparedMesh {
+    /// Takes the arrays after [`render`]'s checks (lengths, every index).
+    ///
+    /// # Errors
+    /// The [`RenderError`] that `render` would return for this mesh.
+    pub fn new(positions: Vec<f32>, normals: Vec<f32>, triangles: Vec<i64>) -> Result<Self, RenderError> {
+        check_mesh(&Mesh { positions: &positions, normals: &normals, triangles: &triangles }, Mode::Vertex)?;
+        Ok(PreparedMesh { positions, normals, triangles })
+    }
+
+    /// The mesh as slices.
+    pub fn mesh(&self) -> Mesh<'_> {
+        Mesh { positions: &self.positions, normals: &self.normals, triangles: &self.triangles }
+    }
+}
+
+/// What a render reads its mesh from.
+#[derive(Clone, Copy, Debug)]
+pub enum MeshSource<'a> {
+    /// Arrays checked by this call.
+    Arrays(&'a Mesh<'a>),
+    /// A mesh checked when it was prepared.
+    Prepared(&'a PreparedMesh),
+}
+
+/// What a render reads its sphere map from.
+#[derive(Clone, Copy)]
+pub enum MapSource<'a> {
+    /// Texels uploaded by this call.
+    Texels(&'a EnvMap<'a>),
+    /// A map uploaded once ([`texture::SphereTexture::new`]); its filter is
+    /// replaced by the options'.
+    Prepared(&'a texture::SphereTexture),
+    /// None (mode coverage).
+    None,
+}
+
+/// Where a render writes, and what lies behind the model.
+#[derive(Default)]
+pub struct Target<'a> {
+    /// The image, `height * width * 3` bytes, row 0 at the top; a new one
+    /// is allocated (and returned in [`Frame::color`]) when `None`.
+    pub color: Option<&'a mut [u8]>,
+    /// The depth buffer, `height * width`, with [`Options::depth`]; a new
+    /// one is allocated when `None`.
+    pub depth: Option<&'a mut [f32]>,
+    /// A picture of `height * width * 3` bytes (row 0 at the top) that
+    /// pixels nothing covers show instead of the background colour, blended
+    /// at partly covered pixels as the colour would be.
+    pub behind: Option<&'a [u8]>,
+}
+
 /// Renders a mesh with a sphere map.
 ///
 /// # Errors
 /// A [`RenderError`] saying what was wrong with the input; the function
 /// never panics on user input.
 pub fn render(mesh: &Mesh, env: &EnvMap, o: &Options) -> Result<Frame, RenderError> {
+    let map = if o.mode == Mode::Coverage { MapSource::None } else { MapSource::Texels(env) };
+    render_into(MeshSource::Arrays(mesh), map, o, Target::default())
+}
+
+/// [`render`] from a mesh and a map either given as arrays or prepared,
+/// into the caller's buffers when `target` has them (then [`Frame::color`]
+/// and [`Frame::depth`] stay empty).
+///
+/// # Errors
+/// As [`render`]; also [`RenderError::Length`] when a target buffer has
+/// the wrong length.
+pub fn render_into(mesh: MeshSource, map: MapSource, o: &Options, target: Target) -> Result<Frame, RenderError> {
+    let mut clock = profile::Clock::start();
     check_options(o)?;
-    check_mesh(mesh, o.mode)?;
-    let o = &Options { projection: scaled_projection(&o.projection), ..*o };
-    let texture = match o.mode {
-        Mode::Coverage => None,
-        _ => Some(texture::SphereTexture::new(env, o.filter)?),
+    let mesh = match mesh {
+        MeshSource::Arrays(m) => {
+            check_mesh(m, o.mode)?;
+            *m
+        }
+        MeshSource::Prepared(p) => p.mesh(),
     };
+    let (w, h) = (o.width, o.height);
+    let lengths = [
+        ("out", target.color.as_ref().map(|c| c.len()), 3 * w * h),
+        ("depth out", target.depth.as_ref().map(|d| d.len()), w * h),
+        ("background", target.behind.map(|b| b.len()), 3 * w * h),
+    ];
+    for (what, got, expected) in lengths {
+        if let Some(got) = got.filter(|&g| g != expected) {
+            return Err(RenderError::Length { what, got, expected });
+        }
+    }
+    if let Some(c) = &mut clock {
+        c.stages.check = c.lap();
+    }
+    let uploaded;
+    let texture = match (o.mode, map) {
+        (Mode::Coverage, _) => None,
+        (_, MapSource::Texels(env)) => {
+            uploaded = texture::SphereTexture::new(env, o.filter)?;
+            Some(uploaded)
+        }
+        (_, MapSource::Prepared(t)) => Some(t.with_filter(o.filter)),
+        (_, MapSource::None) => return Err(RenderError::Texture("a sphere map is needed to shade".into())),
+    };
+    if let Some(c) = &mut clock {
+        c.stages.texture = c.lap();
+    }
+    render_checked(&mesh, texture.as_ref(), o, target, clock)
+}
+
+/// [`render_into`] of a mesh [`check_mesh`] accepted and a map uploaded
+/// (`None` in mode coverage only).
+fn render_checked(
+    mesh: &Mesh,
+    texture: Option<&texture::SphereTexture>,
+    o: &Options,
+    target: Target,
+    mut clock: Option<profile::Clock>,
+) -> Result<Frame, RenderError> {
+    let o = &Options { projection: scaled_projection(&o.projection), ..*o };
     let k = o.supersample;
     let viewport = vertex::Viewport::new(o.width * k, o.height * k);
     let (verts, st) = vertex::process(mesh, o, &viewport, scratch::take())?;
     if crate::parallel::cancelled() {
         return Err(RenderError::Cancelled);
     }
+    if let Some(c) = &mut clock {
+        c.stages.vertex = c.lap();
+    }
     let tiling = tiles::Tiling::new(viewport.width, viewport.height);
     let bins = tiles::bin(mesh.triangles, mesh.positions, &verts, &viewport, &tiling, o.cull_back_faces)?;
-    let job = shade::Job {
-        verts: &verts,
-        bins: &bins,
-        tiling: &tiling,
-        texture: texture.as_ref(),
-        options: o,
-        indices: mesh.triangles,
+    if let Some(c) = &mut clock {
+        c.stages.bin = c.lap();
+    }
+    let job = shade::Job { verts: &verts, bins: &bins, tiling: &tiling, texture, options: o, indices: mesh.triangles };
+
+    // The buffers the tiles write: the output itself without supersampling,
+    // else a frame of samples (kept between renders) filtered down after.
+    let (w, h) = (o.width, o.height);
+    let mut frame = Frame { width: w, height: h, ..Frame::default() };
+    let Target { color, depth, behind } = target;
+    let mut own_color = Vec::new();
+    let mut own_depth = Vec::new();
+    let mut count = Vec::new();
+    let mut samples = resolve::Samples::default();
+    let coverage = o.mode == Mode::Coverage;
+    let (mut color, mut depth) = (color, depth);
+    if coverage {
+        count = try_filled(viewport.width * viewport.height, 0u32, "the frame")?;
+    } else {
+        if color.is_none() {
+            own_color = try_filled(3 * w * h, 0u8, "the frame")?;
+        }
+        if o.depth && depth.is_none() {
+            own_depth = try_filled(w * h, 1.0f32, "the depth buffer")?;
+        }
+    }
+    let color: &mut [u8] = match color.as_deref_mut() {
+        Some(c) => c,
+        None => &mut own_color,
     };
-    let tiles_out = crate::parallel::map_tasks(tiling.count(), |t| shade::tile(&job, t))
-        .map_err(|_| RenderError::Cancelled)?
-        .into_iter()
-        .collect::<Result<Vec<_>, RenderError>>()?;
+    let depth: &mut [f32] = match (o.depth, depth.as_deref_mut()) {
+        (false, _) => &mut [],
+        (true, Some(d)) => d,
+        (true, None) => &mut own_depth,
+    };
+    let behind = behind.unwrap_or(&[]);
+    {
+        let (rgb_t, depth_t, behind_t): (&mut [u8], &mut [f32], &[u8]) = if coverage {
+            (&mut [], &mut [], &[])
+        } else if k == 1 {
+            (&mut *color, &mut *depth, behind)
+        } else {
+            samples = resolve::Samples::take();
+            let n = viewport.width * viewport.height;
+            try_resize(&mut samples.rgb, 3 * n, 0u8, "the frame")?;
+            // Depths per sample: for the nearest depth, and to tell the
+            // uncovered samples the picture behind shows through.
+            let need_depth = o.depth || !behind.is_empty();
+            samples.depth.clear();
+            if need_depth {
+                try_resize(&mut samples.depth, n, 1.0f32, "the depth buffer")?;
+            }
+            (&mut samples.rgb[..], &mut samples.depth[..], &[])
+        };
+        let mut rows = resolve::targets(&tiling, rgb_t, depth_t, &mut count, behind_t)?;
+        crate::parallel::map_chunks_mut(&mut rows, tiles::TILE, |t, rows| shade::tile(&job, t, rows))
+            .map_err(|_| RenderError::Cancelled)?
+            .into_iter()
+            .collect::<Result<Vec<()>, RenderError>>()?;
+    }
     drop(bins);
-    let frame = resolve::frame(&tiles_out, &tiling, o)?;
+    if let Some(c) = &mut clock {
+        c.stages.tiles = c.lap();
+    }
+    if coverage {
+        frame.coverage = Some(count);
+    } else if k > 1 {
+        let near = if o.depth { &mut *depth } else { &mut [][..] };
+        resolve::downsample(&samples.rgb, &samples.depth, behind, k, w, h, color, near);
+        samples.give_back();
+    }
+    if !coverage {
+        frame.color = own_color;
+        frame.depth = (o.depth && !own_depth.is_empty()).then_some(own_depth);
+    }
     scratch::give_back(vertex::Scratch { proj: verts.proj, attrs: verts.attrs, st });
+    if let Some(mut c) = clock {
+        c.stages.resolve = c.lap();
+        c.finish();
+    }
     Ok(frame)
 }
 

@@ -1,20 +1,111 @@
 //! Stage 7: tiles into the output frame.
 //!
 //! Tiles are in samples with GL's rows (bottom first); the output has row 0
-//! at the top. With supersampling each output pixel is the rounded mean of
+//! at the top. Each tile writes its rows straight into the output (the
+//! caller's `out` array, or one allocation returned to Python without a
+//! copy): [`targets`] cuts the frame into one row segment per tile and row,
+//! in the tile's own row order, so that the tiles run in parallel on
+//! disjoint slices with no copy in between. (Tiles used to return their
+//! pixels in buffers of their own, which the resolve copied: two
+//! frame-sized allocations and a pass over the frame more per render.)
+//!
+//! With supersampling the tiles write a frame of samples, kept from render
+//! to render ([`Samples`]), and each output pixel is the rounded mean of
 //! its `k x k` samples' colours (a box filter) and the nearest of their
-//! depths.
+//! depths. A picture behind the model replaces the colour of the samples
+//! nothing covers, so that it blends at partly covered pixels exactly as
+//! a background colour does.
 
-use super::shade::TileOut;
-use super::tiles::Tiling;
-use super::{try_filled, Frame, Mode, Options, RenderError};
+use super::tiles::{Tiling, TILE};
+use super::RenderError;
+use std::sync::Mutex;
+
+/// One tile row's part of the frame: its samples' colours (3 bytes each),
+/// depths (empty when not wanted), coverage counts (mode coverage only),
+/// and the picture behind them (3 bytes each; empty when there is none).
+#[derive(Default)]
+pub struct RowTarget<'a> {
+    pub rgb: &'a mut [u8],
+    pub depth: &'a mut [f32],
+    pub count: &'a mut [u32],
+    pub behind: &'a [u8],
+}
+
+/// `buf` (a frame of `tiling.width x tiling.height` elements of `per`
+/// values each, top row first) cut into row segments, at
+/// `[t * TILE + y]` the segment of tile t's row y (GL rows, bottom first).
+fn segments<'a, T>(buf: &'a mut [T], per: usize, tiling: &Tiling, out: &mut [&'a mut [T]]) {
+    if buf.is_empty() {
+        return;
+    }
+    let (sw, sh) = (tiling.width, tiling.height);
+    for (r, row) in buf.chunks_exact_mut(per * sw).take(sh).enumerate() {
+        let y = sh - 1 - r;
+        let (tile_row, in_tile) = (y / TILE, y % TILE);
+        let mut rest = row;
+        for c in 0..tiling.cols {
+            let w = TILE.min(sw - c * TILE);
+            let (seg, tail) = core::mem::take(&mut rest).split_at_mut(w * per);
+            rest = tail;
+            out[(tile_row * tiling.cols + c) * TILE + in_tile] = seg;
+        }
+    }
+}
+
+/// The read-only counterpart of [`segments`], for the picture behind.
+fn segments_ref<'a, T>(buf: &'a [T], per: usize, tiling: &Tiling, out: &mut [&'a [T]]) {
+    if buf.is_empty() {
+        return;
+    }
+    let (sw, sh) = (tiling.width, tiling.height);
+    for (r, row) in buf.chunks_exact(per * sw).take(sh).enumerate() {
+        let y = sh - 1 - r;
+        let (tile_row, in_tile) = (y / TILE, y % TILE);
+        for c in 0..tiling.cols {
+            let w = TILE.min(sw - c * TILE);
+            out[(tile_row * tiling.cols + c) * TILE + in_tile] = &row[c * TILE * per..(c * TILE + w) * per];
+        }
+    }
+}
+
+/// The row targets of every tile, `TILE` per tile (rows past a tile's
+/// height stay empty). Each buffer is either empty (not written) or holds
+/// the whole frame, top row first.
+pub fn targets<'a>(
+    tiling: &Tiling,
+    rgb: &'a mut [u8],
+    depth: &'a mut [f32],
+    count: &'a mut [u32],
+    behind: &'a [u8],
+) -> Result<Vec<RowTarget<'a>>, RenderError> {
+    let n = tiling.count() * TILE;
+    let mut rows: Vec<RowTarget<'a>> = Vec::new();
+    rows.try_reserve_exact(n).map_err(|_| super::out_of_memory(n * core::mem::size_of::<RowTarget>(), "the frame"))?;
+    rows.resize_with(n, RowTarget::default);
+    // One pass per buffer, through a plain vector of slices each time.
+    let mut rgb_rows: Vec<&mut [u8]> = (0..n).map(|_| Default::default()).collect();
+    segments(rgb, 3, tiling, &mut rgb_rows);
+    let mut depth_rows: Vec<&mut [f32]> = (0..n).map(|_| Default::default()).collect();
+    segments(depth, 1, tiling, &mut depth_rows);
+    let mut count_rows: Vec<&mut [u32]> = (0..n).map(|_| Default::default()).collect();
+    segments(count, 1, tiling, &mut count_rows);
+    let mut behind_rows: Vec<&[u8]> = vec![&[]; n];
+    segments_ref(behind, 3, tiling, &mut behind_rows);
+    for ((((r, c), d), k), b) in rows.iter_mut().zip(rgb_rows).zip(depth_rows).zip(count_rows).zip(behind_rows) {
+        r.rgb = c;
+        r.depth = d;
+        r.count = k;
+        r.behind = b;
+    }
+    Ok(rows)
+}
 
 /// Packed `r | g << 8 | b << 16` pixels to RGB bytes (`dst.len() == 3 * src.len()`).
 ///
 /// Each pixel is written as four bytes, the fourth overwritten by the next
 /// pixel: one store instead of three (measured: the copy took 10% of a
 /// render at 1024 x 1024).
-#[inline]
+#[inline(always)]
 fn unpack_row(src: &[u32], dst: &mut [u8]) {
     let Some((&last, body)) = src.split_last() else { return };
     for (i, &p) in body.iter().enumerate() {
@@ -24,65 +115,99 @@ fn unpack_row(src: &[u32], dst: &mut [u8]) {
     dst[3 * n..3 * n + 3].copy_from_slice(&last.to_le_bytes()[..3]);
 }
 
-/// # Errors
-/// [`RenderError::OutOfMemory`] when the frame cannot be allocated.
-pub fn frame(tiles: &[TileOut], tiling: &Tiling, o: &Options) -> Result<Frame, RenderError> {
-    let (sw, sh) = (tiling.width, tiling.height);
-    let mut f = Frame { width: o.width, height: o.height, ..Frame::default() };
-    if o.mode == Mode::Coverage {
-        let mut count = try_filled(sw * sh, 0u32, "the frame")?;
-        for t in tiles {
-            for y in 0..t.height {
-                let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
-                count[row..row + t.width].copy_from_slice(&t.count[y * t.width..(y + 1) * t.width]);
-            }
-        }
-        f.coverage = Some(count);
-        return Ok(f);
-    }
-    // Samples, top row first.
-    let mut rgb = try_filled(3 * sw * sh, 0u8, "the frame")?;
-    let mut depth = try_filled(if o.depth || o.supersample > 1 { sw * sh } else { 0 }, 1.0f32, "the depth buffer")?;
-    for t in tiles {
-        for y in 0..t.height {
-            let row = (sh - 1 - (t.y0 + y)) * sw + t.x0;
-            unpack_row(&t.rgb[y * t.width..(y + 1) * t.width], &mut rgb[3 * row..3 * (row + t.width)]);
-            if !depth.is_empty() {
-                depth[row..row + t.width].copy_from_slice(&t.depth[y * t.width..(y + 1) * t.width]);
+/// Writes one shaded tile row (`line`: packed pixels, `depth`: the tile
+/// row's depths, at least as long) into its target: colours, the picture
+/// behind where nothing was drawn, and depths if wanted.
+#[inline(always)]
+pub fn store_row(line: &[u32], depth: &[f32], row: &mut RowTarget) {
+    let tw = line.len();
+    unpack_row(line, row.rgb);
+    if !row.behind.is_empty() {
+        for x in 0..tw {
+            if depth[x] >= 1.0 {
+                row.rgb[3 * x..3 * x + 3].copy_from_slice(&row.behind[3 * x..3 * x + 3]);
             }
         }
     }
-    let k = o.supersample;
-    if k == 1 {
-        f.color = rgb;
-        f.depth = o.depth.then_some(depth);
-        return Ok(f);
+    if !row.depth.is_empty() {
+        row.depth.copy_from_slice(&depth[..tw]);
     }
-    let (w, h) = (o.width, o.height);
-    let mut color = try_filled(3 * w * h, 0u8, "the frame")?;
-    let mut near = try_filled(w * h, 1.0f32, "the depth buffer")?;
+}
+
+/// A supersampled frame's sample buffers, kept between renders.
+#[derive(Default)]
+pub struct Samples {
+    pub rgb: Vec<u8>,
+    pub depth: Vec<f32>,
+}
+
+/// The largest sample buffers kept (bytes of capacity); larger ones are
+/// freed after their render.
+const KEEP_SAMPLE_BYTES: usize = 64 << 20;
+static KEPT: Mutex<Option<Samples>> = Mutex::new(None);
+
+impl Samples {
+    pub fn take() -> Samples {
+        KEPT.lock().unwrap_or_else(|e| e.into_inner()).take().unwrap_or_default()
+    }
+
+    pub fn give_back(self) {
+        if self.rgb.capacity() + 4 * self.depth.capacity() <= KEEP_SAMPLE_BYTES {
+            *KEPT.lock().unwrap_or_else(|e| e.into_inner()) = Some(self);
+        }
+    }
+}
+
+/// The box filter: `k x k` samples (`rgb`, `depth`: the sample frame, top
+/// row first) to each pixel of `color` (`w x h`, 3 bytes each) and, if not
+/// empty, `near` (the nearest depth). Samples nothing covered (depth 1)
+/// take the pixel's colour in `behind` when that is not empty.
+#[allow(clippy::too_many_arguments)]
+pub fn downsample(
+    rgb: &[u8],
+    depth: &[f32],
+    behind: &[u8],
+    k: usize,
+    w: usize,
+    h: usize,
+    color: &mut [u8],
+    near: &mut [f32],
+) {
+    let sw = w * k;
     let half = (k * k / 2) as u32;
-    for y in 0..h {
+    let pixel_row = |y: usize, color: &mut [u8], near: &mut [f32]| {
         for x in 0..w {
             let mut acc = [0u32; 3];
             let mut z = 1.0f32;
+            let p = y * w + x;
             for sy in 0..k {
                 let row = (y * k + sy) * sw + x * k;
                 for sx in 0..k {
                     let s = row + sx;
+                    // Depths are there when wanted or when a picture is behind.
+                    let d = depth.get(s).copied().unwrap_or(1.0);
+                    let src = if !behind.is_empty() && d >= 1.0 { &behind[3 * p..3 * p + 3] } else { &rgb[3 * s..3 * s + 3] };
                     for c in 0..3 {
-                        acc[c] += rgb[3 * s + c] as u32;
+                        acc[c] += src[c] as u32;
                     }
-                    z = z.min(depth[s]);
+                    z = z.min(d);
                 }
             }
             for c in 0..3 {
-                color[3 * (y * w + x) + c] = ((acc[c] + half) / (k * k) as u32) as u8;
+                color[3 * x + c] = ((acc[c] + half) / (k * k) as u32) as u8;
             }
-            near[y * w + x] = z;
+            if !near.is_empty() {
+                near[x] = z;
+            }
+        }
+    };
+    if near.is_empty() {
+        for (y, c) in color.chunks_exact_mut(3 * w).take(h).enumerate() {
+            pixel_row(y, c, &mut []);
+        }
+    } else {
+        for (y, (c, n)) in color.chunks_exact_mut(3 * w).zip(near.chunks_exact_mut(w)).take(h).enumerate() {
+            pixel_row(y, c, n);
         }
     }
-    f.color = color;
-    f.depth = o.depth.then_some(near);
-    Ok(f)
 }

@@ -37,11 +37,12 @@
 //! The texture lookups use explicit AVX2 gathers
 //! ([`SphereTexture::sample8`]).
 
+use super::resolve::{store_row, RowTarget};
 use super::setup::{setup, Setup};
 use super::texture::SphereTexture;
 use super::tiles::{Bins, Tiling, TILE};
 use super::vertex::{diffuse, unit_light, Vertices};
-use super::{out_of_memory, try_filled, try_resize, Mode, Options, RenderError};
+use super::{try_resize, Mode, Options, RenderError};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Texgen};
 use crate::simd::Isa;
@@ -54,19 +55,6 @@ pub struct Job<'a> {
     pub texture: Option<&'a SphereTexture>,
     pub options: &'a Options,
     pub indices: &'a [i64],
-}
-
-/// A finished tile, in frame (sample) coordinates, rows bottom-up.
-pub struct TileOut {
-    pub x0: usize,
-    pub y0: usize,
-    pub width: usize,
-    pub height: usize,
-    /// Per sample `r | g << 8 | b << 16` (empty in mode coverage).
-    pub rgb: Vec<u32>,
-    pub depth: Vec<f32>,
-    /// Mode coverage only.
-    pub count: Vec<u32>,
 }
 
 const AREA: usize = TILE * TILE;
@@ -84,6 +72,10 @@ struct Buffers {
     /// Attribute k (divided by w) of pixel p at `attrs[k * AREA + p]`.
     attrs: Vec<f32>,
     count: Vec<u32>,
+    /// Mode pixel: the tile's eye-space positions, normals and (s, t).
+    pos: Vec<f32>,
+    nrm: Vec<f32>,
+    st: Vec<f32>,
 }
 
 /// -1 (all bits set) where all three edge functions are >= 0, else 0.
@@ -237,38 +229,39 @@ fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
 /// the loop overhead was an eighth of a render of small triangles.
 /// # Errors
 /// [`RenderError::OutOfMemory`] when the tile's buffers cannot be allocated.
-pub fn tile(job: &Job, t: usize) -> Result<TileOut, RenderError> {
+pub fn tile(job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderError> {
     match job.verts.stride {
-        0 => tile_on::<0>(job, t),
-        2 => tile_on::<2>(job, t),
-        3 => tile_on::<3>(job, t),
-        _ => tile_on::<{ super::vertex::MAX_ATTRS }>(job, t),
+        0 => tile_on::<0>(job, t, rows),
+        2 => tile_on::<2>(job, t, rows),
+        3 => tile_on::<3>(job, t, rows),
+        _ => tile_on::<{ super::vertex::MAX_ATTRS }>(job, t, rows),
     }
 }
 
-fn tile_on<const STRIDE: usize>(job: &Job, t: usize) -> Result<TileOut, RenderError> {
+fn tile_on<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderError> {
     #[cfg(target_arch = "x86_64")]
     if Isa::active() >= Isa::Avx2 {
         // SAFETY: `Isa::active` only returns instruction sets the CPU
         // supports, and every set from AVX2 on includes AVX2 and FMA.
-        return unsafe { tile_avx2::<STRIDE>(job, t) };
+        return unsafe { tile_avx2::<STRIDE>(job, t, rows) };
     }
-    tile_body::<STRIDE>(job, t, false)
+    tile_body::<STRIDE>(job, t, rows, false)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize) -> Result<TileOut, RenderError> {
-    tile_body::<STRIDE>(job, t, true)
+unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderError> {
+    tile_body::<STRIDE>(job, t, rows, true)
 }
 
 /// `avx2`: the CPU has AVX2 and FMA (the caller checked). `STRIDE` is
 /// `job.verts.stride`.
 #[inline(always)]
-fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> Result<TileOut, RenderError> {
+fn tile_body<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget], avx2: bool) -> Result<(), RenderError> {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = STRIDE;
+    let clock = super::profile::tile_start();
     let mut b = take_buffers(stride, o.mode == Mode::Coverage)?;
     let (tx, ty) = (x0 as i64, y0 as i64);
     let rect = (tx, ty, tw as i64, th as i64);
@@ -284,24 +277,20 @@ fn tile_body<const STRIDE: usize>(job: &Job, t: usize, avx2: bool) -> Result<Til
             }
         }
     }
-    let mut out = TileOut { x0, y0, width: tw, height: th, rgb: Vec::new(), depth: Vec::new(), count: Vec::new() };
+    let clock = super::profile::tile_lap(clock, false);
     // Straight-line code, no closure: `shade` must be inlined into this
     // `#[target_feature]` body (see the module notes).
     if o.mode == Mode::Coverage {
-        let count = compact(&b.count, tw, th);
+        for (y, row) in rows.iter_mut().enumerate().take(th) {
+            row.count.copy_from_slice(&b.count[y * TILE..y * TILE + tw]);
+        }
         give_back(b);
-        out.count = count?;
-        return Ok(out);
+        return Ok(());
     }
-    let rgb = shade(job, &mut b, tw, th, avx2);
-    let depth = match rgb {
-        Ok(_) => compact(&b.depth, tw, th),
-        Err(_) => Ok(Vec::new()),
-    };
+    let done = shade(job, &mut b, tw, th, avx2, rows);
     give_back(b);
-    out.rgb = rgb?;
-    out.depth = depth?;
-    Ok(out)
+    super::profile::tile_lap(clock, true);
+    done
 }
 
 thread_local! {
@@ -321,6 +310,9 @@ fn take_buffers(stride: usize, coverage: bool) -> Result<Buffers, RenderError> {
         inv_w: Vec::new(),
         attrs: Vec::new(),
         count: Vec::new(),
+        pos: Vec::new(),
+        nrm: Vec::new(),
+        st: Vec::new(),
     });
     let what = "a tile's buffers";
     b.depth.clear();
@@ -340,16 +332,6 @@ fn give_back(b: Buffers) {
     BUFFERS.with(|c| *c.borrow_mut() = Some(b));
 }
 
-/// The tile's `tw x th` corner of a `TILE x TILE` buffer.
-fn compact<T: Copy>(buf: &[T], tw: usize, th: usize) -> Result<Vec<T>, RenderError> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(tw * th).map_err(|_| out_of_memory(tw * th * core::mem::size_of::<T>(), "a tile"))?;
-    for y in 0..th {
-        v.extend_from_slice(&buf[y * TILE..y * TILE + tw]);
-    }
-    Ok(v)
-}
-
 /// `r | g << 8 | b << 16`.
 #[inline(always)]
 fn pack(c: [u8; 3]) -> u32 {
@@ -357,13 +339,17 @@ fn pack(c: [u8; 3]) -> u32 {
 }
 
 #[inline(always)]
-fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Result<Vec<u32>, RenderError> {
+fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mut [RowTarget]) -> Result<(), RenderError> {
     let o = job.options;
     let tex = job.texture.expect("a texture in the shading modes");
     let background = pack(o.background);
-    let mut rgb = try_filled(tw * th, background, "a tile")?;
+    // One row of packed pixels at a time, written straight into the frame.
+    let mut line = [background; TILE];
     if !b.depth[..AREA].iter().any(|&z| z < 1.0) {
-        return Ok(rgb);
+        for (y, row) in rows.iter_mut().enumerate().take(th) {
+            store_row(&line[..tw], &b.depth[y * TILE..], row);
+        }
+        return Ok(());
     }
     let light = o.material.as_ref().map(unit_light);
     // Perspective division: (s, t) and the diffuse term of every pixel, in
@@ -373,8 +359,17 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Result
         // list of covered pixels to gather and scatter: that took longer
         // than the kernel). Uncovered pixels get a benign vertex the
         // kernel's vector path handles.
-        let mut pos = try_filled(3 * AREA, 0.0f32, "a tile")?;
-        let mut nrm = try_filled(3 * AREA, 0.0f32, "a tile")?;
+        // Kept with the tile buffers: allocating them per tile was a
+        // pass over 130 KB of fresh memory per tile.
+        for v in [&mut b.pos, &mut b.nrm] {
+            if v.len() < 3 * AREA {
+                try_resize(v, 3 * AREA, 0.0, "a tile's buffers")?;
+            }
+        }
+        if b.st.len() < 2 * AREA {
+            try_resize(&mut b.st, 2 * AREA, 0.0, "a tile's buffers")?;
+        }
+        let (pos, nrm, st) = (&mut b.pos[..3 * AREA], &mut b.nrm[..3 * AREA], &mut b.st[..2 * AREA]);
         for p in 0..AREA {
             let covered = b.depth[p] < 1.0;
             let w = 1.0 / b.inv_w[p];
@@ -384,14 +379,13 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Result
                 nrm[3 * p + c] = if covered { nc } else { [0.0, 0.0, 1.0][c] };
             }
         }
-        let mut st = try_filled(2 * AREA, 0.0f32, "a tile")?;
         if o.mapping == Mapping::Sphere {
             let g = Texgen::eye_space(o.precision);
-            texgen::sphere_texcoords_f32_on(Isa::active(), &g, &pos, &nrm, &mut st);
+            texgen::sphere_texcoords_f32_on(Isa::active(), &g, pos, nrm, st);
         } else {
             for p in (0..AREA).filter(|&p| b.depth[p] < 1.0) {
                 let at = |v: &[f32]| [v[3 * p] as f64, v[3 * p + 1] as f64, v[3 * p + 2] as f64];
-                let v = fake_texcoord(o.mapping, at(&pos), at(&nrm));
+                let v = fake_texcoord(o.mapping, at(pos), at(nrm));
                 st[2 * p] = v[0] as f32;
                 st[2 * p + 1] = v[1] as f32;
             }
@@ -433,25 +427,26 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool) -> Result
     let s = &b.attrs[..AREA];
     let t = &b.attrs[AREA..2 * AREA];
     let d = o.material.is_some().then(|| &b.attrs[2 * AREA..3 * AREA]);
-    #[cfg(target_arch = "x86_64")]
-    if avx2 {
-        for y in 0..th {
+    for (y, row) in rows.iter_mut().enumerate().take(th) {
+        line = [background; TILE];
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
             // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
-            unsafe { shade_row_avx2(tex, o, &b.depth, s, t, d, y, tw, &mut rgb[y * tw..(y + 1) * tw]) };
+            unsafe { shade_row_avx2(tex, o, &b.depth, s, t, d, y, tw, &mut line[..tw]) };
+            store_row(&line[..tw], &b.depth[y * TILE..], row);
+            continue;
         }
-        return Ok(rgb);
-    }
-    let _ = avx2;
-    for y in 0..th {
+        let _ = avx2;
         for x in 0..tw {
             let p = y * TILE + x;
             if b.depth[p] < 1.0 {
                 let c = mix(o, tex.sample(s[p], t[p]), d.map_or(1.0, |d| d[p]));
-                rgb[y * tw + x] = pack(c.map(to_u8));
+                line[x] = pack(c.map(to_u8));
             }
         }
+        store_row(&line[..tw], &b.depth[y * TILE..], row);
     }
-    Ok(rgb)
+    Ok(())
 }
 
 /// The material's mix of a reflection colour `c` (0..=255) with the

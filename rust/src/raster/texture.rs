@@ -43,10 +43,12 @@ use super::{EnvMap, Filter, RenderError, Texels};
 /// gathers), and a map this size is already 1 GiB.
 pub const MAX_TEXELS: usize = 1 << 28;
 
+#[derive(Clone, Debug)]
 pub struct SphereTexture {
     width: usize,
     height: usize,
-    texels: Vec<[u8; 4]>,
+    /// Shared between a prepared texture and the renders that use it.
+    texels: std::sync::Arc<Vec<[u8; 4]>>,
     filter: Filter,
     /// Half a texel, in the units of (s - 1/2, t - 1/2) squared-radius tests.
     inner_radius: f32,
@@ -146,7 +148,17 @@ impl SphereTexture {
             }
         }
         let half_texel = 0.5 / w.max(h) as f32;
-        Ok(SphereTexture { width: w, height: h, texels, filter, inner_radius: 0.5 - half_texel })
+        Ok(SphereTexture { width: w, height: h, texels: std::sync::Arc::new(texels), filter, inner_radius: 0.5 - half_texel })
+    }
+
+    /// The same texels, sampled with `filter` (no copy).
+    pub fn with_filter(&self, filter: Filter) -> SphereTexture {
+        SphereTexture { filter, ..self.clone() }
+    }
+
+    /// Width and height in texels.
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
     }
 
     /// Texel (i, j), clamped to the image (GL_CLAMP_TO_EDGE).
