@@ -159,7 +159,7 @@ def test_fork_child_can_resize_the_pool():
 # 2. allocation failure
 
 
-@pytest.mark.parametrize("limit_mb", [700, 900, 1600])
+@pytest.mark.parametrize("limit_mb", [600, 700, 1600])
 def test_failed_allocation_raises_memory_error(limit_mb):
     """Under an address-space limit a large render raises MemoryError, and the process goes on."""
     result = run_child(
@@ -181,8 +181,11 @@ def test_failed_allocation_raises_memory_error(limit_mb):
         timeout=300,
     )
     assert result["usable"]
-    # 8192^2 with depth needs over a gigabyte of frame buffers.
-    if limit_mb <= 900:
+    # 8192^2 with depth needs 470 MB of frame buffers (the image and the
+    # depth, which the tiles write in place), beside the process's own
+    # address space; 900 MB was enough once the tiles stopped keeping
+    # copies of their own.
+    if limit_mb <= 700:
         assert result["outcome"].startswith("MemoryError"), result
 
 
