@@ -3,10 +3,13 @@
 from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
+from typing_extensions import final
 
 __all__ = [
     "PreparedMesh",
     "Texture",
+    "_profile_render",
+    "_render_stages",
     "envmap_sphere_map",
     "get_num_threads",
     "isa",
@@ -69,11 +72,13 @@ def render(
     behind: Optional[np.ndarray] = None,
 ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]: ...
 
+@final
 class Texture:
     def __new__(cls, envmap: np.ndarray) -> "Texture": ...
     @property
     def size(self) -> Tuple[int, int]: ...
 
+@final
 class PreparedMesh:
     def __new__(cls, vertices: np.ndarray, normals: np.ndarray, triangles: np.ndarray) -> "PreparedMesh": ...
     def arrays(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]: ...
