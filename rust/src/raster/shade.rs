@@ -200,6 +200,88 @@ fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
     }
 }
 
+/// [`raster`] with its groups of lanes in explicit AVX2 instructions: the
+/// same arithmetic in the same order (products and sums rounded apart, no
+/// fused multiply-add), so the buffers hold bitwise what `raster` writes.
+///
+/// The compiler left `raster`'s lane loops scalar (the depth clamp and the
+/// per-lane selects, unrolled eight times: `vminss` where `vminps` was
+/// meant), which made it most of the tile stage.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn raster_avx2<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+    use core::arch::x86_64::*;
+    let n = (s.x1 - s.x0 + 1) as usize;
+    let ox = (s.x0 - tx) as f32;
+    let (zdx, iwdx) = (_mm256_set1_ps(s.z.dx), _mm256_set1_ps(s.inv_w.dx));
+    let lane_f = _mm256_loadu_ps(LANE_F32.as_ptr());
+    let lane_i = _mm256_loadu_si256(LANE_I32.as_ptr() as *const __m256i);
+    let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
+    let [e0, e1, e2] = s.edges;
+    let (dx0, dx1, dx2) = (_mm256_set1_epi32(e0.dx), _mm256_set1_epi32(e1.dx), _mm256_set1_epi32(e2.dx));
+    let mut adx = [0.0f32; super::vertex::MAX_ATTRS];
+    for k in 0..STRIDE {
+        adx[k] = s.attrs[k].dx;
+    }
+    let narrow = n <= LANES;
+    for py in s.y0..s.y1 + 1 {
+        let r = row_start(s, py);
+        let (lo, hi) = if narrow {
+            (0, n - 1)
+        } else {
+            match row_bounds(s, r, n) {
+                Some(b) => b,
+                None => continue,
+            }
+        };
+        let groups = (hi - lo) / LANES + 1;
+        let oy = (py - ty) as f32;
+        let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize + lo;
+        let x0 = ox + lo as f32;
+        let z0 = _mm256_set1_ps(s.z.at(x0, oy));
+        let iw0 = _mm256_set1_ps(s.inv_w.at(x0, oy));
+        let mut a0 = [0.0f32; super::vertex::MAX_ATTRS];
+        for k in 0..STRIDE {
+            a0[k] = s.attrs[k].at(x0, oy);
+        }
+        let (r0, r1, r2) = (_mm256_set1_epi32(r[0]), _mm256_set1_epi32(r[1]), _mm256_set1_epi32(r[2]));
+        for g in 0..groups {
+            let p = p0 + g * LANES;
+            let (first, offset) = ((lo + g * LANES) as i32, (g * LANES) as f32);
+            let f = _mm256_add_ps(_mm256_set1_ps(offset), lane_f);
+            let z = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(z0, _mm256_mul_ps(zdx, f)), zero), one);
+            let x = _mm256_add_epi32(_mm256_set1_epi32(first), lane_i);
+            let edge = _mm256_or_si256(
+                _mm256_add_epi32(r0, _mm256_mullo_epi32(dx0, x)),
+                _mm256_or_si256(_mm256_add_epi32(r1, _mm256_mullo_epi32(dx1, x)), _mm256_add_epi32(r2, _mm256_mullo_epi32(dx2, x))),
+            );
+            // All edges >= 0 and the lane inside the box (lane < n - first).
+            let inside = _mm256_andnot_si256(_mm256_srai_epi32::<31>(edge), _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32 - first), lane_i));
+            // The buffers have LANES of slack: p + 8 never leaves them.
+            let dp = b.depth[p..p + LANES].as_mut_ptr();
+            let old = _mm256_loadu_ps(dp);
+            let pass = _mm256_and_ps(_mm256_castsi256_ps(inside), _mm256_cmp_ps(z, old, _CMP_LT_OQ));
+            if _mm256_movemask_ps(pass) == 0 {
+                continue;
+            }
+            _mm256_storeu_ps(dp, _mm256_blendv_ps(old, z, pass));
+            let ip = b.inv_w[p..p + LANES].as_mut_ptr();
+            let iw = _mm256_add_ps(iw0, _mm256_mul_ps(iwdx, f));
+            _mm256_storeu_ps(ip, _mm256_blendv_ps(_mm256_loadu_ps(ip), iw, pass));
+            for k in 0..STRIDE {
+                let q = k * AREA + p;
+                let ap = b.attrs[q..q + LANES].as_mut_ptr();
+                let ak = _mm256_set1_ps(a0[k] + adx[k] * offset);
+                let v = _mm256_add_ps(ak, _mm256_mul_ps(_mm256_set1_ps(adx[k]), lane_f));
+                _mm256_storeu_ps(ap, _mm256_blendv_ps(_mm256_loadu_ps(ap), v, pass));
+            }
+        }
+    }
+}
+
 /// Counts coverage (mode coverage): no depth test, and the same pixels
 /// `raster` would test: the same row bounds and edge tests, so that the
 /// fill-rule tests, which count coverage, check both. (The debug build also
@@ -273,6 +355,12 @@ fn tile_body<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget], a
             if o.mode == Mode::Coverage {
                 count(&s, tx, ty, &mut b);
             } else {
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
+                    unsafe { raster_avx2::<STRIDE>(&s, tx, ty, &mut b) };
+                    continue;
+                }
                 raster::<STRIDE>(&s, tx, ty, &mut b);
             }
         }
