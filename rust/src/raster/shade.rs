@@ -29,7 +29,9 @@
 //! # Vector code
 //!
 //! The whole tile stage is one function body ([`tile_body`]), compiled for
-//! the x86-64 baseline and again for AVX2 with FMA. Its row loops run in
+//! the x86-64 baseline and again for AVX2 with FMA; on AVX2 the
+//! rasterizing groups of lanes are explicit intrinsics ([`raster_avx2`]),
+//! since the compiler kept [`raster`]'s lane loops scalar. Its row loops run in
 //! groups of [`LANES`] with fixed-length inner loops over `i32`/`f32`
 //! lanes, which the compiler turns into single AVX2 instructions (with
 //! byte-wide masks, bounds checks, or a remainder loop over the exact row
