@@ -492,6 +492,12 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mu
                 b.attrs[2 * AREA + p] = diffuse(m, l, unit);
             }
         }
+    } else if cfg!(target_arch = "x86_64") && avx2 {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
+        unsafe {
+            divide_avx2(b, 2 + o.material.is_some() as usize)
+        };
     } else {
         let used = 2 + o.material.is_some() as usize;
         let lanes = b.inv_w[..AREA].chunks_exact(LANES).zip(b.depth[..AREA].chunks_exact(LANES));
@@ -537,6 +543,30 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mu
         store_row(&line[..tw], &b.depth[y * TILE..], row);
     }
     Ok(())
+}
+
+/// Mode vertex's perspective division (the portable loop in [`shade`]) in
+/// AVX2: the same correctly rounded quotient and product per pixel, eight
+/// at a time (the compiler left that loop scalar, a `divss` per pixel).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn divide_avx2(b: &mut Buffers, used: usize) {
+    use core::arch::x86_64::*;
+    let one = _mm256_set1_ps(1.0);
+    for p in (0..AREA).step_by(LANES) {
+        let covered = _mm256_cmp_ps(_mm256_loadu_ps(b.depth[p..p + LANES].as_ptr()), one, _CMP_LT_OQ);
+        // 0 for uncovered pixels, as in the portable loop.
+        let w = _mm256_and_ps(_mm256_div_ps(one, _mm256_loadu_ps(b.inv_w[p..p + LANES].as_ptr())), covered);
+        // `w != 0.0`, true for NaN as Rust's `!=` is.
+        let nonzero = _mm256_cmp_ps(w, _mm256_setzero_ps(), _CMP_NEQ_UQ);
+        for k in 0..used {
+            let ap = b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr();
+            _mm256_storeu_ps(ap, _mm256_and_ps(_mm256_mul_ps(_mm256_loadu_ps(ap), w), nonzero));
+        }
+    }
 }
 
 /// The material's mix of a reflection colour `c` (0..=255) with the
