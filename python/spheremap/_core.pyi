@@ -1,6 +1,6 @@
 """The compiled core. Called by the public modules with validated, C-contiguous arrays."""
 
-from typing import Dict, List, Optional, Tuple, Union
+from typing import Callable, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 from typing_extensions import final
@@ -118,6 +118,7 @@ def envmap_resample(
     samples: int,
     eye_from_world: Optional[np.ndarray] = None,
     source_eye_from_world: Optional[np.ndarray] = None,
+    progress: Optional[Callable[[float], object]] = None,
 ) -> np.ndarray: ...
 def _profile_render(enabled: bool) -> None: ...
 def _render_stages() -> Optional[Dict[str, float]]: ...

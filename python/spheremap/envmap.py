@@ -493,7 +493,7 @@ def _grid_height(target_angle: float) -> int:
 
 def _compiled(
     source: _Source, target: str, width: int, height: int, samples: int, rotation: Optional[np.ndarray],
-    target_angle: float,
+    target_angle: float, progress: "Progress" = None,
 ) -> np.ndarray:
     """``target`` ("sphere", "equirect" or "cube") made by the compiled resampler (rust/src/envmap/).
 
@@ -516,7 +516,9 @@ def _compiled(
         source_rotation = source.rotation
     else:  # pragma: no cover - every source kind is handled above
         raise TypeError(f"no compiled path for {type(source).__name__}")
-    return _core.envmap_resample(kind, images, target, width, height, samples, rotation, source_rotation)
+    # ``progress`` is called while the work runs (every 20 ms at most, with
+    # the share done); Ctrl-C stops it.
+    return _core.envmap_resample(kind, images, target, width, height, samples, rotation, source_rotation, progress)
 
 
 def _done(progress: Progress) -> None:
@@ -534,7 +536,7 @@ def _sphere_map(
     compiled: bool = True,
 ) -> np.ndarray:
     if compiled:
-        out = _compiled(source, "sphere", size, size, samples, rotation, 4.0 / size)
+        out = _compiled(source, "sphere", size, size, samples, rotation, 4.0 / size, progress)
         _done(progress)
         return out
     delta = 2.0 / size
@@ -648,7 +650,7 @@ def _equirect(
     source: _Source, width: int, height: int, samples: int, progress: Progress = None, *, compiled: bool = True
 ) -> np.ndarray:
     if compiled:
-        out = _compiled(source, "equirect", width, height, samples, None, math.pi / height)
+        out = _compiled(source, "equirect", width, height, samples, None, math.pi / height, progress)
         _done(progress)
         return out
     out = np.empty((height, width, source.channels), dtype=np.float32)
@@ -722,7 +724,7 @@ def cube_directions(size: int) -> NDArray[np.float64]:
 
 def _cube(source: _Source, size: int, samples: int, progress: Progress = None, *, compiled: bool = True) -> np.ndarray:
     if compiled:
-        out = _compiled(source, "cube", size, size, samples, None, 2.0 / size)
+        out = _compiled(source, "cube", size, size, samples, None, 2.0 / size, progress)
         _done(progress)
         return out
     delta = 2.0 / size

@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 use std::cell::RefCell;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, RwLock};
 
 /// Below this many items a kernel runs on the calling thread.
@@ -158,6 +158,39 @@ pub const CANCEL_BLOCK_ITEMS: usize = 1 << 16;
 
 thread_local! {
     static CANCEL: RefCell<Option<CancelFlag>> = const { RefCell::new(None) };
+    static PROGRESS: RefCell<Option<Arc<Progress>>> = const { RefCell::new(None) };
+}
+
+/// How far the long calls made under [`with_progress`] have come: the tasks
+/// of every [`map_tasks_counted`] they started, and how many of those ended.
+#[derive(Debug, Default)]
+pub struct Progress {
+    total: AtomicUsize,
+    done: AtomicUsize,
+}
+
+impl Progress {
+    /// The share of the counted tasks done so far (0 before any is counted).
+    pub fn fraction(&self) -> f64 {
+        let total = self.total.load(Ordering::Relaxed);
+        if total == 0 {
+            return 0.0;
+        }
+        (self.done.load(Ordering::Relaxed) as f64 / total as f64).min(1.0)
+    }
+}
+
+/// Runs `f` on this thread with `progress` counting its [`map_tasks_counted`] tasks.
+pub fn with_progress<T>(progress: Arc<Progress>, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<Arc<Progress>>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            let old = self.0.take();
+            PROGRESS.with(|c| *c.borrow_mut() = old);
+        }
+    }
+    let _restore = Restore(PROGRESS.with(|c| c.borrow_mut().replace(progress)));
+    f()
 }
 
 /// Runs `f` on this thread with `flag` as the cancel flag of everything it
@@ -265,6 +298,21 @@ pub fn pool_always() -> Option<Arc<rayon::ThreadPool>> {
 pub fn worker_pool() -> Option<Arc<rayon::ThreadPool>> {
     num_threads();
     POOL.read().unwrap_or_else(|e| e.into_inner()).pool.clone()
+}
+
+/// [`map_tasks`] for the one long stage of a call: under [`with_progress`]
+/// its tasks are counted, so that the caller can show how far it has come.
+///
+/// # Errors
+/// As [`map_tasks`].
+pub fn map_tasks_counted<T: Send>(tasks: usize, f: impl Fn(usize) -> T + Sync + Send) -> Result<Vec<T>, Cancelled> {
+    let Some(progress) = PROGRESS.with(|c| c.borrow().clone()) else { return map_tasks(tasks, f) };
+    progress.total.fetch_add(tasks, Ordering::Relaxed);
+    map_tasks(tasks, |i| {
+        let r = f(i);
+        progress.done.fetch_add(1, Ordering::Relaxed);
+        r
+    })
 }
 
 /// `f(0), f(1), ..., f(tasks - 1)` on the pool, balanced dynamically (a

@@ -230,6 +230,19 @@ impl Drop for SoleWorker {
 /// Signal handlers only run on Python's main thread, so a call from another
 /// thread is not interrupted (the exception goes to the main thread).
 fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+    detach_reporting(py, heavy, None, work)
+}
+
+/// [`detach_polling`], and at each poll `progress(fraction)` called with the
+/// share of the work's counted tasks done
+/// ([`crate::parallel::map_tasks_counted`]), when it has grown. An exception
+/// from `progress` stops the work as Ctrl-C does, and is returned.
+fn detach_reporting<T: Send>(
+    py: Python<'_>,
+    heavy: bool,
+    progress: Option<Py<PyAny>>,
+    work: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::mpsc::{channel, RecvTimeoutError};
     use std::sync::{Arc, Mutex};
@@ -237,6 +250,7 @@ fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T
         return Ok(py.detach(work));
     }
     let flag = Arc::new(AtomicBool::new(false));
+    let counter = Arc::new(crate::parallel::Progress::default());
     let result: Mutex<Option<T>> = Mutex::new(None);
     let interrupt = py.detach(|| {
         let (done_tx, done_rx) = channel::<()>();
@@ -244,15 +258,25 @@ fn detach_polling<T: Send>(py: Python<'_>, heavy: bool, work: impl FnOnce() -> T
             // Dropped when the job ends, also by a panic: that wakes the
             // poller too.
             let _done = done_tx;
-            let r = crate::parallel::with_cancel(flag.clone(), work);
+            let r = crate::parallel::with_progress(counter.clone(), || crate::parallel::with_cancel(flag.clone(), work));
             *result.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
         };
         let poll = || {
             let mut interrupt = None;
+            let mut shown = 0.0;
             loop {
                 match done_rx.recv_timeout(POLL_INTERVAL) {
                     Err(RecvTimeoutError::Timeout) if interrupt.is_none() => {
-                        if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        let done = counter.fraction();
+                        let checked = Python::attach(|py| {
+                            py.check_signals()?;
+                            match &progress {
+                                Some(report) if done > shown => report.call1(py, (done,)).map(|_| ()),
+                                _ => Ok(()),
+                            }
+                        });
+                        shown = done;
+                        if let Err(e) = checked {
                             flag.store(true, Ordering::Relaxed);
                             interrupt = Some(e);
                         }
@@ -1077,7 +1101,7 @@ fn base_level<'a>(image: &'a ImageArrays<'a>) -> PyResult<(envmap::pyramid::Leve
 /// image), a cube map ("cube", six) or a sphere map ("sphere", one, with
 /// coverage); its mip levels are made here. For `envmap.py`.
 #[pyfunction]
-#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None))]
+#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn envmap_resample<'py>(
     py: Python<'py>,
@@ -1089,6 +1113,7 @@ fn envmap_resample<'py>(
     samples: usize,
     eye_from_world: Option<&Bound<'py, PyAny>>,
     source_eye_from_world: Option<&Bound<'py, PyAny>>,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
     let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
@@ -1109,7 +1134,10 @@ fn envmap_resample<'py>(
         return Err(PyValueError::new_err(format!("a {target} target is square, got {width}x{height}")));
     }
     let bases = images.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
-    let out = py.detach(|| -> Result<(Vec<f32>, usize), String> {
+    // Interruptible by Ctrl-C and reporting progress when the target is
+    // large (a 256^2 sphere map at the default quality takes milliseconds).
+    let heavy = width * height >= 1 << 16;
+    let out = detach_reporting(py, heavy, progress, || -> Result<(Vec<f32>, usize), String> {
         // Check the finest levels before making the coarser ones from them.
         let singles: Vec<envmap::pyramid::Pyramid<'_>> = bases
             .iter()
@@ -1144,7 +1172,7 @@ fn envmap_resample<'py>(
             _ => envmap::cube(&source, width, samples)?,
         };
         Ok((out, channels))
-    });
+    })?;
     let (out, channels) = out.map_err(PyValueError::new_err)?;
     let array = PyArray1::from_vec(py, out);
     Ok(match target {

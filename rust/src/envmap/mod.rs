@@ -211,7 +211,7 @@ pub fn sphere_map(
 
     let rows_per_task = 4usize;
     let tasks = size.div_ceil(rows_per_task);
-    let blocks = interrupted(crate::parallel::map_tasks(tasks, |task| {
+    let blocks = interrupted(crate::parallel::map_tasks_counted(tasks, |task| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut out = vec![0.0f32; (last - first) * size * channels];
@@ -338,7 +338,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
         }
     }
     let tables = &tables;
-    let rows = interrupted(crate::parallel::map_tasks(height, |i| {
+    let rows = interrupted(crate::parallel::map_tasks_counted(height, |i| {
         let mut out = vec![0.0f32; width * channels];
         let mut s = Samples::default();
         let top = PI / 2.0 - i as f64 * dlat;
@@ -381,7 +381,7 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
     let (lo, frac) = source.split_level(delta / samples as f64);
     let c = |i: usize| (i as f64 + 0.5) * delta - 1.0;
     let off = |k: usize| ((k as f64 + 0.5) / samples as f64 - 0.5) * delta;
-    let rows = interrupted(crate::parallel::map_tasks(6 * size, |task| {
+    let rows = interrupted(crate::parallel::map_tasks_counted(6 * size, |task| {
         let (face, i) = (task / size, task % size);
         let mut out = vec![0.0f32; size * channels];
         let mut s = Samples::default();
