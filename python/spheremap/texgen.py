@@ -14,6 +14,10 @@ from .precision import choose_precision
 __all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
 
 _KERNEL_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+_F32, _F64 = _KERNEL_DTYPES
+_NDARRAY = np.ndarray
+_empty = np.empty
+_KERNEL_PRECISIONS = frozenset(("exact", "fast", "approx"))
 
 
 def _texcoords(
@@ -192,42 +196,48 @@ def sphere_texcoords(
     array([[0.5, 0.5],
            [1. , 0.5]], dtype=float32)
     """
+    # Fast path for what the kernel takes as it is: (N, 3) C-contiguous
+    # arrays of one native float dtype, eye space. A 1e4-vertex call takes
+    # about 15 us, so every attribute look-up here counts: the dtypes are
+    # compared by identity (numpy's native float dtypes are singletons;
+    # anything else takes the general path), and the kernel itself checks
+    # that the inputs and out are C-contiguous and aligned, that out is
+    # writeable and overlaps no input, and raises ValueError otherwise,
+    # after which the general path below decides (it copies an input that
+    # is not contiguous, or raises the error that names the argument).
+    if (
+        type(positions) is _NDARRAY
+        and type(normals) is _NDARRAY
+        and modelview is None
+        and mapping == "sphere"
+        and type(precision) is str
+        and precision in _KERNEL_PRECISIONS
+    ):
+        shape = positions.shape
+        dtype = positions.dtype
+        if (
+            len(shape) == 2
+            and shape[1] == 3
+            and normals.shape == shape
+            and (dtype is _F32 or dtype is _F64)
+            and normals.dtype is dtype
+        ):
+            if out is None:
+                res = _empty((shape[0], 2), dtype)
+            elif type(out) is _NDARRAY and out.dtype is dtype and out.shape == (shape[0], 2):
+                res = out
+            else:
+                res = None
+            if res is not None:
+                try:
+                    _core.sphere_texcoords(positions, normals, res, precision, None, None)
+                    return res
+                except ValueError:
+                    pass
     if precision == "auto":
         precision = choose_precision(map_size).precision
     if mapping != "sphere":
         return _fake(mapping, positions, normals, modelview, precision, out)
-    # Fast path for what the kernel takes as it is: (N, 3) C-contiguous
-    # arrays of one float dtype. A 1e4-vertex call takes about 20 us, so the
-    # general argument handling below (about 6 us) would cost a quarter of it.
-    if (
-        type(positions) is np.ndarray
-        and type(normals) is np.ndarray
-        and positions.ndim == 2
-        and positions.shape == normals.shape
-        and positions.shape[1] == 3
-        and positions.dtype in _KERNEL_DTYPES
-        and normals.dtype == positions.dtype
-        and positions.flags.c_contiguous
-        and normals.flags.c_contiguous
-        and positions.flags.aligned
-        and normals.flags.aligned
-    ):
-        shape = (positions.shape[0], 2)
-        if out is None:
-            out = np.empty(shape, dtype=positions.dtype)
-        elif not (
-            type(out) is np.ndarray
-            and out.shape == shape
-            and out.dtype == positions.dtype
-            and out.flags.c_contiguous
-            and out.flags.aligned
-        ):
-            return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
-        # The kernel checks that out is writeable and does not overlap.
-        _core.sphere_texcoords(
-            positions, normals, out, _arrays.check_precision(precision), _modelview(modelview), None
-        )
-        return out
     return _texcoords(positions, normals, precision, out, _modelview(modelview), None)
 
 

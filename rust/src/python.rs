@@ -77,9 +77,15 @@ fn matrix_error(name: &str, e: transform::MatrixError) -> PyErr {
     PyValueError::new_err(format!("{name} {e}"))
 }
 
-/// Read-only contiguous view of an array, or a `ValueError` naming it.
+/// Read-only C-contiguous view of an array, or a `ValueError` naming it.
+/// (`as_slice` alone also takes a Fortran-ordered array, whose memory is not
+/// in the order of its rows; the Python layer's fast path relies on this
+/// check rather than making its own.)
 fn view<'py, T: numpy::Element>(name: &str, a: &'py PyReadonlyArrayDyn<'py, T>) -> PyResult<&'py [T]> {
-    a.as_slice().map_err(|_| layout_error(name, a.is_c_contiguous()))
+    if !a.is_c_contiguous() {
+        return Err(layout_error(name, false));
+    }
+    a.as_slice().map_err(|_| layout_error(name, true))
 }
 
 fn layout_error(name: &str, c_contiguous: bool) -> PyErr {

@@ -284,10 +284,61 @@ fn sqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, k: &Consts<S>) -> S::V {
     }
 }
 
-/// One vector of vertices. Returns the lanes the fast path could not vouch
-/// for (bit i for lane i), which the caller recomputes in float64, and
-/// among them those whose inputs were out of the ordinary (non-finite,
-/// zero or extreme), which need the special-case rules.
+/// Whether a kernel forms the reflection in float32 first: the fast and
+/// approx modes on float32 input in eye space (docs/accuracy.md, "The
+/// float32 reflection"). With a modelview or a frame the float64 path is
+/// always taken: the transform's rounding is relative to the object-space
+/// coordinates, which can be far larger than the eye-space vector.
+#[inline(always)]
+fn narrow_reflection<E: Limits, const MODE: u8, const XF: bool, const FRAME: bool>() -> bool {
+    MODE != EXACT && !XF && !FRAME && E::NARROW_REFLECTION
+}
+
+/// One vector of vertices with the reflection formed in float32 (see
+/// [`narrow_reflection`]). Stores every lane's result and returns the lanes
+/// (bit i for lane i) that must be redone by [`block`]: those out of range
+/// or too close to the singular direction for the mode's bound. A block
+/// with lanes to redo is stored with ordinary stores: the redo writes over
+/// those lanes later, and ordinary stores must not race non-temporal ones
+/// to a line.
+#[inline(always)]
+fn block_narrow<S: Simd, const MODE: u8>(s: S, k: &Consts<S>, p: &[S::E], n: &[S::E], out: &mut [S::E], stream: bool) -> u32
+where
+    S::E: Limits,
+{
+    let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
+    let [px, py, pz] = s.load_xyz(p);
+    let [nx, ny, nz] = s.load_xyz(n);
+    let nn = s.mul_add(nz, nz, s.mul_add(ny, ny, s.mul(nx, nx)));
+    let d = s.mul_add(nz, pz, s.mul_add(ny, py, s.mul(nx, px)));
+    let d2 = s.add(d, d);
+    let rx = s.neg_mul_add(d2, nx, s.mul(px, nn));
+    let ry = s.neg_mul_add(d2, ny, s.mul(py, nn));
+    let rz = s.neg_mul_add(d2, nz, s.mul(pz, nn));
+    let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
+    let r2 = s.mul_add(rz, rz, rho2);
+    // |n|^2 and |r|^2 in range bound |p| too (|p| = |r| / |n|^2), so
+    // that no product above overflowed or lost accuracy to underflow.
+    let in_range = s.and(
+        s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
+        s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)),
+    );
+    let limit = if MODE == FAST { k.narrow_rim_fast } else { k.narrow_rim_approx };
+    let off_rim = s.or(s.ge(rz, k.zero), s.ge(rho2, s.mul(limit, r2)));
+    let keep = s.and(in_range, off_rim);
+    let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
+    let redo = !s.bits(keep) & lanes_mask;
+    store(s, out, st_s, st_t, stream && redo == 0);
+    redo
+}
+
+/// One vector of vertices with the reflection formed in float64 (the
+/// exact mode's path, and the fast and approx modes' wherever
+/// [`block_narrow`] cannot vouch for its float32 one). Returns the lanes
+/// this path could not vouch for either (bit i for lane i), which the
+/// caller recomputes in scalar float64, and among them those whose inputs
+/// were out of the ordinary (non-finite, zero or extreme), which need the
+/// special-case rules.
 #[inline(always)]
 fn block<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s: S,
@@ -301,45 +352,6 @@ where
     S::E: Limits,
 {
     let lanes_mask = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
-    // The fast and approx modes form an eye-space float32 reflection in
-    // float32 (docs/accuracy.md, "The float32 reflection"). A lane keeps
-    // that result if it is in range and far enough from the singular
-    // direction for the mode's bound. If every lane does, that is all;
-    // otherwise the block is done again below with the float64 reflection,
-    // as exact mode does it, and only the lanes that failed take that
-    // result, so that a vertex's result never depends on its neighbours.
-    // (With a modelview or a frame the float64 path is always taken: the
-    // transform's rounding is relative to the object-space coordinates,
-    // which can be far larger than the eye-space vector.)
-    let mut narrow: Option<(S::M, S::V, S::V)> = None;
-    if MODE != EXACT && !XF && !FRAME && S::E::NARROW_REFLECTION {
-        let [px, py, pz] = s.load_xyz(p);
-        let [nx, ny, nz] = s.load_xyz(n);
-        let nn = s.mul_add(nz, nz, s.mul_add(ny, ny, s.mul(nx, nx)));
-        let d = s.mul_add(nz, pz, s.mul_add(ny, py, s.mul(nx, px)));
-        let d2 = s.add(d, d);
-        let rx = s.neg_mul_add(d2, nx, s.mul(px, nn));
-        let ry = s.neg_mul_add(d2, ny, s.mul(py, nn));
-        let rz = s.neg_mul_add(d2, nz, s.mul(pz, nn));
-        let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
-        let r2 = s.mul_add(rz, rz, rho2);
-        // |n|^2 and |r|^2 in range bound |p| too (|p| = |r| / |n|^2), so
-        // that no product above overflowed or lost accuracy to underflow.
-        let in_range = s.and(
-            s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
-            s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)),
-        );
-        let limit = if MODE == FAST { k.narrow_rim_fast } else { k.narrow_rim_approx };
-        let off_rim = s.or(s.ge(rz, k.zero), s.ge(rho2, s.mul(limit, r2)));
-        let keep = s.and(in_range, off_rim);
-        let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
-        if s.bits(keep) & lanes_mask == lanes_mask {
-            store(s, out, st_s, st_t, stream);
-            return (0, 0);
-        }
-        narrow = Some((keep, st_s, st_t));
-    }
-
     // The reflection is formed in float64: its components come out with a
     // relative error of one float32 rounding each, however much the terms
     // cancel. That cancellation is what happens near the rim, and in float32
@@ -363,15 +375,9 @@ where
     let front = s.ge(rz, k.zero);
     let off_rim = s.or(front, s.ge(rho2, k.rim_min));
     let ok = s.and(in_range, off_rim);
-    let mut bad = !s.bits(ok) & lanes_mask;
-    let mut special = !s.bits(in_range) & lanes_mask;
-    let (mut st_s, mut st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
-    if let Some((keep, s32, t32)) = narrow {
-        st_s = s.select(keep, s32, st_s);
-        st_t = s.select(keep, t32, st_t);
-        bad &= !s.bits(keep);
-        special &= !s.bits(keep);
-    }
+    let bad = !s.bits(ok) & lanes_mask;
+    let special = !s.bits(in_range) & lanes_mask;
+    let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
     // A block with lanes to fix is stored normally: the fix then writes over
     // it, and ordinary stores must not race non-temporal ones to a line.
     store(s, out, st_s, st_t, stream && bad == 0);
@@ -491,6 +497,76 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
 /// read again soon (by a renderer) and keep ordinary stores.
 pub const STREAM_MIN_VERTICES: usize = 1 << 22;
 
+/// Recomputes the lanes in `lanes_bad` of one vector of vertices with the
+/// scalar float64 routine: [`texcoord_f64`] for those in `special`,
+/// [`texcoord_f64_ordinary`] for the rest.
+#[inline(always)]
+fn fix<E: Elem>(g: &Texgen, p: &[E], n: &[E], out: &mut [E], (mut lanes_bad, special): (u32, u32)) {
+    while lanes_bad != 0 {
+        let i = lanes_bad.trailing_zeros() as usize;
+        lanes_bad &= lanes_bad - 1;
+        let pi = core::array::from_fn(|c| p[3 * i + c].to_f64());
+        let ni = core::array::from_fn(|c| n[3 * i + c].to_f64());
+        let st = if special & (1 << i) != 0 { texcoord_f64(pi, ni, g) } else { texcoord_f64_ordinary(pi, ni, g) };
+        out[2 * i] = E::from_f64(st[0]);
+        out[2 * i + 1] = E::from_f64(st[1]);
+    }
+}
+
+/// One padded vector of vertices: those at the indices `idx` yields (at
+/// most `S::LANES`) gathered from `p` and `n`, benign padding after them.
+/// Returns how many were gathered.
+#[inline(always)]
+fn gather<S: Simd>(p: &[S::E], n: &[S::E], idx: &mut dyn Iterator<Item = usize>, pb: &mut [S::E; 48], nb: &mut [S::E; 48]) -> usize {
+    let mut used = 0;
+    for j in 0..S::LANES {
+        match idx.next() {
+            Some(i) => {
+                pb[3 * j..3 * j + 3].copy_from_slice(&p[3 * i..3 * i + 3]);
+                nb[3 * j..3 * j + 3].copy_from_slice(&n[3 * i..3 * i + 3]);
+                used += 1;
+            }
+            None => {
+                for c in 0..3 {
+                    pb[3 * j + c] = S::E::from_f64(PAD_P[c]);
+                    nb[3 * j + c] = S::E::from_f64(PAD_N[c]);
+                }
+            }
+        }
+    }
+    used
+}
+
+/// The float64 path ([`block`], then [`fix`]) on the vertices at `idx`,
+/// gathered into one vector, written to their places in `out`. (A function,
+/// not a closure: a closure is not compiled with the caller's target
+/// features, and its vector operations would become calls.)
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn redo<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
+    s: S,
+    k: &Consts<S>,
+    g: &Texgen,
+    p: &[S::E],
+    n: &[S::E],
+    idx: &[usize],
+    out: &mut [S::E],
+) where
+    S::E: Limits,
+{
+    let mut pb = [S::E::default(); 48];
+    let mut nb = [S::E::default(); 48];
+    let mut ob = [S::E::default(); 32];
+    let used = gather::<S>(p, n, &mut idx.iter().copied(), &mut pb, &mut nb);
+    let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, &pb, &nb, &mut ob, false);
+    let used_mask = if used >= 32 { u32::MAX } else { (1u32 << used) - 1 };
+    fix(g, &pb, &nb, &mut ob, (bad & used_mask, special));
+    for (j, &i) in idx.iter().enumerate() {
+        out[2 * i] = ob[2 * j];
+        out[2 * i + 1] = ob[2 * j + 1];
+    }
+}
+
 #[inline(always)]
 fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s: S,
@@ -506,47 +582,64 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     let lanes = S::LANES;
     let count = out.len() / 2;
     let full = count / lanes * lanes;
-    let fix = |p: &[S::E], n: &[S::E], out: &mut [S::E], (mut lanes_bad, special): (u32, u32)| {
-        while lanes_bad != 0 {
-            let i = lanes_bad.trailing_zeros() as usize;
-            lanes_bad &= lanes_bad - 1;
-            let pi = core::array::from_fn(|c| p[3 * i + c].to_f64());
-            let ni = core::array::from_fn(|c| n[3 * i + c].to_f64());
-            let st = if special & (1 << i) != 0 {
-                texcoord_f64(pi, ni, g)
-            } else {
-                texcoord_f64_ordinary(pi, ni, g)
-            };
-            out[2 * i] = S::E::from_f64(st[0]);
-            out[2 * i + 1] = S::E::from_f64(st[1]);
+    let narrow = narrow_reflection::<S::E, MODE, XF, FRAME>();
+    // Vertices whose float32 reflection [`block_narrow`] could not vouch
+    // for, queued and redone a whole vector at a time by the float64 path.
+    // On the benchmark data 3% of the vertices but 29% of the 16-lane
+    // blocks are near the singular direction: redoing whole blocks made
+    // the fast mode barely faster than exact, redoing only the lanes took
+    // its 1e4-vertex kernel call from 0.61x to 0.80x the unit-normal C loop
+    // (BENCHMARKS.md). A vertex's result still depends on its own input
+    // alone: every lane of the float64 path is computed independently.
+    let mut queue = [0usize; 64];
+    let mut queued = 0usize;
+    for b in 0..full / lanes {
+        let at = lanes * b;
+        prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * lanes);
+        let (pb, nb) = (&p[3 * at..3 * (at + lanes)], &n[3 * at..3 * (at + lanes)]);
+        let ob = &mut out[2 * at..2 * (at + lanes)];
+        if narrow {
+            let mut again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+            if again != 0 {
+                while again != 0 {
+                    queue[queued] = at + again.trailing_zeros() as usize;
+                    queued += 1;
+                    again &= again - 1;
+                }
+                if queued >= lanes {
+                    redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[..lanes], out);
+                    queue.copy_within(lanes..queued, 0);
+                    queued -= lanes;
+                }
+            }
+        } else {
+            let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
+            if bad.0 != 0 {
+                fix(g, pb, nb, ob, bad);
+            }
         }
-    };
-    for (b, ((pb, nb), out)) in p[..3 * full]
-        .chunks_exact(3 * lanes)
-        .zip(n[..3 * full].chunks_exact(3 * lanes))
-        .zip(out[..2 * full].chunks_exact_mut(2 * lanes))
-        .enumerate()
-    {
-        prefetch(p, n, 3 * lanes * b + PREFETCH_AHEAD, 3 * lanes);
-        let (p, n) = (pb, nb);
-        let bad = block::<S, MODE, XF, FRAME>(s, k, p, n, out, stream);
-        if bad.0 != 0 {
-            fix(p, n, out, bad);
-        }
+    }
+    if queued > 0 {
+        redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[..queued], out);
     }
     let rest = count - full;
     if rest > 0 {
         let mut pb = [S::E::default(); 48];
         let mut nb = [S::E::default(); 48];
         let mut ob = [S::E::default(); 32];
-        for i in 0..lanes {
-            for c in 0..3 {
-                pb[3 * i + c] = if i < rest { p[3 * (full + i) + c] } else { S::E::from_f64(PAD_P[c]) };
-                nb[3 * i + c] = if i < rest { n[3 * (full + i) + c] } else { S::E::from_f64(PAD_N[c]) };
+        gather::<S>(p, n, &mut (full..count), &mut pb, &mut nb);
+        let rest_mask = (1u32 << rest) - 1;
+        let again = if narrow { block_narrow::<S, MODE>(s, k, &pb, &nb, &mut ob, false) & rest_mask } else { rest_mask };
+        if again != 0 {
+            let mut wide = [S::E::default(); 32];
+            let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, &pb, &nb, &mut wide, false);
+            fix(g, &pb, &nb, &mut wide, (bad & again, special));
+            for j in 0..rest {
+                if again & (1 << j) != 0 {
+                    ob[2 * j..2 * j + 2].copy_from_slice(&wide[2 * j..2 * j + 2]);
+                }
             }
         }
-        let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, &pb, &nb, &mut ob, false);
-        fix(&pb, &nb, &mut ob, (bad & ((1u32 << rest) - 1), special));
         out[2 * full..].copy_from_slice(&ob[..2 * rest]);
     }
 }
