@@ -499,8 +499,10 @@ pub const STREAM_MIN_VERTICES: usize = 1 << 22;
 
 /// Recomputes the lanes in `lanes_bad` of one vector of vertices with the
 /// scalar float64 routine: [`texcoord_f64`] for those in `special`,
-/// [`texcoord_f64_ordinary`] for the rest.
-#[inline(always)]
+/// [`texcoord_f64_ordinary`] for the rest. Scalar code on a rare path,
+/// kept out of the vector loops.
+#[cold]
+#[inline(never)]
 fn fix<E: Elem>(g: &Texgen, p: &[E], n: &[E], out: &mut [E], (mut lanes_bad, special): (u32, u32)) {
     while lanes_bad != 0 {
         let i = lanes_bad.trailing_zeros() as usize;
@@ -588,36 +590,50 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     // On the benchmark data 3% of the vertices but 29% of the 16-lane
     // blocks are near the singular direction: redoing whole blocks made
     // the fast mode barely faster than exact, redoing only the lanes took
-    // its 1e4-vertex kernel call from 0.61x to 0.80x the unit-normal C loop
-    // (BENCHMARKS.md). A vertex's result still depends on its own input
+    // its 1e4-vertex kernel call from 0.75x to 0.86x the unit-normal C loop
+    // (BENCHMARKS.md, "Redoing lanes, not blocks"). A vertex's result still depends on its own input
     // alone: every lane of the float64 path is computed independently.
-    let mut queue = [0usize; 64];
+    // The blocks are walked a window at a time: inside one, the loop is
+    // the plain one over matching chunks (with the output borrowed by it;
+    // indexing the blocks instead made exact and approx, which hardly ever
+    // redo a lane, 6-10% slower), and the queue is flushed between windows.
+    const WINDOW_BLOCKS: usize = 16;
+    debug_assert!(lanes <= 16);
+    let mut queue = [0usize; 16 * (WINDOW_BLOCKS + 1)];
     let mut queued = 0usize;
-    for b in 0..full / lanes {
-        let at = lanes * b;
-        prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * lanes);
-        let (pb, nb) = (&p[3 * at..3 * (at + lanes)], &n[3 * at..3 * (at + lanes)]);
-        let ob = &mut out[2 * at..2 * (at + lanes)];
-        if narrow {
-            let mut again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
-            if again != 0 {
+    let mut start = 0;
+    while start < full {
+        let end = (start + WINDOW_BLOCKS * lanes).min(full);
+        for (b, ((pb, nb), ob)) in p[3 * start..3 * end]
+            .chunks_exact(3 * lanes)
+            .zip(n[3 * start..3 * end].chunks_exact(3 * lanes))
+            .zip(out[2 * start..2 * end].chunks_exact_mut(2 * lanes))
+            .enumerate()
+        {
+            let at = start + lanes * b;
+            prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * lanes);
+            if narrow {
+                let mut again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
                 while again != 0 {
                     queue[queued] = at + again.trailing_zeros() as usize;
                     queued += 1;
                     again &= again - 1;
                 }
-                if queued >= lanes {
-                    redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[..lanes], out);
-                    queue.copy_within(lanes..queued, 0);
-                    queued -= lanes;
+            } else {
+                let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
+                if bad.0 != 0 {
+                    fix(g, pb, nb, ob, bad);
                 }
             }
-        } else {
-            let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
-            if bad.0 != 0 {
-                fix(g, pb, nb, ob, bad);
-            }
         }
+        let mut done = 0;
+        while queued - done >= lanes {
+            redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[done..done + lanes], out);
+            done += lanes;
+        }
+        queue.copy_within(done..queued, 0);
+        queued -= done;
+        start = end;
     }
     if queued > 0 {
         redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[..queued], out);
