@@ -594,9 +594,8 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     // (BENCHMARKS.md, "Redoing lanes, not blocks"). A vertex's result still depends on its own input
     // alone: every lane of the float64 path is computed independently.
     // The blocks are walked a window at a time: inside one, the loop is
-    // the plain one over matching chunks (with the output borrowed by it;
-    // indexing the blocks instead made exact and approx, which hardly ever
-    // redo a lane, 6-10% slower), and the queue is flushed between windows.
+    // the plain one over matching chunks, which borrows the output, and
+    // the queue is flushed between windows, once that borrow has ended.
     const WINDOW_BLOCKS: usize = 16;
     debug_assert!(lanes <= 16);
     let mut queue = [0usize; 16 * (WINDOW_BLOCKS + 1)];
