@@ -569,6 +569,31 @@ fn redo<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     }
 }
 
+/// The float64 path on one vector of vertices, for the lanes in `again`
+/// only: the others keep what `out` holds.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn redo_in_place<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
+    s: S,
+    k: &Consts<S>,
+    g: &Texgen,
+    p: &[S::E],
+    n: &[S::E],
+    out: &mut [S::E],
+    again: u32,
+) where
+    S::E: Limits,
+{
+    let mut wide = [S::E::default(); 32];
+    let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, p, n, &mut wide, false);
+    fix(g, p, n, &mut wide, (bad & again, special));
+    for j in 0..S::LANES {
+        if again & (1 << j) != 0 {
+            out[2 * j..2 * j + 2].copy_from_slice(&wide[2 * j..2 * j + 2]);
+        }
+    }
+}
+
 #[inline(always)]
 fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     s: S,
@@ -593,30 +618,22 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     // its 1e4-vertex kernel call from 0.75x to 0.86x the unit-normal C loop
     // (BENCHMARKS.md, "Redoing lanes, not blocks"). A vertex's result still depends on its own input
     // alone: every lane of the float64 path is computed independently.
-    // The blocks are walked a window at a time: inside one, the loop is
-    // the plain one over matching chunks, which borrows the output, and
-    // the queue is flushed between windows, once that borrow has ended.
-    const WINDOW_BLOCKS: usize = 16;
-    debug_assert!(lanes <= 16);
-    let mut queue = [0usize; 16 * (WINDOW_BLOCKS + 1)];
-    let mut queued = 0usize;
-    let mut start = 0;
-    while start < full {
-        let end = (start + WINDOW_BLOCKS * lanes).min(full);
-        for (b, ((pb, nb), ob)) in p[3 * start..3 * end]
+    if !(narrow && MODE == FAST) {
+        // Exact, and approx, whose threshold catches about one lane in ten
+        // thousand: one plain loop, a block's rare failing lanes redone
+        // where they are. (Approx measured 4-13% slower at 1e4 vertices in
+        // the queued loop below, which it hardly ever uses; BENCHMARKS.md.)
+        for (b, ((pb, nb), ob)) in p[..3 * full]
             .chunks_exact(3 * lanes)
-            .zip(n[3 * start..3 * end].chunks_exact(3 * lanes))
-            .zip(out[2 * start..2 * end].chunks_exact_mut(2 * lanes))
+            .zip(n[..3 * full].chunks_exact(3 * lanes))
+            .zip(out[..2 * full].chunks_exact_mut(2 * lanes))
             .enumerate()
         {
-            let at = start + lanes * b;
-            prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * lanes);
+            prefetch(p, n, 3 * lanes * b + PREFETCH_AHEAD, 3 * lanes);
             if narrow {
-                let mut again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
-                while again != 0 {
-                    queue[queued] = at + again.trailing_zeros() as usize;
-                    queued += 1;
-                    again &= again - 1;
+                let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+                if again != 0 {
+                    redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
                 }
             } else {
                 let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
@@ -625,17 +642,51 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
                 }
             }
         }
-        let mut done = 0;
-        while queued - done >= lanes {
-            redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[done..done + lanes], out);
-            done += lanes;
+    } else {
+        // The blocks are walked a window at a time: inside one, the loop is
+        // the plain one over matching chunks, which borrows the output, and
+        // the queue is flushed between windows, once that borrow has ended.
+        const WINDOW_BLOCKS: usize = 16;
+        debug_assert!(lanes <= 16);
+        let mut queue = [0usize; 16 * (WINDOW_BLOCKS + 1)];
+        let mut queued = 0usize;
+        let mut start = 0;
+        while start < full {
+            let end = (start + WINDOW_BLOCKS * lanes).min(full);
+            for (b, ((pb, nb), ob)) in p[3 * start..3 * end]
+                .chunks_exact(3 * lanes)
+                .zip(n[3 * start..3 * end].chunks_exact(3 * lanes))
+                .zip(out[2 * start..2 * end].chunks_exact_mut(2 * lanes))
+                .enumerate()
+            {
+                let at = start + lanes * b;
+                prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * lanes);
+                if narrow {
+                    let mut again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+                    while again != 0 {
+                        queue[queued] = at + again.trailing_zeros() as usize;
+                        queued += 1;
+                        again &= again - 1;
+                    }
+                } else {
+                    let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
+                    if bad.0 != 0 {
+                        fix(g, pb, nb, ob, bad);
+                    }
+                }
+            }
+            let mut done = 0;
+            while queued - done >= lanes {
+                redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[done..done + lanes], out);
+                done += lanes;
+            }
+            queue.copy_within(done..queued, 0);
+            queued -= done;
+            start = end;
         }
-        queue.copy_within(done..queued, 0);
-        queued -= done;
-        start = end;
-    }
-    if queued > 0 {
-        redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[..queued], out);
+        if queued > 0 {
+            redo::<S, MODE, XF, FRAME>(s, k, g, p, n, &queue[..queued], out);
+        }
     }
     let rest = count - full;
     if rest > 0 {
