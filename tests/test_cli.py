@@ -7,6 +7,7 @@ returning a flat image, which tests the plumbing around it.
 """
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -446,18 +447,24 @@ def run_on_terminal(*args):
 
 
 def test_conversion_shows_progress_on_a_terminal(files, tmp_path):
-    status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "512")
+    # Bars appear after half a second: a 2048 map takes several seconds, and
+    # the compiled conversion reports its progress while it runs, so the bar
+    # shows a share done short of the end.
+    status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "2048")
     assert status == 0 and "wrote" in out
     assert "equirect -> sphere" in shown and "%|" in shown and "/100" in shown
+    shares = [int(m) for m in re.findall(r"(\d+)%\|", shown)]
+    assert any(0 < p < 100 for p in shares), shares
     status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "512", "--quiet")
     assert status == 0 and shown == ""
 
 
 def test_turntable_shows_frames_on_a_terminal(tmp_path):
-    status, out, shown = run_on_terminal("turntable", "--orbit", "--frames", "4", "--size", "32", "--envmap-size", "256",
-                                         "-o", tmp_path / "t.gif")
+    # Enough frames to outlast the bar's half-second delay (about 3 s here).
+    status, out, shown = run_on_terminal("turntable", "--orbit", "--frames", "48", "--size", "64", "--envmap-size",
+                                         "256", "-o", tmp_path / "t.gif")
     assert status == 0, shown
-    assert "turntable" in shown and "/4" in shown
+    assert "turntable" in shown and "/48" in shown
 
 
 # ---------------------------------------------------------------------------

@@ -233,3 +233,29 @@ def test_every_instruction_set_agrees_with_numpy(isa):
     assert done.returncode == 0, done.stderr[-2000:]
     name, worst = done.stdout.split()
     assert name == isa and float(worst) >= 80
+
+
+def test_compiled_conversion_reports_progress_while_it_runs():
+    rng = np.random.default_rng(5)
+    env = spheremap.Environment.from_equirect(rng.random((128, 256, 3), dtype=np.float32))
+    seen = []
+    env.sphere_map(1024, progress=seen.append)
+    assert seen[-1] == 1.0
+    assert all(a <= b for a, b in zip(seen, seen[1:]))
+    # Shares short of the end came while the work ran (polled every 20 ms;
+    # a 1024 map takes several hundred milliseconds even on a fast machine).
+    assert any(0.0 < s < 1.0 for s in seen), seen
+
+
+def test_an_exception_from_progress_stops_the_compiled_conversion():
+    env = spheremap.Environment.from_equirect(np.ones((128, 256, 3), dtype=np.float32))
+    calls = []
+
+    def stop(share):
+        calls.append(share)
+        if share < 1.0:
+            raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        env.sphere_map(2048, progress=stop)
+    assert len(calls) == 1

@@ -100,6 +100,21 @@ pub struct Seen {
 }
 
 impl Seen {
+    /// The form a vertex is stored in: plain floats, so that a table of
+    /// them starts as zeroed memory fresh from the allocator (no fill pass
+    /// over a table of the mesh's size before the pass that writes it).
+    pub fn pack(&self) -> [f32; 8] {
+        let mut r = [0.0; 8];
+        r[..4].copy_from_slice(&self.eye.to_array());
+        r[4..].copy_from_slice(&self.screen.to_array());
+        r
+    }
+
+    #[inline(always)]
+    pub fn unpack(r: &[f32; 8]) -> Seen {
+        Seen { eye: Vec4::from_slice(&r[..4]), screen: Vec4::from_slice(&r[4..]) }
+    }
+
     /// The marker of a vertex that cannot be placed.
     pub const UNSEEN: Seen = Seen { eye: Vec4::ZERO, screen: Vec4::new(0.0, 0.0, f32::NAN, f32::NAN) };
 

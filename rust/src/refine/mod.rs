@@ -181,10 +181,11 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
         }),
         Levels::Screen(view) => {
             let screen = Screen::new(*view);
-            let mut seen: Vec<Seen> = vec![Seen::UNSEEN; vertex_count];
+            // Zeroed by the allocator (fresh pages): every entry is written below.
+            let mut seen: Vec<[f32; 8]> = vec![[0.0; 8]; vertex_count];
             crate::parallel::for_each_chunk_mut(&mut seen, 1 << 14, |first, chunk| {
                 for (i, s) in (first..).zip(chunk.iter_mut()) {
-                    *s = screen.see(xyz(mesh.positions, i));
+                    *s = screen.see(xyz(mesh.positions, i)).pack();
                 }
             });
             crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
@@ -193,12 +194,12 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
                 for ((t, lv), abc) in (first..).zip(chunk.iter_mut()).zip(corners) {
                     // The bounds check of each read is the index check.
                     let [Some(a), Some(b), Some(c)] =
-                        [0, 1, 2].map(|k| usize::try_from(abc[k]).ok().and_then(|i| seen.get(i)))
+                        [0, 1, 2].map(|k| usize::try_from(abc[k]).ok().and_then(|i| seen.get(i)).map(Seen::unpack))
                     else {
                         first_bad.fetch_min(t, Ordering::Relaxed);
                         continue;
                     };
-                    *lv = screen.levels(a, b, c).map(|l| l as u8);
+                    *lv = screen.levels(&a, &b, &c).map(|l| l as u8);
                     cut |= *lv != [1; 3];
                 }
                 if cut {
