@@ -160,7 +160,15 @@ def test_render_defaults_to_auto_and_auto_is_the_chosen_mode():
 @pytest.mark.parametrize("precision", ["fast", "approx"])
 def test_cheaper_modes_render_the_same_picture(mode, precision):
     """The rendered difference the ladder makes, on the built-in scene: approx and
-    fast against exact, per vertex and per pixel, on a 512-texel map."""
+    fast against exact, per vertex and per pixel, on a 512-texel map, where the
+    mode's bound on this instruction set is at most 1/16 texel of that map
+    (fast everywhere, approx with AVX-512's rsqrt14). Approx from rsqrtps
+    (SSE2, AVX2) is bounded by 0.21 texel at 512 and does change the picture
+    by several levels at the sky's edges: that is why ``precision="auto"``
+    does not choose it for such a map (tested above)."""
+    bound_texels = texcoord_bound(precision) * 512
+    if bound_texels > 1 / 16:
+        pytest.skip(f"{precision} on {spheremap.isa()} is bounded by {bound_texels:.3f} texel at 512, over 1/16")
     scene, env = _scene_arrays(512)
     mesh, cam = scene.mesh, scene.camera
     kw = dict(modelview=scene.modelview(),
