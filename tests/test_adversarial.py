@@ -189,6 +189,31 @@ def test_failed_allocation_raises_memory_error(limit_mb):
         assert result["outcome"].startswith("MemoryError"), result
 
 
+def test_a_conversion_too_large_for_memory_raises_memory_error():
+    """A panorama or cube-map target larger than the address space allows is a
+    MemoryError at once (the output is allocated fallibly before any work),
+    not an abort after minutes of resampling; the process goes on."""
+    result = run_child(
+        """
+        import resource
+        env = spheremap.Environment.from_equirect(np.ones((32, 64, 3), np.float32))
+        small = env.cube(8)
+        resource.setrlimit(resource.RLIMIT_AS, (1 << 30, resource.getrlimit(resource.RLIMIT_AS)[1]))
+        outcomes = []
+        for make in (lambda: env.cube(16384), lambda: env.equirect(16384)):
+            try:
+                make()
+                outcomes.append("made")
+            except MemoryError as exc:
+                outcomes.append("MemoryError: " + str(exc))
+        done(outcomes=outcomes, usable=bool(np.allclose(env.cube(8), small)))
+        """,
+        timeout=120,
+    )
+    assert result["usable"]
+    assert all(o.startswith("MemoryError") for o in result["outcomes"]), result
+
+
 # ---------------------------------------------------------------------------
 # 3. memory per triangle
 

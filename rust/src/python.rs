@@ -1179,7 +1179,13 @@ fn envmap_resample<'py>(
         };
         Ok((out, channels))
     })?;
-    let (out, channels) = out.map_err(PyValueError::new_err)?;
+    let (out, channels) = out.map_err(|e| {
+        if e == envmap::OUT_OF_MEMORY {
+            PyMemoryError::new_err(e)
+        } else {
+            PyValueError::new_err(e)
+        }
+    })?;
     let array = PyArray1::from_vec(py, out);
     Ok(match target {
         "cube" => array.reshape([6, width, width, channels])?.into_any(),

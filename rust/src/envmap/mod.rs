@@ -1,4 +1,5 @@
-//! Sphere maps resampled from environments, each texel averaged over its footprint.
+//! Environments resampled into sphere maps, panoramas and cube maps, each
+//! texel averaged over its footprint.
 //!
 //! The numpy version (`python/spheremap/envmap.py`, kept as the reference)
 //! explains the filter; this is the same computation, texel by texel and
@@ -18,7 +19,8 @@
 //! target lays out its samples (disk points or directions, float64 where
 //! they cancel, stored as float32) and weights; a vector pass
 //! ([`coords`]) turns them into world directions and the source's image
-//! coordinates; a scalar pass reads the source and averages per texel. The
+//! coordinates; a read pass averages per texel (AVX2 gathers for
+//! three-channel panoramas, [`gather`], else scalar float32). The
 //! same driver serves the three targets: sphere maps ([`sphere_map`]),
 //! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
 //! layout of `envmap.py`'s `_sphere_map`, `_equirect` and `_cube`.
@@ -29,7 +31,8 @@
 //! times (`BENCHMARKS.md`, "Environment maps").
 //!
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
-//! cube map, sphere map by direction), [`coords`] (the vector pass).
+//! cube map, sphere map by direction), [`coords`] (the vector pass),
+//! `gather` (the gathered panorama read).
 
 pub mod coords;
 mod gather;
@@ -106,14 +109,16 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
     }
     #[cfg(target_arch = "x86_64")]
     if let Source::Equirect(p) = source {
-        if isa >= Isa::Avx2 && gather::applies(p) {
+        // The token proves AVX2 and FMA (a chosen Isa alone does not).
+        let avx2 = if isa >= Isa::Avx2 { crate::simd::x86::Avx2::new() } else { None };
+        if let (Some(_token), true) = (avx2, gather::applies(p)) {
             // Eight zeros past the end: whole vectors read past a texel's last sample.
             for b in [&mut s.u, &mut s.v, &mut s.weight] {
                 b.resize(n + 8, 0.0);
             }
-            // SAFETY: Isa::Avx2 and above are only active where the CPU has AVX2
-            // and FMA; the pyramid passed `applies` and `check`; the levels come
-            // from its own `split_level`.
+            // SAFETY: `_token` exists, so the CPU has AVX2 and FMA; the pyramid
+            // passed `applies` and `check`; the levels come from its own
+            // `split_level`.
             unsafe { gather::resolve_texels(p, &s.texels, &s.u, &s.v, &s.weight, out) };
             return;
         }
@@ -156,6 +161,30 @@ fn check_samples(samples: usize) -> Result<(), String> {
 fn interrupted<T>(r: Result<T, crate::parallel::Cancelled>) -> Result<T, String> {
     // Interrupted only where the caller installed a cancel flag.
     r.map_err(|_| "the conversion was interrupted".to_string())
+}
+
+/// The error of a target too large for memory (the binding raises
+/// `MemoryError` for it).
+pub const OUT_OF_MEMORY: &str = "not enough memory for the conversion's output";
+
+/// A zeroed output of `len` floats, allocated fallibly (a target too large
+/// for memory is [`OUT_OF_MEMORY`], not an abort), filled chunk by chunk:
+/// `fill(task, chunk)` for consecutive chunks of `chunk_len` floats (the
+/// last one shorter), as counted tasks on the pool. Each chunk is written in
+/// place, so the output is the only allocation of its size.
+fn fill_chunks(len: usize, chunk_len: usize, fill: impl Fn(usize, &mut [f32]) + Sync + Send) -> Result<Vec<f32>, String> {
+    let mut out = Vec::new();
+    out.try_reserve_exact(len).map_err(|_| OUT_OF_MEMORY.to_string())?;
+    out.resize(len, 0.0f32);
+    {
+        // One uncontended lock per chunk hands each task its own rows.
+        let chunks: Vec<std::sync::Mutex<&mut [f32]>> = out.chunks_mut(chunk_len.max(1)).map(std::sync::Mutex::new).collect();
+        interrupted(crate::parallel::map_tasks_counted(chunks.len(), |task| {
+            let mut chunk = chunks[task].lock().unwrap_or_else(|e| e.into_inner());
+            fill(task, &mut chunk);
+        }))?;
+    }
+    Ok(out)
 }
 
 /// The sphere map of `source` seen from the eye frame `eye_from_world`:
@@ -210,11 +239,9 @@ pub fn sphere_map(
     let m = eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
 
     let rows_per_task = 4usize;
-    let tasks = size.div_ceil(rows_per_task);
-    let blocks = interrupted(crate::parallel::map_tasks_counted(tasks, |task| {
+    fill_chunks(size * size * channels, rows_per_task * size * channels, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
-        let mut out = vec![0.0f32; (last - first) * size * channels];
         let mut s = Samples::default();
         for i in first..last {
             s.clear();
@@ -261,11 +288,9 @@ pub fn sphere_map(
             }
             let Samples { x, y, z, .. } = &mut s;
             coords::disk_to_world(isa, x, y, z, m);
-            resolve_row(isa, source, &mut s, &mut out, channels);
+            resolve_row(isa, source, &mut s, out, channels);
         }
-        out
-    }))?;
-    Ok(blocks.concat())
+    })
 }
 
 /// Gives each texel of a sphere map (`size * size * channels`) whose centre
@@ -338,8 +363,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
         }
     }
     let tables = &tables;
-    let rows = interrupted(crate::parallel::map_tasks_counted(height, |i| {
-        let mut out = vec![0.0f32; width * channels];
+    fill_chunks(height * width * channels, width * channels, |i, out| {
         let mut s = Samples::default();
         let top = PI / 2.0 - i as f64 * dlat;
         let bottom = top - dlat;
@@ -360,10 +384,8 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
             }
             s.end_texel(lo, frac, j);
         }
-        resolve_row(isa, source, &mut s, &mut out, channels);
-        out
-    }))?;
-    Ok(rows.concat())
+        resolve_row(isa, source, &mut s, out, channels);
+    })
 }
 
 /// The environment as the six faces of a cube map, `6 * size * size *
@@ -381,9 +403,8 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
     let (lo, frac) = source.split_level(delta / samples as f64);
     let c = |i: usize| (i as f64 + 0.5) * delta - 1.0;
     let off = |k: usize| ((k as f64 + 0.5) / samples as f64 - 0.5) * delta;
-    let rows = interrupted(crate::parallel::map_tasks_counted(6 * size, |task| {
+    fill_chunks(6 * size * size * channels, size * channels, |task, out| {
         let (face, i) = (task / size, task % size);
-        let mut out = vec![0.0f32; size * channels];
         let mut s = Samples::default();
         for j in 0..size {
             for p in 0..samples {
@@ -405,8 +426,6 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
             }
             s.end_texel(lo, frac, j);
         }
-        resolve_row(isa, source, &mut s, &mut out, channels);
-        out
-    }))?;
-    Ok(rows.concat())
+        resolve_row(isa, source, &mut s, out, channels);
+    })
 }
