@@ -145,3 +145,21 @@ def test_views_of_tiny_pictures(size):
     cam = Camera([0, 0, 0], [0, 0, -1], fovy=60)
     picture = Environment.from_function(smooth).view(cam.projection_matrix(size[0] / size[1]), size)
     assert picture.shape == (size[1], size[0], 3)
+
+
+def test_replacing_the_environment_replaces_the_scene_background():
+    # The background cache keys the environment by id(); a replaced one can be
+    # freed and its id handed to the next, so assigning envmap must drop it.
+    red = Environment.from_function(lambda d: np.tile([1.0, 0.0, 0.0], (len(d), 1)))
+    scene = Scene(spheremap.sphere_mesh(stacks=6, slices=8), Camera([0, 0, 4]), envmap=red, envmap_size=16)
+    first = scene.background((16, 8))
+    assert (first[..., 0] > 200).all() and (first[..., 2] < 50).all()
+    # The cache's key as it stood; the next environment is given the same id,
+    # as CPython may do once the first is freed.
+    key = scene._background_cache[0]
+    blue = Environment.from_function(lambda d: np.tile([0.0, 0.0, 1.0], (len(d), 1)))
+    scene.envmap = blue
+    if scene._background_cache is not None:  # a cache that outlived the assignment
+        scene._background_cache = ((id(blue),) + key[1:], scene._background_cache[1])
+    second = scene.background((16, 8))
+    assert (second[..., 2] > 200).all() and (second[..., 0] < 50).all()

@@ -1067,6 +1067,11 @@ class Scene:
         if name == "material" and value is not None and not isinstance(value, Material):
             raise TypeError(f"material must be a spheremap Material, got {type(value).__name__}")
         object.__setattr__(self, name, value)
+        if name in ("envmap", "envmap_size"):
+            # The map and background caches key the environment by id(); a
+            # replaced environment can be freed and its id reused by the next.
+            object.__setattr__(self, "_sphere_map_cache", None)
+            object.__setattr__(self, "_background_cache", None)
 
     def __getstate__(self) -> Dict[str, Any]:
         # What the scene is made of, each array once; the caches and the
