@@ -160,15 +160,16 @@ def test_render_defaults_to_auto_and_auto_is_the_chosen_mode():
 @pytest.mark.parametrize("precision", ["fast", "approx"])
 def test_cheaper_modes_render_the_same_picture(mode, precision):
     """The rendered difference the ladder makes, on the built-in scene: approx and
-    fast against exact, per vertex and per pixel, on a 512-texel map, where the
-    mode's bound on this instruction set is at most 1/16 texel of that map
-    (fast everywhere, approx with AVX-512's rsqrt14). Approx from rsqrtps
-    (SSE2, AVX2) is bounded by 0.21 texel at 512 and does change the picture
-    by several levels at the sky's edges: that is why ``precision="auto"``
-    does not choose it for such a map (tested above)."""
-    bound_texels = texcoord_bound(precision) * 512
-    if bound_texels > 1 / 16:
-        pytest.skip(f"{precision} on {spheremap.isa()} is bounded by {bound_texels:.3f} texel at 512, over 1/16")
+    fast against exact, per vertex and per pixel, on a 512-texel map.
+
+    Where the mode's bound on this instruction set is at most 1/16 texel of
+    that map (fast everywhere, approx with AVX-512's rsqrt14) every difference
+    is a rounding flip of one 8-bit level, and rare. Approx from rsqrtps (SSE2,
+    AVX2) is bounded by 0.21 texel at 512 and changes the sky's sharp edges
+    by several levels (measured: at most 5 per vertex and 8 per pixel, in
+    1.1-1.5% of the values, 0.2-0.4% by more than one level): still rare,
+    which is checked with twice those shares, and the reason
+    ``precision="auto"`` does not choose it for such a map (tested above)."""
     scene, env = _scene_arrays(512)
     mesh, cam = scene.mesh, scene.camera
     kw = dict(modelview=scene.modelview(),
@@ -176,10 +177,14 @@ def test_cheaper_modes_render_the_same_picture(mode, precision):
     exact = spheremap.render(mesh.vertices, mesh.normals, mesh.triangles, env, precision="exact", **kw)
     other = spheremap.render(mesh.vertices, mesh.normals, mesh.triangles, env, precision=precision, **kw)
     diff = np.abs(exact.astype(int) - other.astype(int))
-    # Every difference is a rounding flip of one 8-bit level at most...
-    assert diff.max() <= 1, (precision, mode, diff.max())
-    # ...and rare.
-    assert (diff > 0).mean() <= 0.01, (precision, mode, (diff > 0).mean())
+    if texcoord_bound(precision) * 512 <= 1 / 16:
+        # Every difference is a rounding flip of one 8-bit level at most...
+        assert diff.max() <= 1, (precision, mode, diff.max())
+        # ...and rare.
+        assert (diff > 0).mean() <= 0.01, (precision, mode, (diff > 0).mean())
+    else:
+        assert (diff > 0).mean() <= 0.03, (precision, mode, (diff > 0).mean())
+        assert (diff > 1).mean() <= 0.008, (precision, mode, (diff > 1).mean())
 
 
 @pytest.mark.parametrize("size", [256, 512, 1024])
