@@ -33,8 +33,8 @@ n_tangential`` grid with both counts chosen so that neighbouring samples are
 radially at the rim, one tangentially). Equal areas in the disk are equal
 solid angles, so every sample weighs the same. A panorama or cube face is
 read at the mip level whose pixels match that sample spacing, trilinearly,
-so a source of any resolution is averaged, not aliased; a function is
-evaluated at every sample.
+so a source of any resolution is averaged, not aliased; in this numpy
+path a function is evaluated at every sample.
 
 **Compiled.** Every conversion runs in ``rust/src/envmap/``: the same
 filter (footprints, sample grids, mip levels, trilinear reads) compiled,
@@ -44,9 +44,12 @@ below stays as the reference (``spheremap.reference.environment_sphere_map``,
 two agree to rounding (the tests hold them to 80 dB and 2e-3 everywhere,
 poles, seams, face edges and the disk's rim included; measured 130 dB).
 A function source is evaluated once, vectorised, at the pixel centres of a
-panorama whose pixels are half a target texel apart (at most 4096x2048),
-kept for the next conversion (a turntable's orbit re-sees one world-fixed
-grid every frame), and that cube map is resampled. For a smooth function
+panorama whose pixels are half a target texel apart, kept for the next
+conversion (a turntable's orbit re-sees one world-fixed grid every frame),
+and that panorama is resampled. The grid is at most 4096x2048, so it is
+coarser than half a texel for sphere maps from 1304, panoramas taller than
+1024 and cube faces from 652 texels up: there a function's detail finer
+than the grid is lost. For a smooth function, at sizes under that cap,
 this agrees with evaluating the function at every sample (numpy's way) to
 the grid's interpolation error (86 to 96 dB in the tests); where the
 function has edges (a checker, the built-in sky's floor and sun) the grid's

@@ -614,9 +614,11 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     // for, queued and redone a whole vector at a time by the float64 path.
     // On the benchmark data 3% of the vertices but 29% of the 16-lane
     // blocks are near the singular direction: redoing whole blocks made
-    // the fast mode barely faster than exact, redoing only the lanes took
-    // its 1e4-vertex kernel call from 0.75x to 0.86x the unit-normal C loop
-    // (BENCHMARKS.md, "Redoing lanes, not blocks"). A vertex's result still depends on its own input
+    // the fast mode barely faster than exact; redoing only the lanes gained
+    // 1-15% at 1e4 vertices in loaded A/B runs, and idle took the 1e4 call
+    // from 0.62x to 0.70x the unit-normal C loop, with no change at 1e6-1e7
+    // (BENCHMARKS.md, "Redoing lanes, not blocks", and the idle rerun after
+    // it). A vertex's result still depends on its own input
     // alone: every lane of the float64 path is computed independently.
     if !(narrow && MODE == FAST) {
         // Exact, and approx, whose threshold catches about one lane in ten
