@@ -233,7 +233,9 @@ def sphere_texcoords(
                     _core.sphere_texcoords(positions, normals, res, precision, None, None)
                     return res
                 except ValueError:
-                    pass
+                    # The general path writes into the buffer just made
+                    # rather than making a second one beside it.
+                    out = res
     if precision == "auto":
         precision = choose_precision(map_size).precision
     if mapping != "sphere":
