@@ -18,16 +18,21 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-need_pkgs=()
-for pkg in libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri; do
-    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "ok installed" || need_pkgs+=("$pkg")
-done
-if [ ${#need_pkgs[@]} -gt 0 ]; then
-    echo "installing Mesa for the GL conformance tests: ${need_pkgs[*]}"
-    if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
-    $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_pkgs[@]}"
-fi
+# Installs the Debian packages named after the reason that are missing.
+need_debs() {
+    local why=$1 missing=() pkg
+    shift
+    for pkg in "$@"; do
+        dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "ok installed" || missing+=("$pkg")
+    done
+    [ ${#missing[@]} -gt 0 ] || return 0
+    echo "installing $why: ${missing[*]}"
+    local sudo=sudo
+    [ "$(id -u)" = 0 ] && sudo=""
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+}
+need_debs "Mesa for the GL conformance tests" libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri
 
 LOCK=requirements/test-lock.txt
 case "${SPHEREMAP_DEPS:-locked}" in
@@ -58,16 +63,7 @@ cargo test --release --locked --quiet
 # The portable path on aarch64: the Rust tests cross-compiled and run under
 # qemu's user-mode emulation (Debian's qemu-user, gcc-aarch64-linux-gnu and
 # the arm64 libc). Optimised without LTO: these check results, not speed.
-aarch64_pkgs=()
-for pkg in qemu-user gcc-aarch64-linux-gnu libc6-dev-arm64-cross; do
-    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "ok installed" || aarch64_pkgs+=("$pkg")
-done
-if [ ${#aarch64_pkgs[@]} -gt 0 ]; then
-    echo "installing the aarch64 cross toolchain and emulator: ${aarch64_pkgs[*]}"
-    if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
-    $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${aarch64_pkgs[@]}" >/dev/null
-fi
+need_debs "the aarch64 cross toolchain and emulator" qemu-user gcc-aarch64-linux-gnu libc6-dev-arm64-cross
 rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu \
     || rustup target add aarch64-unknown-linux-gnu
 CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc \

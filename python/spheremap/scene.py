@@ -1309,23 +1309,11 @@ class Scene:
         if render is real_render:
             # The mesh and the map as prepared once and kept (a stand-in for
             # render, in tests, is handed the arrays).
-            return render(  # type: ignore[return-value]
-                self.mesh.prepared(),
-                self.texture(),
-                modelview=self.modelview(),
-                projection=projection,
-                size=(width, height),
-                mode=mode,
-                filter=filter,
-                background=background,
-                supersample=supersample,
-                **options,
-            )
-        return render(
-            self.mesh.vertices,
-            self.mesh.normals,
-            self.mesh.triangles,
-            self.sphere_map(),
+            drawn: Tuple[Any, ...] = (self.mesh.prepared(), self.texture())
+        else:
+            drawn = (self.mesh.vertices, self.mesh.normals, self.mesh.triangles, self.sphere_map())
+        return render(  # type: ignore[no-any-return]
+            *drawn,
             modelview=self.modelview(),
             projection=projection,
             size=(width, height),
