@@ -31,13 +31,13 @@ TEXCOORD_BOUND: Dict[str, float] = {"exact": 4e-7, "fast": 5e-6, "approx": 4.2e-
 # reflection adds up to 3.3e-16 / angle to each."
 NEAR_SINGULAR_ANGLE = 1e-7
 NEAR_SINGULAR_GROWTH = 3.3e-16
-# "1.2e-4 with AVX-512's rsqrt14 estimate" (docs/accuracy.md).
-APPROX_AVX512_BOUND = 1.2e-4
+# "1.2e-4 with AVX-512's rsqrt14 estimate", "6.8e-5 with NEON's" (docs/accuracy.md).
+APPROX_BY_ISA: Dict[str, float] = {"avx512": 1.2e-4, "neon": 6.8e-5}
 
 
 def texcoord_bound(mode: str, theta, isa: str = "") -> np.ndarray:
     """The documented float32 bound at angle theta (rad) from the singular direction."""
-    base = APPROX_AVX512_BOUND if (mode == "approx" and isa == "avx512") else TEXCOORD_BOUND[mode]
+    base = APPROX_BY_ISA.get(isa, TEXCOORD_BOUND[mode]) if mode == "approx" else TEXCOORD_BOUND[mode]
     theta = np.asarray(theta, dtype=np.float64)
     with np.errstate(divide="ignore"):
         extra = np.where(theta < NEAR_SINGULAR_ANGLE, NEAR_SINGULAR_GROWTH / theta, 0.0)

@@ -198,13 +198,13 @@ def test_isas_agree_in_exact_mode(dataset, pair):
     check_within(f"{dataset} exact {pair[0]} vs {pair[1]}", p, n, a, b, C.texcoord_bound("exact", C.make_theta(dataset)))
 
 
-FMA_ISAS = [isa for isa in ("scalar", "avx2", "avx512") if isa in ISAS]
+FMA_ISAS = [isa for isa in ("scalar", "neon", "avx2", "avx512") if isa in ISAS]
 
 
 @pytest.mark.skipif(len(FMA_ISAS) < 2, reason="needs two instruction sets with fused multiply-add")
 @pytest.mark.parametrize("dataset", DATASET_NAMES)
 def test_fma_isas_bitwise_identical_in_exact_mode(dataset):
-    """scalar (Rust's fused mul_add), AVX2 and AVX-512 run the same IEEE operations in exact mode."""
+    """scalar (Rust's fused mul_add), NEON, AVX2 and AVX-512 run the same IEEE operations in exact mode."""
     p, n = C.make(dataset)
     results = {isa: C.kernel(p, n, "exact", isa) for isa in FMA_ISAS}
     first = FMA_ISAS[0]
@@ -254,11 +254,12 @@ def test_old_ring_edge_reproducer():
 
 
 RSQRT_BOUND = {"exact": 1.2e-7, "fast": 5e-7, "approx": 3.7e-4}
-RSQRT_APPROX_AVX512 = 6.2e-5  # rsqrt14: 2^-14 (docstring)
+# rsqrt14: 2^-14; NEON: vrsqrte and one vrsqrts step, 1.7e-5 (docstring).
+RSQRT_APPROX_BY_ISA = {"avx512": 6.2e-5, "neon": 1.8e-5}
 
 
 def rsqrt_bound(mode: str, isa: str) -> float:
-    return RSQRT_APPROX_AVX512 if (mode == "approx" and isa == "avx512") else RSQRT_BOUND[mode]
+    return RSQRT_APPROX_BY_ISA.get(isa, RSQRT_BOUND[mode]) if mode == "approx" else RSQRT_BOUND[mode]
 
 
 def rsqrt_kernel(x: np.ndarray, mode: str, isa: str) -> np.ndarray:
@@ -357,7 +358,7 @@ NORMALIZE_BOUND = {"exact": 2.4e-7, "fast": 6e-7, "approx": 3.7e-4}
 
 
 def normalize_bound(mode: str, isa: str) -> float:
-    return RSQRT_APPROX_AVX512 if (mode == "approx" and isa == "avx512") else NORMALIZE_BOUND[mode]
+    return RSQRT_APPROX_BY_ISA.get(isa, NORMALIZE_BOUND[mode]) if mode == "approx" else NORMALIZE_BOUND[mode]
 
 
 def normalize_cases(count: int = 60_000, seed: int = 11) -> np.ndarray:

@@ -75,7 +75,7 @@ def test_the_choice_keeps_its_promise(isa, tolerance):
 
 
 def test_choices_on_known_sizes():
-    # The bounds: exact 4e-7, fast 5e-6, approx 4.2e-4 on sse2 and avx2, 1.2e-4 on avx512.
+    # The bounds: exact 4e-7, fast 5e-6, approx 4.2e-4 on sse2 and avx2, 1.2e-4 on avx512, 6.8e-5 on neon.
     tol = DEFAULT_TOLERANCE_TEXELS
     assert tol == 1 / 256
     assert choose_precision(512, isa="sse2").precision == "fast"  # 0.0026 texel
@@ -85,6 +85,9 @@ def test_choices_on_known_sizes():
     if "avx512" in ISAS:
         assert choose_precision(32, isa="avx512").precision == "approx"  # 0.0038
         assert choose_precision(64, isa="avx512").precision == "fast"
+    if "neon" in ISAS:  # approx 6.8e-5
+        assert choose_precision(32, isa="neon").precision == "approx"  # 0.0022
+        assert choose_precision(64, isa="neon").precision == "fast"  # approx would be 0.0044
     assert choose_precision(1024, tolerance_texels=1 / 8, isa="sse2").precision == "fast"
     assert choose_precision(256, tolerance_texels=1 / 8, isa="sse2").precision == "approx"
     assert choose_precision(16384, isa="sse2").precision == "exact"  # 0.0066 > 1/256: nothing fits

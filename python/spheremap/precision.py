@@ -51,10 +51,11 @@ DEFAULT_TOLERANCE_TEXELS = 1.0 / 256.0
 # The documented worst-case error in s or t on float32 input, by mode
 # (spheremap.sphere_texcoords' docstring, docs/accuracy.md). approx depends
 # on the hardware estimate: 1.5 * 2^-12 for SSE2 and AVX2's rsqrtps,
-# 2^-14 for AVX-512's rsqrt14; the portable path computes 1 / sqrt exactly
-# and is held to the larger bound.
+# 2^-14 for AVX-512's rsqrt14, 1.7e-5 for NEON's vrsqrte refined by one
+# vrsqrts step; the portable path computes 1 / sqrt exactly and is held to
+# the larger bound.
 _BOUNDS = {"exact": 4e-7, "fast": 5e-6, "approx": 4.2e-4}
-_APPROX_BY_ISA = {"avx512": 1.2e-4}
+_APPROX_BY_ISA = {"avx512": 1.2e-4, "neon": 6.8e-5}
 # Cheapest first.
 _LADDER = ("approx", "fast", "exact")
 

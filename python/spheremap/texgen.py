@@ -156,7 +156,8 @@ def sphere_texcoords(
     * ``"exact"``: 4e-7
     * ``"fast"``: 5e-6
     * ``"approx"``: 4.2e-4 with the SSE2 and AVX2 estimate, under half a
-      texel of a 1024-texel map (4.9e-4); 1.2e-4 with AVX-512's
+      texel of a 1024-texel map (4.9e-4); 1.2e-4 with AVX-512's; 6.8e-5
+      with NEON's (its 8-bit estimate refined by one Newton step)
 
     Within 1e-7 radians of the singular direction (see below) the float64
     rounding of the reflection adds up to ``3.3e-16 / angle`` to each.

@@ -51,10 +51,11 @@ def get_num_threads() -> int:
 
 
 def isa() -> str:
-    """The instruction set chosen at run time: ``"avx512"``, ``"avx2"``, ``"sse2"`` or ``"scalar"``.
+    """The instruction set chosen at run time: ``"avx512"``, ``"avx2"``, ``"sse2"``, ``"neon"`` or ``"scalar"``.
 
-    The widest one the CPU supports, unless the environment variable
-    ``SPHEREMAP_ISA`` names a narrower one (read once, at first use).
+    The widest one the CPU supports (on aarch64, ``"neon"``, its baseline),
+    unless the environment variable ``SPHEREMAP_ISA`` names a narrower one
+    (read once, at first use).
     """
     return str(_core.isa())
 
@@ -64,7 +65,7 @@ def supported_isas() -> List[str]:
     return list(_core.supported_isas())
 
 
-_ISAS = ("scalar", "sse2", "avx2", "avx512")
+_ISAS = ("scalar", "neon", "sse2", "avx2", "avx512")
 
 
 def _check_environment() -> None:

@@ -41,7 +41,8 @@ def rsqrt(x: ArrayLike, *, precision: str = "exact", out: Optional[np.ndarray] =
     * ``"exact"``: 1.2e-7 (two roundings)
     * ``"fast"``: 5e-7
     * ``"approx"``: 3.7e-4 (SSE2 and AVX2 estimates, ``1.5 * 2**-12``);
-      6.2e-5 on AVX-512 (``2**-14``)
+      6.2e-5 on AVX-512 (``2**-14``); 1.8e-5 on NEON (its 8-bit estimate
+      refined by one Newton step, 1.7e-5)
 
     float64 input uses IEEE arithmetic in every mode (within 1.2e-16).
     Special values are the same in every mode: ``rsqrt(0) = inf``,
@@ -82,7 +83,7 @@ def normalize(v: ArrayLike, *, precision: str = "exact", out: Optional[np.ndarra
     -----
     Largest error of each component, float32, over all finite inputs:
     ``"exact"`` 2.4e-7, ``"fast"`` 6e-7, ``"approx"`` 3.7e-4 (6.2e-5 on
-    AVX-512). Vectors of any magnitude are handled, from subnormal to the
+    AVX-512, 1.8e-5 on NEON). Vectors of any magnitude are handled, from subnormal to the
     largest float, without overflow. A zero vector stays zero; a vector with
     an infinite component becomes its limiting direction (infinite
     components become +-1, finite ones 0, then normalised); a NaN component

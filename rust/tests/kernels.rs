@@ -10,12 +10,40 @@ use spheremap::simd::Isa;
 const EXACT_BOUND: f64 = 4e-7;
 const FAST_BOUND: f64 = 5e-6;
 const APPROX_BOUND: f64 = 4.2e-4;
+/// Approx mode's tighter bounds where the estimate is better than SSE's
+/// (docs/accuracy.md, "The bounds").
+const APPROX_BOUND_AVX512: f64 = 1.2e-4;
+const APPROX_BOUND_NEON: f64 = 6.8e-5;
 
 fn bound(p: Precision) -> f64 {
     match p {
         Precision::Exact => EXACT_BOUND,
         Precision::Fast => FAST_BOUND,
         Precision::Approx => APPROX_BOUND,
+    }
+}
+
+/// [`bound`] on one instruction set.
+fn bound_on(isa: Isa, p: Precision) -> f64 {
+    match (isa, p) {
+        (Isa::Avx512, Precision::Approx) => APPROX_BOUND_AVX512,
+        (Isa::Neon, Precision::Approx) => APPROX_BOUND_NEON,
+        _ => bound(p),
+    }
+}
+
+/// The stated relative error of approx mode's reciprocal square root (the
+/// backend's `rsqrt_estimate`) on each instruction set.
+fn rsqrt_estimate_bound(isa: Isa) -> f64 {
+    match isa {
+        // 1 / sqrt(x): two roundings.
+        Isa::Scalar => 1.2e-7,
+        // rsqrtps: 1.5 * 2^-12 (Intel's documented bound).
+        Isa::Sse2 | Isa::Avx2 => 1.5 / 4096.0,
+        // rsqrt14: 2^-14.
+        Isa::Avx512 => 1.0 / 16384.0,
+        // vrsqrte and one vrsqrts step (simd::neon::RSQRT_ESTIMATE_ERROR).
+        Isa::Neon => 1.7e-5,
     }
 }
 
@@ -75,17 +103,19 @@ fn every_isa_and_mode_is_within_its_bound() {
             let mut out = vec![0f32; 2 * 1001];
             texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
             let err = max_err(&out, &want);
-            assert!(err <= bound(precision), "{isa:?} {precision:?}: error {err:e}");
+            assert!(err <= bound_on(isa, precision), "{isa:?} {precision:?}: error {err:e}");
         }
     }
 }
 
 #[test]
-fn avx2_and_avx512_exact_agree_bit_for_bit() {
-    // Both use FMA and IEEE sqrt/div in the same order, so they must agree.
+fn fma_isas_agree_bit_for_bit_in_exact_mode() {
+    // Scalar (Rust's fused mul_add), NEON, AVX2 and AVX-512 all use FMA and
+    // IEEE sqrt/div in the same order, so they must agree; only SSE2 rounds
+    // its products separately.
     let (p, n) = scene(4096, 11);
     let g = Texgen::eye_space(Precision::Exact);
-    let isas: Vec<Isa> = Isa::all_supported().into_iter().filter(|i| *i >= Isa::Avx2).collect();
+    let isas: Vec<Isa> = Isa::all_supported().into_iter().filter(|i| *i != Isa::Sse2).collect();
     let runs: Vec<Vec<f32>> = isas
         .iter()
         .map(|&isa| {
@@ -202,6 +232,54 @@ fn rsqrt_special_values_match_in_every_mode() {
     }
 }
 
+/// Approx mode's reciprocal square root is the backend's estimate alone.
+/// Every positive normal float32 is `m * 4^k` with `m` in `[1, 4)`, and the
+/// estimates (a table lookup by exponent parity and leading mantissa bits,
+/// scaled by `2^-k`; NEON's Newton step, whose products scale exactly) keep
+/// their relative error under that scaling, so `[1, 4)` is every case: all
+/// 2^24 floats there are checked, and a few exponents elsewhere.
+#[test]
+fn each_isas_rsqrt_estimate_is_within_its_stated_error() {
+    let lo = 1f32.to_bits();
+    let hi = 4f32.to_bits();
+    let x: Vec<f32> = (lo..hi).map(f32::from_bits).collect();
+    let mut out = vec![0f32; x.len()];
+    for isa in Isa::all_supported() {
+        let stated = rsqrt_estimate_bound(isa);
+        let mut worst = 0f64;
+        for scale in [1f32, 2f32.powi(-120), 2f32.powi(100)] {
+            let xs: Vec<f32> = if scale == 1.0 { x.clone() } else { x.iter().step_by(97).map(|&v| v * scale).collect() };
+            let out = &mut out[..xs.len()];
+            rsqrt::rsqrt_f32_on(isa, Precision::Approx, &xs, out);
+            for (&v, &r) in xs.iter().zip(out.iter()) {
+                let want = 1.0 / (v as f64).sqrt();
+                worst = worst.max(((r as f64 - want) / want).abs());
+            }
+        }
+        assert!(worst <= stated, "{isa:?}: estimate error {worst:e}, stated {stated:e}");
+        eprintln!("{isa:?}: approx rsqrt relative error at most {worst:.3e} (stated {stated:.2e})");
+    }
+}
+
+/// NEON is the aarch64 baseline: always supported and chosen there, never
+/// offered elsewhere; its name round-trips like the others'.
+#[test]
+fn the_architectures_baseline_is_supported_and_best() {
+    let all = Isa::all_supported();
+    assert_eq!(all[0], Isa::Scalar);
+    assert_eq!(Isa::from_name("neon"), Some(Isa::Neon));
+    assert_eq!(Isa::Neon.name(), "neon");
+    if cfg!(target_arch = "aarch64") {
+        assert_eq!(all, [Isa::Scalar, Isa::Neon]);
+        assert_eq!(Isa::best(), Isa::Neon);
+    } else {
+        assert!(!Isa::Neon.supported() && !all.contains(&Isa::Neon));
+    }
+    if cfg!(target_arch = "x86_64") {
+        assert!(all.contains(&Isa::Sse2) && Isa::best() >= Isa::Sse2);
+    }
+}
+
 proptest! {
     #[test]
     fn normalize_gives_unit_vectors(x in -1e30f32..1e30, y in -1e30f32..1e30, z in -1e30f32..1e30, scale in -100i32..100) {
@@ -228,7 +306,7 @@ proptest! {
             for isa in Isa::all_supported() {
                 let mut out = [0f32; 2];
                 texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
-                prop_assert!(max_err(&out, &want) <= bound(precision), "{:?} {:?} {:?} {:?}", isa, precision, p, n);
+                prop_assert!(max_err(&out, &want) <= bound_on(isa, precision), "{:?} {:?} {:?} {:?}", isa, precision, p, n);
             }
         }
     }

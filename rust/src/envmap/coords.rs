@@ -220,6 +220,8 @@ pub fn disk_to_world(isa: Isa, x: &mut [f32], y: &mut [f32], w: &mut [f32], m: O
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Sse2 => disk_to_world_body(crate::simd::x86::Sse2::new(), x, y, w, m),
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        Isa::Neon => disk_to_world_body(crate::simd::neon::Neon::new(), x, y, w, m),
         _ => disk_to_world_body(crate::simd::scalar::Scalar::<f32>::new(), x, y, w, m),
     }
 }
@@ -246,6 +248,8 @@ pub fn world_to_uv(isa: Isa, p: Projection, x: &[f32], y: &[f32], z: &[f32], u: 
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Sse2 => world_to_uv_body(crate::simd::x86::Sse2::new(), p, x, y, z, u, v),
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        Isa::Neon => world_to_uv_body(crate::simd::neon::Neon::new(), p, x, y, z, u, v),
         _ => world_to_uv_body(crate::simd::scalar::Scalar::<f32>::new(), p, x, y, z, u, v),
     }
 }

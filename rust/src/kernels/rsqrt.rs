@@ -92,6 +92,8 @@ pub fn rsqrt_f32_on(isa: Isa, p: Precision, x: &[f32], out: &mut [f32]) {
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Sse2 => run_any(crate::simd::x86::Sse2::new(), p, x, out),
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        Isa::Neon => run_any(crate::simd::neon::Neon::new(), p, x, out),
         _ => run_any(Scalar::<f32>::new(), p, x, out),
     }
 }

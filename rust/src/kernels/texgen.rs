@@ -784,6 +784,8 @@ fn texcoords_f32_chunk(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f3
         },
         #[cfg(target_arch = "x86_64")]
         Isa::Sse2 => x86_entry::sse2(g, p, n, out, stream),
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        Isa::Neon => run_any(crate::simd::neon::Neon::new(), g, p, n, out, stream),
         _ => run_any(Scalar::<f32>::new(), g, p, n, out, stream),
     }
 }

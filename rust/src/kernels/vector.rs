@@ -228,6 +228,8 @@ pub fn normalize_f32_on(isa: Isa, p: Precision, v: &[f32], out: &mut [f32]) {
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Sse2 => normalize_any(crate::simd::x86::Sse2::new(), p, v, out),
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        Isa::Neon => normalize_any(crate::simd::neon::Neon::new(), p, v, out),
         _ => normalize_any(Scalar::<f32>::new(), p, v, out),
     }
 }
@@ -267,6 +269,8 @@ pub fn reflect_f32_on(isa: Isa, i: &[f32], n: &[f32], out: &mut [f32]) {
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Sse2 => reflect_run(crate::simd::x86::Sse2::new(), i, n, out),
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        Isa::Neon => reflect_run(crate::simd::neon::Neon::new(), i, n, out),
         _ => reflect_run(Scalar::<f32>::new(), i, n, out),
     }
 }

@@ -6,12 +6,16 @@
 //! token for an x86 extension can only be made after the CPU reported the
 //! extension, which is what makes the intrinsics behind its methods sound.
 //!
-//! The wheel is compiled for the x86-64 baseline (SSE2). [`Isa::detected`]
+//! The x86-64 wheel is compiled for the x86-64 baseline (SSE2). [`Isa::best`]
 //! picks the widest extension present when the process first asks, and each
 //! kernel's entry point calls a `#[target_feature]` copy of the generic body
 //! for it, so the body is compiled once per instruction set and its operations
-//! inline into real vector instructions.
+//! inline into real vector instructions. On aarch64 NEON is the baseline
+//! (`neon`), so its copy needs no `#[target_feature]` and is always chosen
+//! unless `SPHEREMAP_ISA=scalar` asks for the portable path.
 
+#[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+pub mod neon;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
@@ -184,6 +188,10 @@ pub trait Simd: Copy + Send + Sync + 'static {
 pub enum Isa {
     /// Portable Rust, one element at a time (any architecture).
     Scalar,
+    /// aarch64 baseline (Advanced SIMD): 4 lanes, FMA. Listed before the
+    /// x86 sets so that comparisons such as `isa >= Isa::Avx2` (an x86
+    /// extension in use) stay false for it.
+    Neon,
     /// x86-64 baseline: 4 lanes, no FMA.
     Sse2,
     /// AVX2 with FMA: 8 lanes.
@@ -197,6 +205,7 @@ impl Isa {
     pub fn name(self) -> &'static str {
         match self {
             Isa::Scalar => "scalar",
+            Isa::Neon => "neon",
             Isa::Sse2 => "sse2",
             Isa::Avx2 => "avx2",
             Isa::Avx512 => "avx512",
@@ -207,6 +216,7 @@ impl Isa {
     pub fn from_name(name: &str) -> Option<Isa> {
         match name.trim().to_ascii_lowercase().as_str() {
             "scalar" => Some(Isa::Scalar),
+            "neon" => Some(Isa::Neon),
             "sse2" => Some(Isa::Sse2),
             "avx2" => Some(Isa::Avx2),
             "avx512" => Some(Isa::Avx512),
@@ -224,14 +234,15 @@ impl Isa {
             Isa::Avx2 => x86::Avx2::new().is_some(),
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => x86::Avx512::new().is_some(),
-            #[cfg(not(target_arch = "x86_64"))]
+            #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+            Isa::Neon => true,
             _ => false,
         }
     }
 
     /// The widest instruction set this CPU supports.
     pub fn best() -> Isa {
-        [Isa::Avx512, Isa::Avx2, Isa::Sse2]
+        [Isa::Avx512, Isa::Avx2, Isa::Sse2, Isa::Neon]
             .into_iter()
             .find(|isa| isa.supported())
             .unwrap_or(Isa::Scalar)
@@ -253,7 +264,7 @@ impl Isa {
 
     /// Every instruction set this CPU supports, narrowest first.
     pub fn all_supported() -> Vec<Isa> {
-        [Isa::Scalar, Isa::Sse2, Isa::Avx2, Isa::Avx512]
+        [Isa::Scalar, Isa::Neon, Isa::Sse2, Isa::Avx2, Isa::Avx512]
             .into_iter()
             .filter(|isa| isa.supported())
             .collect()
