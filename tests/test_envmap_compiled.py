@@ -217,7 +217,7 @@ print(spheremap.isa(), worst)
 """
 
 
-@pytest.mark.parametrize("isa", ["scalar", "sse2", "avx2"])
+@pytest.mark.parametrize("isa", ["scalar", "sse2", "avx2", "neon"])
 def test_every_instruction_set_agrees_with_numpy(isa):
     # The vector pass on each backend, and the scalar read where the AVX2 gathers are not used.
     import os

@@ -4,7 +4,8 @@
 //!
 //! * [`simd`]: the [`simd::Simd`] trait the batch kernels are written
 //!   against, its backends (portable scalar; SSE2, AVX2+FMA and AVX-512 on
-//!   x86-64) and the run-time choice among them ([`simd::Isa`]).
+//!   x86-64; NEON on aarch64) and the run-time choice among them
+//!   ([`simd::Isa`]).
 //! * [`kernels`]: the batch kernels on plain slices: the sphere-map index
 //!   ([`kernels::texgen`]), reciprocal square root, normalisation and
 //!   reflection, and the matrix helpers.

@@ -31,7 +31,7 @@ fn isa_arg(name: Option<&str>) -> PyResult<Isa> {
         Some(n) => {
             let isa = Isa::from_name(n).ok_or_else(|| {
                 PyValueError::new_err(format!(
-                    "isa must be one of 'scalar', 'sse2', 'avx2', 'avx512', got {n:?}"
+                    "isa must be one of 'scalar', 'neon', 'sse2', 'avx2', 'avx512', got {n:?}"
                 ))
             })?;
             if !isa.supported() {
