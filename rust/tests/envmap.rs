@@ -143,3 +143,51 @@ fn outside_texels_take_the_rim_colour_of_their_radius() {
     }
     assert!(fill_outside(&mut image, 15, 1).is_err());
 }
+
+/// The vector pass (disk samples to directions, directions to panorama and
+/// sphere-map coordinates) on every instruction set against the portable
+/// one, 1001 samples so the padded tail runs: within the fitted atan2's
+/// 1.4e-7 radians and float32 rounding (2e-6 of the unit range).
+#[test]
+fn the_vector_pass_agrees_on_every_instruction_set() {
+    use spheremap::envmap::coords::{disk_to_world, world_to_uv, Projection};
+    use spheremap::simd::Isa;
+    let count = 1001;
+    let mut state = 12345u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((state >> 40) as f32) / (1u64 << 24) as f32
+    };
+    let (mut x0, mut y0, mut w0) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..count {
+        let (r, a) = (next().sqrt(), next() * std::f32::consts::TAU);
+        x0.push(r * a.cos());
+        y0.push(r * a.sin());
+        w0.push(1.0 - r * r);
+    }
+    let turn = Some([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]);
+    let run = |isa: Isa| {
+        let (mut x, mut y, mut w) = (x0.clone(), y0.clone(), w0.clone());
+        disk_to_world(isa, &mut x, &mut y, &mut w, turn);
+        let mut out = vec![x.clone(), y.clone(), w.clone()];
+        for p in [Projection::Equirect, Projection::Sphere(None), Projection::Sphere(turn)] {
+            let (mut u, mut v) = (vec![0f32; count], vec![0f32; count]);
+            world_to_uv(isa, p, &x, &y, &w, &mut u, &mut v);
+            out.push(u);
+            out.push(v);
+        }
+        out
+    };
+    let want = run(Isa::Scalar);
+    let isas = Isa::all_supported();
+    assert!(isas.len() > 1 || !cfg!(any(target_arch = "x86_64", target_arch = "aarch64")));
+    for isa in isas {
+        for (k, (got, want)) in run(isa).iter().zip(&want).enumerate() {
+            for (i, (a, b)) in got.iter().zip(want).enumerate() {
+                // The panorama's u wraps at the seam: 0 and 1 are the same column.
+                let d = (a - b).abs();
+                assert!(d < 2e-6 || (k == 3 && (d - 1.0).abs() < 2e-6), "{isa:?} output {k}, sample {i}: {a} against {b}");
+            }
+        }
+    }
+}

@@ -2,11 +2,12 @@
 //!
 //! The batch kernels are written once, generic over [`Simd`]: a zero-sized
 //! token whose methods are the handful of operations the kernels need. Each
-//! backend (`scalar`, `x86`) implements the trait for its vector type; a
-//! token for an x86 extension can only be made after the CPU reported the
-//! extension, which is what makes the intrinsics behind its methods sound.
+//! backend (`scalar`, `x86`, `neon`) implements the trait for its vector
+//! type; a token for an x86 extension can only be made after the CPU
+//! reported the extension, which is what makes the intrinsics behind its
+//! methods sound (NEON's module is compiled only where the feature is on).
 //!
-//! The x86-64 wheel is compiled for the x86-64 baseline (SSE2). [`Isa::best`]
+//! The x86-64 wheel is compiled for the x86-64 baseline (SSE2): [`Isa::best`]
 //! picks the widest extension present when the process first asks, and each
 //! kernel's entry point calls a `#[target_feature]` copy of the generic body
 //! for it, so the body is compiled once per instruction set and its operations

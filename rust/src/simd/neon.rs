@@ -13,16 +13,17 @@
 //! every multiply-add is fused (`vfmaq`), as on AVX2.
 //!
 //! The reciprocal-square-root estimate is `vrsqrteq_f32` followed by one
-//! `vrsqrtsq_f32` Newton step. The bare estimate is specified to about 8 bits
-//! (Arm's `FRSQRTE`: [`BARE_ESTIMATE_ERROR`], 3.3e-3 relative), coarser than
-//! x86's `rsqrtps` (3.7e-4) and too coarse for approx mode's bound; after the
-//! step it is within [`RSQRT_ESTIMATE_ERROR`], 1.7e-5 (docs/accuracy.md, "The
-//! NEON estimate"), and fast mode's own Newton step takes that to float32
-//! rounding. Unlike the x86 estimates, which
-//! differ between vendors, `FRSQRTE` and `FRSQRTS` are defined bit for bit by
-//! the architecture, so qemu's emulation computes what hardware computes
-//! (with one exception that only helps: Armv8.7's FEAT_RPRES gives a 12-bit
-//! estimate when software sets FPCR.AH, which Linux does not by default).
+//! `vrsqrtsq_f32` Newton step. The bare estimate is specified to about 8
+//! bits (Arm's `FRSQRTE`: [`BARE_ESTIMATE_ERROR`], 3.3e-3 relative), coarser
+//! than x86's `rsqrtps` (3.7e-4) and too coarse for approx mode's bound;
+//! after the step it is within [`RSQRT_ESTIMATE_ERROR`], 1.7e-5
+//! (docs/accuracy.md, "The NEON estimate"), and fast mode's own Newton step
+//! takes that to float32 rounding. Unlike the x86 estimates, which differ
+//! between vendors, `FRSQRTE` and `FRSQRTS` are defined bit for bit by the
+//! architecture, and qemu implements that definition, so what the tests
+//! measure under emulation is what hardware computes (with one exception
+//! that only helps: Armv8.7's FEAT_RPRES gives a 12-bit estimate when
+//! software sets FPCR.AH, which Linux does not by default).
 //! No speed has been measured for this backend: there is no aarch64 hardware
 //! here, only emulation.
 
