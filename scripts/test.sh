@@ -8,7 +8,8 @@
 # and the test tools at the versions pinned in requirements/test-lock.txt,
 # then runs cargo's tests (with the committed Cargo.lock), the same tests
 # for aarch64 under qemu (its cross toolchain from Debian's packages),
-# pytest, the stub checker, and the wheel test (scripts/test_wheel.sh).
+# pytest, the stub checker, the wheel test (scripts/test_wheel.sh) and the
+# aarch64 wheel's accuracy tests under qemu (scripts/test_aarch64.sh).
 #
 #   bash scripts/test.sh                        the pinned environment (CI)
 #   SPHEREMAP_DEPS=newest bash scripts/test.sh  the newest releases, in .venv-newest
@@ -18,20 +19,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# Installs the Debian packages named after the reason that are missing.
-need_debs() {
-    local why=$1 missing=() pkg
-    shift
-    for pkg in "$@"; do
-        dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "ok installed" || missing+=("$pkg")
-    done
-    [ ${#missing[@]} -gt 0 ] || return 0
-    echo "installing $why: ${missing[*]}"
-    local sudo=sudo
-    [ "$(id -u)" = 0 ] && sudo=""
-    $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
-}
+source scripts/debs.sh
 need_debs "Mesa for the GL conformance tests" libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri
 
 LOCK=requirements/test-lock.txt
@@ -60,9 +48,10 @@ echo "test environment ($VENV, ${SPHEREMAP_DEPS:-locked}):" \
     "$("$VENV/bin/python" -m pip freeze | grep -i -E '^(numpy|pillow|pyopengl|pytest|hypothesis|trimesh|mypy)==' | tr '\n' ' ')"
 
 cargo test --release --locked --quiet
-# The portable path on aarch64: the Rust tests cross-compiled and run under
-# qemu's user-mode emulation (Debian's qemu-user, gcc-aarch64-linux-gnu and
-# the arm64 libc). Optimised without LTO: these check results, not speed.
+# aarch64 (NEON and the portable path): the Rust tests cross-compiled and
+# run under qemu's user-mode emulation (Debian's qemu-user,
+# gcc-aarch64-linux-gnu and the arm64 libc). Optimised without LTO: these
+# check results, not speed.
 need_debs "the aarch64 cross toolchain and emulator" qemu-user gcc-aarch64-linux-gnu libc6-dev-arm64-cross
 rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu \
     || rustup target add aarch64-unknown-linux-gnu
@@ -77,6 +66,7 @@ echo "aarch64: the Rust tests passed under qemu-aarch64"
 # vector temporary on the stack; 16 MiB test threads leave room for that.
 RUST_MIN_STACK=16777216 cargo test --locked --quiet --test raster
 bash scripts/test_wheel.sh
+bash scripts/test_aarch64.sh
 "$VENV/bin/python" -m mypy.stubtest spheremap
 # pytest last, so that its summary line is the run's closing line.
 "$VENV/bin/python" -m pytest -q "$@"
