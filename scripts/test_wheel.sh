@@ -2,7 +2,9 @@
 # The wheel is the product: build it as a release would, install it into a
 # fresh virtual environment that has no Rust toolchain on its PATH and no
 # source tree on its import path, and use it there:
-#   - it is one abi3 wheel (one file for every CPython from 3.9 on);
+#   - it is one abi3 manylinux2014 wheel (one file for every CPython from
+#     3.9 on, glibc 2.17 or newer: maturin links it with zig, from PyPI's
+#     ziglang, against that glibc's symbols instead of this machine's);
 #   - the main job, `spheremap render`, writes a picture that is not blank;
 #   - an import smoke test: the installed module, its instruction set, a
 #     kernel call held to the numpy reference;
@@ -22,14 +24,18 @@ VENV=${SPHEREMAP_TEST_VENV:-.venv}
 PY=${PYTHON:-python3}
 # The older PyOpenGL line, against the lock's 4.x. 3.1.10 is its last release.
 PYOPENGL_OTHER="PyOpenGL==3.1.10"
+# Outside the lock: only the wheel builds use it (scripts/test_aarch64.sh too).
+ZIGLANG="ziglang==0.17.1"
 
 if [ "${SPHEREMAP_DEPS:-locked}" = newest ]; then PIN=(); else PIN=(-c "$LOCK"); fi
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-"$VENV/bin/python" -m pip install -q "${PIN[@]}" maturin
-"$VENV/bin/maturin" build --release --locked --quiet --out "$work/dist" >/dev/null
+"$VENV/bin/python" -m pip install -q "${PIN[@]}" maturin "$ZIGLANG"
+# maturin finds zig as `python -m ziglang`, with the venv's python.
+PATH="$(cd "$VENV/bin" && pwd):$PATH" "$VENV/bin/maturin" build --release --locked --quiet --zig \
+    --out "$work/dist" >/dev/null
 shopt -s nullglob
 wheels=("$work"/dist/*.whl)
 if [ ${#wheels[@]} -ne 1 ]; then
@@ -38,8 +44,8 @@ if [ ${#wheels[@]} -ne 1 ]; then
 fi
 wheel=${wheels[0]}
 case "$(basename "$wheel")" in
-    *-cp39-abi3-*) ;;
-    *) echo "wheel test: $(basename "$wheel") is not a cp39 abi3 wheel" >&2; exit 1 ;;
+    *-cp39-abi3-*manylinux2014_x86_64*) ;;
+    *) echo "wheel test: $(basename "$wheel") is not a cp39 abi3 manylinux2014 wheel" >&2; exit 1 ;;
 esac
 echo "wheel test: built $(basename "$wheel") ($(du -k "$wheel" | cut -f1) KiB)"
 
