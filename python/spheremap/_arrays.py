@@ -182,3 +182,126 @@ def colour255(name: str, value: object) -> Tuple[int, int, int]:
         scaled = tuple(int(round(c * 255)) for c in values)
         raise ValueError(f"{name}={tuple(values)} looks like a colour in [0, 1]; colours are 0..255: give {scaled}")
     return tuple(int(round(c)) for c in values)  # type: ignore[return-value]
+
+
+def unit_rows(v: np.ndarray, fallback: Any = 0.0) -> np.ndarray:
+    """Each vector along the last axis of ``v`` divided by its length; a zero vector becomes ``fallback``.
+
+    ``fallback`` is a scalar or a vector broadcast against ``v`` (a
+    direction to use where there is none, say). The division is guarded, so
+    a zero vector raises no warning and makes no NaN; a NaN or infinite
+    vector stays NaN, as its length compares false with zero.
+    """
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(length > 0, v / np.where(length > 0, length, 1.0), fallback)
+
+
+def readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` itself, made read-only (the arrays a versioned object holds change only by assignment)."""
+    a.flags.writeable = False
+    return a
+
+
+def loaded(a: Any, dtype: Any) -> np.ndarray:
+    """An unpickled array as the kernels read it: C-contiguous and aligned.
+
+    An array that came over a network (dask's, say) can lie at any byte
+    offset of its message; it is copied then, and only then.
+    """
+    return np.require(a, dtype=dtype, requirements=["C", "A"])
+
+
+def image_size(size: Any) -> Tuple[int, int]:
+    """A picture's (width, height) from an int (square) or a pair, each in 1..2**20."""
+    if np.isscalar(size):
+        width = height = index("size", size)
+    else:
+        try:
+            width, height = (index("size", s) for s in size)
+        except (TypeError, ValueError):
+            raise TypeError(f"size must be (width, height) integers, got {size!r}") from None
+    if width <= 0 or height <= 0:
+        raise ValueError(f"size must be positive, got {width}x{height}")
+    if width > 1 << 20 or height > 1 << 20:
+        raise ValueError(f"size {width}x{height} is too large (at most 16384 samples a side)")
+    return width, height
+
+
+# ---------------------------------------------------------------------------
+# Meshes and maps: the one check of each, shared by render, PreparedMesh,
+# Texture, refine, Mesh and Scene.
+
+
+def vertex_array(name: str, a: object, *, finite: bool = False, copy: bool = False) -> np.ndarray:
+    """(N, 3) positions or normals as C-contiguous float32.
+
+    ``finite`` refuses NaN and infinite values (a Mesh keeps none; render
+    drops the triangles that use one). ``copy`` makes the result an array of
+    its own even when ``a`` is already float32 (a Mesh makes it read-only).
+    """
+    arr = as_real_array(name, a)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got shape {arr.shape}")
+    if finite and not np.isfinite(arr).all():
+        raise ValueError(f"{name} has a NaN or infinite value")
+    return np.array(arr, dtype=np.float32, order="C") if copy else kernel_array(arr, np.float32)
+
+
+def triangle_array(t: object, vertex_count: int, *, check_indices: bool = False, copy: bool = False) -> np.ndarray:
+    """(M, 3) vertex indices as C-contiguous int64.
+
+    Every index that does not fit int64 is refused here; with
+    ``check_indices`` every one outside ``0..vertex_count - 1`` too
+    (otherwise the compiled core checks them, with the same kind of
+    message). ``copy`` as for :func:`vertex_array`.
+    """
+    arr = np.asarray(t)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"triangles must be an integer array, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (M, 3), got shape {arr.shape}")
+    if check_indices and arr.size and (arr.min() < 0 or arr.max() >= vertex_count):
+        bad = int(np.argmax(((arr < 0) | (arr >= vertex_count)).any(axis=1)))
+        raise IndexError(f"triangle {bad} has a vertex index outside 0..{vertex_count - 1}: {arr[bad].tolist()}")
+    if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size and arr.max() > np.iinfo(np.int64).max:
+        bad = int(np.argmax((arr > np.iinfo(np.int64).max).any(axis=1)))
+        raise IndexError(f"triangle {bad} has vertex index {int(arr[bad].max())}, outside 0..{vertex_count - 1}")
+    return np.array(arr, dtype=np.int64, order="C") if copy else kernel_array(arr, np.int64)
+
+
+def mesh_arrays(vertices: object, normals: object, triangles: object) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, normals, triangles) as render and PreparedMesh take them: float32, float32, int64."""
+    v = vertex_array("vertices", vertices)
+    n = vertex_array("normals", normals)
+    if v.shape != n.shape:
+        raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
+    return v, n, triangle_array(triangles, v.shape[0])
+
+
+def sphere_map(name: str, e: object, *, expected: str = "have shape (H, W, 3) or (H, W, 4)") -> np.ndarray:
+    """A sphere map as the rasterizer reads it: uint8, or float32 in [0, 1]; (H, W, 3|4), not empty, not 2:1.
+
+    ``expected`` completes the shape error "``name`` must ...", for a caller
+    that takes other things too (a Scene takes an Environment).
+    """
+    not_a_path(name, e, "a sphere map array")
+    arr = np.asarray(e)
+    if arr.dtype.kind not in "uif" or arr.dtype == np.bool_:
+        raise TypeError(f"{name} must be a uint8 or float array, got dtype {arr.dtype}")
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise ValueError(f"{name} must {expected}, got shape {arr.shape}")
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise ValueError(f"{name} must not be empty, got shape {arr.shape}")
+    h, w = arr.shape[:2]
+    if w == 2 * h:
+        raise ValueError(
+            f"{name} is {w}x{h}, a 2:1 image: that is an equirectangular panorama, not a sphere map; "
+            "make one with spheremap.sphere_map_from_equirect(panorama)"
+        )
+    if arr.dtype == np.uint8:
+        return kernel_array(arr, np.uint8)
+    if arr.dtype.kind == "f":
+        out = kernel_array(arr, np.float32)
+        unit_range(name, out)
+        return out
+    raise TypeError(f"{name} must be uint8 or float in [0, 1], got dtype {arr.dtype}")

@@ -336,9 +336,7 @@ def _frame_paths(folder: Path, name: object, count: int) -> List[Path]:
 
 
 def _frame_size(options: dict) -> Tuple[int, int]:
-    from .render import _size
-
-    return _size(options.get("size", 512))
+    return _arrays.image_size(options.get("size", 512))
 
 
 def _connect(client: Any, workers: Optional[int], tasks: int) -> Tuple[Any, List[Any]]:

@@ -21,7 +21,7 @@ from typing import Any, Tuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _core
+from . import _arrays, _core
 
 __all__ = ["Texture", "PreparedMesh"]
 
@@ -59,12 +59,10 @@ class Texture:
     _image: np.ndarray
 
     def __init__(self, envmap: ArrayLike) -> None:
-        from .render import _envmap
-
         if isinstance(envmap, Texture):
             image = envmap.image
         else:
-            image = np.array(_envmap(envmap), copy=True, order="C")
+            image = np.array(_arrays.sphere_map("envmap", envmap), copy=True, order="C")
             image.flags.writeable = False
         object.__setattr__(self, "_image", image)
         object.__setattr__(self, "_core", envmap._core if isinstance(envmap, Texture) else _core.Texture(image))
@@ -128,13 +126,7 @@ class PreparedMesh:
     _core: Any
 
     def __init__(self, vertices: ArrayLike, normals: ArrayLike, triangles: ArrayLike) -> None:
-        from .render import _triangles, _vertices
-
-        v = _vertices("vertices", vertices)
-        n = _vertices("normals", normals)
-        if v.shape != n.shape:
-            raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
-        t = _triangles(triangles, v.shape[0])
+        v, n, t = _arrays.mesh_arrays(vertices, normals, triangles)
         object.__setattr__(self, "_core", _core.PreparedMesh(v, n, t))
 
     def __setattr__(self, name: str, value: Any) -> None:

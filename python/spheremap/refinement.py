@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
-from .render import AUTO_EDGE_PIXELS, MAX_REFINE_LEVEL, _size, _triangles, _vertices
+from .render import AUTO_EDGE_PIXELS, MAX_REFINE_LEVEL
 
 __all__ = ["refine", "AUTO_EDGE_PIXELS", "MAX_REFINE_LEVEL"]
 
@@ -124,11 +124,7 @@ def refine(
     >>> bool(r.min() > 0.99 and r.max() < 1.01)
     True
     """
-    v = _vertices("vertices", vertices)
-    n = _vertices("normals", normals)
-    if v.shape != n.shape:
-        raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
-    t = _triangles(triangles, v.shape[0])
+    v, n, t = _arrays.mesh_arrays(vertices, normals, triangles)
     view_given = modelview is not None or projection is not None or size is not None
     if level is not None:
         if max_edge_pixels is not None or view_given:
@@ -138,7 +134,7 @@ def refine(
         if modelview is None or projection is None or size is None:
             raise ValueError("refine needs either level, or modelview, projection and size (with max_edge_pixels)")
         target = AUTO_EDGE_PIXELS if max_edge_pixels is None else _arrays.positive("max_edge_pixels", max_edge_pixels)
-        width, height = _size(size)
+        width, height = _arrays.image_size(size)
         mv = _arrays.matrix("modelview", modelview)
         pr = _arrays.matrix("projection", projection)
         result = _core.refine(

@@ -16,6 +16,9 @@ from . import _arrays, _core
 from .precision import choose_precision
 from .prepared import PreparedMesh, Texture
 
+# envmap.py reads a picture's size through this name.
+_size = _arrays.image_size
+
 __all__ = ["render", "Material"]
 
 MODES = ("vertex", "pixel")
@@ -63,64 +66,6 @@ class Material:
         if not all(np.isfinite(values)):
             raise ValueError("material parameters must be finite")
         return values
-
-
-def _size(size: Any) -> Tuple[int, int]:
-    if np.isscalar(size):
-        width = height = _arrays.index("size", size)
-    else:
-        try:
-            width, height = (_arrays.index("size", s) for s in size)
-        except (TypeError, ValueError):
-            raise TypeError(f"size must be (width, height) integers, got {size!r}") from None
-    if width <= 0 or height <= 0:
-        raise ValueError(f"size must be positive, got {width}x{height}")
-    if width > 1 << 20 or height > 1 << 20:
-        raise ValueError(f"size {width}x{height} is too large (at most 16384 samples a side)")
-    return width, height
-
-
-def _vertices(name: str, a: ArrayLike) -> np.ndarray:
-    arr = _arrays.as_real_array(name, a)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (N, 3), got shape {arr.shape}")
-    return _arrays.kernel_array(arr, np.float32)
-
-
-def _triangles(t: ArrayLike, vertex_count: int) -> np.ndarray:
-    arr = np.asarray(t)
-    if arr.dtype.kind not in "iu":
-        raise TypeError(f"triangles must be an integer array, got dtype {arr.dtype}")
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"triangles must have shape (M, 3), got shape {arr.shape}")
-    if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size and arr.max() > np.iinfo(np.int64).max:
-        bad = int(np.argmax((arr > np.iinfo(np.int64).max).any(axis=1)))
-        raise IndexError(f"triangle {bad} has vertex index {int(arr[bad].max())}, outside 0..{vertex_count - 1}")
-    return _arrays.kernel_array(arr, np.int64)
-
-
-def _envmap(e: ArrayLike) -> np.ndarray:
-    _arrays.not_a_path("envmap", e, "a sphere map array")
-    arr = np.asarray(e)
-    if arr.dtype.kind not in "uif" or arr.dtype == np.bool_:
-        raise TypeError(f"envmap must be a uint8 or float array, got dtype {arr.dtype}")
-    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
-        raise ValueError(f"envmap must have shape (H, W, 3) or (H, W, 4), got shape {arr.shape}")
-    if arr.shape[0] == 0 or arr.shape[1] == 0:
-        raise ValueError(f"envmap must not be empty, got shape {arr.shape}")
-    h, w = arr.shape[:2]
-    if w == 2 * h:
-        raise ValueError(
-            f"envmap is {w}x{h}, a 2:1 image: that is an equirectangular panorama, not a sphere map; "
-            "make one with spheremap.sphere_map_from_equirect(panorama)"
-        )
-    if arr.dtype == np.uint8:
-        return _arrays.kernel_array(arr, np.uint8)
-    if arr.dtype.kind == "f":
-        out = _arrays.kernel_array(arr, np.float32)
-        _arrays.unit_range("envmap", out)
-        return out
-    raise TypeError(f"envmap must be uint8 or float in [0, 1], got dtype {arr.dtype}")
 
 
 def _background(b: Any, width: int, height: int) -> Union[str, np.ndarray, Tuple[int, int, int]]:
@@ -351,7 +296,7 @@ def render(
         raise ValueError(f"mode must be one of 'vertex', 'pixel', got {mode!r}")
     if not isinstance(filter, str) or filter not in FILTERS:
         raise ValueError(f"filter must be one of 'nearest', 'bilinear', got {filter!r}")
-    width, height = _size(size)
+    width, height = _arrays.image_size(size)
     prepared: Optional[PreparedMesh] = None
     if isinstance(vertices, PreparedMesh):
         if triangles is not None or (normals is not None and envmap is not None):
@@ -367,7 +312,7 @@ def render(
         map_size = envmap.size
     else:
         texture = None
-        env = _envmap(envmap)
+        env = _arrays.sphere_map("envmap", envmap)
         map_size = max(env.shape[0], env.shape[1])
     mv = _arrays.matrix("modelview", modelview)
     pr = _arrays.matrix("projection", projection)
@@ -392,11 +337,7 @@ def render(
         if prepared is not None:
             v, n, t = prepared.arrays()
         else:
-            v = _vertices("vertices", vertices)  # type: ignore[arg-type]
-            n = _vertices("normals", normals)  # type: ignore[arg-type]
-            if v.shape != n.shape:
-                raise ValueError(f"vertices and normals must have the same shape, got {v.shape} and {n.shape}")
-            t = _triangles(triangles, v.shape[0])  # type: ignore[arg-type]
+            v, n, t = _arrays.mesh_arrays(vertices, normals, triangles)
         v, n, t = _refined(refine, v, n, t, mv, pr, width, height)
 
     colour: Tuple[int, int, int] = (0, 0, 0)
