@@ -32,11 +32,11 @@ import time
 
 
 def frames_time(argv, numpy_maps: bool = False) -> float:
-    from spheremap import builtin, cli, envmap
+    from spheremap import cli, envmap, sky
 
     args = cli._parser().parse_args(["turntable", "-q"] + argv)
-    builtin._MAPS.clear()
-    builtin._SKY.clear()  # a fresh sky: its grid is made within the timed frames
+    sky._MAPS.clear()
+    sky._SKY.clear()  # a fresh sky: its grid is made within the timed frames
     scene = cli._scene(args)
     options = cli._render_options(args)
     cameras, transforms = cli._turntable_views(args, scene)

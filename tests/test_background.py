@@ -99,7 +99,7 @@ def test_scene_render_defaults_match_the_command_line(monkeypatch):
         w, h = kwargs["size"]
         return np.zeros((h, w, 3), np.uint8)
 
-    monkeypatch.setattr(spheremap, "render", fake)
+    monkeypatch.setattr(spheremap.scene, "_rasterizer", fake)
     scene = Scene(spheremap.sphere_mesh(stacks=6, slices=8), Camera([0, 0, 4]), envmap=None, envmap_size=16)
     scene.render((16, 8))
     assert seen["supersample"] == 2

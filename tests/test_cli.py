@@ -2,8 +2,9 @@
 
 ``spheremap.render`` (the rasterizer) is not on this branch. The commands
 that need it are run twice: as they are (they must say so in one line) and
-through a small launcher that first installs a fake ``spheremap.render``
-returning a flat image, which tests the plumbing around it.
+through a small launcher that first puts a fake rasterizer where
+``Scene.render`` finds it (``spheremap.scene._rasterizer``), returning a
+flat image, which tests the plumbing around it.
 """
 
 import os
@@ -34,7 +35,7 @@ def render(vertices, normals, triangles, envmap, *, modelview, projection, size,
     image[: height // 4] = int(round(127.5 + 127.5 * np.asarray(modelview)[0, 2]))
     return image
 
-spheremap.render = render
+spheremap.scene._rasterizer = render  # what Scene.render draws with
 from spheremap.cli import main
 sys.exit(main(sys.argv[1:]))
 """

@@ -13,7 +13,11 @@ MODULES = [
     "spheremap.render",
     "spheremap.envmap",
     "spheremap.fakes",
+    "spheremap._fake_texcoords",
+    "spheremap.mesh",
+    "spheremap.camera",
     "spheremap.scene",
+    "spheremap.sky",
     "spheremap.builtin",
     "spheremap.images",
 ]

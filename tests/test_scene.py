@@ -273,7 +273,7 @@ class FakeRender:
 @pytest.fixture
 def fake_render(monkeypatch):
     fake = FakeRender()
-    monkeypatch.setattr(spheremap, "render", fake, raising=False)
+    monkeypatch.setattr(spheremap.scene, "_rasterizer", fake)
     return fake
 
 

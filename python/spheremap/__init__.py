@@ -18,9 +18,11 @@ Thin topic modules over the compiled core ``spheremap._core``:
   ``equirect_from_sphere_map``, ``equirect_directions``, ``cube_directions``
 * :mod:`spheremap.fakes`: ``normal_texcoords``, ``matcap_texcoords``,
   ``mapping_error``
-* :mod:`spheremap.scene`: ``Mesh``, ``Camera``, ``Transform``, ``Scene``
-* :mod:`spheremap.builtin`: ``default_sky``, ``default_environment``,
-  ``sphere_mesh``, ``torus_mesh``, ``knot_mesh``, ``default_scene``
+* :mod:`spheremap.mesh`: ``Mesh``; :mod:`spheremap.camera`: ``Camera``,
+  ``Transform``; :mod:`spheremap.scene`: ``Scene`` (and the other three)
+* :mod:`spheremap.sky`: ``default_sky``, ``default_environment``
+* :mod:`spheremap.builtin`: ``sphere_mesh``, ``torus_mesh``, ``knot_mesh``,
+  ``default_scene`` (and the sky)
 * :mod:`spheremap.images`: ``load_image``, ``save_image``, ``save_animation``
 
 The command line, ``spheremap render | envmap | turntable | bench``, is
@@ -49,16 +51,11 @@ from .envmap import (
     sphere_map_from_function,
 )
 from .fakes import mapping_error, matcap_texcoords, normal_texcoords
-from .scene import Camera, Mesh, Scene, Transform
-from .builtin import (
-    SUN_DIRECTION,
-    default_environment,
-    default_scene,
-    default_sky,
-    knot_mesh,
-    sphere_mesh,
-    torus_mesh,
-)
+from .mesh import Mesh
+from .camera import Camera, Transform
+from .scene import Scene
+from .sky import SUN_DIRECTION, default_environment, default_sky
+from .builtin import default_scene, knot_mesh, sphere_mesh, torus_mesh
 from .images import load_image, save_animation, save_image
 
 __version__ = "0.1.0"

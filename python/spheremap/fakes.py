@@ -56,137 +56,13 @@ from __future__ import annotations
 from typing import Dict, Optional
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from . import _arrays
+from ._fake_texcoords import eye_space, matcap_texcoords, normal_texcoords
 from .texgen import sphere_directions, sphere_texcoords
-from .transforms import transform_normals, transform_points
 
 __all__ = ["normal_texcoords", "matcap_texcoords", "mapping_error"]
-
-
-def _eye_space(positions: ArrayLike, normals: ArrayLike, modelview: Optional[ArrayLike]):
-    """Float64 eye-space positions and unit normals, broadcast; plus the result dtype and shape."""
-    p = _arrays.as_real_array("positions", positions)
-    n = _arrays.as_real_array("normals", normals)
-    _arrays.check_trailing("positions", p, 3)
-    _arrays.check_trailing("normals", n, 3)
-    lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
-    dtype = _arrays.float_type(p, n)
-    p64: np.ndarray = np.broadcast_to(p, lead + (3,)).reshape(-1, 3).astype(np.float64)
-    n64: np.ndarray = np.broadcast_to(n, lead + (3,)).reshape(-1, 3).astype(np.float64)
-    if modelview is not None:
-        mv = _arrays.matrix("modelview", modelview)
-        p64 = transform_points(mv, p64)
-        n64 = transform_normals(mv, n64)
-    else:
-        length = np.linalg.norm(n64, axis=1, keepdims=True)
-        n64 = np.where(length > 0, n64 / np.where(length > 0, length, 1.0), 0.0)
-    return p64, n64, dtype, lead
-
-
-def _finish(st: np.ndarray, dtype: np.dtype, lead: tuple, out: Optional[np.ndarray]) -> np.ndarray:
-    res, buf = _arrays.output(out, lead + (2,), dtype)
-    buf[...] = st.reshape(lead + (2,))
-    return _arrays.finish(res, buf)
-
-
-def normal_texcoords(
-    positions: ArrayLike,
-    normals: ArrayLike,
-    modelview: Optional[ArrayLike] = None,
-    *,
-    out: Optional[np.ndarray] = None,
-) -> NDArray[np.floating]:
-    """Normal-only sphere-map coordinates: ``(s, t) = 1/2 + n_xy / 2``.
-
-    ``n`` is the unit eye-space normal; the vertex position is not used
-    (it is accepted, and broadcast, so that the call matches
-    :func:`spheremap.sphere_texcoords`). Exact for an orthographic view;
-    under perspective the looked-up direction is off by the eye ray's angle
-    from the view axis where ``n_z >= 0`` (module notes; measured on the built-in
-    scene: 8.9 degrees mean, 31.7 max).
-
-    Parameters
-    ----------
-    positions, normals : array_like, shape (..., 3)
-        As for :func:`spheremap.sphere_texcoords`; leading shapes broadcast.
-    modelview : array_like, shape (4, 4), optional
-        Object-to-eye matrix; normals go through its normal matrix and are
-        renormalised. ``None``: inputs are in eye space.
-    out : ndarray, shape (..., 2), optional
-
-    Returns
-    -------
-    ndarray, shape (..., 2)
-        float32 for float32 input, float64 for float64 or integer input.
-        A zero normal gives the map's centre.
-
-    Examples
-    --------
-    >>> from spheremap import normal_texcoords
-    >>> normal_texcoords([[0, 0, -5], [3, 0, -5]], [[0, 0, 1], [1, 0, 0]])
-    array([[0.5, 0.5],
-           [1. , 0.5]])
-    """
-    _, n, dtype, lead = _eye_space(positions, normals, modelview)
-    return _finish(0.5 + 0.5 * n[:, :2], dtype, lead, out)
-
-
-def matcap_texcoords(
-    positions: ArrayLike,
-    normals: ArrayLike,
-    modelview: Optional[ArrayLike] = None,
-    *,
-    scale: float = 0.5,
-    out: Optional[np.ndarray] = None,
-) -> NDArray[np.floating]:
-    """View-corrected matcap coordinates, as three.js's MeshMatcapMaterial computes them.
-
-    With ``v`` the unit vector from the vertex to the eye, the basis
-    ``x = normalize(v_z, 0, -v_x)``, ``y = v × x`` and
-    ``(s, t) = 1/2 + scale * (x . n, y . n)`` for the unit eye-space normal
-    ``n``. Where ``v`` is vertical (``v_x = v_z = 0``), ``x = (1, 0, 0)``; a
-    vertex at the eye is taken to lie straight ahead. Measured against the
-    exact reflection on the built-in scene: 7.6 degrees mean, 15.3 max
-    (module notes).
-
-    Parameters
-    ----------
-    positions, normals : array_like, shape (..., 3)
-    modelview : array_like, shape (4, 4), optional
-    scale : float
-        Radius of the disk used, in (s, t) units. three.js uses 0.495 to
-        stay clear of the edge of matcap images whose disk is a little
-        small; 0.5 (default) uses the whole disk, as GL_SPHERE_MAP does.
-    out : ndarray, shape (..., 2), optional
-
-    Returns
-    -------
-    ndarray, shape (..., 2)
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from spheremap import matcap_texcoords
-    >>> # straight ahead it agrees with the normal-only lookup ...
-    >>> matcap_texcoords([[0, 0, -5]], [[0.6, 0, 0.8]])
-    array([[0.8, 0.5]])
-    >>> # ... and at any silhouette it reaches the rim, off axis too
-    >>> st = matcap_texcoords([[3, 0, -4]], [[0.8, 0, 0.6]])
-    >>> float(np.hypot(*(st[0] - 0.5)).round(12))
-    0.5
-    """
-    k = _arrays.positive("scale", scale)
-    p, n, dtype, lead = _eye_space(positions, normals, modelview)
-    length = np.linalg.norm(p, axis=1, keepdims=True)
-    v = np.where(length > 0, -p / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
-    x = np.stack([v[:, 2], np.zeros(len(v)), -v[:, 0]], axis=-1)
-    xl = np.linalg.norm(x, axis=1, keepdims=True)
-    x = np.where(xl > 0, x / np.where(xl > 0, xl, 1.0), [1.0, 0.0, 0.0])
-    y = np.cross(v, x)
-    st = 0.5 + k * np.stack([(x * n).sum(axis=1), (y * n).sum(axis=1)], axis=-1)
-    return _finish(st, dtype, lead, out)
 
 
 def mapping_error(
@@ -227,11 +103,10 @@ def mapping_error(
     """
     got = _arrays.as_real_array("st", st)
     _arrays.check_trailing("st", got, 2)
-    p, n, _, lead = _eye_space(positions, normals, modelview)
+    p, n, _, lead = eye_space(positions, normals, modelview)
     got = np.broadcast_to(got, lead + (2,)).reshape(-1, 2).astype(np.float64)
     exact = sphere_texcoords(p, n)
-    length = np.linalg.norm(p, axis=1, keepdims=True)
-    u = np.where(length > 0, p / np.where(length > 0, length, 1.0), [0.0, 0.0, -1.0])
+    u = _arrays.unit_rows(p, [0.0, 0.0, -1.0])
     r = u - 2.0 * (n * u).sum(axis=1, keepdims=True) * n
     d = sphere_directions(np.clip(got, 0.0, 1.0))
     # Points outside the disk look up nothing; judge them at the nearest rim point.

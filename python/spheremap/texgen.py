@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
+from ._fake_texcoords import matcap_texcoords, normal_texcoords
 from .precision import choose_precision
 
 __all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
@@ -251,13 +252,11 @@ def _fake(
     precision: str,
     out: Optional[np.ndarray],
 ) -> NDArray[np.floating]:
-    from . import fakes
-
     _arrays.check_precision(precision)
     if mapping == "normal":
-        return fakes.normal_texcoords(positions, normals, modelview, out=out)
+        return normal_texcoords(positions, normals, modelview, out=out)
     if mapping == "matcap":
-        return fakes.matcap_texcoords(positions, normals, modelview, out=out)
+        return matcap_texcoords(positions, normals, modelview, out=out)
     raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
 
 

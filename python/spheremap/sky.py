@@ -1,0 +1,146 @@
+"""The built-in environment: a sky made from a formula, and its sphere maps.
+
+Nothing here is read from a file or downloaded. The sky is a function of
+direction (:func:`default_sky`), turned into sphere maps by the filtered
+conversion of :mod:`spheremap.envmap` and cached per size and view. A
+:class:`~spheremap.Scene` without an environment of its own uses it, so this
+module sits below the scene model and imports none of it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import Optional
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays
+from .envmap import Environment, _rotation
+
+__all__ = ["default_sky", "default_sky_environment", "default_environment", "SUN_DIRECTION"]
+
+#: Unit world direction towards the sun of :func:`default_sky`: up, to the
+#: right of and behind a viewer looking along -z, so that it appears in the
+#: reflections of objects in front of that viewer.
+SUN_DIRECTION = tuple(np.array([0.45, 0.55, 0.7]) / np.linalg.norm([0.45, 0.55, 0.7]))
+
+_ZENITH = np.array([0.16, 0.33, 0.72])
+_HORIZON = np.array([0.78, 0.86, 0.95])
+_HAZE = np.array([0.70, 0.74, 0.78])
+_SUN = np.array([1.0, 0.96, 0.86])
+_TILE_LIGHT = np.array([0.86, 0.83, 0.76])
+_TILE_DARK = np.array([0.20, 0.23, 0.27])
+_SUN_RADIUS = math.radians(2.5)
+
+
+def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
+    """Colour of the built-in environment in world directions (..., 3), in [0, 1].
+
+    A sky fading from deep blue at the zenith to pale at the horizon, a
+    small sun (:data:`SUN_DIRECTION`, 2.5 degrees across in radius) with a
+    glow, and below the horizon a checkered floor of unit tiles one unit
+    under the viewer, fading into haze with distance. ``+y`` is up.
+
+    Examples
+    --------
+    >>> from spheremap import default_sky, SUN_DIRECTION
+    >>> default_sky([[0.0, 1.0, 0.0], SUN_DIRECTION]).round(2)  # zenith, sun
+    array([[0.16, 0.33, 0.72],
+           [1.  , 0.96, 0.86]])
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    if d.ndim < 1 or d.shape[-1] != 3:
+        raise ValueError(f"directions must have shape (..., 3), got shape {d.shape}")
+    lead = d.shape[:-1]
+    # Whole-array arithmetic on contiguous columns: masked (N, 3) indexing
+    # measured 1.5 times slower than computing both branches everywhere.
+    x, y, z = (np.ascontiguousarray(d[..., k], dtype=np.float64).reshape(-1) for k in range(3))
+    length = np.sqrt(x * x + y * y + z * z)
+    length[length == 0] = 1.0
+    x, y, z = x / length, y / length, z / length
+
+    up = np.sqrt(np.maximum(y, 0.0))
+    # Floor at y = -1: a ray going down reaches it at distance 1 / -y.
+    down = np.maximum(-y, 1e-6)
+    hit_x, hit_z = x / down, z / down
+    light = (np.floor(hit_x) + np.floor(hit_z)) % 2 > 0
+    fog = 1.0 - np.exp(-np.sqrt(hit_x * hit_x + hit_z * hit_z + 1.0) / 12.0)
+    # The angle to the sun as the chord 2 sin(angle / 2): within 1% of the
+    # angle out to 30 degrees, past which the glow has faded to nothing.
+    sx, sy, sz = SUN_DIRECTION
+    chord = np.sqrt(np.maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0))
+    glow = np.minimum(0.6 * np.exp(-chord / 0.12) + (chord < 2 * math.sin(_SUN_RADIUS / 2)), 1.0)
+
+    out = np.empty((x.shape[0], 3))
+    for k in range(3):
+        floor = np.where(light, _TILE_LIGHT[k], _TILE_DARK[k])
+        colour = np.where(y >= 0, _HORIZON[k] + (_ZENITH[k] - _HORIZON[k]) * up, floor + (_HAZE[k] - floor) * fog)
+        out[:, k] = colour + (_SUN[k] - colour) * glow
+    return np.clip(out, 0.0, 1.0).reshape(lead + (3,))
+
+
+_SKY: list = []
+
+
+def _sky() -> Environment:
+    if not _SKY:
+        _SKY.append(Environment.from_function(default_sky))
+    return _SKY[0]
+
+
+def default_sky_environment() -> Environment:
+    """The built-in environment as an :class:`~spheremap.Environment` (one shared instance)."""
+    return _sky()
+
+
+# The last few default sphere maps made, by (size, view rotation, samples), oldest first.
+_MAPS: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+_KEEP = 8
+
+
+def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> np.ndarray:
+    key = (size, rotation, samples)
+    if key in _MAPS:
+        _MAPS.move_to_end(key)
+        return _MAPS[key]
+    eye_from_world = None if rotation is None else np.frombuffer(rotation).reshape(3, 3)
+    image = _sky().sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+    image.flags.writeable = False
+    _MAPS[key] = image
+    while len(_MAPS) > _KEEP:
+        _MAPS.popitem(last=False)
+    return image
+
+
+def default_environment(
+    size: int = 512, *, eye_from_world: Optional[ArrayLike] = None, samples: int = 3
+) -> NDArray[np.float32]:
+    """The built-in environment as a sphere map, computed once per size and view.
+
+    Parameters
+    ----------
+    size : int
+        Side of the square map.
+    eye_from_world : array_like, shape (3, 3) or (4, 4), optional
+        The view's rotation; default identity (eye looking along world -z).
+    samples : int
+        Samples per texel side (see :func:`spheremap.sphere_map_from_function`).
+
+    Returns
+    -------
+    ndarray of float32, shape (size, size, 3)
+        Read-only, shared between calls with the same arguments (the last
+        eight are kept); copy it to change it.
+
+    Examples
+    --------
+    >>> from spheremap import default_environment
+    >>> env = default_environment(64)
+    >>> env.shape, env.dtype, env.flags.writeable
+    ((64, 64, 3), dtype('float32'), False)
+    """
+    rotation = _rotation(eye_from_world)
+    key = None if rotation is None else np.ascontiguousarray(rotation.round(12)).tobytes()
+    return _default_environment(_arrays.index("size", size), key, _arrays.index("samples", samples))
