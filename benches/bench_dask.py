@@ -39,21 +39,13 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 import spheremap
+from harness import cpu_model
 
 CHUNK = 1 << 22
 
 
 def _machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.python_version()}, ISA {spheremap.isa()}"
+    return f"{cpu_model() or 'unknown CPU'}, {os.cpu_count()} cores, {platform.python_version()}, ISA {spheremap.isa()}"
 
 
 def _threads(repeat: int) -> list:

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -42,6 +41,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from harness import interleaved, load_average, log, median_ratio, processor, timed
 
 
 def panorama(width: int) -> np.ndarray:
@@ -65,7 +66,7 @@ def disk_psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if err == 0 else 10 * np.log10(1.0 / err)
 
 
-def timed(command, env=None) -> float:
+def timed_command(command, env=None) -> float:
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, env=env)
     elapsed = time.perf_counter() - start
@@ -101,7 +102,7 @@ def main(argv=None) -> int:
     pano = panorama(args.width)
     spheremap.save_image(pano_path, pano)
     n = args.size
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+    print(f"machine: {processor()}, {os.cpu_count()} cores; "
           f"spheremap isa {spheremap.isa()}, {spheremap.get_num_threads()} threads; "
           f"ffmpeg: {ffmpeg or 'not found'}", file=sys.stderr)
 
@@ -110,26 +111,20 @@ def main(argv=None) -> int:
     child_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     child_env["PYTHONPYCACHEPREFIX"] = str(work / "pycache")
     envmap_cmd = spheremap_cmd + ["envmap", str(pano_path), str(work / "s.png"), "--size", str(n), "--quiet"]
-    timed(envmap_cmd, env=child_env)
+    timed_command(envmap_cmd, env=child_env)
     contenders = {
-        "spheremap envmap (process)": lambda: timed(envmap_cmd, env=child_env),
-        "Environment.sphere_map (in process)": lambda: _time_call(lambda: env.sphere_map(n)),
-        "from_equirect + sphere_map (in process)": lambda: _time_call(
+        "spheremap envmap (process)": lambda: timed_command(envmap_cmd, env=child_env),
+        "Environment.sphere_map (in process)": lambda: timed(lambda: env.sphere_map(n)),
+        "from_equirect + sphere_map (in process)": lambda: timed(
             lambda: spheremap.Environment.from_equirect(pano).sphere_map(n)),
     }
     if ffmpeg:
         vf = f"v360=input=e:output=ball:d_flip=1:interp=lanczos:w={n}:h={n}"
-        contenders["ffmpeg v360 (process)"] = lambda: timed(
+        contenders["ffmpeg v360 (process)"] = lambda: timed_command(
             [ffmpeg, "-y", "-v", "error", "-i", str(pano_path), "-vf", vf, str(work / "f.png")])
-    best = {name: float("inf") for name in contenders}
-    ratios: dict = {name: [] for name in contenders}
-    for k in range(args.repeat):
-        times = {name: run() for name, run in contenders.items()}
-        for name, t in times.items():
-            best[name] = min(best[name], t)
-            if "ffmpeg v360 (process)" in times:
-                ratios[name].append(t / times["ffmpeg v360 (process)"])
-        print(f"repeat {k + 1}/{args.repeat} done", file=sys.stderr)
+    times = interleaved(contenders, args.repeat, progress=lambda done: log(f"repeat {done}/{args.repeat} done"))
+    best = {name: min(t) for name, t in times.items()}
+    on_ffmpeg = times.get("ffmpeg v360 (process)")
 
     compiled = env.sphere_map(n)
     start = time.perf_counter()
@@ -138,14 +133,14 @@ def main(argv=None) -> int:
     psnr = disk_psnr(compiled, numpy_map)
 
     ref = best.get("ffmpeg v360 (process)")
-    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    load = load_average()
     print(f"\n{args.width}x{args.width // 2} panorama to a {n}x{n} sphere map; isa {spheremap.isa()}, "
           f"{spheremap.get_num_threads()} threads, {os.cpu_count()} cores; load average "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end; {args.repeat} repeats\n")
     print("| contender | fastest (s) | vs ffmpeg v360 (median of per-repeat ratios) |")
     print("|---|---:|---:|")
     for name, t in best.items():
-        ratio = f"{float(np.median(ratios[name])):.2f}x" if ratios[name] else "n/a"
+        ratio = f"{median_ratio(times[name], on_ffmpeg):.2f}x" if on_ffmpeg else "n/a"
         print(f"| {name} | {t:.3f} | {ratio} |")
     ratio = f"{numpy_time / ref:.2f}x (against the fastest)" if ref else "n/a"
     print(f"| numpy resampler (reference, once) | {numpy_time:.3f} | {ratio} |")
@@ -153,12 +148,6 @@ def main(argv=None) -> int:
           f"{numpy_time / best['Environment.sphere_map (in process)']:.1f}x faster than numpy")
     shutil.rmtree(work, ignore_errors=True)
     return 0
-
-
-def _time_call(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
 
 
 if __name__ == "__main__":

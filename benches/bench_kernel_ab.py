@@ -26,15 +26,14 @@ import ctypes
 import importlib.machinery
 import importlib.util
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_texcoords as bt  # noqa: E402
+from harness import interleaved_times, median_ratio  # noqa: E402
 
 import spheremap  # noqa: E402
 from spheremap import _core  # noqa: E402
@@ -89,24 +88,18 @@ def main() -> None:
             cands[f"py call {mode}"] = (lambda m: lambda: spheremap.sphere_texcoords(
                 pos, nrm, precision=m, out=out))(mode)
     inner = max(1, int(args.work) // max(n_vert, 1))
-    times: dict[str, list[float]] = {k: [] for k in cands}
     for fn in cands.values():
         fn()
     load0 = os.getloadavg()[0]
-    for _ in range(args.rounds):
-        for key, fn in cands.items():
-            t = time.perf_counter_ns()
-            for _ in range(inner):
-                fn()
-            times[key].append((time.perf_counter_ns() - t) / inner)
+    times = interleaved_times(cands, args.rounds, per_sample=inner)  # seconds per call
     base = times["C unit-normal"]
     print(f"N={n_vert:,}, threads={args.threads}, {args.rounds} rounds, isa {spheremap.isa()}, "
           f"load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
     print("| contender | best Mvert/s | median ratio to the unit-normal C loop |")
     print("|---|---|---|")
     for key, v in times.items():
-        ratio = statistics.median(b / x for b, x in zip(base, v))
-        print(f"| {key} | {n_vert / min(v) * 1e3:.0f} | {ratio:.2f} |")
+        ratio = median_ratio(base, v)
+        print(f"| {key} | {n_vert / min(v) / 1e6:.0f} | {ratio:.2f} |")
 
 
 if __name__ == "__main__":

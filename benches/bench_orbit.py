@@ -30,6 +30,8 @@ import os
 import sys
 import time
 
+from harness import interleaved, load_average, log, timed
+
 
 def frames_time(argv, numpy_maps: bool = False) -> float:
     from spheremap import cli, envmap, sky
@@ -63,7 +65,7 @@ def main(argv=None) -> int:
         args.frames, args.repeat = 6, 2
     import spheremap
     from spheremap import reference
-    from spheremap.scene import look_at
+    from spheremap.camera import look_at
 
     frames = ["--frames", str(args.frames)]
     contenders = {
@@ -71,25 +73,16 @@ def main(argv=None) -> int:
         "orbit": lambda: frames_time(frames + ["--orbit"]),
         "orbit, numpy maps (before)": lambda: frames_time(frames + ["--orbit"], numpy_maps=True),
     }
-    best = {name: float("inf") for name in contenders}
-    for k in range(args.repeat):
-        for name, run in contenders.items():
-            best[name] = min(best[name], run())
-        print(f"repeat {k + 1}/{args.repeat} done", file=sys.stderr)
+    times = interleaved(contenders, args.repeat, progress=lambda done: log(f"repeat {done}/{args.repeat} done"))
+    best = {name: min(t) for name, t in times.items()}
 
     sky = spheremap.Environment.from_function(spheremap.default_sky)
     view = look_at([0.0, 0.9, 4.2], [0.0, 0.0, 0.0])
-    start = time.perf_counter()
-    sky.sphere_map(512, eye_from_world=view, samples=3)
-    first_map = time.perf_counter() - start
-    start = time.perf_counter()
-    sky.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3)
-    next_map = time.perf_counter() - start
-    start = time.perf_counter()
-    reference.environment_sphere_map(sky, 512, eye_from_world=view, samples=3)
-    numpy_map = time.perf_counter() - start
+    first_map = timed(lambda: sky.sphere_map(512, eye_from_world=view, samples=3))
+    next_map = timed(lambda: sky.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3))
+    numpy_map = timed(lambda: reference.environment_sphere_map(sky, 512, eye_from_world=view, samples=3))
 
-    load = os.getloadavg()
+    load = load_average()
     plain = best["turntable"] / args.frames
     print(f"\n{args.frames} frames of `spheremap turntable` (512x512, knot, built-in sky, 512 map); isa "
           f"{spheremap.isa()}, {spheremap.get_num_threads()} threads, {os.cpu_count()} cores; load average "

@@ -47,9 +47,7 @@ TESTS = ROOT / "tests"
 sys.path.insert(0, str(BENCH_DIR))
 sys.path.insert(0, str(TESTS))
 
-
-def log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+from harness import interleaved_times, log  # noqa: E402
 
 
 def pareto_front(points, better_x, better_y):
@@ -149,12 +147,7 @@ def render_points(quick: bool, threads: int) -> dict:
             runs["Mesa llvmpipe (per vertex)"] = lambda: mesa_gl.render_sphere_mapped(
                 v, n, t, env, case.modelview, case.projection(A.SIZE), (A.SIZE, A.SIZE))
         images = {label: f() for label, f in runs.items()}  # warm-up, and the picture to score
-        times = {label: [] for label in runs}
-        for _ in range(repeat):  # interleaved, so drift hits every contender alike
-            for label, f in runs.items():
-                t0 = time.perf_counter()
-                f()
-                times[label].append(time.perf_counter() - t0)
+        times = interleaved_times(runs, repeat)  # interleaved, so drift hits every contender alike
         for label in runs:
             results.append(dict(scene=name, label=label, ms=1e3 * statistics.median(times[label]),
                                 psnr_db=A.psnr(images[label], name)))

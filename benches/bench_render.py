@@ -46,8 +46,18 @@ import platform
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from harness import (
+    OtherLoad,
+    interleaved_times,
+    log,
+    median_ratio,
+    print_markdown_table,
+    print_text_table,
+    processor,
+    wait_for_idle,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ROOT / "tests"
@@ -135,45 +145,17 @@ def child(threads: int, names, repeat: int) -> None:
             tex = spheremap.Texture(s["envmap"])
             mesh = spheremap.PreparedMesh(*args[:3])
             runs["prepared"] = lambda: spheremap.render(mesh, tex, mode="vertex", **kw)
-        times = {k: [] for k in runs}
         for f in runs.values():  # warm up: first-use costs (pools, JIT, buffers) are not timed
             f()
-        for _ in range(repeat):
-            for k, f in runs.items():
-                t0 = time.perf_counter()
-                f()
-                times[k].append(time.perf_counter() - t0)
+        times = interleaved_times(runs, repeat)
         row = dict(threads=threads, mesh=name, label=name, triangles=s["triangle_count"], size=s["size"][0])
         for k, ts in times.items():
             row[k] = statistics.median(ts) * 1e3
             if k != "mesa":
-                row[k + "_ratio"] = statistics.median(a / b for a, b in zip(ts, times["mesa"]))
+                row[k + "_ratio"] = median_ratio(ts, times["mesa"])
         print(json.dumps(row), flush=True)
         print(f"  threads {threads} {name}: " + ", ".join(f"{k} {row[k]:.2f} ms" for k in runs),
               file=sys.stderr, flush=True)
-
-
-def cpu_busy_seconds() -> float:
-    """Busy CPU time of the whole machine so far (all cores), from /proc/stat."""
-    try:
-        fields = [int(x) for x in open("/proc/stat").readline().split()[1:]]
-    except OSError:
-        return float("nan")
-    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)
-    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")
-
-
-def wait_idle(limit: float) -> None:
-    """Waits (up to `limit` seconds) until the machine is nearly idle for a second."""
-    if limit <= 0:
-        return
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        b0, t0 = cpu_busy_seconds(), time.monotonic()
-        time.sleep(1.0)
-        if (cpu_busy_seconds() - b0) / (time.monotonic() - t0) < 0.15:
-            return
-    print("  (machine still busy; measuring anyway)", file=sys.stderr)
 
 
 def main() -> None:
@@ -202,13 +184,12 @@ def main() -> None:
                    PYOPENGL_PLATFORM="egl", EGL_PLATFORM="surfaceless", LIBGL_ALWAYS_SOFTWARE="1")
         print(f"threads {t}:", file=sys.stderr, flush=True)
         cmd = [sys.executable, __file__, "--child", str(t), "--scenes", ",".join(names), "--repeat", str(a.repeat)]
-        wait_idle(a.wait_idle)
-        busy0, ours0, wall0 = cpu_busy_seconds(), os.times(), time.monotonic()
+        if a.wait_idle > 0 and wait_for_idle(a.wait_idle, threshold=0.15, sample_s=1.0) >= 0.15:
+            log("  (machine still busy; measuring anyway)")
+        meter = OtherLoad()
         out = subprocess.run(cmd, env=env, check=True, stdout=subprocess.PIPE, text=True).stdout
-        busy1, ours1, wall1 = cpu_busy_seconds(), os.times(), time.monotonic()
-        ours = (ours1.children_user + ours1.children_system) - (ours0.children_user + ours0.children_system)
-        other = max(0.0, (busy1 - busy0) - ours) / (wall1 - wall0)
-        print(f"  other load on the machine meanwhile: {other:.2f} cores", file=sys.stderr, flush=True)
+        other = meter.cores()
+        log(f"  other load on the machine meanwhile: {other:.2f} cores")
         new = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
         for r in new:
             r["other_load"] = other
@@ -234,10 +215,7 @@ def print_table(rows, markdown: bool) -> None:
     scaling = [(label, {k: by[(1, label)][k] / by[(2, label)][k] for k in ("vertex", "pixel", "mesa")})
                for (t, label) in by if t == 2 and (1, label) in by]
     if markdown:
-        print("| " + " | ".join(head) + " |")
-        print("|" + "|".join("---:" if i != 1 else "---" for i in range(len(head))) + "|")
-        for b in body:
-            print("| " + " | ".join(b) + " |")
+        print_markdown_table(head, body, "rl" + "r" * (len(head) - 2))
         worst_v = max(r["vertex_ratio"] for r in rows)
         worst_p = max(r["pixel_ratio"] for r in rows)
         print(f"\nWorst ratios: vertex {worst_v:.2f}, pixel {worst_p:.2f} (of llvmpipe's per-vertex time)"
@@ -251,13 +229,10 @@ def print_table(rows, markdown: bool) -> None:
         print("\nOther load on the machine during the runs (cores busy with other work): "
               + ", ".join(f"{lo:.2f} at {t} thread{'s' if t > 1 else ''}" for t, lo in loads)
               + f"; load average at the end {os.getloadavg()[0]:.2f}.")
-        print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs; "
+        print(f"\nMachine: {processor()}, {os.cpu_count()} logical CPUs; "
               f"Python {platform.python_version()}.")
     else:
-        widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
-        print("  ".join(h.rjust(w) for h, w in zip(head, widths)))
-        for b in body:
-            print("  ".join(c.rjust(w) for c, w in zip(b, widths)))
+        print_text_table(head, body, right=True, rule=False)
         for label, s in scaling:
             print(f"2 threads / 1, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
                   f"llvmpipe {s['mesa']:.2f}x")

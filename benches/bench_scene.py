@@ -26,11 +26,11 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 
 import numpy as np
 
 import spheremap
+from harness import timed
 from spheremap import Camera, Scene, knot_mesh, sphere_texcoords
 
 
@@ -54,12 +54,7 @@ def frame_moving(scene: Scene, passes: int) -> None:
 
 def measure(fn, scene: Scene, passes: int, repeat: int) -> list:
     fn(scene, passes)  # warm up: page in the arrays, start the thread pool
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn(scene, passes)
-        times.append(time.perf_counter() - start)
-    return times
+    return [timed(lambda: fn(scene, passes)) for _ in range(repeat)]
 
 
 def main(argv=None) -> int:

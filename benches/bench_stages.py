@@ -43,6 +43,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import bench_render  # noqa: E402
+from harness import print_markdown_table, print_text_table  # noqa: E402
 
 COLUMNS = ["python", "binding", "check", "texture", "vertex", "bin", "tiles", "raster_cpu", "shade_cpu",
            "resolve", "total"]
@@ -117,18 +118,11 @@ def main() -> None:
     head = ["threads", "scene"] + COLUMNS
     body = [[str(r["threads"]), r["scene"]] + [f"{r[k]:.3f}" for k in COLUMNS] for r in rows]
     if a.markdown:
-        print("| " + " | ".join(h.replace("_", " ") for h in head) + " |")
-        print("|" + "|".join("---" if i == 1 else "---:" for i in range(len(head))) + "|")
-        for b in body:
-            print("| " + " | ".join(b) + " |")
+        print_markdown_table([h.replace("_", " ") for h in head], body, "rl" + "r" * (len(head) - 2))
         print(f"\nmode {a.mode}{', prepared Texture and PreparedMesh' if a.prepared else ', plain arrays'}; "
               f"load average {os.getloadavg()[0]:.2f} at the end.")
     else:
-        widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
-        print("  ".join(h.rjust(w) for h, w in zip(head, widths)))
-        for b in body:
-            print("  ".join(c.rjust(w) for c, w in zip(b, widths)))
-
+        print_text_table(head, body, right=True, rule=False)
 
 if __name__ == "__main__":
     main()

@@ -39,7 +39,6 @@ import importlib
 import itertools
 import math
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -49,6 +48,8 @@ from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
+
+from harness import OtherLoad, interleaved, log, machine_info, print_markdown_table, print_text_table, wait_for_idle
 
 BENCH_DIR = Path(__file__).resolve().parent
 C_DIR = BENCH_DIR / "c"
@@ -67,105 +68,6 @@ TAN_HALF_FOV = math.tan(math.radians(30.0))  # 60-degree field of view
 # (OpenMP, rayon and numba all spin for a while before sleeping) go idle, so they
 # do not steal one of the two cores from the next contender.
 SETTLE_S = 0.005
-
-
-def log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
-
-
-class OtherLoad:
-    """CPU time other processes (and the hypervisor, as steal) took while we measured.
-
-    On a shared 2-core machine a concurrent build takes a core, and a 2-thread
-    run then waits at every barrier for a time slice: the figure collapses by
-    orders of magnitude. This makes such rows visible instead of plausible.
-    """
-
-    TICK_S = 1.0 / os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 0.01
-
-    def __init__(self) -> None:
-        self.start = self._sample()
-
-    @classmethod
-    def _sample(cls) -> Optional[tuple[float, float, float]]:
-        try:
-            ticks = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
-        except (OSError, ValueError):
-            return None
-        idle = ticks[3] + ticks[4]  # idle + iowait
-        busy = sum(ticks[:8]) - idle  # user..steal; guest time is already inside user
-        t = os.times()
-        return time.perf_counter(), busy * cls.TICK_S, t.user + t.system
-
-    def cores(self) -> float:
-        """Average number of cores busy with other work since construction."""
-        end = self._sample()
-        if self.start is None or end is None or end[0] <= self.start[0]:
-            return math.nan
-        wall, busy, own = (e - s for e, s in zip(end, self.start))
-        return max(0.0, (busy - own) / wall)
-
-
-def wait_for_idle(limit_s: float, threshold: float = 0.25) -> float:
-    """Wait up to limit_s for other processes to leave the cores; returns their load."""
-    deadline = time.perf_counter() + limit_s
-    while True:
-        meter = OtherLoad()
-        time.sleep(0.5)
-        load = meter.cores()
-        if not load > threshold or time.perf_counter() >= deadline:
-            return load
-        log(f"  waiting for the machine to go idle (other load {load:.2f} cores)")
-
-
-# --------------------------------------------------------------------------- #
-# Machine description
-# --------------------------------------------------------------------------- #
-
-def _run(cmd: list[str]) -> str:
-    try:
-        return subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return ""
-
-
-def machine_info() -> dict[str, str]:
-    info: dict[str, str] = {}
-    cpuinfo = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
-    fields: dict[str, str] = {}
-    for line in cpuinfo.splitlines():
-        key, _, value = line.partition(":")
-        fields.setdefault(key.strip(), value.strip())
-    flags = set(fields.get("flags", "").split())
-    info["cpu"] = fields.get("model name", platform.processor() or "unknown")
-    info["simd flags"] = ", ".join(
-        f"{f}={'yes' if f in flags else 'no'}" for f in ("avx2", "fma", "avx512f", "avx512vl")
-    )
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    info["cores"] = f"{os.cpu_count()} logical, {usable} usable by this process"
-
-    caches = []
-    for index in sorted(Path("/sys/devices/system/cpu/cpu0/cache").glob("index*")):
-        try:
-            level = (index / "level").read_text().strip()
-            kind = (index / "type").read_text().strip()
-            size = (index / "size").read_text().strip()
-        except OSError:
-            continue
-        if kind != "Instruction":
-            caches.append(f"L{level} {size}")
-    if caches:
-        info["caches (as the OS reports them)"] = ", ".join(caches)
-
-    march = ""
-    for line in _run(["gcc", "-march=native", "-Q", "--help=target"]).splitlines():
-        if line.strip().startswith("-march="):
-            march = line.split()[-1]
-    gcc = _run(["gcc", "--version"]).splitlines()
-    info["gcc"] = (gcc[0] if gcc else "not found") + (f" (-march=native = {march})" if march else "")
-    info["python"] = platform.python_version()
-    info["numpy"] = np.__version__
-    return info
 
 
 # --------------------------------------------------------------------------- #
@@ -576,20 +478,17 @@ def run_group(n: int, threads: int, contenders: list[Contender], pos: np.ndarray
             notes.append(f"{c.label} skipped at N={fmt_n(n)}, {threads} thread(s): {type(exc).__name__}: {exc}")
             log(f"  ! {notes[-1]}")
             continue
-        prepared.append((c, p, k, err, []))
+        prepared.append((c, p, k, err))
 
     # Interleaved (A B C A B C ...), so drift on a shared machine hits all alike.
     meter = OtherLoad()
-    for r in range(repeat):
-        log(f"  N={fmt_n(n)} threads={threads}: repeat {r + 1}/{repeat}")
-        for c, p, k, err, samples in prepared:
-            time.sleep(SETTLE_S)
-            ns = p.time_calls(k)
-            samples.append(n * k * 1e3 / ns)  # Mvert/s
+    samplers = {i: (lambda p=p, k=k: n * k * 1e3 / p.time_calls(k)) for i, (c, p, k, err) in enumerate(prepared)}
+    mvert = interleaved(samplers, repeat, settle_s=SETTLE_S,
+                        progress=lambda done: log(f"  N={fmt_n(n)} threads={threads}: repeat {done}/{repeat}"))
     load = meter.cores()
     log(f"  N={fmt_n(n)} threads={threads}: {time.perf_counter() - t_group:.0f} s, other load {load:.2f} cores")
-    return [Row(n, threads if c.threaded else None, c, p.timing, samples, err, threads, load)
-            for c, p, k, err, samples in prepared]
+    return [Row(n, threads if c.threaded else None, c, p.timing, mvert[i], err, threads, load)
+            for i, (c, p, k, err) in enumerate(prepared)]
 
 
 # --------------------------------------------------------------------------- #
@@ -637,25 +536,6 @@ def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
                 f"{r.other_load:.2f}",
             ])
     return header, body
-
-
-def print_text_table(header: list[str], body: list[list[str]], gap_on_first_column: bool = False) -> None:
-    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(header)]
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
-    print("  ".join("-" * w for w in widths))
-    last = None
-    for b in body:
-        if gap_on_first_column and last is not None and b[0] != last:
-            print()
-        last = b[0]
-        print("  ".join(v.ljust(w) for v, w in zip(b, widths)))
-
-
-def print_markdown_table(header: list[str], body: list[list[str]]) -> None:
-    print("| " + " | ".join(header) + " |")
-    print("|" + "|".join("---" for _ in header) + "|")
-    for b in body:
-        print("| " + " | ".join(b) + " |")
 
 
 # --------------------------------------------------------------------------- #
