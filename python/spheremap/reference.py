@@ -23,6 +23,8 @@ from typing import Any, Optional
 
 import numpy as np
 
+from . import envmap
+
 __all__ = [
     "rsqrt",
     "normalize",
@@ -297,8 +299,6 @@ def environment_sphere_map(
     The filter is the one ``spheremap.envmap``'s notes describe; the tests
     hold the compiled resampler (``rust/src/envmap/``) to this.
     """
-    from . import envmap
-
     if not isinstance(environment, envmap.Environment):
         raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
     return envmap._sphere_map(
@@ -309,8 +309,6 @@ def environment_sphere_map(
 
 def environment_equirect(environment: Any, size: Any = 1024, *, samples: int = 3) -> np.ndarray:
     """``Environment.equirect`` computed by the numpy resampler instead of the compiled one."""
-    from . import envmap
-
     if not isinstance(environment, envmap.Environment):
         raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
     if isinstance(size, (tuple, list)):
@@ -323,8 +321,6 @@ def environment_equirect(environment: Any, size: Any = 1024, *, samples: int = 3
 
 def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> np.ndarray:
     """``Environment.cube`` computed by the numpy resampler instead of the compiled one."""
-    from . import envmap
-
     if not isinstance(environment, envmap.Environment):
         raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
     return envmap._cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples), compiled=False)

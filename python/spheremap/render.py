@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
+from .envmap import Environment
 from .precision import choose_precision
 from .prepared import PreparedMesh, Texture
 
@@ -345,8 +346,6 @@ def render(
     if isinstance(bg, tuple):
         colour = bg
     elif isinstance(bg, str):
-        from .envmap import Environment
-
         behind = Environment.from_sphere_map(env if texture is None else texture.image).view(pr, (width, height))
     else:
         behind = np.ascontiguousarray(bg)

@@ -9,9 +9,9 @@ Design notes
 ------------
 **Plain objects, versioned.** Each :class:`Mesh`, :class:`Camera` and
 :class:`Transform` carries a ``version`` drawn from one process-wide
-counter, renewed on every change: a mesh's arrays are read-only and change
-only by assignment, a camera's attributes by assignment, and a transform
-never (its methods return new transforms). A :class:`Scene` keys its caches
+counter (``_versions.py``), renewed on every change: a mesh's arrays are
+read-only and change only by assignment, a camera's attributes by
+assignment, and a transform never (its methods return new transforms). A :class:`Scene` keys its caches
 on the versions of the objects it holds, so replacing an object and
 changing one are the same event, and nothing is recomputed otherwise.
 
@@ -24,10 +24,9 @@ the camera's orientation only, and is rebuilt only when that changed.
 
 **Rendering.** :meth:`Scene.render` calls ``spheremap.render`` (the
 rasterizer, through this module's ``_rasterizer``, which a test can replace
-with a recording fake) with the
-scene's arrays and matrices and its ``mapping``: GL_SPHERE_MAP or one of
-the fakes of :mod:`spheremap.fakes`, which the rasterizer computes itself,
-per vertex or per pixel. :meth:`Scene.render_normals` gives, for a fake,
+with a recording fake) with the scene's arrays and matrices and its
+``mapping``: GL_SPHERE_MAP or one of the fakes of :mod:`spheremap.fakes`,
+which the rasterizer computes itself, per vertex or per pixel. :meth:`Scene.render_normals` gives, for a fake,
 the normals that make GL_SPHERE_MAP texgen itself produce the fake's
 (s, t): a way to draw the fakes with any GL, and the tests' cross-check of
 the rasterizer's own.
@@ -35,13 +34,14 @@ the rasterizer's own.
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays
-from .camera import Camera, Transform, frustum, look_at, ortho  # noqa: F401 (look_at, frustum, ortho: importable from here as before)
+# look_at, frustum and ortho: importable from here, as before camera.py had them.
+from .camera import Camera, Transform, frustum, look_at, ortho  # noqa: F401
 from .envmap import Environment
 from .fakes import matcap_texcoords, normal_texcoords
 from .mesh import Mesh, crease_normals, vertex_normals
@@ -68,7 +68,7 @@ MAPPINGS = ("sphere", "normal", "matcap")
 
 #: What :meth:`Scene.render` draws with: ``spheremap.render``, or a
 #: recording fake a test puts here.
-_rasterizer = _render
+_rasterizer: Callable[..., Any] = _render
 
 
 def _check_mapping(mapping: object) -> str:
