@@ -189,8 +189,8 @@ def unit_rows(v: np.ndarray, fallback: Any = 0.0) -> np.ndarray:
 
     ``fallback`` is a scalar or a vector broadcast against ``v`` (a
     direction to use where there is none, say). The division is guarded, so
-    a zero vector raises no warning and makes no NaN; a NaN or infinite
-    vector stays NaN, as its length compares false with zero.
+    a zero vector raises no warning and makes no NaN. A vector whose length
+    is NaN compares false with zero and takes ``fallback`` too.
     """
     length = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.where(length > 0, v / np.where(length > 0, length, 1.0), fallback)

@@ -1,0 +1,74 @@
+"""The shared argument checks of spheremap._arrays, one of each kind, as every caller sees them."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import spheremap
+from spheremap import _arrays
+
+
+def test_unit_rows_divides_by_the_length_and_guards_zero_rows():
+    v = np.array([[3.0, 0.0, 4.0], [0.0, 0.0, 0.0], [np.nan, 1.0, 0.0], [0.0, -2.0, 0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no division by zero, no invalid value
+        got = _arrays.unit_rows(v)
+        aimed = _arrays.unit_rows(v, [0.0, 0.0, -1.0])
+    np.testing.assert_array_equal(got, [[0.6, 0.0, 0.8], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    np.testing.assert_array_equal(aimed[[1, 2]], [[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
+    np.testing.assert_array_equal(aimed[[0, 3]], got[[0, 3]])
+    # float32 in, float32 out; any leading shape
+    assert _arrays.unit_rows(np.ones((2, 5, 3), np.float32)).dtype == np.float32
+
+
+@pytest.mark.parametrize("bad, error, words", [
+    ([[0, 0], [1, 1]], ValueError, "vertices must have shape (N, 3), got shape (2, 2)"),
+    ("mesh.obj", TypeError, "vertices must be a numeric array-like, got the string 'mesh.obj'"),
+])
+def test_vertex_arrays_are_refused_alike_by_mesh_render_prepared_and_refine(bad, error, words):
+    n, t, env = [[0, 0, 1]] * 3, [[0, 1, 2]], np.zeros((4, 4, 3), np.uint8)
+    calls = [
+        lambda: spheremap.Mesh(bad, None, t),
+        lambda: spheremap.PreparedMesh(bad, n, t),
+        lambda: spheremap.refine(bad, n, t, level=2),
+        lambda: spheremap.render(bad, n, t, env, modelview=np.eye(4), projection=np.eye(4), size=8),
+    ]
+    for call in calls:
+        with pytest.raises(error) as info:
+            call()
+        assert words in str(info.value)
+
+
+def test_triangles_are_refused_alike_and_only_a_mesh_checks_indices_itself():
+    v, n = [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, 1]] * 3
+    for call in (lambda t: spheremap.Mesh(v, n, t), lambda t: spheremap.PreparedMesh(v, n, t)):
+        with pytest.raises(TypeError, match="triangles must be an integer array, got dtype float64"):
+            call([[0.0, 1.0, 2.0]])
+        with pytest.raises(ValueError, match=r"triangles must have shape \(M, 3\), got shape \(1, 2\)"):
+            call([[0, 1]])
+    with pytest.raises(IndexError, match=r"triangle 1 has a vertex index outside 0\.\.2: \[0, 1, 3\]"):
+        spheremap.Mesh(v, n, [[0, 1, 2], [0, 1, 3]])  # checked in Python, naming the triangle's indices
+    with pytest.raises(IndexError, match=r"triangle 1 has vertex index 3, outside 0\.\.2"):
+        spheremap.PreparedMesh(v, n, [[0, 1, 2], [0, 1, 3]])  # checked by the compiled core
+    assert spheremap.Mesh(v, n, []).triangles.shape == (0, 3)  # a mesh takes an empty list as no triangles
+
+
+def test_sphere_maps_are_refused_alike_by_render_texture_and_scene():
+    panorama = np.zeros((8, 16, 3), np.uint8)
+    scene = spheremap.Scene(spheremap.sphere_mesh(stacks=4, slices=8), envmap=None)
+    for call in (lambda e: spheremap.Texture(e), lambda e: setattr(scene, "envmap", e)):
+        with pytest.raises(ValueError, match="envmap is 16x8, a 2:1 image"):
+            call(panorama)
+        with pytest.raises(ValueError, match=r"envmap as a float image must be in \[0, 1\].*divide by 255"):
+            call(np.full((8, 8, 3), 200.0))
+        with pytest.raises(TypeError, match="envmap must be a uint8 or float array, got dtype bool"):
+            call(np.zeros((8, 8, 3), bool))
+    # the shape message names what each caller takes
+    with pytest.raises(ValueError, match=r"envmap must have shape \(H, W, 3\) or \(H, W, 4\), got shape \(8, 8\)"):
+        spheremap.Texture(np.zeros((8, 8)))
+    with pytest.raises(ValueError, match=r"envmap must be a sphere map \(H, W, 3\|4\) or an Environment, got shape"):
+        scene.envmap = np.zeros((8, 8))
+    a = np.zeros((8, 8, 3), np.float64)
+    scene.envmap = a
+    assert scene.envmap is a  # kept as given, not the converted copy the check made
