@@ -81,6 +81,22 @@ def broadcast_lead(names: Tuple[str, ...], arrays: Tuple[np.ndarray, ...]) -> Tu
         raise ValueError(f"{' and '.join(names)} do not broadcast together: {shapes}") from None
 
 
+def vector_pair(
+    names: Tuple[str, str], a: object, b: object, size: int = 3
+) -> Tuple[np.ndarray, np.ndarray, Tuple[int, ...], np.dtype]:
+    """Two array-likes of vectors, shape (..., size), whose leading shapes broadcast together.
+
+    Returns both as real arrays (not yet converted), the broadcast leading
+    shape and the result's dtype (:func:`float_type`): what a kernel taking
+    positions and normals, or incident and normal vectors, checks first.
+    """
+    x = as_real_array(names[0], a)
+    y = as_real_array(names[1], b)
+    check_trailing(names[0], x, size)
+    check_trailing(names[1], y, size)
+    return x, y, broadcast_lead(names, (x, y)), float_type(x, y)
+
+
 def output(out: Optional[np.ndarray], shape: Tuple[int, ...], dtype: np.dtype) -> Tuple[np.ndarray, np.ndarray]:
     """(result array to return, C-contiguous buffer of the same shape the kernel writes).
 

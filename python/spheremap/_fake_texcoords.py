@@ -22,12 +22,7 @@ __all__ = ["normal_texcoords", "matcap_texcoords", "eye_space"]
 
 def eye_space(positions: ArrayLike, normals: ArrayLike, modelview: Optional[ArrayLike]):
     """Float64 eye-space positions and unit normals, broadcast; plus the result dtype and shape."""
-    p = _arrays.as_real_array("positions", positions)
-    n = _arrays.as_real_array("normals", normals)
-    _arrays.check_trailing("positions", p, 3)
-    _arrays.check_trailing("normals", n, 3)
-    lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
-    dtype = _arrays.float_type(p, n)
+    p, n, lead, dtype = _arrays.vector_pair(("positions", "normals"), positions, normals)
     p64: np.ndarray = np.broadcast_to(p, lead + (3,)).reshape(-1, 3).astype(np.float64)
     n64: np.ndarray = np.broadcast_to(n, lead + (3,)).reshape(-1, 3).astype(np.float64)
     if modelview is not None:

@@ -30,12 +30,7 @@ def _texcoords(
     frame: Optional[np.ndarray],
 ) -> NDArray[np.floating]:
     precision = _arrays.check_precision(precision)
-    p = _arrays.as_real_array("positions", positions)
-    n = _arrays.as_real_array("normals", normals)
-    _arrays.check_trailing("positions", p, 3)
-    _arrays.check_trailing("normals", n, 3)
-    lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
-    dtype = _arrays.float_type(p, n)
+    p, n, lead, dtype = _arrays.vector_pair(("positions", "normals"), positions, normals)
     res, buf = _arrays.output(out, lead + (2,), dtype)
     count = math.prod(lead)
     if count > _BLOCK_ROWS and not (_kernel_ready(p, lead, dtype) and _kernel_ready(n, lead, dtype)):

@@ -135,12 +135,7 @@ def reflect(incident: ArrayLike, normal: ArrayLike, *, out: Optional[np.ndarray]
     >>> reflect([[1.0, -1.0, 0.0]], [[0.0, 2.0, 0.0]])
     array([[1., 1., 0.]])
     """
-    i = _arrays.as_real_array("incident", incident)
-    n = _arrays.as_real_array("normal", normal)
-    _arrays.check_trailing("incident", i, 3)
-    _arrays.check_trailing("normal", n, 3)
-    lead = _arrays.broadcast_lead(("incident", "normal"), (i, n))
-    dtype = _arrays.float_type(i, n)
+    i, n, lead, dtype = _arrays.vector_pair(("incident", "normal"), incident, normal)
     res, buf = _arrays.output(out, lead + (3,), dtype)
     _core.reflect_into(_arrays.rows(i, lead, 3, dtype), _arrays.rows(n, lead, 3, dtype), buf)
     return _arrays.finish(res, buf)
