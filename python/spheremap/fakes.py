@@ -49,6 +49,11 @@ The (s, t) distance reaches 1 at silhouette vertices, where the exact
 coordinates and the fake's lie on opposite sides of the rim (the rim is
 one direction, so the angle there stays small). :func:`mapping_error`
 computes these figures for any scene.
+
+The two lookups are computed in ``_fake_texcoords.py``, below
+:mod:`spheremap.texgen` (whose ``sphere_texcoords(mapping=...)`` uses them),
+and are importable from here; :func:`mapping_error`, which measures them
+against ``sphere_texcoords``, sits above it.
 """
 
 from __future__ import annotations
