@@ -10,7 +10,8 @@
 #     one under SPHEREMAP_ISA=scalar, and the accuracy and special-case
 #     tests pass (they run every mode on every instruction set the machine
 #     offers, here scalar and neon, against the numpy and mpmath references;
-#     all but the hypothesis searches, for time).
+#     all but the hypothesis searches, for time, unless
+#     SPHEREMAP_AARCH64_HYPOTHESIS=1).
 #
 # Downloads are kept in .cache/aarch64 (gitignored): the Debian packages and
 # their unpacked root, and the test tools' wheels per version of the lock.
@@ -126,10 +127,12 @@ if [ "$forced" != scalar ]; then
     echo "aarch64 wheel test: SPHEREMAP_ISA=scalar gave isa $forced" >&2
     exit 1
 fi
-# Every test here runs each mode on scalar and neon in turn. The hypothesis
-# searches are left out: under emulation they took about a minute each
-# (their 25 examples, each checked against the float64 oracle on every
-# mode and set), which the fixed data sets and the two exhaustive binades
-# cover in a tenth of the time; natively the main suite runs them.
-emulated -m pytest -q -p no:cacheprovider -k "not hypothesis" tests/test_accuracy.py tests/test_special_cases.py
+# Every test here runs each mode on scalar and neon in turn. The twelve
+# hypothesis searches are left out unless SPHEREMAP_AARCH64_HYPOTHESIS=1:
+# under emulation they took 204 s on a loaded machine, twice the other 315
+# tests together (99 s), whose fixed data sets and exhaustive binades cover
+# the same ground; natively the main suite runs them.
+select=(-k "not hypothesis")
+[ "${SPHEREMAP_AARCH64_HYPOTHESIS:-0}" = 1 ] && select=()
+emulated -m pytest -q -p no:cacheprovider "${select[@]}" tests/test_accuracy.py tests/test_special_cases.py
 echo "aarch64 wheel test: the accuracy and special-case tests passed under qemu-aarch64 (scalar and neon)"
