@@ -259,3 +259,78 @@ def test_an_exception_from_progress_stops_the_compiled_conversion():
     with pytest.raises(RuntimeError, match="stop here"):
         env.sphere_map(2048, progress=stop)
     assert len(calls) == 1
+
+
+def test_kept_levels_give_the_same_map_as_levels_made_in_the_call():
+    # Environments keep the levels below their image (made once, for maps made
+    # every frame); a map from them is the map the binding makes on its own.
+    pano = detailed(spheremap.equirect_directions(150, 75)).astype(np.float32)
+    view = look_at([0, 0, 0], [0.3, -0.5, -1.0])
+    alone = _core.envmap_resample("equirect", [(pano, None)], "sphere", 48, 48, 3, view[:3, :3])
+    levels = _core.envmap_mip_levels((pano, None), True)
+    assert [lv.shape[:2] for lv, _ in levels][:3] == [(38, 75), (19, 38), (10, 19)]
+    kept = _core.envmap_resample("equirect", [(pano, None)], "sphere", 48, 48, 3, view[:3, :3], levels=[levels])
+    np.testing.assert_array_equal(kept, alone)
+    env = Environment.from_equirect(pano)
+    np.testing.assert_array_equal(env.sphere_map(48, samples=3, eye_from_world=view), alone)
+    # With coverage (a sphere-map source): the weights' levels are kept too.
+    sphere = env.sphere_map(40, samples=2)
+    coverage = disk(40).astype(np.float32)
+    chain = _core.envmap_mip_levels((sphere, coverage), False)
+    assert all(w is not None and w.shape == v.shape[:2] for v, w in chain)
+    args = ("sphere", [(sphere, coverage)], "equirect", 64, 32, 2)
+    np.testing.assert_array_equal(_core.envmap_resample(*args, levels=[chain]), _core.envmap_resample(*args))
+
+
+@pytest.mark.parametrize(
+    "levels, words",
+    [
+        ([], "one list per image"),
+        ([[]], "whole mip chain"),
+        ("wrong shape", "mip chain of their image"),
+        ("no coverage", "mip chain of their image"),
+        ("missing last", "whole mip chain"),
+    ],
+)
+def test_levels_that_are_not_the_images_chain_are_refused(levels, words):
+    pano = detailed(spheremap.equirect_directions(64, 32)).astype(np.float32)
+    sphere = detailed(spheremap.equirect_directions(32, 32)).astype(np.float32)
+    coverage = disk(32).astype(np.float32)
+    chain = _core.envmap_mip_levels((sphere, coverage), False)
+    kind, image = "sphere", (sphere, coverage)
+    if levels == "wrong shape":
+        levels = [[(np.zeros((9, 9, 3), np.float32), np.ones((9, 9), np.float32)) for _ in chain]]
+    elif levels == "no coverage":
+        levels = [[(v, None) for v, _ in chain]]
+    elif levels == "missing last":
+        levels = [chain[:-1]]
+    elif levels == [[]]:
+        kind, image = "equirect", (pano, None)
+    with pytest.raises(ValueError, match=words):
+        _core.envmap_resample(kind, [image], "sphere", 16, 16, 1, levels=levels)
+
+
+def test_an_environment_keeps_its_own_copy_of_the_image():
+    # The levels are made once and kept, so the image they come from must not
+    # change under them: a change to the caller's array afterwards is not seen.
+    pano = detailed(spheremap.equirect_directions(96, 48)).astype(np.float32)
+    env = Environment.from_equirect(pano)
+    before = env.sphere_map(32, samples=2)
+    pano[:] = 0.0
+    np.testing.assert_array_equal(env.sphere_map(32, samples=2), before)
+    np.testing.assert_array_equal(env.sphere_map(32, samples=2, eye_from_world=np.eye(3)), before)
+
+
+def test_maps_of_sizes_met_before_agree_with_maps_made_fresh():
+    # A map's sample counts are kept for the last two sizes; coming back to a
+    # size after others must give the map a first call gives.
+    env = SOURCES["equirect"]
+    first = {size: env.sphere_map(size, samples=2) for size in (24, 31, 24, 40, 31, 24)}
+    for size in (24, 31, 40):
+        np.testing.assert_array_equal(env.sphere_map(size, samples=2), first[size])
+    np.testing.assert_array_equal(env.sphere_map(24, samples=3), reference_free_sphere_map(env, 24, 3))
+
+
+def reference_free_sphere_map(env, size, samples):
+    """The map of a new environment of the same image (nothing kept from `env`)."""
+    return Environment.from_equirect(env._source.pyramid.image).sphere_map(size, samples=samples)

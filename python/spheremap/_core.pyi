@@ -10,6 +10,7 @@ __all__ = [
     "Texture",
     "_profile_render",
     "_render_stages",
+    "envmap_mip_levels",
     "envmap_resample",
     "get_num_threads",
     "isa",
@@ -119,6 +120,10 @@ def envmap_resample(
     eye_from_world: Optional[np.ndarray] = None,
     source_eye_from_world: Optional[np.ndarray] = None,
     progress: Optional[Callable[[float], object]] = None,
+    levels: Optional[List[List[Tuple[np.ndarray, Optional[np.ndarray]]]]] = None,
 ) -> np.ndarray: ...
+def envmap_mip_levels(
+    image: Tuple[np.ndarray, Optional[np.ndarray]], wrap_x: bool
+) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]: ...
 def _profile_render(enabled: bool) -> None: ...
 def _render_stages() -> Optional[Dict[str, float]]: ...

@@ -120,7 +120,10 @@ def _image(name: str, a: ArrayLike) -> np.ndarray:
         return arr.astype(np.float32) / np.float32(65535.0)
     if arr.dtype.kind in "iu":
         raise TypeError(f"{name} must be a uint8, uint16 or float image, got dtype {arr.dtype}")
-    out = np.ascontiguousarray(arr, dtype=np.float32)
+    # A copy even of a float32 image: an environment keeps its image and the
+    # levels made from it, so a later change to the caller's array must not
+    # reach one and not the other.
+    out = np.array(arr, dtype=np.float32, order="C", copy=True)
     if not np.isfinite(out).all():
         raise ValueError(f"{name} has a NaN or infinite value")
     return out
@@ -210,6 +213,17 @@ class _Pyramid:
         self.wrap_x = wrap_x
         self.image, self.coverage = image, coverage
         self._levels: Optional[List[Tuple[np.ndarray, Optional[np.ndarray]]]] = None
+        self._compiled_levels: Optional[List[Tuple[np.ndarray, Optional[np.ndarray]]]] = None
+
+    def compiled_levels(self) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
+        """The levels below the image as the compiled resampler makes them,
+        made on first use and kept: a source resampled every frame (an
+        orbit's) then makes them once, not once a frame."""
+        if self._compiled_levels is None:
+            from . import _core
+
+            self._compiled_levels = _core.envmap_mip_levels((self.image, self.coverage), self.wrap_x)
+        return self._compiled_levels
 
     @property
     def levels(self) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
@@ -509,19 +523,23 @@ def _compiled(
     if isinstance(source, _FunctionSource):
         source = source.grid(_grid_height(target_angle))
     source_rotation = None
-    images: List[Tuple[np.ndarray, Optional[np.ndarray]]]
+    pyramids: List[_Pyramid]
     if isinstance(source, _EquirectSource):
-        kind, images = "equirect", [(source.pyramid.image, None)]
+        kind, pyramids = "equirect", [source.pyramid]
     elif isinstance(source, _CubeSource):
-        kind, images = "cube", [(p.image, None) for p in source.pyramids]
+        kind, pyramids = "cube", source.pyramids
     elif isinstance(source, _SphereMapSource):
-        kind, images = "sphere", [(source.pyramid.image, source.pyramid.coverage)]
+        kind, pyramids = "sphere", [source.pyramid]
         source_rotation = source.rotation
     else:  # pragma: no cover - every source kind is handled above
         raise TypeError(f"no compiled path for {type(source).__name__}")
     # ``progress`` is called while the work runs (every 20 ms at most, with
     # the share done); Ctrl-C stops it.
-    return _core.envmap_resample(kind, images, target, width, height, samples, rotation, source_rotation, progress)
+    images = [(p.image, p.coverage) for p in pyramids]
+    levels = [p.compiled_levels() for p in pyramids]
+    return _core.envmap_resample(
+        kind, images, target, width, height, samples, rotation, source_rotation, progress, levels=levels
+    )
 
 
 def _done(progress: Progress) -> None:

@@ -1107,7 +1107,7 @@ fn base_level<'a>(image: &'a ImageArrays<'a>) -> PyResult<(envmap::pyramid::Leve
 /// image), a cube map ("cube", six) or a sphere map ("sphere", one, with
 /// coverage); its mip levels are made here. For `envmap.py`.
 #[pyfunction]
-#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None, progress=None))]
+#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None, progress=None, levels=None))]
 #[allow(clippy::too_many_arguments)]
 fn envmap_resample<'py>(
     py: Python<'py>,
@@ -1120,6 +1120,7 @@ fn envmap_resample<'py>(
     eye_from_world: Option<&Bound<'py, PyAny>>,
     source_eye_from_world: Option<&Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
+    levels: Option<Vec<Vec<ImageArrays<'py>>>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
     let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
@@ -1140,6 +1141,39 @@ fn envmap_resample<'py>(
         return Err(PyValueError::new_err(format!("a {target} target is square, got {width}x{height}")));
     }
     let bases = images.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
+    // Coarser levels made earlier by `envmap_mip_levels` and kept by the
+    // caller (an orbit's source, resampled every frame), checked to be the
+    // chain the finest level makes.
+    let given = match &levels {
+        None => None,
+        Some(per_image) => {
+            if per_image.len() != bases.len() {
+                return Err(PyValueError::new_err(format!(
+                    "levels must hold one list per image ({}), got {}",
+                    bases.len(),
+                    per_image.len()
+                )));
+            }
+            let mut chains = Vec::with_capacity(per_image.len());
+            for (chain, (base, channels)) in per_image.iter().zip(&bases) {
+                let chain = chain.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
+                let (mut h, mut w) = (base.height, base.width);
+                for (level, c) in &chain {
+                    (h, w) = (h.div_ceil(2), w.div_ceil(2));
+                    if (level.height, level.width, *c) != (h, w, *channels) || level.weights.is_some() != base.weights.is_some() {
+                        return Err(PyValueError::new_err(
+                            "levels must be the mip chain of their image, as envmap_mip_levels makes it",
+                        ));
+                    }
+                }
+                if chain.len() != mip_count(base.height, base.width) {
+                    return Err(PyValueError::new_err("levels must be the whole mip chain of their image"));
+                }
+                chains.push(chain.into_iter().map(|(l, _)| l).collect::<Vec<_>>());
+            }
+            Some(chains)
+        }
+    };
     // Interruptible by Ctrl-C and reporting progress when the target is
     // large (a 256^2 sphere map at the default quality takes milliseconds).
     let heavy = width * height >= 1 << 16;
@@ -1156,11 +1190,23 @@ fn envmap_resample<'py>(
         for p in &singles {
             p.check()?;
         }
-        let owned: Vec<Vec<envmap::pyramid::OwnedLevel>> =
-            bases.iter().map(|(l, c)| envmap::pyramid::mip_levels(l, *c, wrap_x)).collect();
         let mut pyramids = singles;
-        for (p, extra) in pyramids.iter_mut().zip(&owned) {
-            p.levels.extend(extra.iter().map(|l| l.as_level()));
+        let owned: Vec<Vec<envmap::pyramid::OwnedLevel>>;
+        match &given {
+            Some(chains) => {
+                for (p, chain) in pyramids.iter_mut().zip(chains) {
+                    p.levels.extend(chain.iter().copied());
+                }
+            }
+            None => {
+                owned = bases.iter().map(|(l, c)| envmap::pyramid::mip_levels(l, *c, wrap_x)).collect();
+                for (p, extra) in pyramids.iter_mut().zip(&owned) {
+                    p.levels.extend(extra.iter().map(|l| l.as_level()));
+                }
+            }
+        }
+        for p in &pyramids {
+            p.check()?;
         }
         let source = match kind {
             "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
@@ -1193,6 +1239,46 @@ fn envmap_resample<'py>(
     })
 }
 
+/// The number of mip levels below a `height x width` image (`mip_levels`
+/// halves, rounding up, until a side is 1).
+fn mip_count(mut h: usize, mut w: usize) -> usize {
+    let mut n = 0;
+    while h.min(w) >= 2 {
+        (h, w) = (h.div_ceil(2), w.div_ceil(2));
+        n += 1;
+    }
+    n
+}
+
+/// The coarser mip levels of an environment image (finest excluded), as
+/// `envmap_resample` makes them: (values, coverage or None) per level, for
+/// a caller that resamples one source many times to make once and pass as
+/// `levels=`.
+#[pyfunction]
+#[pyo3(signature = (image, wrap_x))]
+fn envmap_mip_levels<'py>(
+    py: Python<'py>,
+    image: ImageArrays<'py>,
+    wrap_x: bool,
+) -> PyResult<Vec<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)>> {
+    let (base, channels) = base_level(&image)?;
+    let single = envmap::pyramid::Pyramid { levels: vec![base], channels, wrap_x };
+    single.check().map_err(PyValueError::new_err)?;
+    let levels = py.detach(|| envmap::pyramid::mip_levels(&base, channels, wrap_x));
+    levels
+        .into_iter()
+        .map(|l| {
+            let (h, w) = (l.height, l.width);
+            let values = PyArray1::from_vec(py, l.values).reshape([h, w, channels])?.into_any();
+            let weights = match l.weights {
+                Some(k) => Some(PyArray1::from_vec(py, k).reshape([h, w])?.into_any()),
+                None => None,
+            };
+            Ok((values, weights))
+        })
+        .collect()
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(isa, m)?)?;
@@ -1216,5 +1302,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refine, m)?)?;
     m.add_function(wrap_pyfunction!(sample_envmap, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_resample, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_mip_levels, m)?)?;
     Ok(())
 }

@@ -71,18 +71,16 @@ unsafe fn bilinear8(l: &Level<'_>, u: __m256, v: __m256) -> [__m256; 3] {
     out
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn hsum(v: __m256) -> f32 {
-    let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
-    let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-    _mm_cvtss_f32(_mm_add_ss(s, _mm_shuffle_ps::<1>(s, s)))
-}
-
 /// The weighted means of each texel's samples, as `resolve_row`'s scalar
 /// loop computes them: `texels` as there (end, level, weight of the next
 /// level, place), `u`, `v`, `weight` padded with at least 8 zeros past the
-/// last sample.
+/// last sample, `colour` scratch of three times that padded length.
+///
+/// The reads run over whole vectors of a run of consecutive texels that
+/// read the same levels (most of a row), not texel by texel: a texel of a
+/// map made at 3 samples a side has 9 samples, which took two vectors with
+/// 7 lanes idle. Each sample's weighted colour goes to `colour`, and each
+/// texel sums its own.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA, `p` must satisfy [`applies`] and have
@@ -96,18 +94,25 @@ pub unsafe fn resolve_texels(
     u: &[f32],
     v: &[f32],
     weight: &[f32],
+    colour: &mut [f32],
     out: &mut [f32],
 ) {
-    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     let last = texels.last().map_or(0, |t| t.0);
-    assert!(last + 8 <= u.len() && last + 8 <= v.len() && last + 8 <= weight.len(), "sample buffers must be padded");
-    let mut first = 0;
-    for &(end, lo, frac, at) in texels {
-        let mut acc = [_mm256_setzero_ps(); 3];
-        let mut total = _mm256_setzero_ps();
+    let padded = last + 8;
+    assert!(padded <= u.len() && padded <= v.len() && padded <= weight.len(), "sample buffers must be padded");
+    assert!(3 * padded <= colour.len(), "the colour scratch must hold three padded channels");
+    let (red, rest) = colour.split_at_mut(padded);
+    let (green, rest) = rest.split_at_mut(padded);
+    let blue = &mut rest[..padded];
+    let (mut first, mut t) = (0, 0);
+    while t < texels.len() {
+        let (lo, frac) = (texels[t].1, texels[t].2);
+        let run = t + texels[t..].iter().take_while(|x| x.1 == lo && x.2 == frac).count();
+        let end = texels[run - 1].0;
         let mut k = first;
+        // Lanes past `end` read the zeros (or the next run's samples) and are
+        // overwritten by the next run or never summed.
         while k < end {
-            let live = _mm256_cmpgt_epi32(_mm256_set1_epi32((end - k) as i32), lane);
             // SAFETY: k < end <= last, and the assertion above keeps k + 8 in bounds.
             let (uu, vv, ww) = unsafe {
                 (
@@ -116,7 +121,6 @@ pub unsafe fn resolve_texels(
                     _mm256_loadu_ps(weight.as_ptr().add(k)),
                 )
             };
-            let ww = _mm256_and_ps(ww, _mm256_castsi256_ps(live));
             // SAFETY: AVX2 and FMA as this function; the level is checked (the caller).
             let mut c = unsafe { bilinear8(&p.levels[lo], uu, vv) };
             if frac > 0.0 {
@@ -127,18 +131,27 @@ pub unsafe fn resolve_texels(
                     *a = _mm256_fmadd_ps(wa, *a, _mm256_mul_ps(wb, b));
                 }
             }
-            for (a, c) in acc.iter_mut().zip(c) {
-                *a = _mm256_fmadd_ps(ww, c, *a);
+            for (channel, c) in [&mut *red, &mut *green, &mut *blue].into_iter().zip(c) {
+                // SAFETY: k + 8 <= padded, the length of each channel's slice.
+                unsafe { _mm256_storeu_ps(channel.as_mut_ptr().add(k), _mm256_mul_ps(ww, c)) };
             }
-            total = _mm256_add_ps(total, ww);
             k += 8;
         }
-        let total = hsum(total);
-        if total > 0.0 {
-            for (c, a) in acc.into_iter().enumerate() {
-                out[at * 3 + c] = hsum(a) / total;
+        for &(end, _, _, at) in &texels[t..run] {
+            let (mut r, mut g, mut b, mut total) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            for k in first..end {
+                r += red[k];
+                g += green[k];
+                b += blue[k];
+                total += weight[k];
             }
+            if total > 0.0 {
+                out[at * 3] = r / total;
+                out[at * 3 + 1] = g / total;
+                out[at * 3 + 2] = b / total;
+            }
+            first = end;
         }
-        first = end;
+        t = run;
     }
 }

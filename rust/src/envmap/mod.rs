@@ -70,19 +70,13 @@ struct Samples {
     weight: Vec<f32>,
     u: Vec<f32>,
     v: Vec<f32>,
+    /// Scratch for the gathered read: each sample's weighted colour.
+    colour: Vec<f32>,
     /// Per output texel: its samples end here, its level, its place in the row.
     texels: Vec<(usize, usize, f32, usize)>,
 }
 
 impl Samples {
-    fn clear(&mut self) {
-        self.x.clear();
-        self.y.clear();
-        self.z.clear();
-        self.weight.clear();
-        self.texels.clear();
-    }
-
     #[inline(always)]
     fn push(&mut self, x: f32, y: f32, z: f32, weight: f32) {
         self.x.push(x);
@@ -116,10 +110,11 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
             for b in [&mut s.u, &mut s.v, &mut s.weight] {
                 b.resize(n + 8, 0.0);
             }
+            s.colour.resize(3 * (n + 8), 0.0);
             // SAFETY: `_token` exists, so the CPU has AVX2 and FMA; the pyramid
             // passed `applies` and `check`; the levels come from its own
             // `split_level`.
-            unsafe { gather::resolve_texels(p, &s.texels, &s.u, &s.v, &s.weight, out) };
+            unsafe { gather::resolve_texels(p, &s.texels, &s.u, &s.v, &s.weight, &mut s.colour, out) };
             return;
         }
     }
@@ -187,6 +182,61 @@ fn fill_chunks(len: usize, chunk_len: usize, fill: impl Fn(usize, &mut [f32]) + 
     Ok(out)
 }
 
+/// A sphere map's sample counts per texel, (radial, tangential), 0 outside
+/// the disk, and the widest sample spacing per count pair, as numpy's groups
+/// have it: the same for every source and view.
+struct DiskCounts {
+    rows: Vec<Vec<(u16, u16)>>,
+    widest: Vec<f64>,
+}
+
+/// The [`DiskCounts`] of a `size` map at `samples`, kept for the last few
+/// sizes of at most 2048 (4 bytes a texel): an orbit's maps, one per frame,
+/// would otherwise count the same texels every frame (an arcsine pair and a
+/// hypot per texel, about a sixth of a 512² map's instructions).
+fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, String> {
+    use std::sync::{Arc, Mutex};
+    static KEPT: Mutex<Vec<((usize, usize), Arc<DiskCounts>)>> = Mutex::new(Vec::new());
+    const KEEP: usize = 2;
+    let key = (size, samples);
+    if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == key) {
+        return Ok(Arc::clone(hit));
+    }
+    let delta = 2.0 / size as f64;
+    let groups = (RIM_FACTOR * samples + 1) * (samples + 1);
+    let per_row = interrupted(crate::parallel::map_tasks(size, |i| {
+        let mut widest = vec![0.0f64; groups];
+        let mut row = vec![(0u16, 0u16); size];
+        let cy = 1.0 - (i as f64 + 0.5) * delta;
+        for (j, cell) in row.iter_mut().enumerate() {
+            let cx = (j as f64 + 0.5) * delta - 1.0;
+            let r = cx.hypot(cy);
+            if r <= 1.0 {
+                let (nr, nt, er, et) = counts(r, delta, samples);
+                let g = &mut widest[nr * (samples + 1) + nt];
+                *g = g.max(er / nr as f64).max(et / nt as f64);
+                *cell = (nr as u16, nt as u16);
+            }
+        }
+        (row, widest)
+    }))?;
+    let mut widest = vec![0.0f64; groups];
+    for (_, w) in &per_row {
+        for (a, b) in widest.iter_mut().zip(w) {
+            *a = a.max(*b);
+        }
+    }
+    let made = Arc::new(DiskCounts { rows: per_row.into_iter().map(|(row, _)| row).collect(), widest });
+    if size <= 2048 {
+        let mut kept = KEPT.lock().unwrap_or_else(|e| e.into_inner());
+        if kept.len() >= KEEP {
+            kept.remove(0);
+        }
+        kept.push((key, Arc::clone(&made)));
+    }
+    Ok(made)
+}
+
 /// The sphere map of `source` seen from the eye frame `eye_from_world`:
 /// `size * size * channels` values, row 0 at `t = 1`. Texels whose centres
 /// lie outside the disk are left 0 ([`fill_outside`] fills them).
@@ -209,33 +259,10 @@ pub fn sphere_map(
     let delta = 2.0 / size as f64;
     let centre = |i: usize, j: usize| ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
 
-    // Each texel's sample counts (0 outside the disk), and the widest sample
-    // spacing per (radial, tangential) count, as numpy's groups have it.
-    let max_rad = RIM_FACTOR * samples;
-    let groups = (max_rad + 1) * (samples + 1);
-    let count_rows = interrupted(crate::parallel::map_tasks(size, |i| {
-        let mut widest = vec![0.0f64; groups];
-        let mut row = vec![(0u16, 0u16); size];
-        for (j, cell) in row.iter_mut().enumerate() {
-            let (cx, cy) = centre(i, j);
-            let r = cx.hypot(cy);
-            if r <= 1.0 {
-                let (nr, nt, er, et) = counts(r, delta, samples);
-                let g = &mut widest[nr * (samples + 1) + nt];
-                *g = g.max(er / nr as f64).max(et / nt as f64);
-                *cell = (nr as u16, nt as u16);
-            }
-        }
-        (row, widest)
-    }))?;
-    let mut widest = vec![0.0f64; groups];
-    for (_, w) in &count_rows {
-        for (a, b) in widest.iter_mut().zip(w) {
-            *a = a.max(*b);
-        }
-    }
+    let counted = disk_counts(size, samples)?;
+    let (count_rows, widest) = (&counted.rows, &counted.widest);
     let levels: Vec<(usize, f32)> = widest.iter().map(|&w| source.split_level(w.max(1e-12))).collect();
-    let (levels, count_rows) = (&levels, &count_rows);
+    let levels = &levels;
     let m = eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
 
     let rows_per_task = 4usize;
@@ -244,9 +271,18 @@ pub fn sphere_map(
         let last = (first + rows_per_task).min(size);
         let mut s = Samples::default();
         for i in first..last {
-            s.clear();
-            for j in 0..size {
-                let (nr, nt) = count_rows[i].0[j];
+            // The row's sample count is known from its texels' counts, so its
+            // buffers are sized once and every sample is written in place:
+            // growing them texel by texel (a resize, with its fill, per
+            // texel) was a third of a 512² orbit map's instructions.
+            let counts_row = &count_rows[i];
+            let total: usize = counts_row.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
+            s.texels.clear();
+            for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
+                b.resize(total, 0.0);
+            }
+            let mut at = 0;
+            for (j, &(nr, nt)) in counts_row.iter().enumerate() {
                 if nr == 0 {
                     continue;
                 }
@@ -254,37 +290,40 @@ pub fn sphere_map(
                 let (cx, cy) = centre(i, j);
                 let r = (cx * cx + cy * cy).sqrt();
                 let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-                // Written into slices sized up front: pushing to four vectors
-                // one sample at a time measured 17% of a conversion (perf).
-                let at = s.x.len();
                 let len = at + nr * nt;
-                for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
-                    b.resize(len, 0.0);
+                // The tangential offsets and their squares once per texel.
+                let (mut offsets, mut squares) = ([0.0f64; 16], [0.0f64; 16]);
+                for ib in 0..nt {
+                    let o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
+                    (offsets[ib], squares[ib]) = (o, o * o);
                 }
-                let (xs, ys, ws, ks) =
-                    (&mut s.x[at..len], &mut s.y[at..len], &mut s.z[at..len], &mut s.weight[at..len]);
-                // The tangential offsets once per texel, not a division per sample.
-                let mut offsets = [0.0f64; 16];
-                for (ib, o) in offsets.iter_mut().enumerate().take(nt) {
-                    *o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
-                }
+                let (offsets, squares) = (&offsets[..nt], &squares[..nt]);
+                // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
+                // (2 ia + 1 - nr) half-steps: one multiply, not a division.
+                let half_step = delta / (2 * nr) as f64;
                 for ia in 0..nr {
-                    let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
-                    let (ax, ay) = (cx + a * ex, cy + a * ey);
-                    for (ib, &b) in offsets[..nt].iter().enumerate() {
-                        let px = ax - b * ey;
-                        let py = ay + b * ex;
-                        // 1 - |p|^2, which cancels toward the rim, in float64.
-                        let w = (1.0 - px * px) - py * py;
-                        let k = ia * nt + ib;
-                        xs[k] = px as f32;
-                        ys[k] = py as f32;
-                        ws[k] = w as f32;
-                        ks[k] = if w >= 0.0 { 1.0 } else { 0.0 };
+                    // The samples of one radial step lie at radius r + a along
+                    // e = c / r and b across it, so 1 - |p|^2, which cancels
+                    // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
+                    // formed in float64, without the cancellation of
+                    // 1 - px^2 - py^2.
+                    let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
+                    let across = (1.0 - ra) * (1.0 + ra);
+                    let (ax, ay) = (ra * ex, ra * ey);
+                    let k = at + ia * nt;
+                    let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
+                    let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
+                    for ib in 0..nt {
+                        let (b, q) = (offsets[ib], across - squares[ib]);
+                        xs[ib] = (ax - b * ey) as f32;
+                        ys[ib] = (ay + b * ex) as f32;
+                        ws[ib] = q as f32;
+                        ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
                     }
                 }
+                at = len;
                 let (lo, frac) = levels[nr * (samples + 1) + nt];
-                s.end_texel(lo, frac, (i - first) * size + j);
+                s.texels.push((len, lo, frac, (i - first) * size + j));
             }
             let Samples { x, y, z, .. } = &mut s;
             coords::disk_to_world(isa, x, y, z, m);
