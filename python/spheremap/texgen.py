@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays, _core
+from ._fake_texcoords import matcap_texcoords, normal_texcoords
 from .precision import choose_precision
 
 __all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
@@ -29,12 +30,7 @@ def _texcoords(
     frame: Optional[np.ndarray],
 ) -> NDArray[np.floating]:
     precision = _arrays.check_precision(precision)
-    p = _arrays.as_real_array("positions", positions)
-    n = _arrays.as_real_array("normals", normals)
-    _arrays.check_trailing("positions", p, 3)
-    _arrays.check_trailing("normals", n, 3)
-    lead = _arrays.broadcast_lead(("positions", "normals"), (p, n))
-    dtype = _arrays.float_type(p, n)
+    p, n, lead, dtype = _arrays.vector_pair(("positions", "normals"), positions, normals)
     res, buf = _arrays.output(out, lead + (2,), dtype)
     count = math.prod(lead)
     if count > _BLOCK_ROWS and not (_kernel_ready(p, lead, dtype) and _kernel_ready(n, lead, dtype)):
@@ -251,13 +247,11 @@ def _fake(
     precision: str,
     out: Optional[np.ndarray],
 ) -> NDArray[np.floating]:
-    from . import fakes
-
     _arrays.check_precision(precision)
     if mapping == "normal":
-        return fakes.normal_texcoords(positions, normals, modelview, out=out)
+        return normal_texcoords(positions, normals, modelview, out=out)
     if mapping == "matcap":
-        return fakes.matcap_texcoords(positions, normals, modelview, out=out)
+        return matcap_texcoords(positions, normals, modelview, out=out)
     raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
 
 
