@@ -16,13 +16,8 @@ from typing import Dict, List, Set, Tuple
 
 PACKAGE = "spheremap"
 
-#: Edges left out of the check, each with the reason.
-#: envmap.py belongs to another change this session (issue #11); its
-#: ``Environment.view`` reads the image size with ``from .render import _size``
-#: while render.py reads the sphere map's environment from envmap.py. The
-#: parser now lives in ``_arrays.image_size``; importing it from there in
-#: envmap.py removes this edge, and then this entry.
-EXEMPT: Set[Tuple[str, str]] = {("spheremap.envmap", "spheremap.render")}
+#: Edges left out of the check, each with the reason (none today).
+EXEMPT: Set[Tuple[str, str]] = set()
 
 
 def module_name(path: Path, package: str = PACKAGE) -> str:

@@ -934,9 +934,7 @@ class Environment:
         >>> env.view(ortho, (4, 2))[0, 0].tolist()  # (0.5, 0.5, 0) in 0..255
         [128, 128, 0]
         """
-        from .render import _size as _image_size
-
-        width, height = _image_size(size)
+        width, height = _arrays.image_size(size)
         pr = _arrays.matrix("projection", projection)
         rotation = _rotation(eye_from_world)
         d, spacing = _pixel_directions(pr, width, height)
