@@ -404,3 +404,24 @@ def test_mp4_without_imageio_ffmpeg_says_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "imageio_ffmpeg" else real(name, *a))
     with pytest.raises(ModuleNotFoundError, match="pip install imageio imageio-ffmpeg"):
         spheremap.save_animation(tmp_path / "a.mp4", [np.zeros((4, 4, 3), np.uint8)])
+
+
+@pytest.mark.parametrize("level", [0, 1, 9])
+def test_save_image_writes_the_same_pixels_at_every_png_compression(tmp_path, level):
+    rng = np.random.default_rng(7)
+    image = (rng.random((40, 56, 3)) * 255).astype(np.uint8)
+    image[:, :20] = 90  # a flat part, so that the levels' sizes differ
+    path = spheremap.save_image(tmp_path / f"x{level}.png", image, png_compression=level)
+    np.testing.assert_array_equal(spheremap.load_image(path), image)
+
+
+def test_higher_png_compression_writes_smaller_files(tmp_path):
+    image = np.tile(np.arange(256, dtype=np.uint8)[None, :, None], (64, 1, 3)) // 3
+    sizes = [spheremap.save_image(tmp_path / f"x{k}.png", image, png_compression=k).stat().st_size for k in (0, 1, 9)]
+    assert sizes[0] > sizes[1] >= sizes[2]
+
+
+@pytest.mark.parametrize("level", [-1, 10, 2.5, True, "1"])
+def test_png_compression_outside_0_to_9_is_refused(tmp_path, level):
+    with pytest.raises(ValueError, match="png_compression must be an integer in 0..9"):
+        spheremap.save_image(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8), png_compression=level)
