@@ -16,7 +16,8 @@
 //! P of degree 7, maximum error 4.1e-8 in float64 and 1.4e-7 radians in
 //! float32 (measured on 2e5 points), after the octant reduction.
 
-use crate::simd::{Isa, Simd};
+use crate::simd::blocks::{run_blocks, Block, MAX_WIDTH};
+use crate::simd::{dispatch, Isa, Simd, WithSimd};
 use core::f32::consts::{FRAC_1_PI, FRAC_PI_2, PI};
 
 /// `atan t / t` as a polynomial in `t^2`, constant term first.
@@ -51,6 +52,18 @@ pub fn atan2<S: Simd<E = f32>>(s: S, y: S::V, x: S::V) -> S::V {
     s.select(s.gt(zero, y), s.sub(zero, r), r)
 }
 
+/// `m^T d` (`transpose`) or `m d` on float32 lanes. (A function, not a
+/// closure: see `simd::dispatch` on closures in kernel bodies.)
+#[inline(always)]
+fn mat_vec<S: Simd<E = f32>>(s: S, m: &[[f32; 3]; 3], d: [S::V; 3], transpose: bool) -> [S::V; 3] {
+    let mut out = d;
+    for k in 0..3 {
+        let e = if transpose { [m[0][k], m[1][k], m[2][k]] } else { m[k] };
+        out[k] = s.mul_add(d[0], s.splat(e[0]), s.mul_add(d[1], s.splat(e[1]), s.mul(d[2], s.splat(e[2]))));
+    }
+    out
+}
+
 /// Turns disk samples into world directions in place: `(x, y, w)` holds a
 /// point `(px, py)` of the sphere map's disk and `w = 1 - px^2 - py^2`
 /// (formed in float64 by the caller, where it cancels), and becomes the
@@ -62,46 +75,50 @@ pub fn atan2<S: Simd<E = f32>>(s: S, y: S::V, x: S::V) -> S::V {
 /// it by about `6e-8 z` radians, not the `1/z` a radius from `(px, py)`
 /// would give near the rim; `(px, py)` set only the azimuth, to float32's
 /// relative 6e-8. A direction comes out unit to within about 1e-6.
-#[inline(always)]
-fn disk_to_world_body<S: Simd<E = f32>>(s: S, x: &mut [f32], y: &mut [f32], w: &mut [f32], m: Option<[[f32; 3]; 3]>) {
-    let n = x.len();
-    let lanes = S::LANES;
-    let mut start = 0;
-    while start < n {
-        // The last partial vector goes through a padded copy.
-        let full = start + lanes <= n;
-        let (mut bx, mut by, mut bw) = ([0.0f32; 16], [0.0f32; 16], [0.0f32; 16]);
-        let take = lanes.min(n - start);
-        let (px, py, pw) = if full {
-            (s.load(&x[start..]), s.load(&y[start..]), s.load(&w[start..]))
-        } else {
-            bx[..take].copy_from_slice(&x[start..n]);
-            by[..take].copy_from_slice(&y[start..n]);
-            bw[..take].copy_from_slice(&w[start..n]);
-            (s.load(&bx), s.load(&by), s.load(&bw))
-        };
+struct DiskToWorld<'a> {
+    x: &'a mut [f32],
+    y: &'a mut [f32],
+    w: &'a mut [f32],
+    m: Option<[[f32; 3]; 3]>,
+}
+
+impl WithSimd for DiskToWorld<'_> {
+    type Elem = f32;
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd<E = f32>>(self, s: S) {
+        let n = self.x.len();
+        run_blocks(s, &DiskBlock(self.m), n, [], [self.x, self.y, self.w]);
+    }
+}
+
+/// One vector of [`DiskToWorld`], in place (the outputs hold the inputs).
+struct DiskBlock(Option<[[f32; 3]; 3]>);
+
+impl<S: Simd<E = f32>> Block<S, 0, 3> for DiskBlock {
+    const IN: [usize; 0] = [];
+    const OUT: [usize; 3] = [1, 1, 1];
+    const PAD: [[f64; MAX_WIDTH]; 0] = [];
+
+    #[inline(always)]
+    fn block(&self, s: S, []: [&[f32]; 0], [x, y, w]: [&mut [f32]; 3]) -> u32 {
+        let (px, py, pw) = (s.load(x), s.load(y), s.load(w));
         let z = s.sqrt(s.max(pw, s.splat(0.0)));
         let z2 = s.add(z, z);
         let d = [s.mul(z2, px), s.mul(z2, py), s.mul_add(pw, s.splat(2.0), s.splat(-1.0))];
-        let out = match m {
+        let out = match &self.0 {
             None => d,
-            Some(m) => core::array::from_fn(|k| {
-                s.mul_add(d[0], s.splat(m[0][k]), s.mul_add(d[1], s.splat(m[1][k]), s.mul(d[2], s.splat(m[2][k]))))
-            }),
+            Some(m) => mat_vec(s, m, d, true),
         };
-        if full {
-            s.store(&mut x[start..], out[0]);
-            s.store(&mut y[start..], out[1]);
-            s.store(&mut w[start..], out[2]);
-        } else {
-            s.store(&mut bx, out[0]);
-            s.store(&mut by, out[1]);
-            s.store(&mut bw, out[2]);
-            x[start..n].copy_from_slice(&bx[..take]);
-            y[start..n].copy_from_slice(&by[..take]);
-            w[start..n].copy_from_slice(&bw[..take]);
-        }
-        start += lanes;
+        s.store(x, out[0]);
+        s.store(y, out[1]);
+        s.store(w, out[2]);
+        0
+    }
+
+    fn fix_lane(&self, _: [&[f32]; 0], _: [&mut [f32]; 3], _: usize) {
+        unreachable!("the disk samples' vector path refuses no lane")
     }
 }
 
@@ -114,24 +131,39 @@ pub enum Projection {
     Sphere(Option<[[f32; 3]; 3]>),
 }
 
-#[inline(always)]
-fn world_to_uv_body<S: Simd<E = f32>>(s: S, p: Projection, x: &[f32], y: &[f32], z: &[f32], u: &mut [f32], v: &mut [f32]) {
-    let n = x.len();
-    let lanes = S::LANES;
-    let mut start = 0;
-    while start < n {
-        let full = start + lanes <= n;
-        let (mut bx, mut by, mut bz) = ([0.0f32; 16], [0.0f32; 16], [0.0f32; 16]);
-        let take = lanes.min(n - start);
-        let (dx, dy, dz) = if full {
-            (s.load(&x[start..]), s.load(&y[start..]), s.load(&z[start..]))
-        } else {
-            bx[..take].copy_from_slice(&x[start..n]);
-            by[..take].copy_from_slice(&y[start..n]);
-            bz[..take].copy_from_slice(&z[start..n]);
-            (s.load(&bx), s.load(&by), s.load(&bz))
-        };
-        let (ou, ov) = match p {
+/// World directions `(x, y, z)` to image coordinates `(u, v)`.
+struct WorldToUv<'a> {
+    p: Projection,
+    x: &'a [f32],
+    y: &'a [f32],
+    z: &'a [f32],
+    u: &'a mut [f32],
+    v: &'a mut [f32],
+}
+
+impl WithSimd for WorldToUv<'_> {
+    type Elem = f32;
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd<E = f32>>(self, s: S) {
+        let n = self.x.len();
+        run_blocks(s, &UvBlock(self.p), n, [self.x, self.y, self.z], [self.u, self.v]);
+    }
+}
+
+/// One vector of [`WorldToUv`].
+struct UvBlock(Projection);
+
+impl<S: Simd<E = f32>> Block<S, 3, 2> for UvBlock {
+    const IN: [usize; 3] = [1, 1, 1];
+    const OUT: [usize; 2] = [1, 1];
+    const PAD: [[f64; MAX_WIDTH]; 3] = [[0.0; MAX_WIDTH]; 3];
+
+    #[inline(always)]
+    fn block(&self, s: S, [x, y, z]: [&[f32]; 3], [u, v]: [&mut [f32]; 2]) -> u32 {
+        let (dx, dy, dz) = (s.load(x), s.load(y), s.load(z));
+        let (ou, ov) = match self.0 {
             Projection::Equirect => {
                 let lon = atan2(s, dx, s.sub(s.splat(0.0), dz));
                 // asin(y) as atan2(y, |(x, z)|): no loss of accuracy at the poles.
@@ -142,11 +174,9 @@ fn world_to_uv_body<S: Simd<E = f32>>(s: S, p: Projection, x: &[f32], y: &[f32],
                 )
             }
             Projection::Sphere(m) => {
-                let e = match m {
+                let e = match &m {
                     None => [dx, dy, dz],
-                    Some(m) => core::array::from_fn(|i| {
-                        s.mul_add(dx, s.splat(m[i][0]), s.mul_add(dy, s.splat(m[i][1]), s.mul(dz, s.splat(m[i][2]))))
-                    }),
+                    Some(m) => mat_vec(s, m, [dx, dy, dz], false),
                 };
                 let ez1 = s.add(e[2], s.splat(1.0));
                 let mm = s.sqrt(s.mul_add(e[0], e[0], s.mul_add(e[1], e[1], s.mul(ez1, ez1))));
@@ -159,69 +189,24 @@ fn world_to_uv_body<S: Simd<E = f32>>(s: S, p: Projection, x: &[f32], y: &[f32],
                 (st_s, s.sub(s.splat(1.0), st_t))
             }
         };
-        if full {
-            s.store(&mut u[start..], ou);
-            s.store(&mut v[start..], ov);
-        } else {
-            s.store(&mut bx, ou);
-            s.store(&mut by, ov);
-            u[start..n].copy_from_slice(&bx[..take]);
-            v[start..n].copy_from_slice(&by[..take]);
-        }
-        start += lanes;
+        s.store(u, ou);
+        s.store(v, ov);
+        0
+    }
+
+    fn fix_lane(&self, _: [&[f32]; 3], _: [&mut [f32]; 2], _: usize) {
+        unreachable!("the projections' vector path refuses no lane")
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-mod x86_entry {
-    use super::*;
-    use crate::simd::x86::{Avx2, Avx512};
-
-    #[target_feature(enable = "avx2,fma")]
-    pub fn disk_avx2(t: Avx2, x: &mut [f32], y: &mut [f32], w: &mut [f32], m: Option<[[f32; 3]; 3]>) {
-        disk_to_world_body(t, x, y, w, m)
-    }
-
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    pub fn disk_avx512(t: Avx512, x: &mut [f32], y: &mut [f32], w: &mut [f32], m: Option<[[f32; 3]; 3]>) {
-        disk_to_world_body(t, x, y, w, m)
-    }
-
-    #[target_feature(enable = "avx2,fma")]
-    pub fn uv_avx2(t: Avx2, p: Projection, x: &[f32], y: &[f32], z: &[f32], u: &mut [f32], v: &mut [f32]) {
-        world_to_uv_body(t, p, x, y, z, u, v)
-    }
-
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    pub fn uv_avx512(t: Avx512, p: Projection, x: &[f32], y: &[f32], z: &[f32], u: &mut [f32], v: &mut [f32]) {
-        world_to_uv_body(t, p, x, y, z, u, v)
-    }
-}
-
-/// Disk samples to world directions in place (see [`disk_to_world_body`]'s
+/// Disk samples to world directions in place (see [`DiskToWorld`]'s
 /// notes), on `isa`.
 ///
 /// # Panics
 /// If the three slices differ in length.
 pub fn disk_to_world(isa: Isa, x: &mut [f32], y: &mut [f32], w: &mut [f32], m: Option<[[f32; 3]; 3]>) {
     assert!(x.len() == y.len() && y.len() == w.len(), "disk_to_world: lengths differ");
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => {
-            let t = crate::simd::x86::Avx512::new().expect("AVX-512 is not available on this CPU");
-            // SAFETY: the token proves the CPU has the features the function is compiled for.
-            unsafe { x86_entry::disk_avx512(t, x, y, w, m) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => {
-            let t = crate::simd::x86::Avx2::new().expect("AVX2 is not available on this CPU");
-            // SAFETY: the token proves the CPU has AVX2 and FMA.
-            unsafe { x86_entry::disk_avx2(t, x, y, w, m) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Sse2 => disk_to_world_body(crate::simd::x86::Sse2::new(), x, y, w, m),
-        _ => disk_to_world_body(crate::simd::scalar::Scalar::<f32>::new(), x, y, w, m),
-    }
+    dispatch(isa, DiskToWorld { x, y, w, m })
 }
 
 /// Image coordinates `(u, v)` (0..1, v down) of world directions, on `isa`.
@@ -231,21 +216,5 @@ pub fn disk_to_world(isa: Isa, x: &mut [f32], y: &mut [f32], w: &mut [f32], m: O
 pub fn world_to_uv(isa: Isa, p: Projection, x: &[f32], y: &[f32], z: &[f32], u: &mut [f32], v: &mut [f32]) {
     let n = x.len();
     assert!(y.len() == n && z.len() == n && u.len() == n && v.len() == n, "world_to_uv: lengths differ");
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => {
-            let t = crate::simd::x86::Avx512::new().expect("AVX-512 is not available on this CPU");
-            // SAFETY: the token proves the CPU has the features the function is compiled for.
-            unsafe { x86_entry::uv_avx512(t, p, x, y, z, u, v) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => {
-            let t = crate::simd::x86::Avx2::new().expect("AVX2 is not available on this CPU");
-            // SAFETY: the token proves the CPU has AVX2 and FMA.
-            unsafe { x86_entry::uv_avx2(t, p, x, y, z, u, v) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Sse2 => world_to_uv_body(crate::simd::x86::Sse2::new(), p, x, y, z, u, v),
-        _ => world_to_uv_body(crate::simd::scalar::Scalar::<f32>::new(), p, x, y, z, u, v),
-    }
+    dispatch(isa, WorldToUv { p, x, y, z, u, v })
 }

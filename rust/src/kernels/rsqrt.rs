@@ -6,38 +6,67 @@
 //! the hardware estimate treats subnormals as zero, and a Newton step on an
 //! infinite estimate would give NaN.
 
-use super::texgen::{rsqrt_mode, Precision};
-use crate::simd::{scalar::Scalar, Isa, Simd};
+use super::texgen::{rsqrt_mode, Precision, APPROX, EXACT, FAST};
+use crate::simd::blocks::{run_blocks, Block, MAX_WIDTH};
+use crate::simd::{dispatch, Isa, Simd, WithSimd};
+
+/// The kernel: `out = 1 / sqrt(x)`.
+struct Rsqrt<'a> {
+    precision: Precision,
+    x: &'a [f32],
+    out: &'a mut [f32],
+}
+
+impl WithSimd for Rsqrt<'_> {
+    type Elem = f32;
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd<E = f32>>(self, s: S) {
+        match self.precision {
+            Precision::Exact => run::<S, EXACT>(s, self.x, self.out),
+            Precision::Fast => run::<S, FAST>(s, self.x, self.out),
+            Precision::Approx => run::<S, APPROX>(s, self.x, self.out),
+        }
+    }
+}
 
 #[inline(always)]
 fn run<S: Simd<E = f32>, const MODE: u8>(s: S, x: &[f32], out: &mut [f32]) {
-    let (half, one, three_halves) = (s.splat(0.5), s.splat(1.0), s.splat(1.5));
-    let (lo, hi) = (s.splat(f32::MIN_POSITIVE), s.splat(f32::MAX));
-    let lanes = S::LANES;
-    let block = |x: &[f32], out: &mut [f32], valid: usize| {
-        let v = s.load(x);
-        s.store(out, rsqrt_mode::<S, MODE>(s, v, half, one, three_halves));
-        let ok = s.and(s.ge(v, lo), s.le(v, hi));
-        let mut bad = !s.bits(ok) & (((1u64 << valid) - 1) as u32);
-        while bad != 0 {
-            let i = bad.trailing_zeros() as usize;
-            bad &= bad - 1;
-            out[i] = rsqrt_f64(x[i] as f64) as f32;
-        }
+    let k = RsqrtBlock::<S, MODE> {
+        half: s.splat(0.5),
+        one: s.splat(1.0),
+        three_halves: s.splat(1.5),
+        lo: s.splat(f32::MIN_POSITIVE),
+        hi: s.splat(f32::MAX),
     };
-    let full = x.len() / lanes * lanes;
-    for (x, out) in x[..full].chunks_exact(lanes).zip(out[..full].chunks_exact_mut(lanes)) {
-        block(x, out, lanes);
+    run_blocks(s, &k, x.len(), [x], [out]);
+}
+
+/// One vector of the kernel, with its constants.
+struct RsqrtBlock<S: Simd, const MODE: u8> {
+    half: S::V,
+    one: S::V,
+    three_halves: S::V,
+    lo: S::V,
+    hi: S::V,
+}
+
+impl<S: Simd<E = f32>, const MODE: u8> Block<S, 1, 1> for RsqrtBlock<S, MODE> {
+    const IN: [usize; 1] = [1];
+    const OUT: [usize; 1] = [1];
+    const PAD: [[f64; MAX_WIDTH]; 1] = [[1.0; MAX_WIDTH]];
+
+    #[inline(always)]
+    fn block(&self, s: S, [x]: [&[f32]; 1], [out]: [&mut [f32]; 1]) -> u32 {
+        let v = s.load(x);
+        s.store(out, rsqrt_mode::<S, MODE>(s, v, self.half, self.one, self.three_halves));
+        // Positive normal numbers only: see the module notes.
+        !s.bits(s.and(s.ge(v, self.lo), s.le(v, self.hi)))
     }
-    let rest = x.len() - full;
-    if rest > 0 {
-        // The tail goes through the same vector code, padded, so a value's
-        // result does not depend on where in the array it sits.
-        let mut xb = [1.0f32; 16];
-        let mut ob = [0.0f32; 16];
-        xb[..rest].copy_from_slice(&x[full..]);
-        block(&xb, &mut ob, rest);
-        out[full..].copy_from_slice(&ob[..rest]);
+
+    fn fix_lane(&self, [x]: [&[f32]; 1], [out]: [&mut [f32]; 1], i: usize) {
+        out[i] = rsqrt_f64(x[i] as f64) as f32;
     }
 }
 
@@ -46,54 +75,13 @@ pub fn rsqrt_f64(x: f64) -> f64 {
     1.0 / x.sqrt()
 }
 
-#[inline(always)]
-fn run_any<S: Simd<E = f32>>(s: S, p: Precision, x: &[f32], out: &mut [f32]) {
-    match p {
-        Precision::Exact => run::<S, 0>(s, x, out),
-        Precision::Fast => run::<S, 1>(s, x, out),
-        Precision::Approx => run::<S, 2>(s, x, out),
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-mod x86_entry {
-    use super::*;
-    use crate::simd::x86::{Avx2, Avx512};
-
-    #[target_feature(enable = "avx2,fma")]
-    pub fn avx2(t: Avx2, p: Precision, x: &[f32], out: &mut [f32]) {
-        run_any(t, p, x, out)
-    }
-
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    pub fn avx512(t: Avx512, p: Precision, x: &[f32], out: &mut [f32]) {
-        run_any(t, p, x, out)
-    }
-}
-
 /// `1 / sqrt(x)` of float32 elements on one thread and the given instruction set.
 ///
 /// # Panics
 /// If `x` and `out` differ in length, or `isa` is not supported by this CPU.
 pub fn rsqrt_f32_on(isa: Isa, p: Precision, x: &[f32], out: &mut [f32]) {
     assert_eq!(x.len(), out.len(), "rsqrt: input and output lengths differ");
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => {
-            let t = crate::simd::x86::Avx512::new().expect("AVX-512 is not available on this CPU");
-            // SAFETY: the token proves the CPU has the features `avx512` is compiled for.
-            unsafe { x86_entry::avx512(t, p, x, out) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => {
-            let t = crate::simd::x86::Avx2::new().expect("AVX2 is not available on this CPU");
-            // SAFETY: the token proves the CPU has AVX2 and FMA.
-            unsafe { x86_entry::avx2(t, p, x, out) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Sse2 => run_any(crate::simd::x86::Sse2::new(), p, x, out),
-        _ => run_any(Scalar::<f32>::new(), p, x, out),
-    }
+    dispatch(isa, Rsqrt { precision: p, x, out })
 }
 
 /// `1 / sqrt(x)` of float32 elements on the active instruction set and pool.

@@ -37,17 +37,19 @@
 //! special cases applied: NaN propagation, infinite and extreme magnitudes,
 //! a vertex at the eye, a zero normal, and the singularity itself.
 
-use crate::simd::{scalar::Scalar, Elem, Isa, Simd};
+use crate::simd::blocks::{Padded, BUF, MAX_LANES};
+use crate::simd::{dispatch, Elem, Isa, Simd, WithSimd};
 
 /// How the square roots of a kernel are computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
 pub enum Precision {
     /// IEEE square root and division.
-    Exact,
+    Exact = 0,
     /// The hardware reciprocal-square-root estimate refined by one Newton step.
-    Fast,
+    Fast = 1,
     /// The hardware estimate alone.
-    Approx,
+    Approx = 2,
 }
 
 impl Precision {
@@ -62,17 +64,11 @@ impl Precision {
     }
 }
 
-const EXACT: u8 = 0;
-const FAST: u8 = 1;
-const APPROX: u8 = 2;
-
-fn mode_of(p: Precision) -> u8 {
-    match p {
-        Precision::Exact => EXACT,
-        Precision::Fast => FAST,
-        Precision::Approx => APPROX,
-    }
-}
+/// [`Precision`] as the kernels' `const MODE: u8` parameter (a const
+/// generic cannot be an enum on stable Rust): one value per variant.
+pub(crate) const EXACT: u8 = Precision::Exact as u8;
+pub(crate) const FAST: u8 = Precision::Fast as u8;
+pub(crate) const APPROX: u8 = Precision::Approx as u8;
 
 /// A 3x3 matrix, row-major: `y_i = sum_j m[i][j] x_j`.
 pub type Mat3 = [[f64; 3]; 3];
@@ -433,12 +429,15 @@ fn prefetch<E>(p: &[E], n: &[E], at: usize, len: usize) {
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (p, n, at, len);
     #[cfg(target_arch = "x86_64")]
-    if at + len <= p.len() {
+    if at + len <= p.len() && at + len <= n.len() {
         use core::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
         let step = 64 / core::mem::size_of::<E>();
         let mut i = 0;
         while i < len {
-            // SAFETY: a hint that never faults; the address is inside both slices.
+            // SAFETY: the prefetch is a hint that never faults, and SSE is
+            // part of the x86-64 baseline; `at + i < at + len`, which the
+            // test above keeps within both slices, so both `add`s stay
+            // inside their allocations.
             unsafe {
                 _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().add(at + i) as *const i8);
                 _mm_prefetch::<_MM_HINT_T0>(n.as_ptr().add(at + i) as *const i8);
@@ -517,26 +516,15 @@ fn fix<E: Elem>(g: &Texgen, p: &[E], n: &[E], out: &mut [E], (mut lanes_bad, spe
 
 /// One padded vector of vertices: those at the indices `idx` yields (at
 /// most `S::LANES`) gathered from `p` and `n`, benign padding after them.
-/// Returns how many were gathered.
+/// Returns the two buffers and how many vertices were gathered.
 #[inline(always)]
-fn gather<S: Simd>(p: &[S::E], n: &[S::E], idx: &mut dyn Iterator<Item = usize>, pb: &mut [S::E; 48], nb: &mut [S::E; 48]) -> usize {
-    let mut used = 0;
-    for j in 0..S::LANES {
-        match idx.next() {
-            Some(i) => {
-                pb[3 * j..3 * j + 3].copy_from_slice(&p[3 * i..3 * i + 3]);
-                nb[3 * j..3 * j + 3].copy_from_slice(&n[3 * i..3 * i + 3]);
-                used += 1;
-            }
-            None => {
-                for c in 0..3 {
-                    pb[3 * j + c] = S::E::from_f64(PAD_P[c]);
-                    nb[3 * j + c] = S::E::from_f64(PAD_N[c]);
-                }
-            }
-        }
-    }
-    used
+fn gather<S: Simd>(p: &[S::E], n: &[S::E], idx: impl Iterator<Item = usize> + Clone) -> (Padded<S::E>, Padded<S::E>, usize) {
+    let pad_p = [PAD_P[0], PAD_P[1], PAD_P[2]].map(S::E::from_f64);
+    let pad_n = [PAD_N[0], PAD_N[1], PAD_N[2]].map(S::E::from_f64);
+    let (mut pb, mut nb) = (Padded::new(), Padded::new());
+    let used = pb.gather(p, 3, idx.clone(), &pad_p, S::LANES);
+    nb.gather(n, 3, idx, &pad_n, S::LANES);
+    (pb, nb, used)
 }
 
 /// The float64 path ([`block`], then [`fix`]) on the vertices at `idx`,
@@ -556,13 +544,12 @@ fn redo<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
 ) where
     S::E: Limits,
 {
-    let mut pb = [S::E::default(); 48];
-    let mut nb = [S::E::default(); 48];
-    let mut ob = [S::E::default(); 32];
-    let used = gather::<S>(p, n, &mut idx.iter().copied(), &mut pb, &mut nb);
-    let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, &pb, &nb, &mut ob, false);
+    let (pb, nb, used) = gather::<S>(p, n, idx.iter().copied());
+    let (pb, nb) = (&pb.0, &nb.0);
+    let mut ob = [S::E::default(); BUF];
+    let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, pb, nb, &mut ob, false);
     let used_mask = if used >= 32 { u32::MAX } else { (1u32 << used) - 1 };
-    fix(g, &pb, &nb, &mut ob, (bad & used_mask, special));
+    fix(g, pb, nb, &mut ob, (bad & used_mask, special));
     for (j, &i) in idx.iter().enumerate() {
         out[2 * i] = ob[2 * j];
         out[2 * i + 1] = ob[2 * j + 1];
@@ -584,7 +571,7 @@ fn redo_in_place<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
 ) where
     S::E: Limits,
 {
-    let mut wide = [S::E::default(); 32];
+    let mut wide = [S::E::default(); BUF];
     let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, p, n, &mut wide, false);
     fix(g, p, n, &mut wide, (bad & again, special));
     for j in 0..S::LANES {
@@ -649,8 +636,7 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         // the plain one over matching chunks, which borrows the output, and
         // the queue is flushed between windows, once that borrow has ended.
         const WINDOW_BLOCKS: usize = 16;
-        debug_assert!(lanes <= 16);
-        let mut queue = [0usize; 16 * (WINDOW_BLOCKS + 1)];
+        let mut queue = [0usize; MAX_LANES * (WINDOW_BLOCKS + 1)];
         let mut queued = 0usize;
         let mut start = 0;
         while start < full {
@@ -692,16 +678,15 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     }
     let rest = count - full;
     if rest > 0 {
-        let mut pb = [S::E::default(); 48];
-        let mut nb = [S::E::default(); 48];
-        let mut ob = [S::E::default(); 32];
-        gather::<S>(p, n, &mut (full..count), &mut pb, &mut nb);
+        let (pb, nb, _) = gather::<S>(p, n, full..count);
+        let (pb, nb) = (&pb.0, &nb.0);
+        let mut ob = [S::E::default(); BUF];
         let rest_mask = (1u32 << rest) - 1;
-        let again = if narrow { block_narrow::<S, MODE>(s, k, &pb, &nb, &mut ob, false) & rest_mask } else { rest_mask };
+        let again = if narrow { block_narrow::<S, MODE>(s, k, pb, nb, &mut ob, false) & rest_mask } else { rest_mask };
         if again != 0 {
-            let mut wide = [S::E::default(); 32];
-            let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, &pb, &nb, &mut wide, false);
-            fix(g, &pb, &nb, &mut wide, (bad & again, special));
+            let mut wide = [S::E::default(); BUF];
+            let (bad, special) = block::<S, MODE, XF, FRAME>(s, k, pb, nb, &mut wide, false);
+            fix(g, pb, nb, &mut wide, (bad & again, special));
             for j in 0..rest {
                 if again & (1 << j) != 0 {
                     ob[2 * j..2 * j + 2].copy_from_slice(&wide[2 * j..2 * j + 2]);
@@ -712,45 +697,42 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     }
 }
 
-#[inline(always)]
-fn run_any<S: Simd>(s: S, g: &Texgen, p: &[S::E], n: &[S::E], out: &mut [S::E], stream: bool)
-where
-    S::E: Limits,
-{
-    macro_rules! go {
-        ($mode:expr) => {
-            match (g.transform.is_some(), g.frame.is_some()) {
-                (false, false) => run::<S, $mode, false, false>(s, g, p, n, out, stream),
-                (true, false) => run::<S, $mode, true, false>(s, g, p, n, out, stream),
-                (false, true) => run::<S, $mode, false, true>(s, g, p, n, out, stream),
-                (true, true) => run::<S, $mode, true, true>(s, g, p, n, out, stream),
-            }
-        };
-    }
-    match mode_of(g.precision) {
-        EXACT => go!(EXACT),
-        FAST => go!(FAST),
-        _ => go!(APPROX),
-    }
+/// The kernel: `count` vertices' (s, t) into `out`, with non-temporal
+/// stores when `stream` says the whole output is large
+/// ([`STREAM_MIN_VERTICES`]).
+///
+/// The slice lengths are checked where it is made ([`check_lengths`]):
+/// `p` and `n` hold `3 * count` elements, `out` `2 * count`.
+struct Texcoords<'a, E> {
+    g: &'a Texgen,
+    p: &'a [E],
+    n: &'a [E],
+    out: &'a mut [E],
+    stream: bool,
 }
 
-#[cfg(target_arch = "x86_64")]
-mod x86_entry {
-    use super::*;
-    use crate::simd::x86::{Avx2, Avx512, Sse2};
+impl<E: Limits> WithSimd for Texcoords<'_, E> {
+    type Elem = E;
+    type Output = ();
 
-    pub fn sse2(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
-        run_any(Sse2::new(), g, p, n, out, stream)
-    }
-
-    #[target_feature(enable = "avx2,fma")]
-    pub fn avx2(t: Avx2, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
-        run_any(t, g, p, n, out, stream)
-    }
-
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    pub fn avx512(t: Avx512, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
-        run_any(t, g, p, n, out, stream)
+    #[inline(always)]
+    fn with_simd<S: Simd<E = E>>(self, s: S) {
+        let Texcoords { g, p, n, out, stream } = self;
+        macro_rules! go {
+            ($mode:expr) => {
+                match (g.transform.is_some(), g.frame.is_some()) {
+                    (false, false) => run::<S, $mode, false, false>(s, g, p, n, out, stream),
+                    (true, false) => run::<S, $mode, true, false>(s, g, p, n, out, stream),
+                    (false, true) => run::<S, $mode, false, true>(s, g, p, n, out, stream),
+                    (true, true) => run::<S, $mode, true, true>(s, g, p, n, out, stream),
+                }
+            };
+        }
+        match g.precision {
+            Precision::Exact => go!(EXACT),
+            Precision::Fast => go!(FAST),
+            Precision::Approx => go!(APPROX),
+        }
     }
 }
 
@@ -768,24 +750,7 @@ pub fn sphere_texcoords_f32_on(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: 
 /// large enough for non-temporal stores ([`STREAM_MIN_VERTICES`]).
 fn texcoords_f32_chunk(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32], stream: bool) {
     check_lengths(p.len(), n.len(), out.len());
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => match crate::simd::x86::Avx512::new() {
-            // SAFETY: the token proves the CPU has AVX-512F, AVX2 and FMA,
-            // the features `avx512` is compiled for.
-            Some(t) => unsafe { x86_entry::avx512(t, g, p, n, out, stream) },
-            None => panic!("AVX-512 is not available on this CPU"),
-        },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => match crate::simd::x86::Avx2::new() {
-            // SAFETY: the token proves the CPU has AVX2 and FMA.
-            Some(t) => unsafe { x86_entry::avx2(t, g, p, n, out, stream) },
-            None => panic!("AVX2 is not available on this CPU"),
-        },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Sse2 => x86_entry::sse2(g, p, n, out, stream),
-        _ => run_any(Scalar::<f32>::new(), g, p, n, out, stream),
-    }
+    dispatch(isa, Texcoords { g, p, n, out, stream })
 }
 
 /// Sphere-map texture coordinates of float64 xyz triples, on one thread.
@@ -794,7 +759,7 @@ fn texcoords_f32_chunk(isa: Isa, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f3
 /// If the slice lengths are not `3 * count`, `3 * count` and `2 * count`.
 pub fn sphere_texcoords_f64_serial(g: &Texgen, p: &[f64], n: &[f64], out: &mut [f64]) {
     check_lengths(p.len(), n.len(), out.len());
-    run_any(Scalar::<f64>::new(), g, p, n, out, false)
+    dispatch(Isa::Scalar, Texcoords { g, p, n, out, stream: false })
 }
 
 fn check_lengths(p: usize, n: usize, out: usize) {

@@ -6,22 +6,38 @@
 //! token for an x86 extension can only be made after the CPU reported the
 //! extension, which is what makes the intrinsics behind its methods sound.
 //!
-//! The wheel is compiled for the x86-64 baseline (SSE2). [`Isa::detected`]
-//! picks the widest extension present when the process first asks, and each
-//! kernel's entry point calls a `#[target_feature]` copy of the generic body
+//! The wheel is compiled for the x86-64 baseline (SSE2). [`Isa::active`]
+//! picks the widest extension present when the process first asks, and
+//! [`dispatch`] runs a kernel's generic body in a `#[target_feature]` copy
 //! for it, so the body is compiled once per instruction set and its operations
-//! inline into real vector instructions.
+//! inline into real vector instructions. [`blocks`] is the loop the
+//! lane-wise kernels share (whole vectors, the padded tail, the refused lanes).
 
+pub mod blocks;
+pub mod dispatch;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
+
+pub use blocks::MAX_LANES;
+pub use dispatch::{dispatch, WithSimd};
+
+/// The AVX2-and-FMA token, for code outside the kernels (the rasterizer,
+/// the panorama gathers) whose explicit intrinsics need it: on x86-64 the
+/// backend's token ([`x86::Avx2`]).
+#[cfg(target_arch = "x86_64")]
+pub use x86::Avx2;
+
+/// Off x86-64 AVX2 does not exist: a type with no values, so an
+/// `Option<Avx2>` there is always `None` and the AVX2 paths compile away.
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy, Debug)]
+pub enum Avx2 {}
 
 use std::sync::OnceLock;
 
 /// A floating-point element type the kernels compute in.
 pub trait Elem: Copy + Send + Sync + PartialOrd + Default + core::fmt::Debug + 'static {
-    /// The largest lane count of any backend, for stack buffers.
-    const MAX_LANES: usize = 16;
     /// Converts from `f64`, rounding to nearest.
     fn from_f64(x: f64) -> Self;
     /// Converts to `f64` exactly.
@@ -121,7 +137,7 @@ pub trait Simd: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn load_xyz(self, src: &[Self::E]) -> [Self::V; 3] {
         let src = &src[..3 * Self::LANES];
-        let mut soa = [[Self::E::default(); 16]; 3];
+        let mut soa = [[Self::E::default(); MAX_LANES]; 3];
         for i in 0..Self::LANES {
             for c in 0..3 {
                 soa[c][i] = src[3 * i + c];
@@ -144,7 +160,7 @@ pub trait Simd: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn store_xyz(self, dst: &mut [Self::E], v: [Self::V; 3]) {
         let dst = &mut dst[..3 * Self::LANES];
-        let mut soa = [[Self::E::default(); 16]; 3];
+        let mut soa = [[Self::E::default(); MAX_LANES]; 3];
         for c in 0..3 {
             self.store(&mut soa[c], v[c]);
         }
@@ -169,7 +185,7 @@ pub trait Simd: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn store_st(self, dst: &mut [Self::E], s: Self::V, t: Self::V) {
         let dst = &mut dst[..2 * Self::LANES];
-        let mut soa = [[Self::E::default(); 16]; 2];
+        let mut soa = [[Self::E::default(); MAX_LANES]; 2];
         self.store(&mut soa[0], s);
         self.store(&mut soa[1], t);
         for i in 0..Self::LANES {
@@ -249,6 +265,18 @@ impl Isa {
                 .filter(|isa| isa.supported())
                 .unwrap_or_else(Isa::best)
         })
+    }
+
+    /// The AVX2-and-FMA token when `self` includes AVX2 and FMA (AVX2 and
+    /// AVX-512 do) and the CPU has them; `None` otherwise, and always off
+    /// x86-64. Code with explicit AVX2 intrinsics takes this token, not a
+    /// comparison of instruction sets, as the proof that they may run.
+    pub fn avx2(self) -> Option<Avx2> {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 | Isa::Avx512 => x86::Avx2::new(),
+            _ => None,
+        }
     }
 
     /// Every instruction set this CPU supports, narrowest first.

@@ -1,0 +1,148 @@
+//! A fixed workload for instruction counts under callgrind, not a timer:
+//! `cargo build --release --example callgrind`, then
+//!
+//! ```text
+//! SPHEREMAP_ISA=avx2 SPHEREMAP_NUM_THREADS=1 valgrind --tool=callgrind \
+//!     --collect-atstart=no --toggle-collect='callgrind::measure' \
+//!     target/release/examples/callgrind texgen-exact
+//! ```
+//!
+//! Each workload runs once inside `measure`, so the count leaves out the
+//! input generation and the process start. Workloads: `texgen-exact`,
+//! `texgen-fast`, `texgen-approx` (1e5 float32 vertices, eye space),
+//! `normalize` (1e5 float32 triples, exact), `render` (a 64x32 sphere,
+//! per vertex, bilinear, 256x256). The checksum printed at the end keeps
+//! the work from being optimised away and must match before and after a
+//! change that claims the same results.
+
+use spheremap::kernels::texgen::{self, Precision, Texgen};
+use spheremap::kernels::vector;
+use spheremap::raster::{render, EnvMap, Filter, Mesh, Mode, Options, Texels};
+
+const COUNT: usize = 100_000;
+
+fn scene(count: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut state = 0x9e3779b97f4a7c15u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut p = Vec::with_capacity(3 * count);
+    let mut n = Vec::with_capacity(3 * count);
+    for _ in 0..count {
+        p.extend([next() - 0.5, next() - 0.5, -2.0 - 8.0 * next()]);
+        n.extend([next() - 0.5, next() - 0.5, next()]);
+    }
+    (p, n)
+}
+
+/// A UV sphere of radius 1 at z = -3: positions, normals, triangles.
+fn sphere(slices: usize, stacks: usize) -> (Vec<f32>, Vec<f32>, Vec<i64>) {
+    let (mut p, mut n, mut t) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..=stacks {
+        let theta = core::f64::consts::PI * i as f64 / stacks as f64;
+        for j in 0..=slices {
+            let phi = 2.0 * core::f64::consts::PI * j as f64 / slices as f64;
+            let d = [theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()];
+            p.extend([d[0] as f32, d[1] as f32, (d[2] - 3.0) as f32]);
+            n.extend(d.map(|x| x as f32));
+        }
+    }
+    let row = slices as i64 + 1;
+    for i in 0..stacks as i64 {
+        for j in 0..slices as i64 {
+            let a = i * row + j;
+            t.extend([a, a + row, a + 1, a + 1, a + row, a + row + 1]);
+        }
+    }
+    (p, n, t)
+}
+
+fn options(size: usize) -> Options {
+    // A symmetric frustum: near 1, far 10, 45 degrees.
+    let f = 1.0 / (22.5f64.to_radians()).tan();
+    let (near, far) = (1.0, 10.0);
+    let mut projection = [[0.0; 4]; 4];
+    projection[0][0] = f;
+    projection[1][1] = f;
+    projection[2][2] = (far + near) / (near - far);
+    projection[2][3] = 2.0 * far * near / (near - far);
+    projection[3][2] = -1.0;
+    let mut identity = [[0.0; 4]; 4];
+    for (i, row) in identity.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    Options {
+        modelview: identity,
+        projection,
+        width: size,
+        height: size,
+        mode: Mode::Vertex,
+        mapping: Default::default(),
+        filter: Filter::Bilinear,
+        background: [0, 0, 0],
+        cull_back_faces: false,
+        supersample: 1,
+        material: None,
+        depth: true,
+        precision: Precision::Exact,
+    }
+}
+
+enum Work<'a> {
+    Texgen(Precision, &'a [f32], &'a [f32], &'a mut [f32]),
+    Normalize(&'a [f32], &'a mut [f32]),
+    Render(&'a Mesh<'a>, &'a EnvMap<'a>, &'a Options, &'a mut u64),
+}
+
+#[inline(never)]
+fn measure(work: Work) {
+    match work {
+        Work::Texgen(precision, p, n, out) => texgen::sphere_texcoords_f32(&Texgen::eye_space(precision), p, n, out),
+        Work::Normalize(v, out) => vector::normalize_f32(Precision::Exact, v, out),
+        Work::Render(mesh, env, o, sum) => {
+            let frame = render(mesh, env, o).expect("a valid render");
+            *sum = frame.color.iter().map(|&c| c as u64).sum();
+        }
+    }
+}
+
+fn checksum(x: &[f32]) -> u64 {
+    x.iter().fold(0u64, |acc, v| acc.rotate_left(5) ^ v.to_bits() as u64)
+}
+
+fn main() {
+    let which = std::env::args().nth(1).unwrap_or_default();
+    let sum = match which.as_str() {
+        "texgen-exact" | "texgen-fast" | "texgen-approx" => {
+            let precision = Precision::from_name(&which["texgen-".len()..]).expect("a mode");
+            let (p, n) = scene(COUNT);
+            let mut out = vec![0f32; 2 * COUNT];
+            measure(Work::Texgen(precision, &p, &n, &mut out));
+            checksum(&out)
+        }
+        "normalize" => {
+            let (_, n) = scene(COUNT);
+            let mut out = vec![0f32; 3 * COUNT];
+            measure(Work::Normalize(&n, &mut out));
+            checksum(&out)
+        }
+        "render" => {
+            let (positions, normals, triangles) = sphere(64, 32);
+            let size = 256;
+            let texels: Vec<u8> = (0..size * size * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+            let env = EnvMap { width: size, height: size, channels: 3, texels: Texels::U8(&texels) };
+            let mesh = Mesh { positions: &positions, normals: &normals, triangles: &triangles };
+            let mut sum = 0;
+            measure(Work::Render(&mesh, &env, &options(256), &mut sum));
+            sum
+        }
+        _ => {
+            eprintln!("usage: callgrind texgen-exact|texgen-fast|texgen-approx|normalize|render");
+            std::process::exit(2);
+        }
+    };
+    println!("{which}: checksum {sum:016x}");
+}
