@@ -25,6 +25,14 @@
 //! The core has no Python dependency: `cargo test` runs it without an
 //! interpreter.
 
+// The lint policy, for the whole crate. Every unsafe operation sits in its
+// own `unsafe {}` block, also inside an `unsafe fn`, next to the argument
+// that makes it sound (`SAFETY:`); `unsafe fn`s say what their callers
+// must guarantee (`# Safety`). Intrinsics are justified by a CPU-feature
+// token (`simd::x86::Avx2`, ...), never by comparing instruction sets.
+#![deny(unsafe_op_in_unsafe_fn)]
+#![deny(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
+
 pub mod envmap;
 pub mod kernels;
 pub mod parallel;

@@ -12,6 +12,8 @@
 #[cfg(target_arch = "x86_64")]
 use super::pyramid::{Level, Pyramid};
 #[cfg(target_arch = "x86_64")]
+use crate::simd::Avx2;
+#[cfg(target_arch = "x86_64")]
 use core::arch::x86_64::*;
 
 /// Whether [`resolve_texels`] can read `p`: three channels, no coverage,
@@ -84,13 +86,15 @@ fn hsum(v: __m256) -> f32 {
 /// level, place), `u`, `v`, `weight` padded with at least 8 zeros past the
 /// last sample.
 ///
+/// The token is the proof that the CPU has AVX2 and FMA.
+///
 /// # Safety
-/// The CPU must have AVX2 and FMA, `p` must satisfy [`applies`] and have
-/// been checked, and every texel's level must be a level of `p` (its next
-/// too where the weight is positive).
+/// `p` must satisfy [`applies`] and have been checked, and every texel's
+/// level must be a level of `p` (its next too where the weight is positive).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 pub unsafe fn resolve_texels(
+    _: Avx2,
     p: &Pyramid<'_>,
     texels: &[(usize, usize, f32, usize)],
     u: &[f32],

@@ -110,16 +110,15 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
     #[cfg(target_arch = "x86_64")]
     if let Source::Equirect(p) = source {
         // The token proves AVX2 and FMA (a chosen Isa alone does not).
-        let avx2 = if isa >= Isa::Avx2 { crate::simd::x86::Avx2::new() } else { None };
-        if let (Some(_token), true) = (avx2, gather::applies(p)) {
+        if let (Some(avx2), true) = (isa.avx2(), gather::applies(p)) {
             // Eight zeros past the end: whole vectors read past a texel's last sample.
             for b in [&mut s.u, &mut s.v, &mut s.weight] {
                 b.resize(n + 8, 0.0);
             }
-            // SAFETY: `_token` exists, so the CPU has AVX2 and FMA; the pyramid
-            // passed `applies` and `check`; the levels come from its own
-            // `split_level`.
-            unsafe { gather::resolve_texels(p, &s.texels, &s.u, &s.v, &s.weight, out) };
+            // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
+            // pyramid passed `applies` and `check`; the levels come from its
+            // own `split_level`.
+            unsafe { gather::resolve_texels(avx2, p, &s.texels, &s.u, &s.v, &s.weight, out) };
             return;
         }
     }

@@ -47,7 +47,7 @@ use super::vertex::{diffuse, unit_light, Vertices};
 use super::{try_resize, Mode, Options, RenderError};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Texgen};
-use crate::simd::Isa;
+use crate::simd::{Avx2, Isa};
 
 /// What every tile task reads.
 pub struct Job<'a> {
@@ -210,17 +210,16 @@ fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
 /// per-lane selects, unrolled eight times: `vminss` where `vminps` was
 /// meant), which made it most of the tile stage.
 ///
-/// # Safety
-/// The CPU must have AVX2 and FMA.
+/// The token is the proof that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn raster_avx2<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
     use core::arch::x86_64::*;
     let n = (s.x1 - s.x0 + 1) as usize;
     let ox = (s.x0 - tx) as f32;
     let (zdx, iwdx) = (_mm256_set1_ps(s.z.dx), _mm256_set1_ps(s.inv_w.dx));
-    let lane_f = _mm256_loadu_ps(LANE_F32.as_ptr());
-    let lane_i = _mm256_loadu_si256(LANE_I32.as_ptr() as *const __m256i);
+    // SAFETY: both tables hold eight lanes, which the loads read.
+    let (lane_f, lane_i) = unsafe { (_mm256_loadu_ps(LANE_F32.as_ptr()), _mm256_loadu_si256(LANE_I32.as_ptr() as *const __m256i)) };
     let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
     let [e0, e1, e2] = s.edges;
     let (dx0, dx1, dx2) = (_mm256_set1_epi32(e0.dx), _mm256_set1_epi32(e1.dx), _mm256_set1_epi32(e2.dx));
@@ -264,21 +263,27 @@ unsafe fn raster_avx2<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut 
             let inside = _mm256_andnot_si256(_mm256_srai_epi32::<31>(edge), _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32 - first), lane_i));
             // The buffers have LANES of slack: p + 8 never leaves them.
             let dp = b.depth[p..p + LANES].as_mut_ptr();
-            let old = _mm256_loadu_ps(dp);
+            // SAFETY: `dp` points at LANES (eight) floats of the depth buffer (sliced above).
+            let old = unsafe { _mm256_loadu_ps(dp) };
             let pass = _mm256_and_ps(_mm256_castsi256_ps(inside), _mm256_cmp_ps(z, old, _CMP_LT_OQ));
             if _mm256_movemask_ps(pass) == 0 {
                 continue;
             }
-            _mm256_storeu_ps(dp, _mm256_blendv_ps(old, z, pass));
             let ip = b.inv_w[p..p + LANES].as_mut_ptr();
             let iw = _mm256_add_ps(iw0, _mm256_mul_ps(iwdx, f));
-            _mm256_storeu_ps(ip, _mm256_blendv_ps(_mm256_loadu_ps(ip), iw, pass));
+            // SAFETY: `dp` and `ip` each point at eight floats of their
+            // buffers (sliced above), and no other reference to them is live.
+            unsafe {
+                _mm256_storeu_ps(dp, _mm256_blendv_ps(old, z, pass));
+                _mm256_storeu_ps(ip, _mm256_blendv_ps(_mm256_loadu_ps(ip), iw, pass));
+            }
             for k in 0..STRIDE {
                 let q = k * AREA + p;
                 let ap = b.attrs[q..q + LANES].as_mut_ptr();
                 let ak = _mm256_set1_ps(a0[k] + adx[k] * offset);
                 let v = _mm256_add_ps(ak, _mm256_mul_ps(_mm256_set1_ps(adx[k]), lane_f));
-                _mm256_storeu_ps(ap, _mm256_blendv_ps(_mm256_loadu_ps(ap), v, pass));
+                // SAFETY: `ap` points at eight floats of the attribute buffer (sliced above).
+                unsafe { _mm256_storeu_ps(ap, _mm256_blendv_ps(_mm256_loadu_ps(ap), v, pass)) };
             }
         }
     }
@@ -324,24 +329,24 @@ pub fn tile(job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderErr
 
 fn tile_on<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderError> {
     #[cfg(target_arch = "x86_64")]
-    if Isa::active() >= Isa::Avx2 {
-        // SAFETY: `Isa::active` only returns instruction sets the CPU
-        // supports, and every set from AVX2 on includes AVX2 and FMA.
-        return unsafe { tile_avx2::<STRIDE>(job, t, rows) };
+    if let Some(avx2) = Isa::active().avx2() {
+        // SAFETY: the token exists, so the CPU has AVX2 and FMA, the
+        // features `tile_avx2` is compiled for.
+        return unsafe { tile_avx2::<STRIDE>(avx2, job, t, rows) };
     }
-    tile_body::<STRIDE>(job, t, rows, false)
+    tile_body::<STRIDE>(job, t, rows, None)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderError> {
-    tile_body::<STRIDE>(job, t, rows, true)
+fn tile_avx2<const STRIDE: usize>(avx2: Avx2, job: &Job, t: usize, rows: &mut [RowTarget]) -> Result<(), RenderError> {
+    tile_body::<STRIDE>(job, t, rows, Some(avx2))
 }
 
-/// `avx2`: the CPU has AVX2 and FMA (the caller checked). `STRIDE` is
-/// `job.verts.stride`.
+/// `avx2`: the token when this copy may use AVX2 and FMA (and is compiled
+/// for them: [`tile_avx2`]). `STRIDE` is `job.verts.stride`.
 #[inline(always)]
-fn tile_body<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget], avx2: bool) -> Result<(), RenderError> {
+fn tile_body<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget], avx2: Option<Avx2>) -> Result<(), RenderError> {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = STRIDE;
@@ -358,9 +363,10 @@ fn tile_body<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget], a
                 count(&s, tx, ty, &mut b);
             } else {
                 #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
-                    unsafe { raster_avx2::<STRIDE>(&s, tx, ty, &mut b) };
+                if let Some(avx2) = avx2 {
+                    // SAFETY: the token proves the CPU has AVX2 and FMA,
+                    // the features `raster_avx2` is compiled for.
+                    unsafe { raster_avx2::<STRIDE>(avx2, &s, tx, ty, &mut b) };
                     continue;
                 }
                 raster::<STRIDE>(&s, tx, ty, &mut b);
@@ -429,7 +435,7 @@ fn pack(c: [u8; 3]) -> u32 {
 }
 
 #[inline(always)]
-fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mut [RowTarget]) -> Result<(), RenderError> {
+fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, rows: &mut [RowTarget]) -> Result<(), RenderError> {
     let o = job.options;
     let tex = job.texture.expect("a texture in the shading modes");
     let background = pack(o.background);
@@ -492,12 +498,16 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mu
                 b.attrs[2 * AREA + p] = diffuse(m, l, unit);
             }
         }
-    } else if cfg!(target_arch = "x86_64") && avx2 {
+    } else if let Some(avx2) = avx2 {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
+        // SAFETY: the token proves the CPU has AVX2 and FMA, the features
+        // `divide_avx2` is compiled for.
         unsafe {
-            divide_avx2(b, 2 + o.material.is_some() as usize)
+            divide_avx2(avx2, b, 2 + o.material.is_some() as usize)
         };
+        // Off x86-64 the token type has no values.
+        #[cfg(not(target_arch = "x86_64"))]
+        match avx2 {}
     } else {
         let used = 2 + o.material.is_some() as usize;
         let lanes = b.inv_w[..AREA].chunks_exact(LANES).zip(b.depth[..AREA].chunks_exact(LANES));
@@ -526,13 +536,13 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mu
     for (y, row) in rows.iter_mut().enumerate().take(th) {
         line = [background; TILE];
         #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: `avx2` is only set when the CPU has AVX2 and FMA.
-            unsafe { shade_row_avx2(tex, o, &b.depth, s, t, d, y, tw, &mut line[..tw]) };
+        if let Some(avx2) = avx2 {
+            // SAFETY: the token proves the CPU has AVX2 and FMA, the
+            // features `shade_row_avx2` is compiled for.
+            unsafe { shade_row_avx2(avx2, tex, o, &b.depth, s, t, d, y, tw, &mut line[..tw]) };
             store_row(&line[..tw], &b.depth[y * TILE..], row);
             continue;
         }
-        let _ = avx2;
         for x in 0..tw {
             let p = y * TILE + x;
             if b.depth[p] < 1.0 {
@@ -549,22 +559,25 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: bool, rows: &mu
 /// AVX2: the same correctly rounded quotient and product per pixel, eight
 /// at a time (the compiler left that loop scalar, a `divss` per pixel).
 ///
-/// # Safety
-/// The CPU must have AVX2 and FMA.
+/// The token is the proof that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn divide_avx2(b: &mut Buffers, used: usize) {
+fn divide_avx2(_: Avx2, b: &mut Buffers, used: usize) {
     use core::arch::x86_64::*;
     let one = _mm256_set1_ps(1.0);
     for p in (0..AREA).step_by(LANES) {
-        let covered = _mm256_cmp_ps(_mm256_loadu_ps(b.depth[p..p + LANES].as_ptr()), one, _CMP_LT_OQ);
+        // SAFETY: each pointer comes from a slice of LANES (eight) floats.
+        let (depth, inv_w) =
+            unsafe { (_mm256_loadu_ps(b.depth[p..p + LANES].as_ptr()), _mm256_loadu_ps(b.inv_w[p..p + LANES].as_ptr())) };
+        let covered = _mm256_cmp_ps(depth, one, _CMP_LT_OQ);
         // 0 for uncovered pixels, as in the portable loop.
-        let w = _mm256_and_ps(_mm256_div_ps(one, _mm256_loadu_ps(b.inv_w[p..p + LANES].as_ptr())), covered);
+        let w = _mm256_and_ps(_mm256_div_ps(one, inv_w), covered);
         // `w != 0.0`, true for NaN as Rust's `!=` is.
         let nonzero = _mm256_cmp_ps(w, _mm256_setzero_ps(), _CMP_NEQ_UQ);
         for k in 0..used {
             let ap = b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr();
-            _mm256_storeu_ps(ap, _mm256_and_ps(_mm256_mul_ps(_mm256_loadu_ps(ap), w), nonzero));
+            // SAFETY: `ap` comes from a slice of eight floats of the attribute buffer.
+            unsafe { _mm256_storeu_ps(ap, _mm256_and_ps(_mm256_mul_ps(_mm256_loadu_ps(ap), w), nonzero)) };
         }
     }
 }
@@ -582,11 +595,13 @@ fn mix(o: &Options, mut c: [f32; 3], d: f32) -> [f32; 3] {
     c
 }
 
-/// One tile row, eight pixels at a time, into `out` (the row's `tw` pixels).
+/// One tile row, eight pixels at a time, into `out` (the row's `tw`
+/// pixels). The token is the proof that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn shade_row_avx2(
+fn shade_row_avx2(
+    avx2: Avx2,
     tex: &SphereTexture,
     o: &Options,
     depth: &[f32],
@@ -612,13 +627,17 @@ unsafe fn shade_row_avx2(
     while x < tw {
         let p = row + x;
         // Rows are TILE floats long, so 8 lanes from p stay in the buffers.
-        let z = _mm256_loadu_ps(depth[p..p + 8].as_ptr());
+        // SAFETY: the pointer comes from a slice of eight floats.
+        let z = unsafe { _mm256_loadu_ps(depth[p..p + 8].as_ptr()) };
         let covered = _mm256_cmp_ps(z, one, _CMP_LT_OQ);
         let lanes = (tw - x).min(8);
         if _mm256_movemask_ps(covered) as u32 & ((1u32 << lanes) - 1) != 0 {
-            let mut c = tex.sample8(_mm256_loadu_ps(s[p..p + 8].as_ptr()), _mm256_loadu_ps(t[p..p + 8].as_ptr()));
+            // SAFETY: each pointer comes from a slice of eight floats.
+            let (sv, tv) = unsafe { (_mm256_loadu_ps(s[p..p + 8].as_ptr()), _mm256_loadu_ps(t[p..p + 8].as_ptr())) };
+            let mut c = tex.sample8(avx2, sv, tv);
             if let (Some((r, base)), Some(d)) = (material, d) {
-                let dv = _mm256_loadu_ps(d[p..p + 8].as_ptr());
+                // SAFETY: the pointer comes from a slice of eight floats.
+                let dv = unsafe { _mm256_loadu_ps(d[p..p + 8].as_ptr()) };
                 for k in 0..3 {
                     c[k] = _mm256_fmadd_ps(r, c[k], _mm256_mul_ps(base[k], dv));
                 }
@@ -631,7 +650,8 @@ unsafe fn shade_row_avx2(
             );
             let px = _mm256_blendv_epi8(background, packed, _mm256_castps_si256(covered));
             let mut lane = [0u32; 8];
-            _mm256_storeu_si256(lane.as_mut_ptr() as *mut __m256i, px);
+            // SAFETY: `lane` is eight u32, the 32 bytes the store writes.
+            unsafe { _mm256_storeu_si256(lane.as_mut_ptr() as *mut __m256i, px) };
             out[x..x + lanes].copy_from_slice(&lane[..lanes]);
         }
         x += 8;

@@ -232,6 +232,7 @@ impl SphereTexture {
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{Filter, SphereTexture};
+    use crate::simd::Avx2;
     use core::arch::x86_64::*;
 
     impl SphereTexture {
@@ -243,9 +244,10 @@ mod avx2 {
         /// recomputed by `sample`.
         ///
         /// # Safety
-        /// The CPU must have AVX2 and FMA.
+        /// Safe to call from code compiled for AVX2 and FMA; elsewhere the
+        /// call is `unsafe`, and the token is the proof that the CPU has them.
         #[target_feature(enable = "avx2,fma")]
-        pub unsafe fn sample8(&self, s: __m256, t: __m256) -> [__m256; 3] {
+        pub fn sample8(&self, _: Avx2, s: __m256, t: __m256) -> [__m256; 3] {
             let half = _mm256_set1_ps(0.5);
             // NaN becomes the centre.
             let mut s = _mm256_blendv_ps(half, s, _mm256_cmp_ps(s, s, _CMP_ORD_Q));
@@ -274,8 +276,10 @@ mod avx2 {
             if self.filter == Filter::Nearest {
                 let i = clamp(_mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(s, w))), max_i);
                 let j = clamp(_mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(t, h))), max_j);
-                // In bounds: 0 <= j * width + i < width * height (the clamps).
-                let q = _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(_mm256_mullo_epi32(j, row), i));
+                // SAFETY: the clamps keep 0 <= i < width and 0 <= j < height,
+                // so each index j * width + i is inside the width * height
+                // texels `base` points at (one i32 each).
+                let q = unsafe { _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(_mm256_mullo_epi32(j, row), i)) };
                 for (c, o) in out.iter_mut().enumerate() {
                     *o = channel(q, 8 * c as i32);
                 }
@@ -300,8 +304,10 @@ mod avx2 {
                 ];
                 let mut alpha = _mm256_setzero_ps();
                 for (idx, wk) in corners {
-                    // In bounds by the clamps, as above.
-                    let q = _mm256_i32gather_epi32::<4>(base, idx);
+                    // SAFETY: the clamps keep every row in 0..height and
+                    // column in 0..width, so each index is inside the
+                    // width * height texels `base` points at.
+                    let q = unsafe { _mm256_i32gather_epi32::<4>(base, idx) };
                     for (c, o) in out.iter_mut().enumerate() {
                         *o = _mm256_fmadd_ps(wk, channel(q, 8 * c as i32), *o);
                     }
@@ -319,10 +325,13 @@ mod avx2 {
             }
             if slow != 0 {
                 let mut lanes = [[0.0f32; 8]; 5];
-                _mm256_storeu_ps(lanes[0].as_mut_ptr(), s);
-                _mm256_storeu_ps(lanes[1].as_mut_ptr(), t);
-                for c in 0..3 {
-                    _mm256_storeu_ps(lanes[2 + c].as_mut_ptr(), out[c]);
+                // SAFETY: each row of `lanes` is eight floats, what a store writes.
+                unsafe {
+                    _mm256_storeu_ps(lanes[0].as_mut_ptr(), s);
+                    _mm256_storeu_ps(lanes[1].as_mut_ptr(), t);
+                    for c in 0..3 {
+                        _mm256_storeu_ps(lanes[2 + c].as_mut_ptr(), out[c]);
+                    }
                 }
                 while slow != 0 {
                     let k = slow.trailing_zeros() as usize;
@@ -333,7 +342,8 @@ mod avx2 {
                     }
                 }
                 for c in 0..3 {
-                    out[c] = _mm256_loadu_ps(lanes[2 + c].as_ptr());
+                    // SAFETY: each row of `lanes` is eight floats, what a load reads.
+                    out[c] = unsafe { _mm256_loadu_ps(lanes[2 + c].as_ptr()) };
                 }
             }
             out

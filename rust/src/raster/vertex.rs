@@ -30,7 +30,7 @@ use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Texgen};
 use crate::kernels::transform::{self, Mat4};
 use crate::kernels::vector::normalize_f64;
-use crate::simd::Isa;
+use crate::simd::{Avx2, Isa};
 
 pub const SUBPIXEL_BITS: u32 = 8;
 pub const SUBPIXEL_ONE: i64 = 1 << SUBPIXEL_BITS;
@@ -256,9 +256,11 @@ fn project_chunk(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usiz
     }
 }
 
+/// [`project_chunk`] compiled for AVX2 and FMA; the token is the proof
+/// that the CPU has them.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn project_chunk_avx2(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
+fn project_chunk_avx2(_: Avx2, mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
     project_chunk(mesh, mode, mvp, vp, first, rows)
 }
 
@@ -282,15 +284,14 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     // Positions: outcodes and window coordinates, on the widest instruction
     // set (float64 arithmetic with FMA and single-instruction rounding:
     // twice as fast as the x86-64 baseline).
-    let avx2 = cfg!(target_arch = "x86_64") && Isa::active() >= Isa::Avx2;
+    let avx2 = Isa::active().avx2();
     crate::parallel::for_each_chunk_mut(&mut proj, CHUNK, |first, rows| {
         #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: `Isa::active` only returns instruction sets the CPU
-            // supports, and every set from AVX2 on includes AVX2 and FMA.
-            return unsafe { project_chunk_avx2(mesh, o.mode, &mvp, vp, first, rows) };
+        if let Some(avx2) = avx2 {
+            // SAFETY: the token proves the CPU has AVX2 and FMA, the
+            // features `project_chunk_avx2` is compiled for.
+            return unsafe { project_chunk_avx2(avx2, mesh, o.mode, &mvp, vp, first, rows) };
         }
-        let _ = avx2;
         project_chunk(mesh, o.mode, &mvp, vp, first, rows)
     });
 

@@ -20,6 +20,9 @@ use super::{Elem, Simd};
 /// associated one: an array length cannot depend on a generic parameter.)
 pub const MAX_LANES: usize = 16;
 
+// Lane masks are `u32`, one bit per lane.
+const _: () = assert!(MAX_LANES <= 32);
+
 /// The largest number of elements per item (an xyz triple).
 pub const MAX_WIDTH: usize = 3;
 
@@ -62,7 +65,7 @@ pub fn run_blocks<S: Simd, K: Block<S, I, O>, const I: usize, const O: usize>(
     mut outputs: [&mut [S::E]; O],
 ) {
     const {
-        assert!(S::LANES <= MAX_LANES && S::LANES <= 32);
+        assert!(S::LANES <= MAX_LANES);
     }
     const {
         let mut k = 0;
