@@ -30,7 +30,9 @@ use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Texgen};
 use crate::kernels::transform::{self, Mat4};
 use crate::kernels::vector::normalize_f64;
-use crate::simd::{Avx2, Isa};
+#[cfg(target_arch = "x86_64")]
+use crate::simd::Avx2;
+use crate::simd::Isa;
 
 pub const SUBPIXEL_BITS: u32 = 8;
 pub const SUBPIXEL_ONE: i64 = 1 << SUBPIXEL_BITS;
@@ -286,11 +288,14 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     // twice as fast as the x86-64 baseline).
     let avx2 = Isa::active().avx2();
     crate::parallel::for_each_chunk_mut(&mut proj, CHUNK, |first, rows| {
-        #[cfg(target_arch = "x86_64")]
         if let Some(avx2) = avx2 {
+            #[cfg(target_arch = "x86_64")]
             // SAFETY: the token proves the CPU has AVX2 and FMA, the
             // features `project_chunk_avx2` is compiled for.
             return unsafe { project_chunk_avx2(avx2, mesh, o.mode, &mvp, vp, first, rows) };
+            // Off x86-64 the token type has no values.
+            #[cfg(not(target_arch = "x86_64"))]
+            match avx2 {}
         }
         project_chunk(mesh, o.mode, &mvp, vp, first, rows)
     });
