@@ -681,7 +681,7 @@ fn f32_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArray
 /// GL's row order, the disk mask), for many renders.
 #[pyclass(frozen, module = "spheremap._core", name = "Texture")]
 struct PyTexture {
-    inner: raster::texture::SphereTexture,
+    inner: raster::SphereTexture,
 }
 
 #[pymethods]
@@ -699,7 +699,7 @@ impl PyTexture {
             Texture::F32(a) => Texels::F32(view("envmap", a)?),
         };
         let env = EnvMap { width: w, height: h, channels: c, texels };
-        let inner = py.detach(|| raster::texture::SphereTexture::new(&env, Filter::Bilinear)).map_err(render_error)?;
+        let inner = py.detach(|| raster::SphereTexture::new(&env, Filter::Bilinear)).map_err(render_error)?;
         Ok(PyTexture { inner })
     }
 
@@ -1068,11 +1068,11 @@ fn sample_envmap<'py>(
     let texture = match &tex {
         Texture::U8(a) => {
             let (w, h, c) = texture_shape(a.shape())?;
-            raster::texture::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::U8(view("envmap", a)?) }, filter)
+            raster::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::U8(view("envmap", a)?) }, filter)
         }
         Texture::F32(a) => {
             let (w, h, c) = texture_shape(a.shape())?;
-            raster::texture::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::F32(view("envmap", a)?) }, filter)
+            raster::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::F32(view("envmap", a)?) }, filter)
         }
     }
     .map_err(render_error)?;

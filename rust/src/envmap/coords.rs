@@ -199,7 +199,7 @@ impl<S: Simd<E = f32>> Block<S, 3, 2> for UvBlock {
     }
 }
 
-/// Disk samples to world directions in place (see [`DiskToWorld`]'s
+/// Disk samples to world directions in place (see `DiskToWorld`'s
 /// notes), on `isa`.
 ///
 /// # Panics

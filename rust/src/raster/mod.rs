@@ -2,25 +2,25 @@
 //!
 //! # The pipeline, in the order data flows
 //!
-//! 1. [`vertex`]: object space to clip space (`projection * modelview`, in
+//! 1. `vertex`: object space to clip space (`projection * modelview`, in
 //!    float64), each vertex's attributes (mode vertex: GL_SPHERE_MAP
 //!    coordinates from the texgen kernel; mode pixel: eye-space position and
 //!    normal), its outcode against the near plane and the guard band, and
 //!    its window position snapped to 1/256 pixel.
-//! 2. [`clip`]: homogeneous clipping of the few triangles that cross the
+//! 2. `clip`: homogeneous clipping of the few triangles that cross the
 //!    near plane or leave the guard band, before any division by w.
-//! 3. [`tiles`]: triangles binned to 64x64 screen tiles in submission order;
+//! 3. `tiles`: triangles binned to 64x64 screen tiles in submission order;
 //!    the tiles are spread over the crate's thread pool.
-//! 4. [`setup`]: per triangle and tile, integer edge functions with the fill
+//! 4. `setup`: per triangle and tile, integer edge functions with the fill
 //!    rule, and the planes that interpolate depth, 1/w and attribute/w.
-//! 5. [`shade`]: each tile's triangles rasterized into its depth and
+//! 5. `shade`: each tile's triangles rasterized into its depth and
 //!    attribute buffers, then every covered pixel shaded once:
 //!    perspective-correct attributes, the sphere-map index (per pixel in
 //!    mode pixel, through the same texgen kernel), the texture lookup and the
 //!    material.
-//! 6. [`texture`]: the sphere map as 8-bit texels with its disk mask, and
+//! 6. `texture`: the sphere map as 8-bit texels with its disk mask, and
 //!    the nearest and bilinear lookups.
-//! 7. [`resolve`]: tiles into the frame, supersampled frames box-filtered
+//! 7. `resolve`: tiles into the frame, supersampled frames box-filtered
 //!    down, rows flipped so that row 0 is the top.
 //!
 //! # Conventions (those of OpenGL, so that Mesa can be the reference)
@@ -35,14 +35,21 @@
 //! that passed the depth test, and that fragment is the one whose attributes
 //! the tile keeps.
 
-pub mod clip;
-pub mod profile;
-pub mod resolve;
-pub mod setup;
-pub mod shade;
-pub mod texture;
-pub mod tiles;
-pub mod vertex;
+// The stages are private: what leaves this module is the entry points
+// below, their options and errors, and the prepared texture and mesh (as
+// tiny-skia keeps its pipeline stages private behind its drawing calls).
+mod clip;
+// Read by the bindings only (benches/bench_stages.py).
+#[cfg_attr(not(feature = "python"), allow(dead_code))]
+pub(crate) mod profile;
+mod resolve;
+mod setup;
+mod shade;
+mod texture;
+mod tiles;
+mod vertex;
+
+pub use texture::SphereTexture;
 
 use crate::kernels::transform::{Mat4, MatrixError};
 
@@ -54,7 +61,7 @@ use crate::kernels::transform::{Mat4, MatrixError};
 /// (one per render running at the same time, up to [`scratch::KEEP`]),
 /// each only while it holds at most [`scratch::KEEP_BYTES`]: the buffers of
 /// one very large render are freed, not kept for the life of the process.
-pub mod scratch {
+pub(crate) mod scratch {
     use super::vertex::Scratch;
     use std::sync::Mutex;
 
@@ -84,11 +91,6 @@ pub mod scratch {
         if pool.len() < KEEP {
             pool.push(s);
         }
-    }
-
-    /// The bytes held by the kept sets (for tests).
-    pub fn kept_bytes() -> usize {
-        POOL.lock().unwrap_or_else(|e| e.into_inner()).iter().map(bytes).sum()
     }
 }
 

@@ -31,34 +31,7 @@
 //! accurate.
 
 use super::tiles::Triangle;
-use super::vertex::{ScreenVertex, MAX_ATTRS, SUBPIXEL_BITS, SUBPIXEL_ONE};
-
-/// Twice the signed area, in (1/256 pixel)^2: positive for counter-clockwise.
-#[inline]
-pub fn area2(v: &[ScreenVertex; 3]) -> i64 {
-    let (x0, y0) = (v[0].x as i64, v[0].y as i64);
-    (v[1].x as i64 - x0) * (v[2].y as i64 - y0) - (v[2].x as i64 - x0) * (v[1].y as i64 - y0)
-}
-
-/// The pixels whose centres can be covered: `(x0, x1, y0, y1)`, inclusive,
-/// within `[lo_x, hi_x) x [lo_y, hi_y)`, or `None` if there are none.
-#[inline]
-pub fn pixel_bounds(v: &[ScreenVertex; 3], lo_x: i64, lo_y: i64, hi_x: i64, hi_y: i64) -> Option<(i64, i64, i64, i64)> {
-    let (mut xmin, mut xmax, mut ymin, mut ymax) = (v[0].x, v[0].x, v[0].y, v[0].y);
-    for p in &v[1..] {
-        xmin = xmin.min(p.x);
-        xmax = xmax.max(p.x);
-        ymin = ymin.min(p.y);
-        ymax = ymax.max(p.y);
-    }
-    let ceil = |a: i32| (a as i64 + SUBPIXEL_ONE - 1) >> SUBPIXEL_BITS;
-    let floor = |a: i32| (a as i64) >> SUBPIXEL_BITS;
-    let x0 = ceil(xmin).max(lo_x);
-    let x1 = floor(xmax).min(hi_x - 1);
-    let y0 = ceil(ymin).max(lo_y);
-    let y1 = floor(ymax).min(hi_y - 1);
-    (x0 <= x1 && y0 <= y1).then_some((x0, x1, y0, y1))
-}
+use super::vertex::{area2, pixel_bounds, MAX_ATTRS, SUBPIXEL_BITS, SUBPIXEL_ONE};
 
 /// An edge function over the pixels of one tile: at pixel (px, py) of the
 /// bounding box its value is `at_origin + dx * (px - x0) + dy * (py - y0)`,

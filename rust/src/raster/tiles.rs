@@ -33,9 +33,8 @@
 //! centre.
 
 use super::clip::{clip_triangle, ClipVertex};
-use super::setup::{area2, pixel_bounds};
+use super::vertex::{area2, clip_of, pixel_bounds, ScreenVertex, Vertices, Viewport, MAX_ATTRS, OUT_INVALID};
 use super::RenderError;
-use super::vertex::{clip_of, ScreenVertex, Vertices, Viewport, MAX_ATTRS, OUT_INVALID};
 
 pub const TILE: usize = 64;
 /// Triangles per binning task: enough to amortise a task, few enough that
