@@ -4,13 +4,17 @@
 //!
 //! * [`simd`]: the [`simd::Simd`] trait the batch kernels are written
 //!   against, its backends (portable scalar; SSE2, AVX2+FMA and AVX-512 on
-//!   x86-64) and the run-time choice among them ([`simd::Isa`]).
+//!   x86-64), the run-time choice among them ([`simd::Isa`]), the one place
+//!   a kernel meets an instruction set ([`simd::dispatch`]) and the loop the
+//!   lane-wise kernels share ([`simd::blocks`]).
 //! * [`kernels`]: the batch kernels on plain slices: the sphere-map index
 //!   ([`kernels::texgen`]), reciprocal square root, normalisation and
-//!   reflection, and the matrix helpers.
-//! * [`raster`]: a CPU rasterizer for sphere-mapped meshes, one file per
-//!   pipeline stage (vertex, clip, tiles, setup, shade, texture, resolve);
-//!   it calls the texgen kernel for its texture coordinates.
+//!   reflection, and the matrix helpers; the precision modes
+//!   ([`kernels::precision`]) and the float64 toolkit ([`kernels::f64`]).
+//! * [`raster`]: a CPU rasterizer for sphere-mapped meshes, one private
+//!   file per pipeline stage (vertex, clip, tiles, setup, shade, texture,
+//!   resolve) behind its entry points; it calls the texgen kernel for its
+//!   texture coordinates.
 //! * [`refine`]: curved refinement of coarse meshes (PN triangles), to a
 //!   uniform level or by edge length on screen, watertight across shared and
 //!   hard edges; the renderer's `refine` option runs it before drawing.

@@ -380,6 +380,107 @@ fn get_num_threads() -> usize {
     crate::parallel::num_threads()
 }
 
+/// The kernels by element type: float32 on the instruction set asked for
+/// (`Some`) or the active one on the pool (`None`); float64 on the pool's
+/// float64 path, whatever the instruction set.
+trait Kernels: numpy::Element + crate::simd::Elem {
+    fn texcoords(isa: Option<Isa>, g: &Texgen, p: &[Self], n: &[Self], out: &mut [Self]);
+    fn rsqrt(isa: Option<Isa>, precision: Precision, x: &[Self], out: &mut [Self]);
+    fn normalize(isa: Option<Isa>, precision: Precision, v: &[Self], out: &mut [Self]);
+    fn reflect(isa: Option<Isa>, i: &[Self], n: &[Self], out: &mut [Self]);
+}
+
+impl Kernels for f32 {
+    fn texcoords(isa: Option<Isa>, g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
+        match isa {
+            Some(isa) => texgen::sphere_texcoords_f32_on(isa, g, p, n, out),
+            None => texgen::sphere_texcoords_f32(g, p, n, out),
+        }
+    }
+    fn rsqrt(isa: Option<Isa>, precision: Precision, x: &[f32], out: &mut [f32]) {
+        match isa {
+            Some(isa) => rsqrt::rsqrt_f32_on(isa, precision, x, out),
+            None => rsqrt::rsqrt_f32(precision, x, out),
+        }
+    }
+    fn normalize(isa: Option<Isa>, precision: Precision, v: &[f32], out: &mut [f32]) {
+        match isa {
+            Some(isa) => vector::normalize_f32_on(isa, precision, v, out),
+            None => vector::normalize_f32(precision, v, out),
+        }
+    }
+    fn reflect(isa: Option<Isa>, i: &[f32], n: &[f32], out: &mut [f32]) {
+        match isa {
+            Some(isa) => vector::reflect_f32_on(isa, i, n, out),
+            None => vector::reflect_f32(i, n, out),
+        }
+    }
+}
+
+impl Kernels for f64 {
+    fn texcoords(_: Option<Isa>, g: &Texgen, p: &[f64], n: &[f64], out: &mut [f64]) {
+        texgen::sphere_texcoords_f64(g, p, n, out)
+    }
+    fn rsqrt(_: Option<Isa>, _: Precision, x: &[f64], out: &mut [f64]) {
+        rsqrt::rsqrt_f64_slice(x, out)
+    }
+    fn normalize(_: Option<Isa>, _: Precision, v: &[f64], out: &mut [f64]) {
+        vector::normalize_f64_slice(v, out)
+    }
+    fn reflect(_: Option<Isa>, i: &[f64], n: &[f64], out: &mut [f64]) {
+        vector::reflect_f64_slice(i, n, out)
+    }
+}
+
+/// The body written once for both element types: `$x` (and `$y`) are bound
+/// to the C-contiguous slices of the float array arguments named `$xn`
+/// (`$yn`), and `$body` is compiled once for float32 and once for float64.
+/// Two arguments must share their dtype (`$mismatch` otherwise).
+macro_rules! float_arms {
+    (($x:ident, $xn:expr, $xa:expr) => $body:expr) => {
+        match float_array($xn, $xa)? {
+            Float::F32(a) => {
+                let $x = view($xn, &a)?;
+                $body
+            }
+            Float::F64(a) => {
+                let $x = view($xn, &a)?;
+                $body
+            }
+        }
+    };
+    (($x:ident, $xn:expr, $xa:expr), ($y:ident, $yn:expr, $ya:expr), $mismatch:expr => $body:expr) => {
+        match (float_array($xn, $xa)?, float_array($yn, $ya)?) {
+            (Float::F32(a), Float::F32(b)) => {
+                let ($x, $y) = (view($xn, &a)?, view($yn, &b)?);
+                $body
+            }
+            (Float::F64(a), Float::F64(b)) => {
+                let ($x, $y) = (view($xn, &a)?, view($yn, &b)?);
+                $body
+            }
+            _ => Err(PyTypeError::new_err($mismatch)),
+        }
+    };
+}
+
+/// The kernels' common tail: `out` checked against the inputs (dtype,
+/// layout, no shared memory), its length and the inputs' checked by
+/// `lengths` (which sees the output's length), then `work` with the GIL
+/// released (and Ctrl-C polled for large calls).
+fn run_into<T: numpy::Element + Send + Sync>(
+    py: Python<'_>,
+    out: &Bound<'_, PyAny>,
+    inputs: &[(&str, &[T])],
+    lengths: impl FnOnce(usize) -> PyResult<()>,
+    work: impl FnOnce(&mut [T]) + Send,
+) -> PyResult<()> {
+    let mut holder = None;
+    let o = out_view::<T>(out, &mut holder, inputs)?;
+    lengths(o.len())?;
+    detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || work(o))
+}
+
 /// Sphere-map coordinates of `(count, 3)` positions and normals into `(count, 2)` out.
 #[pyfunction]
 #[pyo3(signature = (positions, normals, out, precision_name, modelview=None, frame=None, isa_name=None))]
@@ -401,35 +502,17 @@ fn sphere_texcoords(
     let frame = frame.map(|f| mat3("frame", f)).transpose()?;
     let g = Texgen { precision: precision(precision_name)?, transform, frame };
     let isa = isa_arg(isa_name)?;
-    match (float_array("positions", positions)?, float_array("normals", normals)?) {
-        (Float::F32(p), Float::F32(n)) => {
-            let (p, n) = (view("positions", &p)?, view("normals", &n)?);
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("positions", p), ("normals", n)])?;
-            check_len("normals", n.len(), p.len())?;
-            check_len("out", o.len(), p.len() / 3 * 2)?;
-            check_len("positions", p.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
-                if isa_name.is_some() {
-                    texgen::sphere_texcoords_f32_on(isa, &g, p, n, o)
-                } else {
-                    texgen::sphere_texcoords_f32(&g, p, n, o)
-                }
-            })?;
-            Ok(())
+    let isa = isa_name.map(|_| isa);
+    float_arms!(
+        (p, "positions", positions), (n, "normals", normals), "positions and normals must have the same dtype" => {
+            let lengths = |o: usize| {
+                check_len("normals", n.len(), p.len())?;
+                check_len("out", o, p.len() / 3 * 2)?;
+                check_len("positions", p.len() % 3, 0)
+            };
+            run_into(py, out, &[("positions", p), ("normals", n)], lengths, |o| Kernels::texcoords(isa, &g, p, n, o))
         }
-        (Float::F64(p), Float::F64(n)) => {
-            let (p, n) = (view("positions", &p)?, view("normals", &n)?);
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("positions", p), ("normals", n)])?;
-            check_len("normals", n.len(), p.len())?;
-            check_len("out", o.len(), p.len() / 3 * 2)?;
-            check_len("positions", p.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || texgen::sphere_texcoords_f64(&g, p, n, o))?;
-            Ok(())
-        }
-        _ => Err(PyTypeError::new_err("positions and normals must have the same dtype")),
-    }
+    )
 }
 
 #[pyfunction]
@@ -443,29 +526,11 @@ fn rsqrt_into(
 ) -> PyResult<()> {
     let p = precision(precision_name)?;
     let isa = isa_arg(isa_name)?;
-    match float_array("x", x)? {
-        Float::F32(x) => {
-            let x = view("x", &x)?;
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("x", x)])?;
-            check_len("out", o.len(), x.len())?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
-                if isa_name.is_some() {
-                    rsqrt::rsqrt_f32_on(isa, p, x, o)
-                } else {
-                    rsqrt::rsqrt_f32(p, x, o)
-                }
-            })?;
-        }
-        Float::F64(x) => {
-            let x = view("x", &x)?;
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("x", x)])?;
-            check_len("out", o.len(), x.len())?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || rsqrt::rsqrt_f64_slice(x, o))?;
-        }
-    }
-    Ok(())
+    let isa = isa_name.map(|_| isa);
+    float_arms!((x, "x", x) => {
+        let lengths = |o: usize| check_len("out", o, x.len());
+        run_into(py, out, &[("x", x)], lengths, |o| Kernels::rsqrt(isa, p, x, o))
+    })
 }
 
 #[pyfunction]
@@ -479,31 +544,14 @@ fn normalize_into(
 ) -> PyResult<()> {
     let p = precision(precision_name)?;
     let isa = isa_arg(isa_name)?;
-    match float_array("v", v)? {
-        Float::F32(v) => {
-            let v = view("v", &v)?;
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("v", v)])?;
-            check_len("out", o.len(), v.len())?;
-            check_len("v", v.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
-                if isa_name.is_some() {
-                    vector::normalize_f32_on(isa, p, v, o)
-                } else {
-                    vector::normalize_f32(p, v, o)
-                }
-            })?;
-        }
-        Float::F64(v) => {
-            let v = view("v", &v)?;
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("v", v)])?;
-            check_len("out", o.len(), v.len())?;
-            check_len("v", v.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || vector::normalize_f64_slice(v, o))?;
-        }
-    }
-    Ok(())
+    let isa = isa_name.map(|_| isa);
+    float_arms!((v, "v", v) => {
+        let lengths = |o: usize| {
+            check_len("out", o, v.len())?;
+            check_len("v", v.len() % 3, 0)
+        };
+        run_into(py, out, &[("v", v)], lengths, |o| Kernels::normalize(isa, p, v, o))
+    })
 }
 
 #[pyfunction]
@@ -516,35 +564,17 @@ fn reflect_into(
     isa_name: Option<&str>,
 ) -> PyResult<()> {
     let isa = isa_arg(isa_name)?;
-    match (float_array("incident", incident)?, float_array("normal", normal)?) {
-        (Float::F32(i), Float::F32(n)) => {
-            let (i, n) = (view("incident", &i)?, view("normal", &n)?);
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("incident", i), ("normal", n)])?;
-            check_len("normal", n.len(), i.len())?;
-            check_len("out", o.len(), i.len())?;
-            check_len("incident", i.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || {
-                if isa_name.is_some() {
-                    vector::reflect_f32_on(isa, i, n, o)
-                } else {
-                    vector::reflect_f32(i, n, o)
-                }
-            })?;
-            Ok(())
+    let isa = isa_name.map(|_| isa);
+    float_arms!(
+        (i, "incident", incident), (n, "normal", normal), "incident and normal must have the same dtype" => {
+            let lengths = |o: usize| {
+                check_len("normal", n.len(), i.len())?;
+                check_len("out", o, i.len())?;
+                check_len("incident", i.len() % 3, 0)
+            };
+            run_into(py, out, &[("incident", i), ("normal", n)], lengths, |o| Kernels::reflect(isa, i, n, o))
         }
-        (Float::F64(i), Float::F64(n)) => {
-            let (i, n) = (view("incident", &i)?, view("normal", &n)?);
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("incident", i), ("normal", n)])?;
-            check_len("normal", n.len(), i.len())?;
-            check_len("out", o.len(), i.len())?;
-            check_len("incident", i.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || vector::reflect_f64_slice(i, n, o))?;
-            Ok(())
-        }
-        _ => Err(PyTypeError::new_err("incident and normal must have the same dtype")),
-    }
+    )
 }
 
 /// The normal matrix of a 4x4 float64 matrix, as a nested list (row-major).
@@ -561,37 +591,14 @@ fn transform_points_into(
     p: &Bound<'_, PyAny>,
     out: &Bound<'_, PyAny>,
 ) -> PyResult<()> {
-    let m4 = mat4("m", m)?;
-    if m4.iter().flatten().any(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err("m has a NaN or infinite entry"));
-    }
-    if m4[3] != [0.0, 0.0, 0.0, 1.0] {
-        return Err(matrix_error("m", transform::MatrixError::NotAffine));
-    }
-    let xf = texgen::EyeFromObject {
-        linear: core::array::from_fn(|i| core::array::from_fn(|j| m4[i][j])),
-        translation: [m4[0][3], m4[1][3], m4[2][3]],
-        normal: [[0.0; 3]; 3],
-    };
-    match float_array("p", p)? {
-        Float::F32(p) => {
-            let p = view("p", &p)?;
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("p", p)])?;
-            check_len("out", o.len(), p.len())?;
-            check_len("p", p.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_points(&xf, p, o))?;
-        }
-        Float::F64(p) => {
-            let p = view("p", &p)?;
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("p", p)])?;
-            check_len("out", o.len(), p.len())?;
-            check_len("p", p.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_points(&xf, p, o))?;
-        }
-    }
-    Ok(())
+    let xf = transform::Affine::new(&mat4("m", m)?).map_err(|e| matrix_error("m", e))?;
+    float_arms!((p, "p", p) => {
+        let lengths = |o: usize| {
+            check_len("out", o, p.len())?;
+            check_len("p", p.len() % 3, 0)
+        };
+        run_into(py, out, &[("p", p)], lengths, |o| transform::transform_points(&xf, p, o))
+    })
 }
 
 #[pyfunction]
@@ -603,48 +610,24 @@ fn transform_normals_into(
     renormalize: bool,
 ) -> PyResult<()> {
     let nm = transform::normal_matrix(&mat4("m", m)?).map_err(|e| matrix_error("m", e))?;
-    match float_array("n", n)? {
-        Float::F32(n) => {
-            let n = view("n", &n)?;
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("n", n)])?;
-            check_len("out", o.len(), n.len())?;
-            check_len("n", n.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_normals(&nm, renormalize, n, o))?;
-        }
-        Float::F64(n) => {
-            let n = view("n", &n)?;
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("n", n)])?;
-            check_len("out", o.len(), n.len())?;
-            check_len("n", n.len() % 3, 0)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::transform_normals(&nm, renormalize, n, o))?;
-        }
-    }
-    Ok(())
+    float_arms!((n, "n", n) => {
+        let lengths = |o: usize| {
+            check_len("out", o, n.len())?;
+            check_len("n", n.len() % 3, 0)
+        };
+        run_into(py, out, &[("n", n)], lengths, |o| transform::transform_normals(&nm, renormalize, n, o))
+    })
 }
 
 #[pyfunction]
 fn sphere_directions_into(py: Python<'_>, st: &Bound<'_, PyAny>, out: &Bound<'_, PyAny>) -> PyResult<()> {
-    match float_array("st", st)? {
-        Float::F32(st) => {
-            let st = view("st", &st)?;
-            let mut holder = None;
-            let o = out_view::<f32>(out, &mut holder, &[("st", st)])?;
+    float_arms!((st, "st", st) => {
+        let lengths = |o: usize| {
             check_len("st", st.len() % 2, 0)?;
-            check_len("out", o.len(), st.len() / 2 * 3)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::sphere_directions(st, o))?;
-        }
-        Float::F64(st) => {
-            let st = view("st", &st)?;
-            let mut holder = None;
-            let o = out_view::<f64>(out, &mut holder, &[("st", st)])?;
-            check_len("st", st.len() % 2, 0)?;
-            check_len("out", o.len(), st.len() / 2 * 3)?;
-            detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || transform::sphere_directions(st, o))?;
-        }
-    }
-    Ok(())
+            check_len("out", o, st.len() / 2 * 3)
+        };
+        run_into(py, out, &[("st", st)], lengths, |o| transform::sphere_directions(st, o))
+    })
 }
 
 fn render_error(e: RenderError) -> PyErr {

@@ -5,7 +5,9 @@
 //! public entry points run on the active instruction set and the shared
 //! thread pool; the `_on` / `_serial` variants run on one thread.
 
+pub mod f64;
 pub mod fakes;
+pub mod precision;
 pub mod rsqrt;
 pub mod texgen;
 pub mod transform;

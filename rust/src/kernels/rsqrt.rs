@@ -6,7 +6,7 @@
 //! the hardware estimate treats subnormals as zero, and a Newton step on an
 //! infinite estimate would give NaN.
 
-use super::texgen::{rsqrt_mode, Precision, APPROX, EXACT, FAST};
+use super::precision::{rsqrt_mode, Precision, APPROX, EXACT, FAST};
 use crate::simd::blocks::{run_blocks, Block, MAX_WIDTH};
 use crate::simd::{dispatch, Isa, Simd, WithSimd};
 

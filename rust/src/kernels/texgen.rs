@@ -37,41 +37,12 @@
 //! special cases applied: NaN propagation, infinite and extreme magnitudes,
 //! a vertex at the eye, a zero normal, and the singularity itself.
 
+pub use super::f64::Mat3;
+use super::f64::{apply, dot, frexp_exponent, ldexp, limit_direction, rescale};
+pub use super::precision::Precision;
+use super::precision::{rsqrt_mode, APPROX, EXACT, FAST};
 use crate::simd::blocks::{Padded, BUF, MAX_LANES};
 use crate::simd::{dispatch, Elem, Isa, Simd, WithSimd};
-
-/// How the square roots of a kernel are computed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u8)]
-pub enum Precision {
-    /// IEEE square root and division.
-    Exact = 0,
-    /// The hardware reciprocal-square-root estimate refined by one Newton step.
-    Fast = 1,
-    /// The hardware estimate alone.
-    Approx = 2,
-}
-
-impl Precision {
-    /// Parses `"exact"`, `"fast"` or `"approx"`.
-    pub fn from_name(name: &str) -> Option<Precision> {
-        match name {
-            "exact" => Some(Precision::Exact),
-            "fast" => Some(Precision::Fast),
-            "approx" => Some(Precision::Approx),
-            _ => None,
-        }
-    }
-}
-
-/// [`Precision`] as the kernels' `const MODE: u8` parameter (a const
-/// generic cannot be an enum on stable Rust): one value per variant.
-pub(crate) const EXACT: u8 = Precision::Exact as u8;
-pub(crate) const FAST: u8 = Precision::Fast as u8;
-pub(crate) const APPROX: u8 = Precision::Approx as u8;
-
-/// A 3x3 matrix, row-major: `y_i = sum_j m[i][j] x_j`.
-pub type Mat3 = [[f64; 3]; 3];
 
 /// Object space to eye space: an affine map for positions and the normal
 /// matrix (inverse transpose of its linear part) for normals.
@@ -188,23 +159,22 @@ where
 {
     #[inline(always)]
     fn new(s: S, g: &Texgen) -> Self {
-        let c = |x: f64| s.splat(S::E::from_f64(x));
         let xf = g.transform.unwrap_or(EyeFromObject {
             linear: IDENTITY,
             translation: [0.0; 3],
             normal: IDENTITY,
         });
         Consts {
-            zero: c(0.0),
-            half: c(0.5),
-            one: c(1.0),
-            three_halves: c(1.5),
-            two: c(2.0),
-            sq_min: c(S::E::SQ_MIN),
-            sq_max: c(S::E::SQ_MAX),
-            rim_min: c(S::E::RIM_MIN),
-            narrow_rim_fast: c(NARROW_RIM_FAST),
-            narrow_rim_approx: c(NARROW_RIM_APPROX),
+            zero: s.splat_f64(0.0),
+            half: s.splat_f64(0.5),
+            one: s.splat_f64(1.0),
+            three_halves: s.splat_f64(1.5),
+            two: s.splat_f64(2.0),
+            sq_min: s.splat_f64(S::E::SQ_MIN),
+            sq_max: s.splat_f64(S::E::SQ_MAX),
+            rim_min: s.splat_f64(S::E::RIM_MIN),
+            narrow_rim_fast: s.splat_f64(NARROW_RIM_FAST),
+            narrow_rim_approx: s.splat_f64(NARROW_RIM_APPROX),
             linear: splat_mat(s, &xf.linear),
             translation: xf.translation.map(|x| s.wsplat(x)),
             normal: splat_mat(s, &xf.normal),
@@ -254,21 +224,6 @@ fn reflect_wide<S: Simd, const XF: bool, const FRAME: bool>(
         r = mat_vec(s, &k.frame, r, None);
     }
     (r, nn)
-}
-
-/// `1 / sqrt(x)` for positive normal x, by mode.
-#[inline(always)]
-pub(crate) fn rsqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, half: S::V, one: S::V, three_halves: S::V) -> S::V {
-    match MODE {
-        EXACT => s.div(one, s.sqrt(x)),
-        FAST => {
-            // One Newton step: y (3/2 - x y^2 / 2).
-            let y = s.rsqrt_estimate(x);
-            let hxy = s.mul(s.mul(half, x), y);
-            s.mul(y, s.neg_mul_add(hxy, y, three_halves))
-        }
-        _ => s.rsqrt_estimate(x),
-    }
 }
 
 /// `sqrt(x)` for positive normal x, by mode.
@@ -792,60 +747,6 @@ pub fn sphere_texcoords_f64(g: &Texgen, p: &[f64], n: &[f64], out: &mut [f64]) {
 
 // ---------------------------------------------------------------------------
 // The float64 path: every special case, and the lanes near the rim.
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn apply(m: &Mat3, v: [f64; 3]) -> [f64; 3] {
-    core::array::from_fn(|i| dot(m[i], v))
-}
-
-/// If a component is infinite (and none is NaN), the vector's limiting
-/// direction: infinite components become +-1, finite ones 0.
-pub(crate) fn limit_direction(v: [f64; 3]) -> ([f64; 3], bool) {
-    if v.iter().any(|x| x.is_nan()) || !v.iter().any(|x| x.is_infinite()) {
-        return (v, false);
-    }
-    (v.map(|x| if x.is_infinite() { x.signum() } else { 0.0 }), true)
-}
-
-/// Scales by a power of two (exactly) so the largest component is in [1, 2).
-/// Zero and non-finite vectors are returned as they are.
-pub(crate) fn rescale(v: [f64; 3]) -> [f64; 3] {
-    let big = v[0].abs().max(v[1].abs()).max(v[2].abs());
-    if big == 0.0 || !big.is_finite() {
-        return v;
-    }
-    let e = frexp_exponent(big);
-    v.map(|x| ldexp(x, 1 - e))
-}
-
-/// The exponent e with `x = f * 2^e`, `0.5 <= f < 1`, for finite nonzero x.
-pub(crate) fn frexp_exponent(x: f64) -> i32 {
-    let bits = x.abs().to_bits();
-    let biased = ((bits >> 52) & 0x7ff) as i32;
-    if biased == 0 {
-        // Subnormal: scale into the normal range first.
-        frexp_exponent(x * f64::from_bits(0x4350_0000_0000_0000)) - 54 // 2^54
-    } else {
-        biased - 1022
-    }
-}
-
-/// `x * 2^e`, exact while the result is normal, applied in steps so that no
-/// factor overflows.
-pub(crate) fn ldexp(mut x: f64, mut e: i32) -> f64 {
-    while e > 1000 {
-        x *= f64::from_bits(((1023 + 1000) as u64) << 52);
-        e -= 1000;
-    }
-    while e < -1000 {
-        x *= f64::from_bits(((1023 - 1000) as u64) << 52);
-        e += 1000;
-    }
-    x * f64::from_bits(((1023 + e) as u64) << 52)
-}
 
 /// The eye-space position, eye-space normal and their reflection
 /// `p |n|^2 - 2 (n.p) n`, with the documented special cases.

@@ -4,7 +4,8 @@
 //! (`eye = M @ [x, y, z, 1]`); glam stores columns, so conversions name the
 //! layout. All matrix arithmetic is float64, whatever the vertex type.
 
-use super::texgen::{EyeFromObject, Mat3};
+use super::f64::{apply, Mat3};
+use super::texgen::EyeFromObject;
 use super::vector::normalize_f64;
 use crate::simd::Elem;
 use glam::{DMat3, DVec3};
@@ -77,39 +78,68 @@ pub fn normal_matrix(m: &Mat4) -> Result<Mat3, MatrixError> {
     Ok(rows(n))
 }
 
-/// The affine part and normal matrix of a modelview.
-pub fn eye_from_object(m: &Mat4) -> Result<EyeFromObject, MatrixError> {
-    if m.iter().flatten().any(|x| !x.is_finite()) {
-        return Err(MatrixError::NotFinite);
-    }
-    if m[3] != [0.0, 0.0, 0.0, 1.0] {
-        return Err(MatrixError::NotAffine);
-    }
-    let normal = normal_matrix(m)?;
-    Ok(EyeFromObject {
-        linear: [
-            [m[0][0], m[0][1], m[0][2]],
-            [m[1][0], m[1][1], m[1][2]],
-            [m[2][0], m[2][1], m[2][2]],
-        ],
-        translation: [m[0][3], m[1][3], m[2][3]],
-        normal,
-    })
+/// An affine map of points, `y = linear x + translation`: a 4x4 matrix
+/// known to be finite with last row (0, 0, 0, 1). It need not be invertible
+/// (points can be flattened; normals need [`eye_from_object`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Affine {
+    linear: Mat3,
+    translation: [f64; 3],
 }
 
-fn mul3(m: &Mat3, v: [f64; 3]) -> [f64; 3] {
-    core::array::from_fn(|i| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2])
+impl Affine {
+    /// The affine map of `m`.
+    ///
+    /// # Errors
+    /// [`MatrixError::NotFinite`] for a NaN or infinite entry,
+    /// [`MatrixError::NotAffine`] when the last row is not (0, 0, 0, 1).
+    pub fn new(m: &Mat4) -> Result<Affine, MatrixError> {
+        if m.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(MatrixError::NotFinite);
+        }
+        if m[3] != [0.0, 0.0, 0.0, 1.0] {
+            return Err(MatrixError::NotAffine);
+        }
+        Ok(Affine {
+            linear: [
+                [m[0][0], m[0][1], m[0][2]],
+                [m[1][0], m[1][1], m[1][2]],
+                [m[2][0], m[2][1], m[2][2]],
+            ],
+            translation: [m[0][3], m[1][3], m[2][3]],
+        })
+    }
+
+    /// The linear part, row-major.
+    pub fn linear(&self) -> &Mat3 {
+        &self.linear
+    }
+
+    /// The translation.
+    pub fn translation(&self) -> [f64; 3] {
+        self.translation
+    }
+}
+
+/// The affine part and normal matrix of a modelview.
+///
+/// # Errors
+/// As [`Affine::new`], and [`MatrixError::Singular`] from [`normal_matrix`].
+pub fn eye_from_object(m: &Mat4) -> Result<EyeFromObject, MatrixError> {
+    let affine = Affine::new(m)?;
+    let normal = normal_matrix(m)?;
+    Ok(EyeFromObject { linear: affine.linear, translation: affine.translation, normal })
 }
 
 /// Transforms xyz points by an affine map (in float64, rounded once).
 ///
 /// # Panics
 /// If `p` and `out` differ in length or are not multiples of 3.
-pub fn transform_points<E: Elem>(xf: &EyeFromObject, p: &[E], out: &mut [E]) {
+pub fn transform_points<E: Elem>(xf: &Affine, p: &[E], out: &mut [E]) {
     assert!(p.len() == out.len() && p.len() % 3 == 0, "transform_points: lengths differ");
     crate::parallel::zip2(p, 3, out, 3, |p, out| {
         for (p, o) in p.chunks_exact(3).zip(out.chunks_exact_mut(3)) {
-            let q = mul3(&xf.linear, [p[0].to_f64(), p[1].to_f64(), p[2].to_f64()]);
+            let q = apply(&xf.linear, [p[0].to_f64(), p[1].to_f64(), p[2].to_f64()]);
             for c in 0..3 {
                 o[c] = E::from_f64(q[c] + xf.translation[c]);
             }
@@ -126,7 +156,7 @@ pub fn transform_normals<E: Elem>(normal: &Mat3, renormalize: bool, n: &[E], out
     assert!(n.len() == out.len() && n.len() % 3 == 0, "transform_normals: lengths differ");
     crate::parallel::zip2(n, 3, out, 3, |n, out| {
         for (n, o) in n.chunks_exact(3).zip(out.chunks_exact_mut(3)) {
-            let mut q = mul3(normal, [n[0].to_f64(), n[1].to_f64(), n[2].to_f64()]);
+            let mut q = apply(normal, [n[0].to_f64(), n[1].to_f64(), n[2].to_f64()]);
             if renormalize {
                 q = normalize_f64(q);
             }

@@ -5,7 +5,8 @@
 //! long or very short vectors) to a float64 routine that rescales by a
 //! power of two first, so no input overflows or underflows.
 
-use super::texgen::{frexp_exponent, ldexp, limit_direction, rescale, rsqrt_mode, Precision, APPROX, EXACT, FAST};
+use super::f64::{dot, frexp_exponent, ldexp, limit_direction, rescale};
+use super::precision::{rsqrt_mode, Precision, APPROX, EXACT, FAST};
 use crate::simd::blocks::{run_blocks, Block, MAX_WIDTH};
 use crate::simd::{dispatch, Elem, Isa, Simd, WithSimd};
 
@@ -16,10 +17,6 @@ fn sq_range<E: Elem>() -> (f64, f64) {
     } else {
         (2f64.powi(-500), 2f64.powi(500))
     }
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// The unit vector along v, in float64: zero stays zero, a NaN component
@@ -86,9 +83,14 @@ impl<E: Elem> WithSimd for Normalize<'_, E> {
 
 #[inline(always)]
 fn normalize_run<S: Simd, const MODE: u8>(s: S, v: &[S::E], out: &mut [S::E]) {
-    let c = |x: f64| s.splat(S::E::from_f64(x));
     let (lo, hi) = sq_range::<S::E>();
-    let k = NormalizeBlock::<S, MODE> { half: c(0.5), one: c(1.0), three_halves: c(1.5), lo: c(lo), hi: c(hi) };
+    let k = NormalizeBlock::<S, MODE> {
+        half: s.splat_f64(0.5),
+        one: s.splat_f64(1.0),
+        three_halves: s.splat_f64(1.5),
+        lo: s.splat_f64(lo),
+        hi: s.splat_f64(hi),
+    };
     run_blocks(s, &k, v.len() / 3, [v], [out]);
 }
 
@@ -142,9 +144,8 @@ impl<E: Elem> WithSimd for Reflect<'_, E> {
 
     #[inline(always)]
     fn with_simd<S: Simd<E = E>>(self, s: S) {
-        let c = |x: f64| s.splat(S::E::from_f64(x));
-        let (lo, hi) = sq_range::<S::E>();
-        let k = ReflectBlock::<S> { lo: c(lo), hi: c(hi), two: c(2.0) };
+            let (lo, hi) = sq_range::<S::E>();
+        let k = ReflectBlock::<S> { lo: s.splat_f64(lo), hi: s.splat_f64(hi), two: s.splat_f64(2.0) };
         run_blocks(s, &k, self.out.len() / 3, [self.i, self.n], [self.out]);
     }
 }

@@ -100,6 +100,12 @@ pub trait Simd: Copy + Send + Sync + 'static {
     fn wneg_mul_add(self, a: Self::W, b: Self::W, c: Self::W) -> Self::W;
 
     fn splat(self, x: Self::E) -> Self::V;
+    /// [`Simd::splat`] of `x` rounded to the element type (for constants
+    /// written once for both element types).
+    #[inline(always)]
+    fn splat_f64(self, x: f64) -> Self::V {
+        self.splat(Self::E::from_f64(x))
+    }
     fn add(self, a: Self::V, b: Self::V) -> Self::V;
     fn sub(self, a: Self::V, b: Self::V) -> Self::V;
     fn mul(self, a: Self::V, b: Self::V) -> Self::V;
