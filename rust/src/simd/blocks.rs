@@ -189,3 +189,81 @@ impl<E: Elem> Default for Padded<E> {
         Self::new()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simd::{dispatch, Isa, WithSimd};
+
+    /// `out = 2 x`, refusing negative lanes, which the fix-up sets to -1:
+    /// enough to see every item land in its place, the tail padded, and
+    /// the refused lanes (and only they) fixed.
+    struct Double<'a> {
+        x: &'a [f32],
+        out: &'a mut [f32],
+    }
+
+    struct DoubleBlock;
+
+    impl<S: Simd<E = f32>> Block<S, 1, 1> for DoubleBlock {
+        const IN: [usize; 1] = [1];
+        const OUT: [usize; 1] = [1];
+        const PAD: [[f64; MAX_WIDTH]; 1] = [[1.0; MAX_WIDTH]];
+
+        fn block(&self, s: S, [x]: [&[f32]; 1], [out]: [&mut [f32]; 1]) -> u32 {
+            let v = s.load(x);
+            s.store(out, s.add(v, v));
+            !s.bits(s.ge(v, s.splat(0.0)))
+        }
+
+        fn fix_lane(&self, _: [&[f32]; 1], [out]: [&mut [f32]; 1], lane: usize) {
+            out[lane] = -1.0;
+        }
+    }
+
+    impl WithSimd for Double<'_> {
+        type Elem = f32;
+        type Output = usize;
+
+        fn with_simd<S: Simd<E = f32>>(self, s: S) -> usize {
+            run_blocks(s, &DoubleBlock, self.x.len(), [self.x], [self.out]);
+            S::LANES
+        }
+    }
+
+    #[test]
+    fn every_length_every_isa_every_item_in_place() {
+        for isa in Isa::all_supported() {
+            for n in 0..3 * MAX_LANES + 3 {
+                let x: Vec<f32> = (0..n).map(|i| if i % 7 == 3 { -(i as f32) - 1.0 } else { i as f32 }).collect();
+                // A sentinel past the end: the tail must not write beyond `n`.
+                let mut out = vec![f32::NAN; n + 1];
+                let lanes = dispatch(isa, Double { x: &x, out: &mut out[..n] });
+                let want = match isa {
+                    Isa::Scalar => 1,
+                    Isa::Sse2 => 4,
+                    Isa::Avx2 => 8,
+                    Isa::Avx512 => 16,
+                };
+                assert_eq!(lanes, want, "{isa:?} ran on a backend of {lanes} lanes");
+                for i in 0..n {
+                    let expect = if x[i] < 0.0 { -1.0 } else { 2.0 * x[i] };
+                    assert_eq!(out[i], expect, "{isa:?}, n = {n}, item {i}");
+                }
+                assert!(out[n].is_nan(), "{isa:?}, n = {n}: wrote past the end");
+            }
+        }
+    }
+
+    #[test]
+    fn padded_gather_takes_the_indices_then_pads() {
+        let src: Vec<f32> = (0..30).map(|i| i as f32).collect();
+        let mut b = Padded::<f32>::new();
+        let used = b.gather(&src, 3, [4usize, 1, 9].into_iter(), &[7.0, 8.0, 9.0], 5);
+        assert_eq!(used, 3);
+        assert_eq!(&b.0[..15], &[12.0, 13.0, 14.0, 3.0, 4.0, 5.0, 27.0, 28.0, 29.0, 7.0, 8.0, 9.0, 7.0, 8.0, 9.0]);
+        // More indices than lanes: only `lanes` are taken.
+        let used = b.gather(&src, 1, 0..30, &[0.0; 3], 4);
+        assert_eq!((used, &b.0[..4]), (4, &[0.0, 1.0, 2.0, 3.0][..]));
+    }
+}
