@@ -591,6 +591,8 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         // the plain one over matching chunks, which borrows the output, and
         // the queue is flushed between windows, once that borrow has ended.
         const WINDOW_BLOCKS: usize = 16;
+        // A window queues at most WINDOW_BLOCKS vectors plus the partial one left over.
+        const { assert!(S::LANES <= MAX_LANES) };
         let mut queue = [0usize; MAX_LANES * (WINDOW_BLOCKS + 1)];
         let mut queued = 0usize;
         let mut start = 0;
