@@ -471,14 +471,24 @@ fn fix<E: Elem>(g: &Texgen, p: &[E], n: &[E], out: &mut [E], (mut lanes_bad, spe
 
 /// One padded vector of vertices: those at the indices `idx` yields (at
 /// most `S::LANES`) gathered from `p` and `n`, benign padding after them.
-/// Returns the two buffers and how many vertices were gathered.
+/// Returns the two buffers and how many vertices were gathered. (Both
+/// streams in one pass: two passes of [`Padded::gather`] cost fast mode
+/// 0.4-0.8% more instructions in its redo, BENCHMARKS.md.)
 #[inline(always)]
-fn gather<S: Simd>(p: &[S::E], n: &[S::E], idx: impl Iterator<Item = usize> + Clone) -> (Padded<S::E>, Padded<S::E>, usize) {
-    let pad_p = [PAD_P[0], PAD_P[1], PAD_P[2]].map(S::E::from_f64);
-    let pad_n = [PAD_N[0], PAD_N[1], PAD_N[2]].map(S::E::from_f64);
+fn gather<S: Simd>(p: &[S::E], n: &[S::E], idx: impl Iterator<Item = usize>) -> (Padded<S::E>, Padded<S::E>, usize) {
     let (mut pb, mut nb) = (Padded::new(), Padded::new());
-    let used = pb.gather(p, 3, idx.clone(), &pad_p, S::LANES);
-    nb.gather(n, 3, idx, &pad_n, S::LANES);
+    let mut used = 0;
+    for i in idx.take(S::LANES) {
+        pb.0[3 * used..3 * used + 3].copy_from_slice(&p[3 * i..3 * i + 3]);
+        nb.0[3 * used..3 * used + 3].copy_from_slice(&n[3 * i..3 * i + 3]);
+        used += 1;
+    }
+    for j in used..S::LANES {
+        for c in 0..3 {
+            pb.0[3 * j + c] = S::E::from_f64(PAD_P[c]);
+            nb.0[3 * j + c] = S::E::from_f64(PAD_N[c]);
+        }
+    }
     (pb, nb, used)
 }
 
