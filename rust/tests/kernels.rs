@@ -85,7 +85,7 @@ fn avx2_and_avx512_exact_agree_bit_for_bit() {
     // Both use FMA and IEEE sqrt/div in the same order, so they must agree.
     let (p, n) = scene(4096, 11);
     let g = Texgen::eye_space(Precision::Exact);
-    let isas: Vec<Isa> = Isa::all_supported().into_iter().filter(|i| *i >= Isa::Avx2).collect();
+    let isas: Vec<Isa> = Isa::all_supported().into_iter().filter(|i| i.avx2().is_some()).collect();
     let runs: Vec<Vec<f32>> = isas
         .iter()
         .map(|&isa| {
