@@ -12,6 +12,8 @@
 #[cfg(target_arch = "x86_64")]
 use super::pyramid::{Level, Pyramid};
 #[cfg(target_arch = "x86_64")]
+use crate::simd::Avx2;
+#[cfg(target_arch = "x86_64")]
 use core::arch::x86_64::*;
 
 /// Whether [`resolve_texels`] can read `p`: three channels, no coverage,
@@ -82,13 +84,15 @@ unsafe fn bilinear8(l: &Level<'_>, u: __m256, v: __m256) -> [__m256; 3] {
 /// 7 lanes idle. Each sample's weighted colour goes to `colour`, and each
 /// texel sums its own.
 ///
+/// The token is the proof that the CPU has AVX2 and FMA.
+///
 /// # Safety
-/// The CPU must have AVX2 and FMA, `p` must satisfy [`applies`] and have
-/// been checked, and every texel's level must be a level of `p` (its next
-/// too where the weight is positive).
+/// `p` must satisfy [`applies`] and have been checked, and every texel's
+/// level must be a level of `p` (its next too where the weight is positive).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 pub unsafe fn resolve_texels(
+    _: Avx2,
     p: &Pyramid<'_>,
     texels: &[(usize, usize, f32, usize)],
     u: &[f32],
