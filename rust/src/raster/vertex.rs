@@ -30,6 +30,8 @@ use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Texgen};
 use crate::kernels::transform::{self, Mat4};
 use crate::kernels::vector::normalize_f64;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::Avx2;
 use crate::simd::Isa;
 
 pub const SUBPIXEL_BITS: u32 = 8;
@@ -256,9 +258,11 @@ fn project_chunk(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usiz
     }
 }
 
+/// [`project_chunk`] compiled for AVX2 and FMA; the token is the proof
+/// that the CPU has them.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn project_chunk_avx2(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
+fn project_chunk_avx2(_: Avx2, mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
     project_chunk(mesh, mode, mvp, vp, first, rows)
 }
 
@@ -282,15 +286,17 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
     // Positions: outcodes and window coordinates, on the widest instruction
     // set (float64 arithmetic with FMA and single-instruction rounding:
     // twice as fast as the x86-64 baseline).
-    let avx2 = cfg!(target_arch = "x86_64") && Isa::active() >= Isa::Avx2;
+    let avx2 = Isa::active().avx2();
     crate::parallel::for_each_chunk_mut(&mut proj, CHUNK, |first, rows| {
-        #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: `Isa::active` only returns instruction sets the CPU
-            // supports, and every set from AVX2 on includes AVX2 and FMA.
-            return unsafe { project_chunk_avx2(mesh, o.mode, &mvp, vp, first, rows) };
+        if let Some(avx2) = avx2 {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the token proves the CPU has AVX2 and FMA, the
+            // features `project_chunk_avx2` is compiled for.
+            return unsafe { project_chunk_avx2(avx2, mesh, o.mode, &mvp, vp, first, rows) };
+            // Off x86-64 the token type has no values.
+            #[cfg(not(target_arch = "x86_64"))]
+            match avx2 {}
         }
-        let _ = avx2;
         project_chunk(mesh, o.mode, &mvp, vp, first, rows)
     });
 
@@ -365,4 +371,34 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
 fn eye_normal(m: &texgen::Mat3, n: &[f32]) -> [f64; 3] {
     let n = [n[0] as f64, n[1] as f64, n[2] as f64];
     normalize_f64(core::array::from_fn(|r| m[r][0] * n[0] + m[r][1] * n[1] + m[r][2] * n[2]))
+}
+
+// The geometry of a snapped triangle, which binning (`tiles`) and setup
+// both need: here, with the snapped vertices, so that imports run one way.
+
+/// Twice the signed area, in (1/256 pixel)^2: positive for counter-clockwise.
+#[inline]
+pub fn area2(v: &[ScreenVertex; 3]) -> i64 {
+    let (x0, y0) = (v[0].x as i64, v[0].y as i64);
+    (v[1].x as i64 - x0) * (v[2].y as i64 - y0) - (v[2].x as i64 - x0) * (v[1].y as i64 - y0)
+}
+
+/// The pixels whose centres can be covered: `(x0, x1, y0, y1)`, inclusive,
+/// within `[lo_x, hi_x) x [lo_y, hi_y)`, or `None` if there are none.
+#[inline]
+pub fn pixel_bounds(v: &[ScreenVertex; 3], lo_x: i64, lo_y: i64, hi_x: i64, hi_y: i64) -> Option<(i64, i64, i64, i64)> {
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (v[0].x, v[0].x, v[0].y, v[0].y);
+    for p in &v[1..] {
+        xmin = xmin.min(p.x);
+        xmax = xmax.max(p.x);
+        ymin = ymin.min(p.y);
+        ymax = ymax.max(p.y);
+    }
+    let ceil = |a: i32| (a as i64 + SUBPIXEL_ONE - 1) >> SUBPIXEL_BITS;
+    let floor = |a: i32| (a as i64) >> SUBPIXEL_BITS;
+    let x0 = ceil(xmin).max(lo_x);
+    let x1 = floor(xmax).min(hi_x - 1);
+    let y0 = ceil(ymin).max(lo_y);
+    let y1 = floor(ymax).min(hi_y - 1);
+    (x0 <= x1 && y0 <= y1).then_some((x0, x1, y0, y1))
 }

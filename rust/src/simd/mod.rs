@@ -7,26 +7,43 @@
 //! reported the extension, which is what makes the intrinsics behind its
 //! methods sound (NEON's module is compiled only where the feature is on).
 //!
-//! The x86-64 wheel is compiled for the x86-64 baseline (SSE2): [`Isa::best`]
-//! picks the widest extension present when the process first asks, and each
-//! kernel's entry point calls a `#[target_feature]` copy of the generic body
+//! The x86-64 wheel is compiled for the x86-64 baseline (SSE2): [`Isa::active`]
+//! picks the widest extension present when the process first asks, and
+//! [`dispatch`] runs a kernel's generic body in a `#[target_feature]` copy
 //! for it, so the body is compiled once per instruction set and its operations
 //! inline into real vector instructions. On aarch64 NEON is the baseline
 //! (`neon`), so its copy needs no `#[target_feature]` and is always chosen
-//! unless `SPHEREMAP_ISA=scalar` asks for the portable path.
+//! unless `SPHEREMAP_ISA=scalar` asks for the portable path. [`blocks`] is
+//! the loop the lane-wise kernels share (whole vectors, the padded tail, the
+//! refused lanes).
 
+pub mod blocks;
+pub mod dispatch;
 #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
 pub mod neon;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
 
+pub use blocks::MAX_LANES;
+pub use dispatch::{dispatch, WithSimd};
+
+/// The AVX2-and-FMA token, for code outside the kernels (the rasterizer,
+/// the panorama gathers) whose explicit intrinsics need it: on x86-64 the
+/// backend's token ([`x86::Avx2`]).
+#[cfg(target_arch = "x86_64")]
+pub use x86::Avx2;
+
+/// Off x86-64 AVX2 does not exist: a type with no values, so an
+/// `Option<Avx2>` there is always `None` and the AVX2 paths compile away.
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy, Debug)]
+pub enum Avx2 {}
+
 use std::sync::OnceLock;
 
 /// A floating-point element type the kernels compute in.
 pub trait Elem: Copy + Send + Sync + PartialOrd + Default + core::fmt::Debug + 'static {
-    /// The largest lane count of any backend, for stack buffers.
-    const MAX_LANES: usize = 16;
     /// Converts from `f64`, rounding to nearest.
     fn from_f64(x: f64) -> Self;
     /// Converts to `f64` exactly.
@@ -89,6 +106,12 @@ pub trait Simd: Copy + Send + Sync + 'static {
     fn wneg_mul_add(self, a: Self::W, b: Self::W, c: Self::W) -> Self::W;
 
     fn splat(self, x: Self::E) -> Self::V;
+    /// [`Simd::splat`] of `x` rounded to the element type (for constants
+    /// written once for both element types).
+    #[inline(always)]
+    fn splat_f64(self, x: f64) -> Self::V {
+        self.splat(Self::E::from_f64(x))
+    }
     fn add(self, a: Self::V, b: Self::V) -> Self::V;
     fn sub(self, a: Self::V, b: Self::V) -> Self::V;
     fn mul(self, a: Self::V, b: Self::V) -> Self::V;
@@ -126,7 +149,7 @@ pub trait Simd: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn load_xyz(self, src: &[Self::E]) -> [Self::V; 3] {
         let src = &src[..3 * Self::LANES];
-        let mut soa = [[Self::E::default(); 16]; 3];
+        let mut soa = [[Self::E::default(); MAX_LANES]; 3];
         for i in 0..Self::LANES {
             for c in 0..3 {
                 soa[c][i] = src[3 * i + c];
@@ -149,7 +172,7 @@ pub trait Simd: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn store_xyz(self, dst: &mut [Self::E], v: [Self::V; 3]) {
         let dst = &mut dst[..3 * Self::LANES];
-        let mut soa = [[Self::E::default(); 16]; 3];
+        let mut soa = [[Self::E::default(); MAX_LANES]; 3];
         for c in 0..3 {
             self.store(&mut soa[c], v[c]);
         }
@@ -174,7 +197,7 @@ pub trait Simd: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn store_st(self, dst: &mut [Self::E], s: Self::V, t: Self::V) {
         let dst = &mut dst[..2 * Self::LANES];
-        let mut soa = [[Self::E::default(); 16]; 2];
+        let mut soa = [[Self::E::default(); MAX_LANES]; 2];
         self.store(&mut soa[0], s);
         self.store(&mut soa[1], t);
         for i in 0..Self::LANES {
@@ -190,8 +213,7 @@ pub enum Isa {
     /// Portable Rust, one element at a time (any architecture).
     Scalar,
     /// aarch64 baseline (Advanced SIMD): 4 lanes, FMA. Listed before the
-    /// x86 sets so that comparisons such as `isa >= Isa::Avx2` (an x86
-    /// extension in use) stay false for it.
+    /// x86 sets, so that the order keeps meaning "wider" within x86.
     Neon,
     /// x86-64 baseline: 4 lanes, no FMA.
     Sse2,
@@ -261,6 +283,18 @@ impl Isa {
                 .filter(|isa| isa.supported())
                 .unwrap_or_else(Isa::best)
         })
+    }
+
+    /// The AVX2-and-FMA token when `self` includes AVX2 and FMA (AVX2 and
+    /// AVX-512 do) and the CPU has them; `None` otherwise, and always off
+    /// x86-64. Code with explicit AVX2 intrinsics takes this token, not a
+    /// comparison of instruction sets, as the proof that they may run.
+    pub fn avx2(self) -> Option<Avx2> {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 | Isa::Avx512 => x86::Avx2::new(),
+            _ => None,
+        }
     }
 
     /// Every instruction set this CPU supports, narrowest first.
