@@ -70,7 +70,9 @@ struct Samples {
     weight: Vec<f32>,
     u: Vec<f32>,
     v: Vec<f32>,
-    /// Scratch for the gathered read: each sample's weighted colour.
+    /// Scratch for the gathered read: each sample's weighted colour (read
+    /// only by the AVX2 gathers, so unread off x86-64).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     colour: Vec<f32>,
     /// Per output texel: its samples end here, its level, its place in the row.
     texels: Vec<(usize, usize, f32, usize)>,
