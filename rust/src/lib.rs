@@ -4,9 +4,10 @@
 //!
 //! * [`simd`]: the [`simd::Simd`] trait the batch kernels are written
 //!   against, its backends (portable scalar; SSE2, AVX2+FMA and AVX-512 on
-//!   x86-64), the run-time choice among them ([`simd::Isa`]), the one place
-//!   a kernel meets an instruction set ([`simd::dispatch`]) and the loop the
-//!   lane-wise kernels share ([`simd::blocks`]).
+//!   x86-64; NEON on aarch64), the run-time choice among them
+//!   ([`simd::Isa`]), the one place a kernel meets an instruction set
+//!   ([`simd::dispatch`]) and the loop the lane-wise kernels share
+//!   ([`simd::blocks`]).
 //! * [`kernels`]: the batch kernels on plain slices: the sphere-map index
 //!   ([`kernels::texgen`]), reciprocal square root, normalisation and
 //!   reflection, and the matrix helpers; the precision modes

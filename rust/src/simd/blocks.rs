@@ -241,7 +241,7 @@ mod tests {
                 let lanes = dispatch(isa, Double { x: &x, out: &mut out[..n] });
                 let want = match isa {
                     Isa::Scalar => 1,
-                    Isa::Sse2 => 4,
+                    Isa::Sse2 | Isa::Neon => 4,
                     Isa::Avx2 => 8,
                     Isa::Avx512 => 16,
                 };

@@ -83,6 +83,10 @@ impl Dispatch for f32 {
             // SSE2 is the x86-64 baseline: no entry function needed.
             #[cfg(target_arch = "x86_64")]
             Isa::Sse2 => kernel.with_simd(super::x86::Sse2::new()),
+            // NEON is the aarch64 baseline, on for the whole crate where the
+            // module exists: no entry function needed either.
+            #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+            Isa::Neon => kernel.with_simd(super::neon::Neon::new()),
             _ => kernel.with_simd(Scalar::<f32>::new()),
         }
     }
