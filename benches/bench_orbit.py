@@ -34,7 +34,7 @@ from harness import interleaved, load_average, log, timed
 
 
 def frames_time(argv, numpy_maps: bool = False) -> float:
-    from spheremap import cli, envmap, sky
+    from spheremap import _numpy_resampler, cli, envmap, sky
 
     args = cli._parser().parse_args(["turntable", "-q"] + argv)
     sky._MAPS.clear()
@@ -44,7 +44,7 @@ def frames_time(argv, numpy_maps: bool = False) -> float:
     cameras, transforms = cli._turntable_views(args, scene)
     original = envmap._sphere_map
     if numpy_maps:
-        envmap._sphere_map = lambda *a, **k: original(*a, **{**k, "compiled": False})
+        envmap._sphere_map = _numpy_resampler.sphere_map
     try:
         start = time.perf_counter()
         for camera, transform in zip(cameras, transforms):

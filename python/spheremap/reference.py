@@ -23,7 +23,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from . import envmap
+from . import _numpy_resampler, envmap
 
 __all__ = [
     "rsqrt",
@@ -301,9 +301,8 @@ def environment_sphere_map(
     """
     if not isinstance(environment, envmap.Environment):
         raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
-    return envmap._sphere_map(
-        environment._source, envmap._size("size", size), envmap._samples(samples), envmap._rotation(eye_from_world),
-        compiled=False,
+    return _numpy_resampler.sphere_map(
+        environment._source, envmap._size("size", size), envmap._samples(samples), envmap._rotation(eye_from_world)
     )
 
 
@@ -316,11 +315,11 @@ def environment_equirect(environment: Any, size: Any = 1024, *, samples: int = 3
     else:
         width = envmap._size("size", size)
         height = width // 2
-    return envmap._equirect(environment._source, width, height, envmap._samples(samples), compiled=False)
+    return _numpy_resampler.equirect(environment._source, width, height, envmap._samples(samples))
 
 
 def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> np.ndarray:
     """``Environment.cube`` computed by the numpy resampler instead of the compiled one."""
     if not isinstance(environment, envmap.Environment):
         raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
-    return envmap._cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples), compiled=False)
+    return _numpy_resampler.cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples))

@@ -654,6 +654,23 @@ fn texture_array<'py>(a: &Bound<'py, PyAny>) -> PyResult<Texture<'py>> {
     Err(PyTypeError::new_err("envmap must be a uint8 or float32 numpy array"))
 }
 
+impl Texture<'_> {
+    /// The map as the rasterizer reads it: its shape checked, then its texels
+    /// borrowed (one place for the two element types).
+    fn env_map(&self) -> PyResult<EnvMap<'_>> {
+        let shape = match self {
+            Texture::U8(a) => a.shape(),
+            Texture::F32(a) => a.shape(),
+        };
+        let (width, height, channels) = texture_shape(shape)?;
+        let texels = match self {
+            Texture::U8(a) => Texels::U8(view("envmap", a)?),
+            Texture::F32(a) => Texels::F32(view("envmap", a)?),
+        };
+        Ok(EnvMap { width, height, channels, texels })
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn f32_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArrayDyn<'py, f32>> {
     a.extract::<PyReadonlyArrayDyn<'py, f32>>()
@@ -673,15 +690,7 @@ impl PyTexture {
     #[new]
     fn new(py: Python<'_>, envmap: &Bound<'_, PyAny>) -> PyResult<Self> {
         let tex = texture_array(envmap)?;
-        let (w, h, c) = match &tex {
-            Texture::U8(a) => texture_shape(a.shape())?,
-            Texture::F32(a) => texture_shape(a.shape())?,
-        };
-        let texels = match &tex {
-            Texture::U8(a) => Texels::U8(view("envmap", a)?),
-            Texture::F32(a) => Texels::F32(view("envmap", a)?),
-        };
-        let env = EnvMap { width: w, height: h, channels: c, texels };
+        let env = tex.env_map()?;
         let inner = py.detach(|| raster::SphereTexture::new(&env, Filter::Bilinear)).map_err(render_error)?;
         Ok(PyTexture { inner })
     }
@@ -818,18 +827,11 @@ fn render_frame<'py>(
         (Some(e), None) => Some(texture_array(e)?),
         _ => None,
     };
-    let (tw, th, tc) = match &tex {
-        Some(Texture::U8(a)) => texture_shape(a.shape())?,
-        Some(Texture::F32(a)) => texture_shape(a.shape())?,
-        None => (1, 1, 3),
-    };
     let white = [255u8; 3];
-    let texels = match &tex {
-        Some(Texture::U8(a)) => Texels::U8(view("envmap", a)?),
-        Some(Texture::F32(a)) => Texels::F32(view("envmap", a)?),
-        None => Texels::U8(&white),
+    let env = match &tex {
+        Some(t) => t.env_map()?,
+        None => EnvMap { width: 1, height: 1, channels: 3, texels: Texels::U8(&white) },
     };
-    let env = EnvMap { width: tw, height: th, channels: tc, texels };
     let behind_array = outputs
         .behind
         .map(|b| {
@@ -1048,17 +1050,7 @@ fn sample_envmap<'py>(
     let st = f32_array("st", st)?;
     let stv = view("st", &st)?;
     check_len("st", stv.len() % 2, 0)?;
-    let texture = match &tex {
-        Texture::U8(a) => {
-            let (w, h, c) = texture_shape(a.shape())?;
-            raster::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::U8(view("envmap", a)?) }, filter)
-        }
-        Texture::F32(a) => {
-            let (w, h, c) = texture_shape(a.shape())?;
-            raster::SphereTexture::new(&EnvMap { width: w, height: h, channels: c, texels: Texels::F32(view("envmap", a)?) }, filter)
-        }
-    }
-    .map_err(render_error)?;
+    let texture = raster::SphereTexture::new(&tex.env_map()?, filter).map_err(render_error)?;
     let out: Vec<f32> = stv.chunks_exact(2).flat_map(|p| texture.sample(p[0], p[1])).collect();
     Ok(PyArray1::from_vec(py, out).reshape([stv.len() / 2, 3])?.into_any())
 }

@@ -1,9 +1,10 @@
 //! Environments resampled into sphere maps, panoramas and cube maps, each
 //! texel averaged over its footprint.
 //!
-//! The numpy version (`python/spheremap/envmap.py`, kept as the reference)
-//! explains the filter; this is the same computation, texel by texel and
-//! threaded, without numpy's temporaries: the texel's footprint on the
+//! The numpy version (`python/spheremap/_numpy_resampler.py`, kept as the
+//! reference; `envmap.py`'s notes explain the filter) is the same
+//! computation; this runs it texel by texel and threaded, without numpy's
+//! temporaries: the texel's footprint on the
 //! disk, a grid of samples turned to the radial direction (more along the
 //! radius toward the rim), each sample's direction through the inverse
 //! sphere map, a trilinear read of the source at the level matching the
@@ -23,7 +24,7 @@
 //! three-channel panoramas, [`gather`], else scalar float32). The
 //! same driver serves the three targets: sphere maps ([`sphere_map`]),
 //! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
-//! layout of `envmap.py`'s `_sphere_map`, `_equirect` and `_cube`.
+//! layout of `_numpy_resampler.py`'s `sphere_map`, `equirect` and `cube`.
 //!
 //! Measured on a 2048x1024 panorama to a 1024² map (Xeon, AVX-512, two
 //! threads, a loaded machine): the scalar float64 loop with libm's `atan2`
@@ -335,7 +336,7 @@ pub fn sphere_map(
 
 /// Gives each texel of a sphere map (`size * size * channels`) whose centre
 /// lies outside the disk the value of the nearest inside texel along its
-/// radius (`envmap._fill_outside`, the same steps).
+/// radius (`_numpy_resampler.fill_outside`, the same steps).
 pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
     if size == 0 || image.len() != size * size * channels {
         return Err(format!("a sphere map of {size}x{size}x{channels} has {} values", size * size * channels));

@@ -9,7 +9,7 @@ use super::pyramid::{Colour, Pyramid};
 use core::f64::consts::PI;
 
 /// Row-major 3x3 rotation.
-pub type Mat3 = [[f64; 3]; 3];
+pub use crate::kernels::f64::Mat3;
 
 pub enum Source<'a> {
     /// Centre column along `-z`, longitude growing to the right, row 0 up.
@@ -118,7 +118,7 @@ impl Source<'_> {
             Source::SphereMap { pyramid, eye_from_world } => {
                 let e = match eye_from_world {
                     None => d,
-                    Some(r) => core::array::from_fn(|i| r[i][0] * d[0] + r[i][1] * d[1] + r[i][2] * d[2]),
+                    Some(r) => crate::kernels::f64::apply(r, d),
                 };
                 // GL_SPHERE_MAP's index of the reflection direction e (a vertex straight
                 // ahead whose mirror reflects the eye ray into e).
