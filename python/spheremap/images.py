@@ -1,8 +1,11 @@
 """Reading and writing images and animations, with one-line errors.
 
-PNG, JPEG, BMP, TIFF, WebP and the rest go through Pillow; Radiance HDR
-(``.hdr``, RGBE) is read and written here, so HDR panoramas need nothing
-more; OpenEXR goes through imageio when it has a plugin that can. MP4
+PNG files are read and written by the compiled core (``spheremap._core``,
+the ``png`` crate), which gives the same pixels as Pillow and needs neither
+Pillow's import nor its encoder; it leaves 16-bit PNGs, and any file it
+cannot read, to Pillow, whose message then names the fault. JPEG, BMP,
+TIFF, WebP and the rest go through Pillow; Radiance HDR (``.hdr``, RGBE) is
+read and written here, so HDR panoramas need nothing more; OpenEXR goes through imageio when it has a plugin that can. MP4
 animations need imageio with imageio-ffmpeg. Every failure is a built-in
 exception (FileNotFoundError, ValueError, ModuleNotFoundError) whose message
 is one line naming the file and what was wrong.
@@ -95,6 +98,9 @@ def load_image(path: PathLike) -> np.ndarray:
         return _read_rgbe(path)
     if suffix == ".exr":
         return _read_imageio(path)
+    decoded = _read_png(path)
+    if decoded is not None:
+        return decoded
     Image = _pillow()
     try:
         with Image.open(path) as img:
@@ -118,10 +124,12 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     for 8-bit formats and written as stored to ``.hdr``. The folder must
     exist. Returns the path written.
 
-    ``png_compression`` is zlib's level for PNG files, 0 (none) to 9. The
-    default, 1, is OpenCV's: on a 1024² sphere map it writes in 0.13 s a
-    file of 614 kB, where level 6 (Pillow's own default) takes 0.34 s for
-    407 kB and FFmpeg's PNG encoder writes 639 kB.
+    ``png_compression`` is the PNG's compression level, 0 (stored) to 9,
+    zlib's scale: 1, the default, is the fastest compressor (fdeflate), 2
+    to 9 are zlib's levels. PNGs are written by the compiled core; on a
+    1024² sphere map (float32, quantised there) level 1 wrote 326 kB in
+    13 ms and level 6 181 kB in 67 ms, where Pillow with ``to_uint8`` had
+    taken 51 ms at its level 1 (284 kB) and 90 ms at 6 (183 kB).
     """
     path = Path(path)
     if isinstance(png_compression, bool) or not isinstance(png_compression, (int, np.integer)) or not 0 <= png_compression <= 9:
@@ -134,6 +142,16 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
         values = a.astype(np.float32) / (255.0 if a.dtype == np.uint8 else 1.0)
         _write_rgbe(path, values[..., :3])
         return path
+    if suffix == ".png":
+        from . import _core
+
+        pixels = a if a.dtype in (np.uint8, np.float32) else to_uint8(a)
+        encoded = _core.png_encode(np.ascontiguousarray(pixels), int(png_compression))
+        try:
+            path.write_bytes(encoded)
+        except OSError as exc:
+            raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
+        return path
     Image = _pillow()
     if not suffix:
         raise ValueError(f"cannot write {path}: give the file an extension such as .png")
@@ -141,13 +159,31 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     if suffix in (".jpg", ".jpeg") and data.shape[2] == 4:
         data = data[..., :3]
     try:
-        options = {"compress_level": int(png_compression)} if suffix == ".png" else {}
-        Image.fromarray(np.ascontiguousarray(data)).save(path, **options)
+        Image.fromarray(np.ascontiguousarray(data)).save(path)
     except KeyError:
         raise ValueError(f"cannot write {path}: Pillow does not know the format {suffix!r}") from None
     except (OSError, ValueError) as exc:
         raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
     return path
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _read_png(path: Path) -> "np.ndarray | None":
+    """A PNG file decoded by the compiled core, or None: not a PNG, or one
+    the core leaves to Pillow (16-bit samples, a file it cannot read)."""
+    try:
+        with open(path, "rb") as f:
+            if f.read(len(_PNG_SIGNATURE)) != _PNG_SIGNATURE:
+                return None
+            f.seek(0)
+            data = f.read()
+    except OSError:
+        return None  # Pillow reports it, in the usual words
+    from . import _core
+
+    return _core.png_decode(data)
 
 
 def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.0) -> Path:

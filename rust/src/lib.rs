@@ -24,6 +24,8 @@
 //!   footprint (the sources, the mip pyramid, the vector coordinate pass and
 //!   the gathered panorama reads).
 //! * [`parallel`]: the crate's own thread pool and how work is split.
+//! * [`pngio`]: PNG files read and written (the `png` crate), as the
+//!   Python package's images would be through Pillow.
 //! * `python` (feature `python`): the only module that knows about Python;
 //!   it converts numpy arrays to slices, releases the GIL and maps errors.
 //!
@@ -41,6 +43,7 @@
 pub mod envmap;
 pub mod kernels;
 pub mod parallel;
+pub mod pngio;
 pub mod raster;
 pub mod refine;
 pub mod simd;

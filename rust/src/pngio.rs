@@ -1,0 +1,219 @@
+//! PNG files read and written in the core (the `png` crate), so that a
+//! conversion from the command line pays neither Pillow's import nor its
+//! encoder.
+//!
+//! The reader gives what `spheremap.images.load_image` gives through
+//! Pillow, byte for byte: 8-bit RGB or RGBA rows, row 0 at the top; grey
+//! copied to three channels; palette and low-bit images expanded; a
+//! palette's `tRNS` becomes alpha, while the single transparent colour of
+//! a grey or RGB image is dropped (Pillow keeps such images RGB). It
+//! declines ([`Decoded::Declined`]) what it does not give the same way (16-bit
+//! samples) and what it cannot read, and the caller then goes to Pillow,
+//! which has the final word and the error message.
+//!
+//! The writer takes 8-bit RGB or RGBA rows, or float32 ones quantised as
+//! `spheremap.images.to_uint8` does (NaN as 0, clipped to [0, 1], times
+//! 255, rounded half to even).
+
+use std::io::Cursor;
+
+/// A decoded image, or the reason the caller should read it another way.
+#[derive(Debug)]
+pub enum Decoded {
+    /// `height * width * channels` bytes, channels 3 or 4.
+    Image { width: usize, height: usize, channels: usize, data: Vec<u8> },
+    /// Not an image this reader gives as Pillow would (the reason, for tests).
+    Declined(String),
+}
+
+/// The most memory the reader allocates for one image; larger ones are declined.
+pub const READ_LIMIT_BYTES: usize = 1 << 30;
+
+/// Read a PNG file's bytes (see the module notes for what is declined).
+pub fn decode(bytes: &[u8]) -> Decoded {
+    match decode_inner(bytes) {
+        Ok(image) => image,
+        Err(reason) => Decoded::Declined(reason),
+    }
+}
+
+fn decode_inner(bytes: &[u8]) -> Result<Decoded, String> {
+    let mut decoder = png::Decoder::new_with_limits(Cursor::new(bytes), png::Limits { bytes: READ_LIMIT_BYTES });
+    decoder.set_transformations(png::Transformations::EXPAND);
+    let mut reader = decoder.read_info().map_err(|e| e.to_string())?;
+    let (source_color, source_depth, has_trns) = {
+        let info = reader.info();
+        (info.color_type, info.bit_depth, info.trns.is_some())
+    };
+    if source_depth == png::BitDepth::Sixteen {
+        return Ok(Decoded::Declined("16-bit samples".into()));
+    }
+    let (color, depth) = reader.output_color_type();
+    if depth != png::BitDepth::Eight {
+        return Ok(Decoded::Declined(format!("{depth:?} output samples")));
+    }
+    let size = reader.output_buffer_size().ok_or("the image is too large")?;
+    let mut buf = vec![0u8; size];
+    let frame = reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
+    let (width, height) = (frame.width as usize, frame.height as usize);
+    let line = frame.line_size;
+    let in_channels = color.samples();
+    // Pillow keeps a grey or RGB image's transparent colour as metadata, not alpha.
+    let drop_alpha = has_trns && matches!(source_color, png::ColorType::Grayscale | png::ColorType::Rgb);
+    let channels = match color {
+        png::ColorType::Grayscale | png::ColorType::Rgb => 3,
+        png::ColorType::GrayscaleAlpha | png::ColorType::Rgba if drop_alpha => 3,
+        png::ColorType::GrayscaleAlpha | png::ColorType::Rgba => 4,
+        png::ColorType::Indexed => return Ok(Decoded::Declined("palette not expanded".into())),
+    };
+    if line < width * in_channels {
+        return Err("short decoded rows".into());
+    }
+    let mut data = vec![0u8; width * height * channels];
+    for (row_out, row_in) in data.chunks_exact_mut(width * channels).zip(buf.chunks(line)) {
+        let row_in = &row_in[..width * in_channels];
+        match (in_channels, channels) {
+            (3, 3) | (4, 4) => row_out.copy_from_slice(row_in),
+            (4, 3) => {
+                for (o, i) in row_out.chunks_exact_mut(3).zip(row_in.chunks_exact(4)) {
+                    o.copy_from_slice(&i[..3]);
+                }
+            }
+            (1, 3) => {
+                for (o, &g) in row_out.chunks_exact_mut(3).zip(row_in) {
+                    o.fill(g);
+                }
+            }
+            (2, 4) => {
+                for (o, i) in row_out.chunks_exact_mut(4).zip(row_in.chunks_exact(2)) {
+                    o[..3].fill(i[0]);
+                    o[3] = i[1];
+                }
+            }
+            (2, 3) => {
+                for (o, i) in row_out.chunks_exact_mut(3).zip(row_in.chunks_exact(2)) {
+                    o.fill(i[0]);
+                }
+            }
+            _ => return Err(format!("{in_channels} decoded channels")),
+        }
+    }
+    Ok(Decoded::Image { width, height, channels, data })
+}
+
+/// A float sample as `to_uint8` makes it: NaN as 0, clipped to [0, 1], times 255, half to even.
+#[inline]
+pub fn quantize(v: f32) -> u8 {
+    if v.is_nan() {
+        return 0;
+    }
+    (v.clamp(0.0, 1.0) * 255.0).round_ties_even() as u8
+}
+
+/// Float32 samples quantised into bytes (`out.len() == values.len()`).
+pub fn quantize_into(values: &[f32], out: &mut [u8]) {
+    for (o, &v) in out.iter_mut().zip(values) {
+        *o = quantize(v);
+    }
+}
+
+/// A PNG file of `height` rows of `width` pixels of `channels` (3 or 4)
+/// bytes. `level` is zlib's scale: 0 stores, 1 is the fastest compressor
+/// (fdeflate), 2 to 9 zlib's levels; every row's filter is chosen
+/// adaptively but at 0.
+pub fn encode(width: usize, height: usize, channels: usize, data: &[u8], level: u8) -> Result<Vec<u8>, String> {
+    let color = match channels {
+        3 => png::ColorType::Rgb,
+        4 => png::ColorType::Rgba,
+        _ => return Err(format!("a PNG is written from 3 or 4 channels, got {channels}")),
+    };
+    if level > 9 {
+        return Err(format!("the compression level must be 0..9, got {level}"));
+    }
+    let expected = width.checked_mul(height).and_then(|n| n.checked_mul(channels));
+    if expected != Some(data.len()) {
+        return Err(format!("{} bytes given for {width}x{height}x{channels}", data.len()));
+    }
+    let (w, h) = match (u32::try_from(width), u32::try_from(height)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => (w, h),
+        _ => return Err(format!("a PNG's sides are 1..2^32-1 pixels, got {width}x{height}")),
+    };
+    let mut out = Vec::with_capacity(data.len() / 4 + 1024);
+    {
+        let mut encoder = png::Encoder::new(&mut out, w, h);
+        encoder.set_color(color);
+        encoder.set_depth(png::BitDepth::Eight);
+        match level {
+            0 => encoder.set_compression(png::Compression::NoCompression),
+            1 => encoder.set_compression(png::Compression::Fast),
+            n => {
+                encoder.set_deflate_compression(png::DeflateCompression::Level(n));
+                encoder.set_filter(png::Filter::Adaptive);
+            }
+        }
+        let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+        writer.write_image_data(data).map_err(|e| e.to_string())?;
+        writer.finish().map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn image(width: usize, height: usize, channels: usize) -> Vec<u8> {
+        (0..width * height * channels).map(|i| (i * 37 % 251) as u8).collect()
+    }
+
+    #[test]
+    fn round_trip_every_level() {
+        for channels in [3, 4] {
+            let data = image(37, 11, channels);
+            for level in 0..=9 {
+                let file = encode(37, 11, channels, &data, level).unwrap();
+                match decode(&file) {
+                    Decoded::Image { width, height, channels: c, data: back } => {
+                        assert_eq!((width, height, c), (37, 11, channels));
+                        assert_eq!(back, data, "level {level}");
+                    }
+                    Decoded::Declined(why) => panic!("declined its own file: {why}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_arguments_are_errors() {
+        assert!(encode(2, 2, 2, &[0; 8], 1).is_err());
+        assert!(encode(2, 2, 3, &[0; 11], 1).is_err());
+        assert!(encode(2, 2, 3, &[0; 12], 10).is_err());
+        assert!(encode(0, 2, 3, &[], 1).is_err());
+        assert!(encode(usize::MAX, 2, 3, &[0; 12], 1).is_err());
+    }
+
+    #[test]
+    fn garbage_and_truncation_are_declined() {
+        assert!(matches!(decode(b"not a png"), Decoded::Declined(_)));
+        let file = encode(16, 16, 3, &image(16, 16, 3), 6).unwrap();
+        for cut in [8, 33, file.len() / 2, file.len() - 13] {
+            assert!(matches!(decode(&file[..cut]), Decoded::Declined(_)), "cut at {cut}");
+        }
+    }
+
+    #[test]
+    fn quantize_matches_to_uint8() {
+        let cases = [
+            (f32::NAN, 0),
+            (f32::INFINITY, 255),
+            (f32::NEG_INFINITY, 0),
+            (-0.5, 0),
+            (2.0, 255),
+            (0.5, 128), // 127.5 rounds to even
+            (0.25, 64),  // 63.75
+        ];
+        for (v, want) in cases {
+            assert_eq!(quantize(v), want, "{v}");
+        }
+    }
+}
