@@ -11,16 +11,19 @@ map re-seen from a new place; a plain turntable turns the model and keeps
 one map. Three contenders, interleaved repeat by repeat:
 
 * ``turntable``: the plain turntable's frames;
-* ``orbit``: the orbit's frames, sphere maps by the compiled resampler from
-  the sky evaluated once on a panorama grid (what ships);
-* ``orbit, numpy maps``: the same frames with each map made by the numpy
-  resampler evaluating the sky at every sample, as before the compiled
-  path took function sources (``spheremap.reference``'s path).
+* ``orbit``: the orbit's frames as the command makes them (what ships):
+  the sky made once into a panorama whose pixels are half a central map
+  texel apart (``cli._orbit_sky``), every frame's sphere map resampled
+  from it by the compiled resampler;
+* ``orbit, sky function per map``: the same frames with the sky function
+  itself as the world-fixed environment, so that every map evaluates it at
+  each of its samples (numpy's filter to the last bit, 2.7 million
+  directions a map).
 
 Per frame: the fastest repeat's total over its frames, divided by the
-frame count; the first frame of each run is included (the orbit's grid is
-made there). Also timed alone: one orbit map, compiled (grid kept) and by
-numpy.
+frame count; making the scene is included (the orbit's panorama is made
+there). Also timed alone: one orbit map from the panorama, the panorama
+itself, one map from the sky function, compiled and by numpy.
 """
 
 from __future__ import annotations
@@ -33,26 +36,23 @@ import time
 from harness import interleaved, load_average, log, timed
 
 
-def frames_time(argv, numpy_maps: bool = False) -> float:
-    from spheremap import _numpy_resampler, cli, envmap, sky
+def frames_time(argv, sky_function: bool = False) -> float:
+    import spheremap
+    from spheremap import cli, sky
 
     args = cli._parser().parse_args(["turntable", "-q"] + argv)
     sky._MAPS.clear()
-    sky._SKY.clear()  # a fresh sky: its grid is made within the timed frames
+    sky._SKY.clear()  # a fresh sky: nothing made before the timed run
+    start = time.perf_counter()
     scene = cli._scene(args)
+    if sky_function:
+        scene.envmap = spheremap.Environment.from_function(spheremap.default_sky)
     options = cli._render_options(args)
     cameras, transforms = cli._turntable_views(args, scene)
-    original = envmap._sphere_map
-    if numpy_maps:
-        envmap._sphere_map = _numpy_resampler.sphere_map
-    try:
-        start = time.perf_counter()
-        for camera, transform in zip(cameras, transforms):
-            scene.camera, scene.transform = camera, transform
-            scene.render(args.size, **options)
-        return time.perf_counter() - start
-    finally:
-        envmap._sphere_map = original
+    for camera, transform in zip(cameras, transforms):
+        scene.camera, scene.transform = camera, transform
+        scene.render(args.size, **options)
+    return time.perf_counter() - start
 
 
 def main(argv=None) -> int:
@@ -71,15 +71,21 @@ def main(argv=None) -> int:
     contenders = {
         "turntable": lambda: frames_time(frames),
         "orbit": lambda: frames_time(frames + ["--orbit"]),
-        "orbit, numpy maps (before)": lambda: frames_time(frames + ["--orbit"], numpy_maps=True),
+        "orbit, sky function per map": lambda: frames_time(frames + ["--orbit"], sky_function=True),
     }
     times = interleaved(contenders, args.repeat, progress=lambda done: log(f"repeat {done}/{args.repeat} done"))
     best = {name: min(t) for name, t in times.items()}
 
+    from spheremap import cli
+
     sky = spheremap.Environment.from_function(spheremap.default_sky)
     view = look_at([0.0, 0.9, 4.2], [0.0, 0.0, 0.0])
-    first_map = timed(lambda: sky.sphere_map(512, eye_from_world=view, samples=3))
-    next_map = timed(lambda: sky.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3))
+    start = time.perf_counter()
+    panorama = cli._orbit_sky(512)
+    made = time.perf_counter() - start
+    panorama.sphere_map(512, eye_from_world=view, samples=3)  # its mip levels made and kept
+    baked_map = timed(lambda: panorama.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3))
+    function_map = timed(lambda: sky.sphere_map(512, eye_from_world=view, samples=3))
     numpy_map = timed(lambda: reference.environment_sphere_map(sky, 512, eye_from_world=view, samples=3))
 
     load = load_average()
@@ -91,8 +97,8 @@ def main(argv=None) -> int:
     print("|---|---:|---:|")
     for name, t in best.items():
         print(f"| {name} | {t / args.frames:.3f} | {t / args.frames / plain:.2f}x |")
-    print(f"\none orbit map (512, samples 3): compiled {first_map:.3f} s with the grid made, {next_map:.3f} s "
-          f"with it kept; numpy {numpy_map:.3f} s; a plain frame {plain:.3f} s")
+    print(f"\none orbit map (512, samples 3): {baked_map:.3f} s from the sky's panorama (made once in {made:.3f} s); "
+          f"from the sky function {function_map:.3f} s compiled, {numpy_map:.3f} s by numpy; a plain frame {plain:.3f} s")
     return 0
 
 

@@ -262,11 +262,25 @@ def test_console_script_is_installed():
     assert done.returncode == 0 and done.stdout.startswith("spheremap ")
 
 
+WITHOUT_PILLOW = "import sys; sys.modules['PIL'] = None\nfrom spheremap.cli import main\nsys.exit(main(sys.argv[1:]))"
+
+
 def test_missing_pillow_says_how_to_install(files, tmp_path):
-    launcher = "import sys; sys.modules['PIL'] = None\nfrom spheremap.cli import main\nsys.exit(main(sys.argv[1:]))"
-    done = subprocess.run([sys.executable, "-c", launcher, "envmap", str(files / "pano.png"), str(tmp_path / "s.png")],
+    from PIL import Image
+
+    jpeg = tmp_path / "pano.jpg"
+    Image.open(files / "pano.png").convert("RGB").save(jpeg)
+    done = subprocess.run([sys.executable, "-c", WITHOUT_PILLOW, "envmap", str(jpeg), str(tmp_path / "s.png")],
                           capture_output=True, text=True, timeout=60)
     one_line_error(done, "needs Pillow", "pip install", status=1)
+
+
+def test_png_files_need_no_pillow(files, tmp_path):
+    # PNGs are read and written by the compiled core.
+    done = subprocess.run([sys.executable, "-c", WITHOUT_PILLOW, "envmap", str(files / "pano.png"), str(tmp_path / "s.png"),
+                           "--size", "64"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert spheremap.load_image(tmp_path / "s.png").shape == (64, 64, 3)
 
 
 def test_missing_trimesh_says_how_to_install(files):

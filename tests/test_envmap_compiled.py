@@ -125,47 +125,83 @@ def smooth(d):
     return 0.5 + 0.4 * d * np.array([1.0, 0.8, -0.6]) + 0.1 * d[..., :1] * d[..., 1:2]
 
 
-# Function sources go through a panorama of the function's values at pixel
-# centres half a target texel apart (envmap._FunctionSource.grid), read with
-# the compiled filter. For a smooth function that agrees with evaluating it at
-# every sample (numpy) to the grid's bilinear interpolation; where the function
-# has edges the two filters differ by how they blur them. Measured at these
-# sizes (sphere map, panorama, cube map): smooth 90.8, 95.7, 85.9 dB; the
-# checker 27.5, 30.2, 31.2 dB; the built-in sky (a sun's edge, a floor of ever
-# smaller tiles toward the horizon) 30.8, 33.5, 27.7 dB.
-@pytest.mark.parametrize("target", ["sphere", "equirect", "cube"])
-@pytest.mark.parametrize("fn, bound", [(smooth, 84), (detailed, 26), (spheremap.default_sky, 26)])
-def test_function_sources_agree_with_numpy(target, fn, bound):
+# A function source is evaluated at every sample, at numpy's own sample
+# points (formed in float64, in numpy's order): the maps are numpy's to the
+# last bit, also where a function's edges pass exactly through sample points
+# of an unrotated map (the sky's horizon at y = 0, the checker's tile edges
+# on the disk's diagonals), which float32 directions had put on the other
+# side of the edge (51-55 dB, not these bounds). The float32 averaging is the
+# only difference left, so the tests ask for 1e-6.
+TURNED = look_at([0, 0, 0], [0.6, 0.3, -0.7])
+
+
+@pytest.mark.parametrize("target", ["sphere", "sphere-turned", "equirect", "cube"])
+@pytest.mark.parametrize("fn", [smooth, detailed, spheremap.default_sky], ids=["smooth", "checker", "sky"])
+def test_function_sources_agree_with_numpy(target, fn):
     env = Environment.from_function(fn)
-    if target == "sphere":
-        got, want, mask = env.sphere_map(64), reference.environment_sphere_map(env, 64), disk(64)
+    if target.startswith("sphere"):
+        view = TURNED if target == "sphere-turned" else None
+        got = env.sphere_map(64, eye_from_world=view)
+        want = reference.environment_sphere_map(env, 64, eye_from_world=view)
     elif target == "equirect":
         got, want = env.equirect(128), reference.environment_equirect(env, 128)
-        mask = np.ones(got.shape[:2], bool)
     else:
         got, want = env.cube(24), reference.environment_cube(env, 24)
-        mask = np.ones(got.shape[:3], bool)
     assert got.shape == want.shape and got.dtype == np.float32
-    assert psnr(got, want, mask) >= bound
+    assert np.abs(got - want).max() <= 1e-6
 
 
-def test_a_function_is_evaluated_once_for_many_maps():
-    calls = []
+def test_the_sky_map_at_the_command_lines_size_agrees_with_numpy():
+    # 512 at 3 samples per side, the size `spheremap render` makes: 2.7
+    # million samples, the horizon and the tiles' edges among them.
+    env = Environment.from_function(spheremap.default_sky)
+    got = env.sphere_map(512, samples=3)
+    want = reference.environment_sphere_map(env, 512, samples=3)
+    assert np.abs(got - want).max() <= 1e-6
 
-    def counted(d):
-        calls.append(d.shape[0])
+
+def test_a_function_is_called_with_the_directions_inside_the_disk_only():
+    seen = []
+
+    def recording(d):
+        seen.append(d.copy())
         return smooth(d)
 
-    env = Environment.from_function(counted)
-    turns = [look_at([0, 0, 0], [np.sin(a), 0.2, -np.cos(a)]) for a in np.linspace(0, 6, 5)]
-    env.sphere_map(48, eye_from_world=turns[0])
-    first = len(calls)
-    for turn in turns[1:]:
-        env.sphere_map(48, eye_from_world=turn)
-    assert len(calls) == first  # the grid is world-fixed: the frames of an orbit reuse it
-    # and the turned maps are the function's: each agrees with numpy's.
-    want = reference.environment_sphere_map(Environment.from_function(smooth), 48, eye_from_world=turns[-1])
-    assert psnr(env.sphere_map(48, eye_from_world=turns[-1]), want, disk(48)) >= 84
+    Environment.from_function(recording).sphere_map(40, samples=2)
+    d = np.concatenate(seen[1:])  # the first call is from_function's probe
+    assert d.dtype == np.float64 and np.isfinite(d).all()
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+
+
+def test_a_function_that_fails_mid_conversion_raises_its_error():
+    calls = []
+
+    def flaky(d):
+        calls.append(1)
+        if len(calls) > 3:
+            raise ZeroDivisionError("boom")
+        return smooth(d)
+
+    env = Environment.from_function(flaky)
+    with pytest.raises(ValueError, match="fn failed on an array of directions: ZeroDivisionError: boom"):
+        env.sphere_map(300, samples=2)
+    assert len(calls) < 300  # after the error the rows skip the call
+
+
+@pytest.mark.parametrize("bad, words", [
+    (lambda d: np.zeros((d.shape[0], 3), np.float32) + np.nan, "NaN or infinite"),
+    (lambda d: np.zeros((d.shape[0], 2)), "must map"),
+])
+def test_a_function_that_turns_bad_mid_conversion_is_named(bad, words):
+    calls = []
+
+    def turning(d):
+        calls.append(1)
+        return smooth(d) if len(calls) == 1 else bad(d)
+
+    env = Environment.from_function(turning)
+    with pytest.raises(ValueError, match=words):
+        env.sphere_map(64)
 
 
 def test_progress_reaches_one():

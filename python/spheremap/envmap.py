@@ -43,19 +43,17 @@ below stays as the reference (``spheremap.reference.environment_sphere_map``,
 ``environment_equirect`` and ``environment_cube``); from image sources the
 two agree to rounding (the tests hold them to 80 dB and 2e-3 everywhere,
 poles, seams, face edges and the disk's rim included; measured 130 dB).
-A function source is evaluated once, vectorised, at the pixel centres of a
-panorama whose pixels are half a target texel apart, kept for the next
-conversion (a turntable's orbit re-sees one world-fixed grid every frame),
-and that panorama is resampled. The grid is at most 4096x2048, so it is
-coarser than half a texel for sphere maps from 1304, panoramas taller than
-1024 and cube faces from 652 texels up: there a function's detail finer
-than the grid is lost. For a smooth function, at sizes under that cap,
-this agrees with evaluating the function at every sample (numpy's way) to
-the grid's interpolation error (86 to 96 dB in the tests); where the
-function has edges (a checker, the built-in sky's floor and sun) the grid's
-mip levels blur them differently from averaging point samples (27 to 34 dB
-in the tests: a different filter, not a converged one).
-:meth:`Environment.sample` and :meth:`Environment.view` still evaluate the
+A function source is evaluated at every sample, as here: the compiled
+resampler lays out numpy's own sample points (in float64, in numpy's order)
+and calls the function on each row's batch, so its maps are numpy's to the
+last bit (the tests allow 1e-6, the float32 averaging), also where the
+function's edges run exactly through sample points (the built-in sky's
+horizon in an unrotated map). Its cost is the function's: the built-in sky
+takes about 0.3 s for a 512² map at 3 samples, 2.7 million directions. Many
+views of one function (a turntable's orbit) are cheaper from a panorama of it
+made once, ``Environment.from_equirect(env.equirect(width, samples=1))``,
+which is what ``spheremap turntable --orbit`` does with the built-in sky.
+:meth:`Environment.sample` and :meth:`Environment.view` evaluate the
 function itself at every direction.
 
 **Outside the disk.** A sphere map's texels whose centres lie outside the
@@ -362,24 +360,13 @@ class _FunctionSource(_Source):
             raise ValueError(f"fn returned {out.shape[1]} channels after returning {self.channels}")
         return out
 
-    def grid(self, height: int) -> "_EquirectSource":
-        """The function evaluated once at the pixel centres of a ``2 height x
-        height`` panorama, for the compiled resampler; the latest grid is
-        kept, so a turntable's frames evaluate the function once. (A panorama
-        rather than a cube map: the compiled read of three-channel panoramas
-        is the vectorised one.)"""
-        cached = getattr(self, "_grid", None)
-        if cached is not None and cached.pyramid.image.shape[0] == height:
-            return cached
-        d = equirect_directions(2 * height, height).reshape(-1, 3)
-        values = np.empty((d.shape[0], self.channels), dtype=np.float32)
-        for first in range(0, d.shape[0], _CHUNK):
-            values[first:first + _CHUNK] = self.read(d[first:first + _CHUNK], 0.0)
-        self._grid = _EquirectSource(values.reshape(height, 2 * height, self.channels))
-        return self._grid
+    def read_contiguous(self, d: np.ndarray) -> np.ndarray:
+        """:meth:`read` as the compiled resampler calls it: (n, 3) float64
+        directions in, (n, channels) C-contiguous float32 colours out."""
+        return np.ascontiguousarray(self.read(d, 0.0))
 
     def __getstate__(self) -> Dict[str, Any]:
-        return {"fn": self.fn, "channels": self.channels}  # not the grid: remade where needed
+        return {"fn": self.fn, "channels": self.channels}
 
 
 class _EquirectSource(_Source):
@@ -480,30 +467,22 @@ def _equirect_uv(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 Progress = Optional[Callable[[float], None]]
 
 
-#: Largest panorama height a function source is evaluated on for the compiled
-#: resampler (2 * 2048**2 colours, 100 MB as float32 RGB).
-_GRID_LIMIT = 2048
-
-
-def _grid_height(target_angle: float) -> int:
-    """Panorama height whose pixels are half ``target_angle`` (radians) apart in latitude."""
-    return int(min(_GRID_LIMIT, max(16, math.ceil(2.0 * math.pi / target_angle))))
-
-
 def _compiled(
     source: _Source, target: str, width: int, height: int, samples: int, rotation: Optional[np.ndarray],
-    target_angle: float, progress: "Progress" = None,
+    progress: "Progress" = None,
 ) -> np.ndarray:
     """``target`` ("sphere", "equirect" or "cube") made by the compiled resampler (rust/src/envmap/).
 
-    A function source is first evaluated on a panorama whose pixels are
-    half ``target_angle`` apart (:meth:`_FunctionSource.grid`), and that is
-    resampled.
+    A function source is called by it, a row's samples at a time
+    (:meth:`_FunctionSource.read_contiguous`).
     """
     from . import _core
 
     if isinstance(source, _FunctionSource):
-        source = source.grid(_grid_height(target_angle))
+        return _core.envmap_resample(
+            "function", [], target, width, height, samples, rotation, None, progress,
+            function=(source.read_contiguous, source.channels),
+        )
     source_rotation = None
     pyramids: List[_Pyramid]
     if isinstance(source, _EquirectSource):
@@ -536,7 +515,7 @@ def _sphere_map(
     rotation: Optional[np.ndarray],
     progress: Progress = None,
 ) -> np.ndarray:
-    out = _compiled(source, "sphere", size, size, samples, rotation, 4.0 / size, progress)
+    out = _compiled(source, "sphere", size, size, samples, rotation, progress)
     _done(progress)
     return out
 
@@ -578,7 +557,7 @@ def equirect_directions(width: int, height: Optional[int] = None) -> NDArray[np.
 def _equirect(
     source: _Source, width: int, height: int, samples: int, progress: Progress = None
 ) -> np.ndarray:
-    out = _compiled(source, "equirect", width, height, samples, None, math.pi / height, progress)
+    out = _compiled(source, "equirect", width, height, samples, None, progress)
     _done(progress)
     return out
 
@@ -629,7 +608,7 @@ def cube_directions(size: int) -> NDArray[np.float64]:
 
 
 def _cube(source: _Source, size: int, samples: int, progress: Progress = None) -> np.ndarray:
-    out = _compiled(source, "cube", size, size, samples, None, 2.0 / size, progress)
+    out = _compiled(source, "cube", size, size, samples, None, progress)
     _done(progress)
     return out
 
@@ -721,10 +700,9 @@ class Environment:
         ``fn`` is called on batches of directions (float64) and must return
         a real array of shape (N, 3) or (N, 4), finite; colours are usually
         in [0, 1]. Conversions (:meth:`sphere_map`, :meth:`equirect`,
-        :meth:`cube`) evaluate it once on a panorama's grid of directions,
-        kept for the next conversion, and resample that (module notes: for
-        a smooth ``fn`` this agrees with evaluating it at every sample to
-        86 dB and more, for one with sharp edges to 27 dB and more).
+        :meth:`cube`) evaluate it at every sample of their filter, as
+        ``spheremap.reference`` does (module notes); for many views of one
+        function, convert it to a panorama once and use that.
         """
         return cls(_FunctionSource(fn), "function")
 

@@ -1081,9 +1081,14 @@ fn base_level<'a>(image: &'a ImageArrays<'a>) -> PyResult<(envmap::pyramid::Leve
 /// outside texels filled), a panorama ("equirect", width x height) or a cube
 /// map ("cube", 6 x size x size). The source is a panorama ("equirect", one
 /// image), a cube map ("cube", six) or a sphere map ("sphere", one, with
-/// coverage); its mip levels are made here. For `envmap.py`.
+/// coverage); its mip levels are made here. Or it is a function ("function",
+/// no images, `function=(read, channels)`): `read` maps (n, 3) float64 unit
+/// world directions to (n, channels) C-contiguous float32 colours and is
+/// called at every sample, from the pool's threads, the GIL taken for each
+/// call; its first exception is raised once the conversion ends. For
+/// `envmap.py`.
 #[pyfunction]
-#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None, progress=None, levels=None))]
+#[pyo3(signature = (kind, images, target, width, height, samples, eye_from_world=None, source_eye_from_world=None, progress=None, levels=None, function=None))]
 #[allow(clippy::too_many_arguments)]
 fn envmap_resample<'py>(
     py: Python<'py>,
@@ -1097,17 +1102,48 @@ fn envmap_resample<'py>(
     source_eye_from_world: Option<&Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
     levels: Option<Vec<Vec<ImageArrays<'py>>>>,
+    function: Option<(Py<PyAny>, usize)>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
     let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
-    let wrap_x = match (kind, images.len()) {
-        ("equirect", 1) => true,
-        ("sphere", 1) | ("cube", 6) => false,
+    let wrap_x = match (kind, images.len(), &function) {
+        ("equirect", 1, None) => true,
+        ("sphere", 1, None) | ("cube", 6, None) | ("function", 0, Some(_)) => false,
         _ => {
             return Err(PyValueError::new_err(format!(
-                "kind must be 'equirect' or 'sphere' with one image or 'cube' with six, got {kind:?} with {}",
+                "kind must be 'equirect' or 'sphere' with one image, 'cube' with six or 'function' with none and \
+                 function=(read, channels), got {kind:?} with {} images",
                 images.len()
             )))
+        }
+    };
+    // A function source's first error, raised after the conversion; later
+    // rows skip the call.
+    let failed: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
+    let eval = |d: &[[f64; 3]], out: &mut [f32]| {
+        let Some((read, channels)) = &function else { return };
+        let mut failure = failed.lock().unwrap_or_else(|e| e.into_inner());
+        if failure.is_some() {
+            return;
+        }
+        let n = d.len();
+        let called = Python::attach(|py| -> PyResult<()> {
+            let d = PyArray1::from_vec(py, d.as_flattened().to_vec()).reshape([n, 3])?;
+            let colours = read.bind(py).call1((d,))?;
+            let colours: PyReadonlyArrayDyn<'_, f32> = colours.extract().map_err(|_| {
+                PyTypeError::new_err("the function source's read must return a float32 array")
+            })?;
+            if colours.shape() != [n, *channels] {
+                return Err(PyValueError::new_err(format!(
+                    "the function source's read gave shape {:?} for {n} directions of {channels} channels",
+                    colours.shape()
+                )));
+            }
+            out.copy_from_slice(view("colours", &colours)?);
+            Ok(())
+        });
+        if let Err(e) = called {
+            *failure = Some(e);
         }
     };
     if !["sphere", "equirect", "cube"].contains(&target) {
@@ -1184,9 +1220,10 @@ fn envmap_resample<'py>(
         for p in &pyramids {
             p.check()?;
         }
-        let source = match kind {
-            "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
-            "sphere" => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world: source_rotation },
+        let source = match (kind, &function) {
+            ("function", Some((_, channels))) => envmap::Source::Function { channels: *channels, eval: &eval },
+            ("equirect", _) => envmap::Source::Equirect(pyramids.pop().expect("one image")),
+            ("sphere", _) => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world: source_rotation },
             _ => envmap::Source::Cube(pyramids),
         };
         let channels = source.channels();
@@ -1201,6 +1238,9 @@ fn envmap_resample<'py>(
         };
         Ok((out, channels))
     })?;
+    if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
     let (out, channels) = out.map_err(|e| {
         if e == envmap::OUT_OF_MEMORY {
             PyMemoryError::new_err(e)

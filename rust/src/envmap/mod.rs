@@ -71,12 +71,16 @@ struct Samples {
     weight: Vec<f32>,
     u: Vec<f32>,
     v: Vec<f32>,
-    /// Scratch for the gathered read: each sample's weighted colour (read
-    /// only by the AVX2 gathers, so unread off x86-64).
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    /// Scratch for the gathered read (each sample's weighted colour) and for
+    /// a function source's colours.
     colour: Vec<f32>,
     /// Per output texel: its samples end here, its level, its place in the row.
     texels: Vec<(usize, usize, f32, usize)>,
+    /// For a function source, each sample's world direction in float64 too
+    /// (its edges are points: a direction rounded to float32 lands on the
+    /// other side of one where numpy's float64 does not).
+    d64: Vec<[f64; 3]>,
+    keep_f64: bool,
 }
 
 impl Samples {
@@ -86,6 +90,19 @@ impl Samples {
         self.y.push(y);
         self.z.push(z);
         self.weight.push(weight);
+    }
+
+    /// [`Samples::push`] of a float64 direction, kept in float64 too where asked.
+    #[inline(always)]
+    fn push64(&mut self, d: [f64; 3], weight: f32) {
+        self.push(d[0] as f32, d[1] as f32, d[2] as f32, weight);
+        if self.keep_f64 {
+            self.d64.push(d);
+        }
+    }
+
+    fn for_source(source: &Source<'_>) -> Samples {
+        Samples { keep_f64: matches!(source, Source::Function { .. }), ..Samples::default() }
     }
 
     /// Ends the current texel, to be read at `(lo, frac)` into texel `at` of the row.
@@ -120,6 +137,10 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
             return;
         }
     }
+    if let Source::Function { eval, channels: c } = source {
+        resolve_function_row(eval, *c, s, out, channels);
+        return;
+    }
     let cube = source.projection().is_none();
     let mut first = 0;
     for &(end, lo, frac, at) in &s.texels {
@@ -142,6 +163,45 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
             let o = &mut out[at * channels..(at + 1) * channels];
             for (ch, o) in o.iter_mut().enumerate() {
                 *o = sum[ch] / total;
+            }
+        }
+        first = end;
+    }
+}
+
+/// [`resolve_row`] for a function source: the row's samples of positive
+/// weight evaluated in one call, then averaged per texel. Only those
+/// samples are passed: a sample outside the disk has no direction.
+fn resolve_function_row(eval: &sources::DirectionFn<'_>, c: usize, s: &mut Samples, out: &mut [f32], channels: usize) {
+    let n = s.x.len();
+    let keep = (0..n).filter(|&k| s.weight[k] > 0.0).count();
+    if keep == 0 {
+        return;
+    }
+    debug_assert_eq!(s.d64.len(), n, "a function source's samples are kept in float64");
+    let kept: Vec<[f64; 3]> = (0..n).filter(|&k| s.weight[k] > 0.0).map(|k| s.d64[k]).collect();
+    s.colour.clear();
+    s.colour.resize(keep * c, 0.0);
+    eval(&kept, &mut s.colour);
+    let (mut first, mut packed) = (0, 0);
+    for &(end, _, _, at) in &s.texels {
+        let mut sum = [0.0f32; 4];
+        let mut total = 0.0f32;
+        for k in first..end {
+            let w = s.weight[k];
+            if w <= 0.0 {
+                continue;
+            }
+            let colour = &s.colour[packed * c..(packed + 1) * c];
+            for (acc, v) in sum.iter_mut().zip(colour) {
+                *acc += w * v;
+            }
+            total += w;
+            packed += 1;
+        }
+        if total > 0.0 {
+            for (o, acc) in out[at * channels..(at + 1) * channels].iter_mut().zip(sum) {
+                *o = acc / total;
             }
         }
         first = end;
@@ -271,7 +331,7 @@ pub fn sphere_map(
     fill_chunks(size * size * channels, rows_per_task * size * channels, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
-        let mut s = Samples::default();
+        let mut s = Samples::for_source(source);
         for i in first..last {
             // The row's sample count is known from its texels' counts, so its
             // buffers are sized once and every sample is written in place:
@@ -282,6 +342,9 @@ pub fn sphere_map(
             s.texels.clear();
             for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
                 b.resize(total, 0.0);
+            }
+            if s.keep_f64 {
+                s.d64.resize(total, [0.0; 3]);
             }
             let mut at = 0;
             for (j, &(nr, nt)) in counts_row.iter().enumerate() {
@@ -322,16 +385,51 @@ pub fn sphere_map(
                         ws[ib] = q as f32;
                         ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
                     }
+                    if s.keep_f64 {
+                        // A function is evaluated at numpy's own sample points,
+                        // formed in numpy's order: a function with edges
+                        // (a horizon at y = 0, tiles) has sample points exactly
+                        // on them in an unrotated map, where the last bit
+                        // decides the side.
+                        let (ex, ey, r) = (cx / cx.hypot(cy), cy / cx.hypot(cy), cx.hypot(cy));
+                        let (ex, ey) = if r > 0.0 { (ex, ey) } else { (1.0, 0.0) };
+                        let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
+                        for ib in 0..nt {
+                            let b = offsets[ib];
+                            let (px, py) = (cx + a * ex - b * ey, cy + a * ey + b * ex);
+                            let inside = px * px + py * py <= 1.0;
+                            s.weight[k + ib] = if inside { 1.0 } else { 0.0 };
+                            if inside {
+                                s.d64[k + ib] = disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
+                            }
+                        }
+                    }
                 }
                 at = len;
                 let (lo, frac) = levels[nr * (samples + 1) + nt];
                 s.texels.push((len, lo, frac, (i - first) * size + j));
             }
-            let Samples { x, y, z, .. } = &mut s;
-            coords::disk_to_world(isa, x, y, z, m);
+            if !s.keep_f64 {
+                let Samples { x, y, z, .. } = &mut s;
+                coords::disk_to_world(isa, x, y, z, m);
+            }
             resolve_row(isa, source, &mut s, out, channels);
         }
     })
+}
+
+/// The world direction of sphere-map coordinates (s, t) inside the disk, in
+/// float64, by `kernels::transform::sphere_directions`' formula, turned by
+/// `eye_from_world` transposed.
+fn disk_to_world_f64(s: f64, t: f64, eye_from_world: Option<&Mat3>) -> [f64; 3] {
+    let (x, y) = (2.0 * s - 1.0, 2.0 * t - 1.0);
+    let rho2 = x * x + y * y;
+    let z = (1.0 - rho2).max(0.0).sqrt();
+    let e = [2.0 * z * x, 2.0 * z * y, 1.0 - 2.0 * rho2];
+    match eye_from_world {
+        None => e,
+        Some(r) => [0, 1, 2].map(|j| e[0] * r[0][j] + e[1] * r[1][j] + e[2] * r[2][j]),
+    }
 }
 
 /// Gives each texel of a sphere map (`size * size * channels`) whose centre
@@ -405,7 +503,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
     }
     let tables = &tables;
     fill_chunks(height * width * channels, width * channels, |i, out| {
-        let mut s = Samples::default();
+        let mut s = Samples::for_source(source);
         let top = PI / 2.0 - i as f64 * dlat;
         let bottom = top - dlat;
         let lats: Vec<(f64, f64)> = (0..samples)
@@ -420,7 +518,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
         for j in 0..width {
             for &(sin_lon, cos_lon) in &table[j * k..(j + 1) * k] {
                 for &(sin_lat, cos_lat) in &lats {
-                    s.push((cos_lat * sin_lon) as f32, sin_lat as f32, (-cos_lat * cos_lon) as f32, 1.0);
+                    s.push64([cos_lat * sin_lon, sin_lat, -cos_lat * cos_lon], 1.0);
                 }
             }
             s.end_texel(lo, frac, j);
@@ -446,7 +544,7 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
     let off = |k: usize| ((k as f64 + 0.5) / samples as f64 - 0.5) * delta;
     fill_chunks(6 * size * size * channels, size * channels, |task, out| {
         let (face, i) = (task / size, task % size);
-        let mut s = Samples::default();
+        let mut s = Samples::for_source(source);
         for j in 0..size {
             for p in 0..samples {
                 let tc = c(i) + off(p);
@@ -461,8 +559,13 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
                         4 => [sc, -tc, 1.0],
                         _ => [-sc, -tc, -1.0],
                     };
-                    let inv = 1.0 / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let inv = 1.0 / norm;
                     s.push((d[0] * inv) as f32, (d[1] * inv) as f32, (d[2] * inv) as f32, weight as f32);
+                    if s.keep_f64 {
+                        // numpy's division, for a function's edges on the face diagonals
+                        s.d64.push([d[0] / norm, d[1] / norm, d[2] / norm]);
+                    }
                 }
             }
             s.end_texel(lo, frac, j);

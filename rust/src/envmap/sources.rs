@@ -11,6 +11,11 @@ use core::f64::consts::PI;
 /// Row-major 3x3 rotation.
 pub use crate::kernels::f64::Mat3;
 
+/// Colours of unit world directions, computed by the caller: `eval(d, out)`
+/// writes `channels` values per direction into `out` (the binding calls a
+/// Python function here). It is called from the pool's threads.
+pub type DirectionFn<'a> = dyn Fn(&[[f64; 3]], &mut [f32]) + Sync + 'a;
+
 pub enum Source<'a> {
     /// Centre column along `-z`, longitude growing to the right, row 0 up.
     Equirect(Pyramid<'a>),
@@ -18,6 +23,9 @@ pub enum Source<'a> {
     Cube(Vec<Pyramid<'a>>),
     /// A sphere map made for the eye frame `eye_from_world` (None: identity).
     SphereMap { pyramid: Pyramid<'a>, eye_from_world: Option<Mat3> },
+    /// A function of direction, evaluated at every sample (so it has no
+    /// levels: each sample is a point of the footprint it averages).
+    Function { channels: usize, eval: &'a DirectionFn<'a> },
 }
 
 impl Source<'_> {
@@ -37,6 +45,10 @@ impl Source<'_> {
                 }
                 Ok(())
             }
+            Source::Function { channels, .. } => match channels {
+                3 | 4 => Ok(()),
+                c => Err(format!("a function source gives 3 or 4 channels, got {c}")),
+            },
         }
     }
 
@@ -44,6 +56,7 @@ impl Source<'_> {
         match self {
             Source::Equirect(p) | Source::SphereMap { pyramid: p, .. } => p.channels,
             Source::Cube(faces) => faces[0].channels,
+            Source::Function { channels, .. } => *channels,
         }
     }
 
@@ -55,6 +68,7 @@ impl Source<'_> {
             Source::SphereMap { pyramid: p, .. } => {
                 4.0 / ((p.levels[0].height * p.levels[0].width) as f64).sqrt()
             }
+            Source::Function { .. } => 0.0,
         }
     }
 
@@ -75,6 +89,7 @@ impl Source<'_> {
         match self {
             Source::Equirect(p) | Source::SphereMap { pyramid: p, .. } => p.split_level(level),
             Source::Cube(faces) => faces[0].split_level(level),
+            Source::Function { .. } => (0, 0.0),
         }
     }
 
@@ -86,7 +101,7 @@ impl Source<'_> {
             Source::SphereMap { eye_from_world, .. } => {
                 Some(Projection::Sphere(eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)))))
             }
-            Source::Cube(_) => None,
+            Source::Cube(_) | Source::Function { .. } => None,
         }
     }
 
@@ -100,6 +115,7 @@ impl Source<'_> {
                 let (face, s, t) = cube_face_coords_f32(d);
                 faces[face].read_f32(s, t, lo, frac)
             }
+            Source::Function { .. } => unreachable!("a function source is read a row at a time (resolve_row)"),
         }
     }
 
@@ -125,6 +141,11 @@ impl Source<'_> {
                 let m = 2.0 * (e[0] * e[0] + e[1] * e[1] + (e[2] + 1.0) * (e[2] + 1.0)).sqrt();
                 let (s, t) = if m > 0.0 { (e[0] / m + 0.5, e[1] / m + 0.5) } else { (1.0, 0.5) };
                 pyramid.read(s, 1.0 - t, level)
+            }
+            Source::Function { channels, eval } => {
+                let mut c = [0.0f32; 4];
+                eval(&[d], &mut c[..*channels]);
+                c
             }
         }
     }
