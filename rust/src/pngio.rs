@@ -107,7 +107,11 @@ pub fn quantize(v: f32) -> u8 {
     if v.is_nan() {
         return 0;
     }
-    (v.clamp(0.0, 1.0) * 255.0).round_ties_even() as u8
+    // Adding and subtracting 2^23 rounds 0..=255 to an integer, ties to even,
+    // in the default rounding mode: `round_ties_even` is a call to libm's
+    // `rintf` on the x86-64 baseline.
+    const SHIFT: f32 = 8388608.0;
+    ((v.clamp(0.0, 1.0) * 255.0 + SHIFT) - SHIFT) as u8
 }
 
 /// Float32 samples quantised into bytes (`out.len() == values.len()`).
@@ -214,6 +218,17 @@ mod tests {
         ];
         for (v, want) in cases {
             assert_eq!(quantize(v), want, "{v}");
+        }
+        // every float32 from -0.01 to 1.01 in steps of 2^-20, the half-way
+        // points among them, against libm's rounding
+        let mut v = -0.01f32;
+        while v < 1.01 {
+            assert_eq!(quantize(v), (v.clamp(0.0, 1.0) * 255.0).round_ties_even() as u8, "{v}");
+            v += 1.0 / (1 << 20) as f32;
+        }
+        for k in 0..=510u32 {
+            let half = k as f32 / 2.0 / 255.0;
+            assert_eq!(quantize(half), (half * 255.0).round_ties_even() as u8, "{half}");
         }
     }
 }
