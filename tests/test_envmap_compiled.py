@@ -370,3 +370,32 @@ def test_maps_of_sizes_met_before_agree_with_maps_made_fresh():
 def reference_free_sphere_map(env, size, samples):
     """The map of a new environment of the same image (nothing kept from `env`)."""
     return Environment.from_equirect(env._source.pyramid.image).sphere_map(size, samples=samples)
+
+
+@pytest.mark.parametrize("name", IMAGE_SOURCES)
+@pytest.mark.parametrize("spacing", [0.0, 0.004, 0.03, 0.2, 3.0])
+def test_compiled_reads_of_directions_are_numpys(name, spacing):
+    # Environment.view and .sample read through _core.envmap_read: the same
+    # reads as the numpy sources', to the last bit, at every mip level, the
+    # poles, the seam and the cube's edges included.
+    source = SOURCES[name]._source
+    rng = np.random.default_rng(5)
+    d = rng.normal(size=(4000, 3))
+    d = np.concatenate([d, [[0, 1, 0], [0, -1, 0], [0, 0, -1], [1, 1, 1], [-1, 0, 1e-9], [1, -1, 0]]])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    got = source.read_many(d, spacing)
+    assert got.dtype == np.float32 and got.shape == (d.shape[0], source.channels)
+    np.testing.assert_array_equal(got, source.read(d, spacing))
+
+
+def test_compiled_reads_refuse_bad_directions_and_spacing():
+    source = SOURCES[IMAGE_SOURCES[0]]._source
+    kind, pyramids, rotation = source.compiled()
+    images = [(p.image, p.coverage) for p in pyramids]
+    levels = [p.compiled_levels() for p in pyramids]
+    with pytest.raises(ValueError, match=r"directions must have shape \(n, 3\)"):
+        _core.envmap_read(kind, images, levels, np.zeros((4, 2)), 0.0)
+    with pytest.raises(ValueError, match="spacing must be finite"):
+        _core.envmap_read(kind, images, levels, np.zeros((4, 3)), float("nan"))
+    with pytest.raises(ValueError, match="levels must"):
+        _core.envmap_read(kind, images, [levels[0][:-1]] * len(levels), np.zeros((4, 3)), 0.0)

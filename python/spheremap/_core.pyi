@@ -121,10 +121,19 @@ def envmap_resample(
     source_eye_from_world: Optional[np.ndarray] = None,
     progress: Optional[Callable[[float], object]] = None,
     levels: Optional[List[List[Tuple[np.ndarray, Optional[np.ndarray]]]]] = None,
+    function: Optional[Tuple[Callable[[np.ndarray], np.ndarray], int]] = None,
 ) -> np.ndarray: ...
 def envmap_mip_levels(
     image: Tuple[np.ndarray, Optional[np.ndarray]], wrap_x: bool
 ) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]: ...
+def envmap_read(
+    kind: str,
+    images: List[Tuple[np.ndarray, Optional[np.ndarray]]],
+    levels: List[List[Tuple[np.ndarray, Optional[np.ndarray]]]],
+    directions: np.ndarray,
+    spacing: float,
+    source_eye_from_world: Optional[np.ndarray] = None,
+) -> np.ndarray: ...
 def png_decode(data: bytes) -> Optional[np.ndarray]: ...
 def png_encode(image: np.ndarray, level: int) -> bytes: ...
 def _profile_render(enabled: bool) -> None: ...

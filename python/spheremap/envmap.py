@@ -331,6 +331,28 @@ class _Source:
             return 0.0
         return math.log2(spacing / self.texel_angle)
 
+    def read_many(self, d: np.ndarray, spacing: float) -> np.ndarray:
+        """:meth:`read` of many unit directions (n, 3): compiled and threaded
+        for image sources (``_core.envmap_read``, the same reads), in
+        chunks of numpy for a function."""
+        kind, pyramids, rotation = self.compiled()
+        if kind is None:
+            out = np.empty((d.shape[0], self.channels), dtype=np.float32)
+            for first in range(0, d.shape[0], _CHUNK):
+                out[first:first + _CHUNK] = self.read(d[first:first + _CHUNK], spacing)
+            return out
+        from . import _core
+
+        images = [(p.image, p.coverage) for p in pyramids]
+        levels = [p.compiled_levels() for p in pyramids]
+        d = np.ascontiguousarray(d, dtype=np.float64)
+        return _core.envmap_read(kind, images, levels, d, float(spacing), rotation)
+
+    def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
+        """The compiled resampler's name for this source, its pyramids and
+        its rotation (None for a source it calls instead: a function)."""
+        return None, [], None
+
 
 class _FunctionSource(_Source):
     def __init__(self, fn: DirectionFunction) -> None:
@@ -370,6 +392,9 @@ class _FunctionSource(_Source):
 
 
 class _EquirectSource(_Source):
+    def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
+        return "equirect", [self.pyramid], None
+
     def __init__(self, panorama: ArrayLike) -> None:
         img = _image("panorama", panorama)
         self.channels = img.shape[2]
@@ -382,6 +407,9 @@ class _EquirectSource(_Source):
 
 
 class _CubeSource(_Source):
+    def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
+        return "cube", list(self.pyramids), None
+
     def __init__(self, faces: Union[ArrayLike, Sequence[ArrayLike]]) -> None:
         if isinstance(faces, np.ndarray):
             if faces.ndim != 4 or faces.shape[0] != 6:
@@ -436,6 +464,9 @@ def _sphere_st(d_eye: np.ndarray) -> np.ndarray:
 
 
 class _SphereMapSource(_Source):
+    def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
+        return "sphere", [self.pyramid], self.rotation
+
     def __init__(self, sphere_map: ArrayLike, eye_from_world: Optional[ArrayLike]) -> None:
         img = _image("sphere_map", sphere_map)
         h, w = img.shape[:2]
@@ -483,16 +514,8 @@ def _compiled(
             "function", [], target, width, height, samples, rotation, None, progress,
             function=(source.read_contiguous, source.channels),
         )
-    source_rotation = None
-    pyramids: List[_Pyramid]
-    if isinstance(source, _EquirectSource):
-        kind, pyramids = "equirect", [source.pyramid]
-    elif isinstance(source, _CubeSource):
-        kind, pyramids = "cube", source.pyramids
-    elif isinstance(source, _SphereMapSource):
-        kind, pyramids = "sphere", [source.pyramid]
-        source_rotation = source.rotation
-    else:  # pragma: no cover - every source kind is handled above
+    kind, pyramids, source_rotation = source.compiled()
+    if kind is None:  # pragma: no cover - every source kind is handled above
         raise TypeError(f"no compiled path for {type(source).__name__}")
     # ``progress`` is called while the work runs (every 20 ms at most, with
     # the share done); Ctrl-C stops it.
@@ -745,7 +768,7 @@ class Environment:
         flat[~(flat != 0).any(axis=1)] = (0.0, 0.0, -1.0)
         if not np.isfinite(flat).all():
             raise ValueError("directions has a NaN or infinite component")
-        return self._source.read(flat, 0.0).reshape(d.shape[:-1] + (self.channels,))
+        return self._source.read_many(flat, 0.0).reshape(d.shape[:-1] + (self.channels,))
 
     def view(
         self, projection: ArrayLike, size: Union[int, Sequence[int]], *, eye_from_world: Optional[ArrayLike] = None
@@ -786,9 +809,7 @@ class Environment:
         d, spacing = _pixel_directions(pr, width, height)
         if rotation is not None:
             d = d @ rotation  # world = eye_from_world.T @ eye
-        values = np.empty((d.shape[0], self.channels), dtype=np.float32)
-        for first in range(0, d.shape[0], _CHUNK):
-            values[first:first + _CHUNK] = self._source.read(d[first:first + _CHUNK], spacing)
+        values = self._source.read_many(d, spacing)
         picture = np.clip(values[:, :3], 0.0, 1.0) * 255.0 + 0.5
         return picture.astype(np.uint8).reshape(height, width, 3)
 

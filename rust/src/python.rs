@@ -1158,33 +1158,7 @@ fn envmap_resample<'py>(
     // chain the finest level makes.
     let given = match &levels {
         None => None,
-        Some(per_image) => {
-            if per_image.len() != bases.len() {
-                return Err(PyValueError::new_err(format!(
-                    "levels must hold one list per image ({}), got {}",
-                    bases.len(),
-                    per_image.len()
-                )));
-            }
-            let mut chains = Vec::with_capacity(per_image.len());
-            for (chain, (base, channels)) in per_image.iter().zip(&bases) {
-                let chain = chain.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
-                let (mut h, mut w) = (base.height, base.width);
-                for (level, c) in &chain {
-                    (h, w) = (h.div_ceil(2), w.div_ceil(2));
-                    if (level.height, level.width, *c) != (h, w, *channels) || level.weights.is_some() != base.weights.is_some() {
-                        return Err(PyValueError::new_err(
-                            "levels must be the mip chain of their image, as envmap_mip_levels makes it",
-                        ));
-                    }
-                }
-                if chain.len() != mip_count(base.height, base.width) {
-                    return Err(PyValueError::new_err("levels must be the whole mip chain of their image"));
-                }
-                chains.push(chain.into_iter().map(|(l, _)| l).collect::<Vec<_>>());
-            }
-            Some(chains)
-        }
+        Some(per_image) => Some(mip_chains(&bases, per_image)?),
     };
     // Interruptible by Ctrl-C and reporting progress when the target is
     // large (a 256^2 sphere map at the default quality takes milliseconds).
@@ -1253,6 +1227,105 @@ fn envmap_resample<'py>(
         "cube" => array.reshape([6, width, width, channels])?.into_any(),
         _ => array.reshape([height, width, channels])?.into_any(),
     })
+}
+
+/// Colours of unit world directions, (n, 3) float64, read from an image
+/// source ("equirect", "cube" or "sphere", as for `envmap_resample`, with
+/// its kept `levels`) at the mip level whose texels match `spacing`
+/// radians: `envmap.py`'s `_Source.read` compiled and threaded, for
+/// `Environment.view`. Returns (n, channels) float32.
+#[pyfunction]
+#[pyo3(signature = (kind, images, levels, directions, spacing, source_eye_from_world=None))]
+fn envmap_read<'py>(
+    py: Python<'py>,
+    kind: &str,
+    images: Vec<ImageArrays<'py>>,
+    levels: Vec<Vec<ImageArrays<'py>>>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    spacing: f64,
+    source_eye_from_world: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
+    let wrap_x = match (kind, images.len()) {
+        ("equirect", 1) => true,
+        ("sphere", 1) | ("cube", 6) => false,
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "kind must be 'equirect' or 'sphere' with one image or 'cube' with six, got {kind:?} with {}",
+                images.len()
+            )))
+        }
+    };
+    if !spacing.is_finite() || spacing < 0.0 {
+        return Err(PyValueError::new_err(format!("spacing must be finite and >= 0, got {spacing}")));
+    }
+    let shape = directions.shape().to_vec();
+    if shape.len() != 2 || shape[1] != 3 {
+        return Err(PyValueError::new_err(format!("directions must have shape (n, 3), got {shape:?}")));
+    }
+    let d = view("directions", &directions)?;
+    let bases = images.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
+    let chains = mip_chains(&bases, &levels)?;
+    let mut pyramids = Vec::with_capacity(bases.len());
+    for ((base, channels), chain) in bases.iter().zip(chains) {
+        let mut levels = vec![*base];
+        levels.extend(chain);
+        let p = envmap::pyramid::Pyramid { levels, channels: *channels, wrap_x };
+        p.check().map_err(PyValueError::new_err)?;
+        pyramids.push(p);
+    }
+    let source = match kind {
+        "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
+        "sphere" => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world: source_rotation },
+        _ => envmap::Source::Cube(pyramids),
+    };
+    source.check().map_err(PyValueError::new_err)?;
+    let channels = source.channels();
+    let level = source.level(spacing);
+    let out = py.detach(|| {
+        let mut out = vec![0.0f32; shape[0] * channels];
+        crate::parallel::zip2(d, 3, &mut out, channels, |d, out| {
+            for (d, o) in d.chunks_exact(3).zip(out.chunks_exact_mut(channels)) {
+                o.copy_from_slice(&source.read([d[0], d[1], d[2]], level)[..channels]);
+            }
+        });
+        out
+    });
+    Ok(PyArray1::from_vec(py, out).reshape([shape[0], channels])?.into_any())
+}
+
+/// The coarser levels given for each image (`levels=`, made earlier by
+/// `envmap_mip_levels` and kept by the caller), checked to be the chain
+/// its finest level makes.
+fn mip_chains<'a>(
+    bases: &[(envmap::pyramid::Level<'a>, usize)],
+    per_image: &'a [Vec<ImageArrays<'a>>],
+) -> PyResult<Vec<Vec<envmap::pyramid::Level<'a>>>> {
+    if per_image.len() != bases.len() {
+        return Err(PyValueError::new_err(format!(
+            "levels must hold one list per image ({}), got {}",
+            bases.len(),
+            per_image.len()
+        )));
+    }
+    let mut chains = Vec::with_capacity(per_image.len());
+    for (chain, (base, channels)) in per_image.iter().zip(bases) {
+        let chain = chain.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
+        let (mut h, mut w) = (base.height, base.width);
+        for (level, c) in &chain {
+            (h, w) = (h.div_ceil(2), w.div_ceil(2));
+            if (level.height, level.width, *c) != (h, w, *channels) || level.weights.is_some() != base.weights.is_some() {
+                return Err(PyValueError::new_err(
+                    "levels must be the mip chain of their image, as envmap_mip_levels makes it",
+                ));
+            }
+        }
+        if chain.len() != mip_count(base.height, base.width) {
+            return Err(PyValueError::new_err("levels must be the whole mip chain of their image"));
+        }
+        chains.push(chain.into_iter().map(|(l, _)| l).collect::<Vec<_>>());
+    }
+    Ok(chains)
 }
 
 /// The number of mip levels below a `height x width` image (`mip_levels`
@@ -1364,6 +1437,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sample_envmap, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_resample, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_mip_levels, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_read, m)?)?;
     m.add_function(wrap_pyfunction!(png_decode, m)?)?;
     m.add_function(wrap_pyfunction!(png_encode, m)?)?;
     Ok(())
