@@ -11,7 +11,10 @@
 //! input generation and the process start. Workloads: `texgen-exact`,
 //! `texgen-fast`, `texgen-approx` (1e5 float32 vertices, eye space),
 //! `normalize` (1e5 float32 triples, exact), `render` (a 64x32 sphere,
-//! per vertex, bilinear, 256x256). The checksum printed at the end keeps
+//! per vertex, bilinear, 256x256), `floor-vertex` and `floor-pixel`
+//! (`benches/bench_render.py`'s floor-128-1024: 128 large triangles filling
+//! most of a 1024x1024 frame, bilinear, precision fast as "auto" picks for
+//! its 256-texel map). The checksum printed at the end keeps
 //! the work from being optimised away and must match before and after a
 //! change that claims the same results.
 
@@ -78,6 +81,53 @@ fn options(size: usize) -> Options {
     }
 }
 
+/// `benches/bench_render.py`'s floor: an 8x8 grid of quads over
+/// [-2, 2]^2 at y = -1, seen from (0, 2.2, 2.4) looking at (0, -1, 0)
+/// (gluLookAt), gluPerspective(45, 1, 0.5, 20), `size` pixels a side.
+fn floor(size: usize, mode: Mode) -> (Vec<f32>, Vec<f32>, Vec<i64>, Options) {
+    let (mut p, mut n, mut t) = (Vec::new(), Vec::new(), Vec::new());
+    let cells = 8;
+    for r in 0..=cells {
+        for c in 0..=cells {
+            let at = |k: usize| (-2.0 + 4.0 * k as f64 / cells as f64) as f32;
+            p.extend([at(c), -1.0, at(r)]);
+            n.extend([0.0f32, 1.0, 0.0]);
+        }
+    }
+    let row = cells as i64 + 1;
+    for r in 0..cells as i64 {
+        for c in 0..cells as i64 {
+            let a = r * row + c;
+            t.extend([a, a + row, a + 1, a + 1, a + row, a + row + 1]);
+        }
+    }
+    let (eye, target) = ([0.0f64, 2.2, 2.4], [0.0f64, -1.0, 0.0]);
+    let unit = |v: [f64; 3]| {
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|x| x / l)
+    };
+    let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let f = unit([target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]]);
+    let s = unit(cross(f, [0.0, 1.0, 0.0]));
+    let u = cross(s, f);
+    let mut modelview = [[0.0; 4]; 4];
+    for (i, axis) in [s, u, f.map(|x| -x)].into_iter().enumerate() {
+        modelview[i][..3].copy_from_slice(&axis);
+        modelview[i][3] = -(axis[0] * eye[0] + axis[1] * eye[1] + axis[2] * eye[2]);
+    }
+    modelview[3][3] = 1.0;
+    let (near, far) = (0.5, 20.0);
+    let top = near * 22.5f64.to_radians().tan();
+    let mut projection = [[0.0; 4]; 4];
+    projection[0][0] = near / top;
+    projection[1][1] = near / top;
+    projection[2][2] = -(far + near) / (far - near);
+    projection[2][3] = -2.0 * far * near / (far - near);
+    projection[3][2] = -1.0;
+    let o = Options { modelview, projection, mode, precision: Precision::Fast, ..options(size) };
+    (p, n, t, o)
+}
+
 enum Work<'a> {
     Texgen(Precision, &'a [f32], &'a [f32], &'a mut [f32]),
     Normalize(&'a [f32], &'a mut [f32]),
@@ -126,8 +176,19 @@ fn main() {
             measure(Work::Render(&mesh, &env, &options(256), &mut sum));
             sum
         }
+        "floor-vertex" | "floor-pixel" => {
+            let mode = if which == "floor-vertex" { Mode::Vertex } else { Mode::Pixel };
+            let (positions, normals, triangles, o) = floor(1024, mode);
+            let size = 256;
+            let texels: Vec<u8> = (0..size * size * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+            let env = EnvMap { width: size, height: size, channels: 3, texels: Texels::U8(&texels) };
+            let mesh = Mesh { positions: &positions, normals: &normals, triangles: &triangles };
+            let mut sum = 0;
+            measure(Work::Render(&mesh, &env, &o, &mut sum));
+            sum
+        }
         _ => {
-            eprintln!("usage: callgrind texgen-exact|texgen-fast|texgen-approx|normalize|render");
+            eprintln!("usage: callgrind texgen-exact|texgen-fast|texgen-approx|normalize|render|floor-vertex|floor-pixel");
             std::process::exit(2);
         }
     };
