@@ -223,6 +223,7 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
     let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
     let [e0, e1, e2] = s.edges;
     let (dx0, dx1, dx2) = (_mm256_set1_epi32(e0.dx), _mm256_set1_epi32(e1.dx), _mm256_set1_epi32(e2.dx));
+    let step = [e0.dx, e1.dx, e2.dx].map(|d| _mm256_set1_epi32(d.wrapping_mul(LANES as i32)));
     let mut adx = [0.0f32; super::vertex::MAX_ATTRS];
     for k in 0..STRIDE {
         adx[k] = s.attrs[k].dx;
@@ -248,42 +249,60 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
         for k in 0..STRIDE {
             a0[k] = s.attrs[k].at(x0, oy);
         }
-        let (r0, r1, r2) = (_mm256_set1_epi32(r[0]), _mm256_set1_epi32(r[1]), _mm256_set1_epi32(r[2]));
+        // The edge functions at the row's first group of lanes, stepped by
+        // eight pixels a group: integer sums, so the same values as one
+        // product per group (`inside`'s wrapping arithmetic), without the
+        // three `vpmulld` a group.
+        let xl = _mm256_add_epi32(_mm256_set1_epi32(lo as i32), lane_i);
+        let mut ev = [(r[0], dx0), (r[1], dx1), (r[2], dx2)].map(|(r, dx)| _mm256_add_epi32(_mm256_set1_epi32(r), _mm256_mullo_epi32(dx, xl)));
         for g in 0..groups {
-            let p = p0 + g * LANES;
             let (first, offset) = ((lo + g * LANES) as i32, (g * LANES) as f32);
             let f = _mm256_add_ps(_mm256_set1_ps(offset), lane_f);
             let z = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(z0, _mm256_mul_ps(zdx, f)), zero), one);
-            let x = _mm256_add_epi32(_mm256_set1_epi32(first), lane_i);
-            let edge = _mm256_or_si256(
-                _mm256_add_epi32(r0, _mm256_mullo_epi32(dx0, x)),
-                _mm256_or_si256(_mm256_add_epi32(r1, _mm256_mullo_epi32(dx1, x)), _mm256_add_epi32(r2, _mm256_mullo_epi32(dx2, x))),
-            );
+            let edge = _mm256_or_si256(ev[0], _mm256_or_si256(ev[1], ev[2]));
+            ev = [(ev[0], step[0]), (ev[1], step[1]), (ev[2], step[2])].map(|(e, d)| _mm256_add_epi32(e, d));
             // All edges >= 0 and the lane inside the box (lane < n - first).
             let inside = _mm256_andnot_si256(_mm256_srai_epi32::<31>(edge), _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32 - first), lane_i));
+            let p = p0 + g * LANES;
             // The buffers have LANES of slack: p + 8 never leaves them.
             let dp = b.depth[p..p + LANES].as_mut_ptr();
             // SAFETY: `dp` points at LANES (eight) floats of the depth buffer (sliced above).
             let old = unsafe { _mm256_loadu_ps(dp) };
             let pass = _mm256_and_ps(_mm256_castsi256_ps(inside), _mm256_cmp_ps(z, old, _CMP_LT_OQ));
-            if _mm256_movemask_ps(pass) == 0 {
+            let mask = _mm256_movemask_ps(pass);
+            if mask == 0 {
                 continue;
             }
             let ip = b.inv_w[p..p + LANES].as_mut_ptr();
             let iw = _mm256_add_ps(iw0, _mm256_mul_ps(iwdx, f));
-            // SAFETY: `dp` and `ip` each point at eight floats of their
-            // buffers (sliced above), and no other reference to them is live.
+            let value = |k: usize| {
+                let ak = _mm256_set1_ps(a0[k] + adx[k] * offset);
+                _mm256_add_ps(ak, _mm256_mul_ps(_mm256_set1_ps(adx[k]), lane_f))
+            };
+            if mask == 0xff {
+                // Every lane passes (inside a large triangle): plain stores,
+                // what the blends below would store. (The compiler makes
+                // those blends `vmaskmovps`, slow on AMD: a third of a
+                // floor's tile stage in mode pixel.)
+                // SAFETY: `dp`, `ip` and each attribute slice hold eight
+                // floats (sliced above), and no other reference to them is live.
+                unsafe {
+                    _mm256_storeu_ps(dp, z);
+                    _mm256_storeu_ps(ip, iw);
+                    for k in 0..STRIDE {
+                        _mm256_storeu_ps(b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr(), value(k));
+                    }
+                }
+                continue;
+            }
+            // SAFETY: as for the plain stores above.
             unsafe {
                 _mm256_storeu_ps(dp, _mm256_blendv_ps(old, z, pass));
                 _mm256_storeu_ps(ip, _mm256_blendv_ps(_mm256_loadu_ps(ip), iw, pass));
-            }
-            for k in 0..STRIDE {
-                let q = k * AREA + p;
-                let ap = b.attrs[q..q + LANES].as_mut_ptr();
-                let ak = _mm256_set1_ps(a0[k] + adx[k] * offset);
-                let v = _mm256_add_ps(ak, _mm256_mul_ps(_mm256_set1_ps(adx[k]), lane_f));
-                // SAFETY: `ap` points at eight floats of the attribute buffer (sliced above).
-                unsafe { _mm256_storeu_ps(ap, _mm256_blendv_ps(_mm256_loadu_ps(ap), v, pass)) };
+                for k in 0..STRIDE {
+                    let ap = b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr();
+                    _mm256_storeu_ps(ap, _mm256_blendv_ps(_mm256_loadu_ps(ap), value(k), pass));
+                }
             }
         }
     }
@@ -466,13 +485,21 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, r
             try_resize(&mut b.st, 2 * AREA, 0.0, "a tile's buffers")?;
         }
         let (pos, nrm, st) = (&mut b.pos[..3 * AREA], &mut b.nrm[..3 * AREA], &mut b.st[..2 * AREA]);
-        for p in 0..AREA {
-            let covered = b.depth[p] < 1.0;
-            let w = 1.0 / b.inv_w[p];
-            for c in 0..3 {
-                let (pc, nc) = (b.attrs[c * AREA + p] * w, b.attrs[(3 + c) * AREA + p] * w);
-                pos[3 * p + c] = if covered { pc } else { [0.0, 0.0, -1.0][c] };
-                nrm[3 * p + c] = if covered { nc } else { [0.0, 0.0, 1.0][c] };
+        match avx2 {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the token proves the CPU has AVX2 and FMA, the
+            // features `divide_xyz_avx2` is compiled for.
+            Some(avx2) => unsafe { divide_xyz_avx2(avx2, &b.depth, &b.inv_w, &b.attrs, pos, nrm) },
+            _ => {
+                for p in 0..AREA {
+                    let covered = b.depth[p] < 1.0;
+                    let w = 1.0 / b.inv_w[p];
+                    for c in 0..3 {
+                        let (pc, nc) = (b.attrs[c * AREA + p] * w, b.attrs[(3 + c) * AREA + p] * w);
+                        pos[3 * p + c] = if covered { pc } else { [0.0, 0.0, -1.0][c] };
+                        nrm[3 * p + c] = if covered { nc } else { [0.0, 0.0, 1.0][c] };
+                    }
+                }
             }
         }
         if o.mapping == Mapping::Sphere {
@@ -486,9 +513,17 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, r
                 st[2 * p + 1] = v[1] as f32;
             }
         }
-        for p in 0..AREA {
-            b.attrs[p] = st[2 * p];
-            b.attrs[AREA + p] = st[2 * p + 1];
+        match avx2 {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the token proves the CPU has AVX2 and FMA, the
+            // features `split_st_avx2` is compiled for.
+            Some(avx2) => unsafe { split_st_avx2(avx2, st, &mut b.attrs[..2 * AREA]) },
+            _ => {
+                for p in 0..AREA {
+                    b.attrs[p] = st[2 * p];
+                    b.attrs[AREA + p] = st[2 * p + 1];
+                }
+            }
         }
         if let (Some(m), Some(l)) = (&o.material, light) {
             for p in (0..AREA).filter(|&p| b.depth[p] < 1.0) {
@@ -578,6 +613,87 @@ fn divide_avx2(_: Avx2, b: &mut Buffers, used: usize) {
             let ap = b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr();
             // SAFETY: `ap` comes from a slice of eight floats of the attribute buffer.
             unsafe { _mm256_storeu_ps(ap, _mm256_and_ps(_mm256_mul_ps(_mm256_loadu_ps(ap), w), nonzero)) };
+        }
+    }
+}
+
+/// Mode pixel's perspective division (the portable loop in [`shade`]) in
+/// AVX2: each pixel's eye-space position and normal, the interpolated
+/// `attribute / w` times `w = 1 / (1/w)`, interleaved into xyz triples for
+/// the texgen kernel, and the benign vertex where the pixel is uncovered.
+/// The same correctly rounded quotient and products, eight pixels at a time
+/// (the portable loop stayed scalar: a `divss`, six `mulss` and twelve
+/// bounds checks per pixel, a fifth of a floor's tile stage).
+///
+/// The token is the proof that the CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn divide_xyz_avx2(_: Avx2, depth: &[f32], inv_w: &[f32], attrs: &[f32], pos: &mut [f32], nrm: &mut [f32]) {
+    use core::arch::x86_64::*;
+    let (depth, inv_w, attrs) = (&depth[..AREA], &inv_w[..AREA], &attrs[..6 * AREA]);
+    let (pos, nrm) = (&mut pos[..3 * AREA], &mut nrm[..3 * AREA]);
+    let one = _mm256_set1_ps(1.0);
+    let (zero, minus) = (_mm256_setzero_ps(), _mm256_set1_ps(-1.0));
+    // Output vector o of eight lanes holds element 8 o + l of the triples:
+    // component (8 o + l) % 3 of pixel (8 o + l) / 3.
+    let idx = [[0, 0, 0, 1, 1, 1, 2, 2], [2, 3, 3, 3, 4, 4, 4, 5], [5, 5, 6, 6, 6, 7, 7, 7]];
+    // SAFETY: each row of `idx` is eight i32, what the load reads.
+    let idx = idx.map(|i| unsafe { _mm256_loadu_si256(i.as_ptr() as *const __m256i) });
+    // Eight pixels' x, y and z into 24 floats of xyz triples at `out`.
+    let interleave = |v: [__m256; 3], out: &mut [f32]| {
+        let out: &mut [f32; 24] = out.try_into().unwrap();
+        let at = |o: usize| v.map(|c| _mm256_permutevar8x32_ps(c, idx[o]));
+        let [x, y, z] = at(0);
+        let o0 = _mm256_blend_ps::<0x24>(_mm256_blend_ps::<0x92>(x, y), z);
+        let [x, y, z] = at(1);
+        let o1 = _mm256_blend_ps::<0x49>(_mm256_blend_ps::<0x24>(x, y), z);
+        let [x, y, z] = at(2);
+        let o2 = _mm256_blend_ps::<0x92>(_mm256_blend_ps::<0x49>(x, y), z);
+        // SAFETY: `out` is 24 floats, the three stores of eight.
+        unsafe {
+            _mm256_storeu_ps(out.as_mut_ptr(), o0);
+            _mm256_storeu_ps(out.as_mut_ptr().add(8), o1);
+            _mm256_storeu_ps(out.as_mut_ptr().add(16), o2);
+        }
+    };
+    for p in (0..AREA).step_by(LANES) {
+        let load = |v: &[f32]| -> __m256 {
+            let v: &[f32; LANES] = v[p..p + LANES].try_into().unwrap();
+            // SAFETY: `v` is eight floats, what the load reads.
+            unsafe { _mm256_loadu_ps(v.as_ptr()) }
+        };
+        let covered = _mm256_cmp_ps(load(depth), one, _CMP_LT_OQ);
+        let w = _mm256_div_ps(one, load(inv_w));
+        let at = |k: usize, default: __m256| {
+            _mm256_blendv_ps(default, _mm256_mul_ps(load(&attrs[k * AREA..(k + 1) * AREA]), w), covered)
+        };
+        interleave([at(0, zero), at(1, zero), at(2, minus)], &mut pos[3 * p..3 * p + 24]);
+        interleave([at(3, zero), at(4, zero), at(5, one)], &mut nrm[3 * p..3 * p + 24]);
+    }
+}
+
+/// The texgen kernel's (s, t) pairs of a tile split into the s and t
+/// attribute buffers (`out`: s, then t, AREA each), sixteen floats at a time.
+///
+/// The token is the proof that the CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn split_st_avx2(_: Avx2, st: &[f32], out: &mut [f32]) {
+    use core::arch::x86_64::*;
+    let (st, (s, t)) = (&st[..2 * AREA], out[..2 * AREA].split_at_mut(AREA));
+    for p in (0..AREA).step_by(LANES) {
+        let pairs: &[f32; 2 * LANES] = st[2 * p..2 * p + 2 * LANES].try_into().unwrap();
+        let (s8, t8): (&mut [f32; LANES], &mut [f32; LANES]) =
+            ((&mut s[p..p + LANES]).try_into().unwrap(), (&mut t[p..p + LANES]).try_into().unwrap());
+        // SAFETY: `pairs` is sixteen floats, the two loads of eight; `s8`
+        // and `t8` are eight floats each, what each store writes.
+        unsafe {
+            let (a, b) = (_mm256_loadu_ps(pairs.as_ptr()), _mm256_loadu_ps(pairs.as_ptr().add(8)));
+            // Per 128-bit half: s0 s1 s4 s5 | s2 s3 s6 s7, then the middle
+            // 64-bit pairs swapped into order.
+            let order = |v: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(v)));
+            _mm256_storeu_ps(s8.as_mut_ptr(), order(_mm256_shuffle_ps::<0b10_00_10_00>(a, b)));
+            _mm256_storeu_ps(t8.as_mut_ptr(), order(_mm256_shuffle_ps::<0b11_01_11_01>(a, b)));
         }
     }
 }
