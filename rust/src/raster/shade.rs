@@ -295,13 +295,25 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
                 }
                 continue;
             }
+            // A load the compiler cannot see through: a blend of a load
+            // stored back to the same place is otherwise compiled to
+            // `vmaskmovps`.
+            let opaque_load = |p: *const f32| {
+                // SAFETY: `p` points at eight floats of a tile buffer (the
+                // callers' slices).
+                let mut v = unsafe { _mm256_loadu_ps(p) };
+                // SAFETY: an empty instruction template: it reads and
+                // writes nothing but the register that holds `v`.
+                unsafe { core::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags)) };
+                v
+            };
             // SAFETY: as for the plain stores above.
             unsafe {
                 _mm256_storeu_ps(dp, _mm256_blendv_ps(old, z, pass));
-                _mm256_storeu_ps(ip, _mm256_blendv_ps(_mm256_loadu_ps(ip), iw, pass));
+                _mm256_storeu_ps(ip, _mm256_blendv_ps(opaque_load(ip), iw, pass));
                 for k in 0..STRIDE {
                     let ap = b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr();
-                    _mm256_storeu_ps(ap, _mm256_blendv_ps(_mm256_loadu_ps(ap), value(k), pass));
+                    _mm256_storeu_ps(ap, _mm256_blendv_ps(opaque_load(ap), value(k), pass));
                 }
             }
         }
