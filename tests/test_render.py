@@ -289,6 +289,22 @@ def test_out_of_range_indices_raise_index_error_naming_the_triangle(tri, where):
         call(triangles=np.array(tri))
 
 
+@pytest.mark.parametrize("bad", [[(250_000, 1, 7), (280_000, 0, -1)], [(3, 2, 9), (250_000, 1, 7)],
+                                 [(299_999, 2, 3)]])
+def test_a_large_mesh_names_its_first_bad_triangle(bad):
+    # Over 2^19 indices: checked in blocks over the thread pool, the first
+    # bad one still the one named.
+    tri = np.tile(np.array([0, 1, 2]), (300_000, 1))
+    for t, k, value in bad:
+        tri[t, k] = value
+    t, _, value = bad[0]
+    with pytest.raises(IndexError, match=f"triangle {t} has vertex index {value},"):
+        call(triangles=tri)
+    kw = good_args()
+    with pytest.raises(IndexError, match=f"triangle {t} has vertex index {value},"):
+        spheremap.PreparedMesh(kw["vertices"], kw["normals"], tri)
+
+
 def test_huge_unsigned_indices_raise_index_error():
     with pytest.raises(IndexError, match="triangle 0"):
         call(triangles=np.array([[0, 1, 2**63 + 5]], np.uint64))

@@ -119,6 +119,15 @@ pub(crate) fn try_resize<T: Clone>(v: &mut Vec<T>, n: usize, value: T, what: &'s
     Ok(())
 }
 
+/// `v` made `n` elements long for a caller that then overwrites every
+/// element: elements kept from an earlier use are not cleared (at a
+/// million vertices, clearing the vertex buffers was a serial pass over
+/// 17-30 MB per render), only new ones are filled with `value`.
+pub(crate) fn try_reuse<T: Clone>(v: &mut Vec<T>, n: usize, value: T, what: &'static str) -> Result<(), RenderError> {
+    v.truncate(n);
+    try_resize(v, n, value, what)
+}
+
 /// How the sphere-map coordinates are formed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {
@@ -374,7 +383,22 @@ fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
         return Err(RenderError::Length { what: "triangles", got: mesh.triangles.len(), expected: 3 * MAX_TRIANGLES });
     }
     let bound = count as i64;
-    if let Some(pos) = mesh.triangles.iter().position(|&i| i < 0 || i >= bound) {
+    let bad = |t: &[i64]| t.iter().position(|&i| i < 0 || i >= bound);
+    // A large mesh's indices in blocks over the thread pool (a serial pass
+    // over 24 MB at a million triangles); the first bad index either way.
+    const BLOCK: usize = 1 << 18;
+    let first_bad = if mesh.triangles.len() < 2 * BLOCK {
+        bad(mesh.triangles)
+    } else {
+        let blocks = mesh.triangles.len().div_ceil(BLOCK);
+        let found = crate::parallel::map_tasks(blocks, |b| {
+            let start = b * BLOCK;
+            bad(&mesh.triangles[start..(start + BLOCK).min(mesh.triangles.len())]).map(|k| start + k)
+        })
+        .map_err(|_| RenderError::Cancelled)?;
+        found.into_iter().flatten().next()
+    };
+    if let Some(pos) = first_bad {
         return Err(RenderError::IndexOutOfRange { triangle: pos / 3, index: mesh.triangles[pos], vertices: count });
     }
     Ok(count)

@@ -25,7 +25,7 @@
 //!   turned into a reflection per pixel by the shading stage;
 //! * coverage: none.
 
-use super::{try_resize, Material, Mesh, Mode, Options, RenderError};
+use super::{try_reuse, Material, Mesh, Mode, Options, RenderError};
 use crate::kernels::fakes::{fake_texcoord, Mapping};
 use crate::kernels::texgen::{self, Texgen};
 use crate::kernels::transform::{self, Mat4};
@@ -248,6 +248,9 @@ fn project_chunk(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usiz
         if bad_normal || p.iter().any(|x| !x.is_finite()) {
             code = OUT_INVALID;
         }
+        // Every field written, so that a buffer kept from an earlier
+        // render needs no clearing (`super::try_reuse`).
+        out.screen = ScreenVertex::default();
         if code == 0 {
             match vp.project(c64) {
                 Some(v) => out.screen = v,
@@ -281,8 +284,8 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
 
     let Scratch { mut proj, mut attrs, mut st } = scratch;
     let what = "the vertex buffers";
-    proj.clear();
-    try_resize(&mut proj, count, Projected::default(), what)?;
+    // Each of these buffers is wholly written below.
+    try_reuse(&mut proj, count, Projected::default(), what)?;
     // Positions: outcodes and window coordinates, on the widest instruction
     // set (float64 arithmetic with FMA and single-instruction rounding:
     // twice as fast as the x86-64 baseline).
@@ -300,8 +303,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
         project_chunk(mesh, o.mode, &mvp, vp, first, rows)
     });
 
-    attrs.clear();
-    try_resize(&mut attrs, count * stride, 0.0, what)?;
+    try_reuse(&mut attrs, count * stride, 0.0, what)?;
     match (o.mode, eye) {
         (Mode::Vertex, Some(xf)) if stride == 2 && o.mapping == Mapping::Sphere => {
             // (s, t) are all there is: the kernel writes them in place.
@@ -310,8 +312,7 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
         }
         (Mode::Vertex, Some(xf)) => {
             let g = Texgen { precision: o.precision, transform: Some(xf), frame: None };
-            st.clear();
-            try_resize(&mut st, 2 * count, 0.0, what)?;
+            try_reuse(&mut st, 2 * count, 0.0, what)?;
             if o.mapping == Mapping::Sphere {
                 texgen::sphere_texcoords_f32(&g, mesh.positions, mesh.normals, &mut st);
             } else {
