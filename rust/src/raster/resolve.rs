@@ -18,6 +18,7 @@
 
 use super::tiles::{Tiling, TILE};
 use super::RenderError;
+use crate::simd::Avx2;
 use std::sync::Mutex;
 
 /// One tile row's part of the frame: its samples' colours (3 bytes each),
@@ -115,13 +116,53 @@ fn unpack_row(src: &[u32], dst: &mut [u8]) {
     dst[3 * n..3 * n + 3].copy_from_slice(&last.to_le_bytes()[..3]);
 }
 
+/// [`unpack_row`] eight pixels at a time: each group's 32 bytes shuffled
+/// into 24 and stored as 16 and 8 (the compiler kept the one-pixel stores,
+/// a sixth of a large-triangle render's tile stage); the last pixels of a
+/// row that fill no group by the scalar loop.
+///
+/// The token is the proof that the CPU has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn unpack_row_avx2(_: Avx2, src: &[u32], dst: &mut [u8]) {
+    use core::arch::x86_64::*;
+    let (src, dst) = (src, &mut dst[..3 * src.len()]);
+    // Per 128-bit half: the three colour bytes of its four pixels to the
+    // front; then the halves' twelve bytes side by side.
+    let bytes = _mm256_setr_epi8(
+        0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, 0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
+    );
+    let words = _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 3, 7);
+    let groups = src.len() / 8;
+    for g in 0..groups {
+        let from: &[u32; 8] = src[8 * g..8 * g + 8].try_into().unwrap();
+        let to: &mut [u8; 24] = (&mut dst[24 * g..24 * g + 24]).try_into().unwrap();
+        // SAFETY: `from` is eight u32, the 32 bytes the load reads; `to` is
+        // 24 bytes, the 16 and 8 the two stores write.
+        unsafe {
+            let v = _mm256_loadu_si256(from.as_ptr() as *const __m256i);
+            let v = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v, bytes), words);
+            _mm_storeu_si128(to.as_mut_ptr() as *mut __m128i, _mm256_castsi256_si128(v));
+            _mm_storel_epi64(to.as_mut_ptr().add(16) as *mut __m128i, _mm256_extracti128_si256::<1>(v));
+        }
+    }
+    unpack_row(&src[8 * groups..], &mut dst[24 * groups..]);
+}
+
 /// Writes one shaded tile row (`line`: packed pixels, `depth`: the tile
 /// row's depths, at least as long) into its target: colours, the picture
-/// behind where nothing was drawn, and depths if wanted.
+/// behind where nothing was drawn, and depths if wanted. `avx2`: the token
+/// when the caller may use AVX2.
 #[inline(always)]
-pub fn store_row(line: &[u32], depth: &[f32], row: &mut RowTarget) {
+pub fn store_row(line: &[u32], depth: &[f32], row: &mut RowTarget, avx2: Option<Avx2>) {
     let tw = line.len();
-    unpack_row(line, row.rgb);
+    match avx2 {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the token proves the CPU has AVX2 and FMA, the features
+        // `unpack_row_avx2` is compiled for.
+        Some(avx2) => unsafe { unpack_row_avx2(avx2, line, row.rgb) },
+        _ => unpack_row(line, row.rgb),
+    }
     if !row.behind.is_empty() {
         for x in 0..tw {
             if depth[x] >= 1.0 {

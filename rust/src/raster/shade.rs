@@ -474,7 +474,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, r
     let mut line = [background; TILE];
     if !b.depth[..AREA].iter().any(|&z| z < 1.0) {
         for (y, row) in rows.iter_mut().enumerate().take(th) {
-            store_row(&line[..tw], &b.depth[y * TILE..], row);
+            store_row(&line[..tw], &b.depth[y * TILE..], row, avx2);
         }
         return Ok(());
     }
@@ -587,7 +587,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, r
             // SAFETY: the token proves the CPU has AVX2 and FMA, the
             // features `shade_row_avx2` is compiled for.
             unsafe { shade_row_avx2(avx2, tex, o, &b.depth, s, t, d, y, tw, &mut line[..tw]) };
-            store_row(&line[..tw], &b.depth[y * TILE..], row);
+            store_row(&line[..tw], &b.depth[y * TILE..], row, Some(avx2));
             continue;
         }
         for x in 0..tw {
@@ -597,7 +597,7 @@ fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, r
                 line[x] = pack(c.map(to_u8));
             }
         }
-        store_row(&line[..tw], &b.depth[y * TILE..], row);
+        store_row(&line[..tw], &b.depth[y * TILE..], row, avx2);
     }
     Ok(())
 }
