@@ -8,6 +8,13 @@
 //! centre lies inside the map's disk `(2s - 1)^2 + (2t - 1)^2 <= 1`, 0
 //! (with its colour zeroed) for one outside.
 //!
+//! Each row is stored with one more texel at either end, a copy of the
+//! row's first and last (GL_CLAMP_TO_EDGE made storage): columns `i` and
+//! `i + 1` of a bilinear footprint are then always two neighbouring words,
+//! for `i` clamped to `-1..=width - 1`, and the AVX2 lookup reads both with
+//! one 64-bit gathered element (half the gathered elements of one per
+//! texel, the most expensive part of shading large triangles).
+//!
 //! # Texel centres and clamping
 //!
 //! GL's convention: texel `i` covers `[i, i + 1) / width` and its centre is
@@ -47,7 +54,8 @@ pub const MAX_TEXELS: usize = 1 << 28;
 pub struct SphereTexture {
     width: usize,
     height: usize,
-    /// Shared between a prepared texture and the renders that use it.
+    /// Shared between a prepared texture and the renders that use it;
+    /// rows of `width + 2` texels (see the module notes).
     texels: std::sync::Arc<Vec<[u8; 4]>>,
     filter: Filter,
     /// Half a texel, in the units of (s - 1/2, t - 1/2) squared-radius tests.
@@ -129,7 +137,8 @@ impl SphereTexture {
                 return Err(RenderError::Texture("envmap holds NaN".into()));
             }
         }
-        let mut texels = super::try_filled(w * h, [0u8; 4], "the sphere map")?;
+        let stride = w + 2;
+        let mut texels = super::try_filled(stride * h, [0u8; 4], "the sphere map")?;
         for j in 0..h {
             // GL row j is image row h - 1 - j.
             let src_row = (h - 1 - j) * w * ch;
@@ -144,8 +153,10 @@ impl SphereTexture {
                     Texels::U8(t) => [t[at], t[at + 1], t[at + 2]],
                     Texels::F32(t) => core::array::from_fn(|c| (t[at + c].clamp(0.0, 1.0) * 255.0 + 0.5) as u8),
                 };
-                texels[j * w + i] = [rgb[0], rgb[1], rgb[2], 255];
+                texels[j * stride + i + 1] = [rgb[0], rgb[1], rgb[2], 255];
             }
+            let row = &mut texels[j * stride..(j + 1) * stride];
+            (row[0], row[w + 1]) = (row[1], row[w]);
         }
         let half_texel = 0.5 / w.max(h) as f32;
         Ok(SphereTexture { width: w, height: h, texels: std::sync::Arc::new(texels), filter, inner_radius: 0.5 - half_texel })
@@ -168,7 +179,7 @@ impl SphereTexture {
         let j = j.clamp(0, self.height as i32 - 1) as usize;
         // In bounds by the clamps; `get` keeps it panic-free without a check
         // the optimiser could not remove.
-        self.texels.get(j * self.width + i).copied().unwrap_or_default()
+        self.texels.get(j * (self.width + 2) + i + 1).copied().unwrap_or_default()
     }
 
     /// The colour at (s, t), each channel in 0..=255 (not rounded).
@@ -265,7 +276,7 @@ mod avx2 {
             let max_j = _mm256_set1_epi32(self.height as i32 - 1);
             let zero = _mm256_setzero_si256();
             let clamp = |v: __m256i, hi: __m256i| _mm256_min_epi32(_mm256_max_epi32(v, zero), hi);
-            let row = _mm256_set1_epi32(self.width as i32);
+            let row = _mm256_set1_epi32(self.width as i32 + 2);
             let base = self.texels.as_ptr() as *const i32;
             let byte = _mm256_set1_epi32(0xff);
             let channel = |q: __m256i, shift: i32| {
@@ -276,10 +287,11 @@ mod avx2 {
             if self.filter == Filter::Nearest {
                 let i = clamp(_mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(s, w))), max_i);
                 let j = clamp(_mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(t, h))), max_j);
+                let k = _mm256_add_epi32(_mm256_mullo_epi32(j, row), _mm256_add_epi32(i, _mm256_set1_epi32(1)));
                 // SAFETY: the clamps keep 0 <= i < width and 0 <= j < height,
-                // so each index j * width + i is inside the width * height
-                // texels `base` points at (one i32 each).
-                let q = unsafe { _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(_mm256_mullo_epi32(j, row), i)) };
+                // so each index j * (width + 2) + i + 1 is inside the
+                // (width + 2) * height texels `base` points at (one i32 each).
+                let q = unsafe { _mm256_i32gather_epi32::<4>(base, k) };
                 for (c, o) in out.iter_mut().enumerate() {
                     *o = channel(q, 8 * c as i32);
                 }
@@ -292,22 +304,44 @@ mod avx2 {
                 let (fu, fv) = (_mm256_sub_ps(u, fi), _mm256_sub_ps(v, fj));
                 let (i, j) = (_mm256_cvttps_epi32(fi), _mm256_cvttps_epi32(fj));
                 let one_i = _mm256_set1_epi32(1);
-                let (i0, i1) = (clamp(i, max_i), clamp(_mm256_add_epi32(i, one_i), max_i));
+                // Column i clamped to -1..=width - 1: the pair at stored
+                // column i + 1 is then clamp(i) and clamp(i + 1) (module notes).
+                let i = _mm256_min_epi32(_mm256_max_epi32(i, _mm256_set1_epi32(-1)), max_i);
+                let col = _mm256_add_epi32(i, one_i);
                 let (j0, j1) = (_mm256_mullo_epi32(clamp(j, max_j), row), _mm256_mullo_epi32(clamp(_mm256_add_epi32(j, one_i), max_j), row));
                 let one = _mm256_set1_ps(1.0);
                 let (gu, gv) = (_mm256_sub_ps(one, fu), _mm256_sub_ps(one, fv));
+                // The pairs of lanes 0, 1, 4, 5 and of lanes 2, 3, 6, 7 in
+                // two gathers of four, so that one shuffle per half puts the
+                // left (or right) texels of the eight lanes back in order.
+                let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+                let base64 = base as *const i64;
+                let pairs = |r: __m256i| {
+                    let k = _mm256_permutevar8x32_epi32(_mm256_add_epi32(r, col), order);
+                    // SAFETY: with 0 <= row < height and -1 <= i <= width - 1
+                    // (the clamps), each element read, texels
+                    // row * (width + 2) + i + 1 and the one after it, lies
+                    // inside the (width + 2) * height texels `base` points at.
+                    let (a, b) = unsafe {
+                        (
+                            _mm256_castsi256_ps(_mm256_i32gather_epi64::<4>(base64, _mm256_castsi256_si128(k))),
+                            _mm256_castsi256_ps(_mm256_i32gather_epi64::<4>(base64, _mm256_extracti128_si256::<1>(k))),
+                        )
+                    };
+                    (
+                        _mm256_castps_si256(_mm256_shuffle_ps::<0b10_00_10_00>(a, b)),
+                        _mm256_castps_si256(_mm256_shuffle_ps::<0b11_01_11_01>(a, b)),
+                    )
+                };
+                let ((q00, q10), (q01, q11)) = (pairs(j0), pairs(j1));
                 let corners = [
-                    (_mm256_add_epi32(j0, i0), _mm256_mul_ps(gu, gv)),
-                    (_mm256_add_epi32(j0, i1), _mm256_mul_ps(fu, gv)),
-                    (_mm256_add_epi32(j1, i0), _mm256_mul_ps(gu, fv)),
-                    (_mm256_add_epi32(j1, i1), _mm256_mul_ps(fu, fv)),
+                    (q00, _mm256_mul_ps(gu, gv)),
+                    (q10, _mm256_mul_ps(fu, gv)),
+                    (q01, _mm256_mul_ps(gu, fv)),
+                    (q11, _mm256_mul_ps(fu, fv)),
                 ];
                 let mut alpha = _mm256_setzero_ps();
-                for (idx, wk) in corners {
-                    // SAFETY: the clamps keep every row in 0..height and
-                    // column in 0..width, so each index is inside the
-                    // width * height texels `base` points at.
-                    let q = unsafe { _mm256_i32gather_epi32::<4>(base, idx) };
+                for (q, wk) in corners {
                     for (c, o) in out.iter_mut().enumerate() {
                         *o = _mm256_fmadd_ps(wk, channel(q, 8 * c as i32), *o);
                     }
