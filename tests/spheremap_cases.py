@@ -48,10 +48,11 @@ def texcoord_bound(mode: str, theta, isa: str = "") -> np.ndarray:
 RING_TAU2 = 1.0 / 256.0
 RING_THETA = math.asin(math.sqrt(RING_TAU2))
 # The float32 reflection of the fast and approx modes is kept only for lanes
-# at least asin(1/8) (fast) or asin(2^-7) (approx) from the singular
-# direction; closer lanes take the float64 reflection (texgen.rs,
-# NARROW_RIM_FAST and NARROW_RIM_APPROX).
-NARROW_THETAS = (math.asin(1.0 / 8.0), math.asin(2.0 ** -7))
+# at least asin(2^-3.5) (fast, fused multiply-adds), asin(1/8) (fast, SSE2)
+# or asin(2^-7) (approx) from the singular direction; closer lanes take the
+# float64 reflection (texgen.rs, NARROW_RIM_FAST, NARROW_RIM_FAST_UNFUSED
+# and NARROW_RIM_APPROX).
+NARROW_THETAS = (math.asin(2.0 ** -3.5), math.asin(1.0 / 8.0), math.asin(2.0 ** -7))
 
 F32_TINY = float(np.finfo(np.float32).smallest_subnormal)  # 2^-149
 F32_NORMAL = float(np.finfo(np.float32).tiny)  # 2^-126
@@ -287,7 +288,7 @@ def ds_ring_boundary(s, count):
 
 
 def ds_narrow_boundary(s, count):
-    """Reflection at asin(1/8) or asin(2^-7) * (1 + eta) from -z, eta in +-[1e-7, 1e-2].
+    """Reflection at asin(2^-3.5), asin(1/8) or asin(2^-7) * (1 + eta) from -z, eta in +-[1e-7, 1e-2].
 
     Straddles the angles where the fast and approx modes switch from the
     float32 reflection to the float64 one, where the float32 reflection's
@@ -295,7 +296,7 @@ def ds_narrow_boundary(s, count):
     """
     eta = s.loguniform(1e-7, 1e-2, count)
     eta = np.where(s.uniform(0.0, 1.0, count) < 0.5, -eta, eta)
-    base = np.where(s.uniform(0.0, 1.0, count) < 0.5, NARROW_THETAS[0], NARROW_THETAS[1])
+    base = np.asarray(NARROW_THETAS)[s.integers(0, len(NARROW_THETAS) - 1, count).astype(np.int64)]
     u = _on_axis(s, view_dirs(s, count, 89.0), 0.1)
     nrm = rim_normals(s, u, base * (1.0 + eta))
     return u * _distance(s, count), nrm * s.loguniform(1e-3, 1e3, count)[:, None]

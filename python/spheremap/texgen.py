@@ -162,8 +162,9 @@ def sphere_texcoords(
     inputs, exactly converted), and so is the modelview transform. The fast
     and approx modes form an eye-space reflection in float32, and redo in
     float64 the vertices whose reflection is close enough to the singular
-    direction for float32 rounding to matter (within 7.2 degrees for fast,
-    0.45 for approx); with a modelview they form it in float64 like exact.
+    direction for float32 rounding to matter (within 5.1 degrees for fast,
+    7.2 on SSE2, which has no fused multiply-add, and 0.45 for approx); with
+    a modelview they form it in float64 like exact.
     The bounds hold either way. float64 input is computed in float64 with IEEE
     arithmetic in every mode: within 1e-14, except that within 1e-2
     radians of the singular direction the error grows as

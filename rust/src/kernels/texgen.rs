@@ -40,7 +40,7 @@
 pub use super::f64::Mat3;
 use super::f64::{apply, dot, frexp_exponent, ldexp, limit_direction, rescale};
 pub use super::precision::Precision;
-use super::precision::{rsqrt_mode, APPROX, EXACT, FAST};
+use super::precision::{APPROX, EXACT, FAST};
 use crate::simd::blocks::{Padded, BUF, MAX_LANES};
 use crate::simd::{dispatch, Elem, Isa, Simd, WithSimd};
 
@@ -93,14 +93,19 @@ trait Limits: Elem {
 
 /// The fast mode's float32 reflection is trusted only where the reflection
 /// is at least this far from the singular direction: lanes with `rz < 0`
-/// and `rx^2 + ry^2 < NARROW_RIM_FAST |r|^2` (within asin(1/8), 7.2 degrees)
-/// are recomputed with the float64 reflection. Formed in float32, r's (x, y)
-/// part is off by up to `13 eps |r|` (`eps = 2^-24`), which turns the
-/// map point around the centre by up to `13 eps / (4 cos(theta/2))`,
-/// `theta` the angle of r from +z; beyond this threshold `cos(theta/2) >=
-/// 1/16`, so that is at most 3.1e-6, inside the fast mode's 5e-6 with the
-/// index's own error (`docs/accuracy.md`, "The float32 reflection").
-const NARROW_RIM_FAST: f64 = 1.0 / 64.0; // 2^-6
+/// and `rx^2 + ry^2 < K |r|^2` are recomputed with the float64 reflection,
+/// `K` being this constant where the backend's multiply-adds are fused
+/// (within asin(2^-3.5), 5.1 degrees) and [`NARROW_RIM_FAST_UNFUSED`] where
+/// they are not. Formed in float32, r's (x, y) part is off by up to `11 eps
+/// |r|` (`eps = 2^-24`; `13 eps |r|` unfused), which turns the map point
+/// around the centre by up to `11 eps / (4 cos(theta/2))`, `theta` the
+/// angle of r from +z; beyond the threshold `cos(theta/2) >= sqrt(K) / 2`,
+/// so that is at most 3.7e-6 (3.1e-6 unfused), inside the fast mode's 5e-6
+/// with the index's own error (`docs/accuracy.md`, "The float32
+/// reflection"). Halving K from the unfused 2^-6 halved the lanes redone on
+/// the benchmark scene (3.2% to 1.6%; BENCHMARKS.md, "The fast mode on AVX2").
+const NARROW_RIM_FAST: f64 = 1.0 / 128.0; // 2^-7
+const NARROW_RIM_FAST_UNFUSED: f64 = 1.0 / 64.0; // 2^-6
 /// The same for the approx mode, whose own error is a hundred times larger:
 /// within asin(2^-7) of the singular direction, `cos(theta/2) >= 2^-8` and
 /// the reflection's rounding moves the point by at most 5.0e-5.
@@ -133,8 +138,6 @@ struct Consts<S: Simd> {
     zero: S::V,
     half: S::V,
     one: S::V,
-    three_halves: S::V,
-    two: S::V,
     sq_min: S::V,
     sq_max: S::V,
     rim_min: S::V,
@@ -168,12 +171,10 @@ where
             zero: s.splat_f64(0.0),
             half: s.splat_f64(0.5),
             one: s.splat_f64(1.0),
-            three_halves: s.splat_f64(1.5),
-            two: s.splat_f64(2.0),
             sq_min: s.splat_f64(S::E::SQ_MIN),
             sq_max: s.splat_f64(S::E::SQ_MAX),
             rim_min: s.splat_f64(S::E::RIM_MIN),
-            narrow_rim_fast: s.splat_f64(NARROW_RIM_FAST),
+            narrow_rim_fast: s.splat_f64(if S::FUSED { NARROW_RIM_FAST } else { NARROW_RIM_FAST_UNFUSED }),
             narrow_rim_approx: s.splat_f64(NARROW_RIM_APPROX),
             linear: splat_mat(s, &xf.linear),
             translation: xf.translation.map(|x| s.wsplat(x)),
@@ -231,7 +232,16 @@ fn reflect_wide<S: Simd, const XF: bool, const FRAME: bool>(
 fn sqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, k: &Consts<S>) -> S::V {
     match MODE {
         EXACT => s.sqrt(x),
-        _ => s.mul(x, rsqrt_mode::<S, MODE>(s, x, k.half, k.one, k.three_halves)),
+        FAST => {
+            // x y (1 + e / 2), y the estimate and e = 1 - x y^2 its
+            // residual: four operations, where x times [`rsqrt_mode`]'s
+            // Newton step takes five.
+            let y = s.rsqrt_estimate(x);
+            let xy = s.mul(x, y);
+            let half_e = s.neg_mul_add(xy, s.mul(k.half, y), k.half);
+            s.mul_add(xy, half_e, xy)
+        }
+        _ => s.mul(x, s.rsqrt_estimate(x)),
     }
 }
 
@@ -354,19 +364,37 @@ fn index<S: Simd, const MODE: u8>(
     rho2: S::V,
     r2: S::V,
 ) -> (S::V, S::V) {
+    index_of_length::<S, MODE>(s, k, [rx, ry, rz], rho2, sqrt_mode::<S, MODE>(s, r2, k))
+}
+
+/// [`index`] given `len = |r|` instead of its square.
+#[inline(always)]
+fn index_of_length<S: Simd, const MODE: u8>(
+    s: S,
+    k: &Consts<S>,
+    [rx, ry, rz]: [S::V; 3],
+    rho2: S::V,
+    len: S::V,
+) -> (S::V, S::V) {
     let front = s.ge(rz, k.zero);
-    let len = sqrt_mode::<S, MODE>(s, r2, k);
     let len_minus_rz = s.sub(len, rz);
     let a = s.select(front, k.one, len_minus_rz);
-    let b = s.mul(
-        s.mul(k.two, len),
-        s.select(front, s.add(len, rz), s.mul(rho2, len_minus_rz)),
-    );
-    let inv_m = match MODE {
-        EXACT => s.div(a, s.sqrt(b)),
-        _ => s.mul(a, rsqrt_mode::<S, MODE>(s, b, k.half, k.one, k.three_halves)),
+    let half_b = s.mul(len, s.select(front, s.add(len, rz), s.mul(rho2, len_minus_rz)));
+    let b = s.add(half_b, half_b);
+    let half_inv_m = match MODE {
+        EXACT => s.mul(k.half, s.div(a, s.sqrt(b))),
+        FAST => {
+            // (a / 2) rsqrt(b) with one Newton step, written as y + y e / 2
+            // with the residual e = 1 - b y^2: the products with the
+            // estimate y run side by side and one fused step follows,
+            // instead of three dependent products after the step.
+            let y = s.rsqrt_estimate(b);
+            let half_a_y = s.mul(s.mul(k.half, a), y);
+            let half_e = s.neg_mul_add(s.mul(half_b, y), y, k.half);
+            s.mul_add(half_a_y, half_e, half_a_y)
+        }
+        _ => s.mul(s.mul(k.half, a), s.rsqrt_estimate(b)),
     };
-    let half_inv_m = s.mul(k.half, inv_m);
     (s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half))
 }
 

@@ -86,6 +86,10 @@ pub trait Simd: Copy + Send + Sync + 'static {
     type M: Copy;
     /// Elements per vector.
     const LANES: usize;
+    /// Whether [`Simd::mul_add`] and [`Simd::neg_mul_add`] round once
+    /// (fused), which error bounds may rely on. The default, false, is the
+    /// assumption every bound also holds under.
+    const FUSED: bool = false;
     /// A float64 vector holding half of a `V`'s lanes (all of them for the
     /// scalar backends), for the steps that need float64 intermediates.
     type W: Copy;

@@ -70,6 +70,7 @@ impl Simd for Neon {
     type V = float32x4_t;
     type M = uint32x4_t;
     const LANES: usize = 4;
+    const FUSED: bool = true;
     type W = float64x2_t;
     const PARTS: usize = 2;
 

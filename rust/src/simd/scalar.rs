@@ -22,6 +22,9 @@ macro_rules! scalar_simd {
             type V = $t;
             type M = bool;
             const LANES: usize = 1;
+            // `mul_add` is fused on every target (a correctly rounded libm
+            // `fma` where the hardware has none).
+            const FUSED: bool = true;
             type W = f64;
             const PARTS: usize = 1;
 

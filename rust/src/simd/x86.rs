@@ -242,6 +242,7 @@ impl Simd for Avx2 {
     type V = __m256;
     type M = __m256;
     const LANES: usize = 8;
+    const FUSED: bool = true;
     type W = __m256d;
     const PARTS: usize = 2;
 
@@ -391,18 +392,22 @@ impl Simd for Avx2 {
         let src = &src[..24];
         // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA; the pointers stay within the slice sliced to length just above.
         unsafe {
-            let a = _mm256_loadu_ps(src.as_ptr());
-            let b = _mm256_loadu_ps(src.as_ptr().add(8));
-            let c = _mm256_loadu_ps(src.as_ptr().add(16));
-            // Blend so each lane holds one wanted component, then permute
-            // the lanes into vertex order. Lane i of a, b, c holds element
-            // i, 8 + i, 16 + i; x_k sits at 3k, y_k at 3k + 1, z_k at 3k + 2.
-            let xm = _mm256_blend_ps::<0b0010_0100>(_mm256_blend_ps::<0b1001_0010>(a, b), c);
-            let ym = _mm256_blend_ps::<0b0100_1001>(_mm256_blend_ps::<0b0010_0100>(a, b), c);
-            let zm = _mm256_blend_ps::<0b1001_0010>(_mm256_blend_ps::<0b0100_1001>(a, b), c);
-            let x = _mm256_permutevar8x32_ps(xm, _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5));
-            let y = _mm256_permutevar8x32_ps(ym, _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6));
-            let z = _mm256_permutevar8x32_ps(zm, _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
+            // Triples 0-3 in the low 128-bit halves, 4-7 in the high ones
+            // (the inserts are loads), then five in-lane shuffles per half:
+            // a = x0 y0 z0 x1, b = y1 z1 x2 y2, c = z2 x3 y3 z3. The blend
+            // and cross-lane permute form this replaced took 12 blends and
+            // 3 permutes for the two inputs of the sphere-map kernel, on
+            // the multiply pipes that bound it (llvm-mca, znver3:
+            // BENCHMARKS.md, "The fast mode on AVX2").
+            let p = src.as_ptr();
+            let a = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(p)), _mm_loadu_ps(p.add(12)));
+            let b = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(p.add(4))), _mm_loadu_ps(p.add(16)));
+            let c = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(p.add(8))), _mm_loadu_ps(p.add(20)));
+            let x2y2x3y3 = _mm256_shuffle_ps::<{ shuf(2, 1, 3, 2) }>(b, c);
+            let y0z0y1z1 = _mm256_shuffle_ps::<{ shuf(1, 0, 2, 1) }>(a, b);
+            let x = _mm256_shuffle_ps::<{ shuf(2, 0, 3, 0) }>(a, x2y2x3y3);
+            let y = _mm256_shuffle_ps::<{ shuf(3, 1, 2, 0) }>(y0z0y1z1, x2y2x3y3);
+            let z = _mm256_shuffle_ps::<{ shuf(3, 0, 3, 1) }>(y0z0y1z1, c);
             [x, y, z]
         }
     }
@@ -464,6 +469,7 @@ impl Simd for Avx512 {
     type V = __m512;
     type M = __mmask16;
     const LANES: usize = 16;
+    const FUSED: bool = true;
     type W = __m512d;
     const PARTS: usize = 2;
 
