@@ -108,6 +108,33 @@ fn every_isa_and_mode_is_within_its_bound() {
     }
 }
 
+/// Lengths on both sides of the range the float32 reflection accepts
+/// (`|n|^2` and `|r|^2` in `[2^-46, 2^60]`): the lanes outside it take the
+/// float64 path, and every lane keeps the mode's bound.
+#[test]
+fn lengths_at_the_edges_of_the_vector_range_keep_the_bound() {
+    let (mut p, mut n) = (Vec::new(), Vec::new());
+    for i in -30..=34 {
+        for j in -62..=62 {
+            let (sn, sp) = (2f32.powi(i), 2f32.powi(j));
+            p.extend([0.3 * sp, -0.2 * sp, -sp]);
+            // Negative zeros as well as ordinary components in the normal.
+            n.extend([if i % 2 == 0 { -0.0 } else { 0.1 * sn }, 0.2 * sn, 0.9 * sn]);
+        }
+    }
+    let count = p.len() / 3;
+    for isa in Isa::all_supported() {
+        for precision in [Precision::Fast, Precision::Approx] {
+            let g = Texgen::eye_space(precision);
+            let want = reference(&p, &n, &g);
+            let mut out = vec![0f32; 2 * count];
+            texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+            let err = max_err(&out, &want);
+            assert!(err <= bound_on(isa, precision), "{isa:?} {precision:?}: error {err:e}");
+        }
+    }
+}
+
 #[test]
 fn fma_isas_agree_bit_for_bit_in_exact_mode() {
     // Scalar (Rust's fused mul_add), NEON, AVX2 and AVX-512 all use FMA and

@@ -278,17 +278,19 @@ where
     let rz = s.neg_mul_add(d2, nz, s.mul(pz, nn));
     let rho2 = s.mul_add(ry, ry, s.mul(rx, rx));
     let r2 = s.mul_add(rz, rz, rho2);
+    // The lanes to redo are found from sign bits, with integer and bitwise
+    // operations instead of six comparisons: those go to the two pipes that
+    // also take every multiplication, which bound this loop (llvm-mca,
+    // znver3; BENCHMARKS.md, "The fast mode on AVX2").
     // |n|^2 and |r|^2 in range bound |p| too (|p| = |r| / |n|^2), so
     // that no product above overflowed or lost accuracy to underflow.
-    let in_range = s.and(
-        s.and(s.ge(r2, k.sq_min), s.le(r2, k.sq_max)),
-        s.and(s.ge(nn, k.sq_min), s.le(nn, k.sq_max)),
-    );
+    let out_of_range = s.bits_or(outside(s, r2, k), outside(s, nn, k));
+    // rz < 0 and rho2 < K |r|^2: `K |r|^2` is exact (K is a power of two and
+    // |r|^2 in range), so the difference has the comparison's sign.
     let limit = if MODE == FAST { k.narrow_rim_fast } else { k.narrow_rim_approx };
-    let off_rim = s.or(s.ge(rz, k.zero), s.ge(rho2, s.mul(limit, r2)));
-    let keep = s.and(in_range, off_rim);
+    let near_rim = s.bits_and(rz, s.neg_mul_add(limit, r2, rho2));
     let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
-    let redo = !s.bits(keep) & lanes_mask;
+    let redo = s.sign_bits(s.bits_or(out_of_range, near_rim)) & lanes_mask;
     store(s, out, st_s, st_t, stream && redo == 0);
     redo
 }
@@ -343,6 +345,20 @@ where
     // it, and ordinary stores must not race non-temporal ones to a line.
     store(s, out, st_s, st_t, stream && bad == 0);
     (bad, special)
+}
+
+/// A vector whose lanes have the sign bit set where `x` lies outside
+/// `[SQ_MIN, SQ_MAX]` or is NaN: `(bits(x) - bits(SQ_MIN)) | (bits(SQ_MAX)
+/// - bits(x))` as integers. Positive floats order as their bit patterns, so
+/// for positive x one difference is negative exactly when x is out of range;
+/// +inf and positive NaNs lie above SQ_MAX's pattern. For x with the sign
+/// bit set (negative numbers, -0, negative NaNs) the pattern is negative as
+/// an integer: either `bits(x) - bits(SQ_MIN)` is negative, or it wrapped
+/// because `bits(x) < MIN_INT + bits(SQ_MIN)`, and then `bits(SQ_MAX) -
+/// bits(x)` wraps to a negative value.
+#[inline(always)]
+fn outside<S: Simd>(s: S, x: S::V, k: &Consts<S>) -> S::V {
+    s.bits_or(s.bits_sub(x, k.sq_min), s.bits_sub(k.sq_max, x))
 }
 
 #[inline(always)]

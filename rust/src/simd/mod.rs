@@ -143,6 +143,16 @@ pub trait Simd: Copy + Send + Sync + 'static {
     fn select(self, m: Self::M, a: Self::V, b: Self::V) -> Self::V;
     /// Bit `i` set where lane `i` of `m` is set.
     fn bits(self, m: Self::M) -> u32;
+    /// Bit `i` set where lane `i` of `v` has its sign bit set (negative
+    /// numbers, `-0.0` and NaNs with the sign bit).
+    fn sign_bits(self, v: Self::V) -> u32;
+    /// The lanes' bit patterns subtracted as two's-complement integers of
+    /// the element's width, wrapping.
+    fn bits_sub(self, a: Self::V, b: Self::V) -> Self::V;
+    /// Bitwise or of the lanes' bit patterns.
+    fn bits_or(self, a: Self::V, b: Self::V) -> Self::V;
+    /// Bitwise and of the lanes' bit patterns.
+    fn bits_and(self, a: Self::V, b: Self::V) -> Self::V;
 
     /// Loads `LANES` consecutive elements. `src.len()` must be at least `LANES`.
     fn load(self, src: &[Self::E]) -> Self::V;

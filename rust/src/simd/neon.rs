@@ -215,6 +215,27 @@ impl Simd for Neon {
         unsafe { vaddvq_u32(vandq_u32(m, vld1q_u32(LANE_BITS.as_ptr()))) }
     }
     #[inline(always)]
+    fn sign_bits(self, v: float32x4_t) -> u32 {
+        // The sign bit shifted arithmetically across its lane: a full mask.
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        self.bits(unsafe { vreinterpretq_u32_s32(vshrq_n_s32::<31>(vreinterpretq_s32_f32(v))) })
+    }
+    #[inline(always)]
+    fn bits_sub(self, a: float32x4_t, b: float32x4_t) -> float32x4_t {
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        unsafe { vreinterpretq_f32_s32(vsubq_s32(vreinterpretq_s32_f32(a), vreinterpretq_s32_f32(b))) }
+    }
+    #[inline(always)]
+    fn bits_or(self, a: float32x4_t, b: float32x4_t) -> float32x4_t {
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        unsafe { vreinterpretq_f32_u32(vorrq_u32(vreinterpretq_u32_f32(a), vreinterpretq_u32_f32(b))) }
+    }
+    #[inline(always)]
+    fn bits_and(self, a: float32x4_t, b: float32x4_t) -> float32x4_t {
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        unsafe { vreinterpretq_f32_u32(vandq_u32(vreinterpretq_u32_f32(a), vreinterpretq_u32_f32(b))) }
+    }
+    #[inline(always)]
     fn load(self, src: &[f32]) -> float32x4_t {
         let src = &src[..4];
         // SAFETY: NEON is part of the aarch64 baseline; the load stays within the slice sliced to length just above.

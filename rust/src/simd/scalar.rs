@@ -134,6 +134,22 @@ macro_rules! scalar_simd {
                 m as u32
             }
             #[inline(always)]
+            fn sign_bits(self, v: $t) -> u32 {
+                v.is_sign_negative() as u32
+            }
+            #[inline(always)]
+            fn bits_sub(self, a: $t, b: $t) -> $t {
+                <$t>::from_bits(a.to_bits().wrapping_sub(b.to_bits()))
+            }
+            #[inline(always)]
+            fn bits_or(self, a: $t, b: $t) -> $t {
+                <$t>::from_bits(a.to_bits() | b.to_bits())
+            }
+            #[inline(always)]
+            fn bits_and(self, a: $t, b: $t) -> $t {
+                <$t>::from_bits(a.to_bits() & b.to_bits())
+            }
+            #[inline(always)]
             fn load(self, src: &[$t]) -> $t {
                 src[0]
             }

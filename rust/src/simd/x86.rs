@@ -191,6 +191,26 @@ impl Simd for Sse2 {
         unsafe { _mm_movemask_ps(m) as u32 }
     }
     #[inline(always)]
+    fn sign_bits(self, v: __m128) -> u32 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        unsafe { _mm_movemask_ps(v) as u32 }
+    }
+    #[inline(always)]
+    fn bits_sub(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        unsafe { _mm_castsi128_ps(_mm_sub_epi32(_mm_castps_si128(a), _mm_castps_si128(b))) }
+    }
+    #[inline(always)]
+    fn bits_or(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        unsafe { _mm_or_ps(a, b) }
+    }
+    #[inline(always)]
+    fn bits_and(self, a: __m128, b: __m128) -> __m128 {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        unsafe { _mm_and_ps(a, b) }
+    }
+    #[inline(always)]
     fn load(self, src: &[f32]) -> __m128 {
         let src = &src[..4];
         // SAFETY: SSE2 is part of the x86-64 baseline; the pointers stay within the slice sliced to length just above.
@@ -374,6 +394,26 @@ impl Simd for Avx2 {
     fn bits(self, m: __m256) -> u32 {
         // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
         unsafe { _mm256_movemask_ps(m) as u32 }
+    }
+    #[inline(always)]
+    fn sign_bits(self, v: __m256) -> u32 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
+        unsafe { _mm256_movemask_ps(v) as u32 }
+    }
+    #[inline(always)]
+    fn bits_sub(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
+        unsafe { _mm256_castsi256_ps(_mm256_sub_epi32(_mm256_castps_si256(a), _mm256_castps_si256(b))) }
+    }
+    #[inline(always)]
+    fn bits_or(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
+        unsafe { _mm256_or_ps(a, b) }
+    }
+    #[inline(always)]
+    fn bits_and(self, a: __m256, b: __m256) -> __m256 {
+        // SAFETY: an `Avx2` token exists only where the CPU has AVX2 and FMA.
+        unsafe { _mm256_and_ps(a, b) }
     }
     #[inline(always)]
     fn load(self, src: &[f32]) -> __m256 {
@@ -605,6 +645,28 @@ impl Simd for Avx512 {
     #[inline(always)]
     fn bits(self, m: __mmask16) -> u32 {
         m as u32
+    }
+    #[inline(always)]
+    fn sign_bits(self, v: __m512) -> u32 {
+        // A signed compare with zero (`vpmovd2m` would need AVX-512DQ).
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
+        unsafe { _mm512_cmplt_epi32_mask(_mm512_castps_si512(v), _mm512_setzero_si512()) as u32 }
+    }
+    #[inline(always)]
+    fn bits_sub(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
+        unsafe { _mm512_castsi512_ps(_mm512_sub_epi32(_mm512_castps_si512(a), _mm512_castps_si512(b))) }
+    }
+    #[inline(always)]
+    fn bits_or(self, a: __m512, b: __m512) -> __m512 {
+        // The integer form: `_mm512_or_ps` needs AVX-512DQ.
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
+        unsafe { _mm512_castsi512_ps(_mm512_or_si512(_mm512_castps_si512(a), _mm512_castps_si512(b))) }
+    }
+    #[inline(always)]
+    fn bits_and(self, a: __m512, b: __m512) -> __m512 {
+        // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
+        unsafe { _mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(a), _mm512_castps_si512(b))) }
     }
     #[inline(always)]
     fn load(self, src: &[f32]) -> __m512 {
