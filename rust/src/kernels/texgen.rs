@@ -609,7 +609,8 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     // Vertices whose float32 reflection [`block_narrow`] could not vouch
     // for, queued and redone a whole vector at a time by the float64 path.
     // On the benchmark data 3% of the vertices but 29% of the 16-lane
-    // blocks are near the singular direction: redoing whole blocks made
+    // blocks were near the singular direction at the unfused threshold
+    // (1.6% and 16% at the fused one, [`NARROW_RIM_FAST`]): redoing whole blocks made
     // the fast mode barely faster than exact; redoing only the lanes gained
     // 1-15% at 1e4 vertices in loaded A/B runs, and idle took the 1e4 call
     // from 0.62x to 0.70x the unit-normal C loop, with no change at 1e6-1e7
