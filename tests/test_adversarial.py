@@ -155,6 +155,32 @@ def test_fork_child_can_resize_the_pool():
     assert result == {"child_status": 0, "parent_ok": True}
 
 
+def test_fork_child_splits_small_calls_as_the_parent_does():
+    """Calls under the pool's threshold but split over it (16384-65535 float32 vertices) work in a forked child."""
+    result = run_child(
+        """
+        spheremap.set_num_threads(2)
+        rng = np.random.default_rng(3)
+        sizes = [8191, 16384, 20001, 65535]
+        inputs = [(rng.standard_normal((k, 3)).astype(np.float32), rng.standard_normal((k, 3)).astype(np.float32))
+                  for k in sizes]
+        want = [spheremap.sphere_texcoords(p, n, precision="fast").tobytes() for p, n in inputs]
+        pid = os.fork()
+        if pid == 0:
+            ok = all(spheremap.sphere_texcoords(p, n, precision="fast").tobytes() == w for (p, n), w in zip(inputs, want))
+            spheremap.set_num_threads(1)
+            ok = ok and all(spheremap.sphere_texcoords(p, n, precision="fast").tobytes() == w
+                            for (p, n), w in zip(inputs, want))
+            os._exit(0 if ok else 1)
+        _, status = os.waitpid(pid, 0)
+        parent_ok = all(spheremap.sphere_texcoords(p, n, precision="fast").tobytes() == w for (p, n), w in zip(inputs, want))
+        done(child_status=status, parent_ok=parent_ok)
+        """,
+        timeout=60,
+    )
+    assert result == {"child_status": 0, "parent_ok": True}
+
+
 # ---------------------------------------------------------------------------
 # 2. allocation failure
 

@@ -22,7 +22,9 @@ the blocks of a threaded scheduler run at once. The kernels' thread pool is
 one per process, of ``spheremap.get_num_threads()`` threads, shared by
 every caller: a dask thread that hands a large block (65536 vertices or
 more) to the pool waits while the pool works, and a smaller block runs on
-the dask thread itself. So however many dask threads there are, at most
+the dask thread itself (a float32 ``sphere_texcoords`` block of 16384
+vertices or more is shared with the pool only when no other such call is
+running, so concurrent blocks each keep to their own thread). So however many dask threads there are, at most
 ``max(dask threads, pool threads)`` threads compute at a time; they never
 multiply. A dask worker that should use one core per task can set
 ``SPHEREMAP_NUM_THREADS=1`` in its environment (the cluster

@@ -15,8 +15,10 @@ def set_num_threads(n: int) -> None:
     """Set how many threads the kernels use; 0 restores the default.
 
     The default is the environment variable ``SPHEREMAP_NUM_THREADS`` if set,
-    else the number of cores. Inputs of fewer than 65536 items always run on
-    the calling thread. The pool is spheremap's own and does not affect other
+    else the number of cores. Inputs of fewer than 65536 items run on the
+    calling thread, except a float32 ``sphere_texcoords`` call of 16384
+    vertices or more while no other is running, which the calling thread
+    shares with the pool's workers. The pool is spheremap's own and does not affect other
     libraries' thread pools.
 
     At most 8 threads per core are allowed (more only add start-up time:

@@ -6,7 +6,8 @@
 //! environment variable `SPHEREMAP_NUM_THREADS`, or the number of cores.
 //!
 //! Inputs shorter than [`PARALLEL_MIN_ITEMS`] run on the calling thread: for
-//! them waking a worker costs more than the work.
+//! them waking a worker costs more than the work, except for kernels that
+//! ask for [`zip3_split_small`] with a part size that repays the wake-up.
 
 use rayon::prelude::*;
 use std::cell::RefCell;
@@ -267,6 +268,70 @@ pub fn zip3<T: Send + Sync, U: Send + Sync>(
                 });
         }),
     }
+}
+
+/// [`zip3`], and below [`PARALLEL_MIN_ITEMS`] items also split over the
+/// pool when every thread gets at least `min_part` items: the calling thread
+/// computes the first part while the pool's workers take the others.
+///
+/// For kernels whose items cost enough that a worker's wake-up is repaid by
+/// `min_part` of them (the sphere-map kernel's `SPLIT_MIN_VERTICES`, where
+/// the measurement is); a raised cancel flag skips the parts not yet
+/// started, and a panic in any part reaches the caller once all have ended.
+///
+/// Only a call with no other call of this function in flight is split: when
+/// several threads call at once (a threaded dask scheduler, say), each
+/// already keeps a core busy, and splitting would put more threads to work
+/// than there are cores (the caller computes a part, where a call handed to
+/// the pool whole waits).
+#[allow(clippy::too_many_arguments)]
+pub fn zip3_split_small<T: Send + Sync, U: Send + Sync>(
+    min_part: usize,
+    a: &[T],
+    a_len: usize,
+    b: &[T],
+    b_len: usize,
+    out: &mut [U],
+    out_len: usize,
+    f: impl Fn(&[T], &[T], &mut [U]) + Sync + Send,
+) {
+    /// Calls of this function in flight, and the claim on one of them.
+    static IN_FLIGHT: AtomicUsize = AtomicUsize::new(0);
+    struct InFlight;
+    impl Drop for InFlight {
+        fn drop(&mut self) {
+            IN_FLIGHT.fetch_sub(1, Ordering::Relaxed);
+        }
+    }
+    let alone = IN_FLIGHT.fetch_add(1, Ordering::Relaxed) == 0;
+    let _in_flight = InFlight;
+    let items = out.len() / out_len.max(1);
+    let min_part = min_part.max(1);
+    if !alone || items >= PARALLEL_MIN_ITEMS || items < 2 * min_part || a_len == 0 || b_len == 0 || out_len == 0 {
+        return zip3(a, a_len, b, b_len, out, out_len, f);
+    }
+    let Some(pool) = pool_always() else { return zip3(a, a_len, b, b_len, out, out_len, f) };
+    let parts = pool.current_num_threads().min(items / min_part);
+    // Parts of whole vectors of every backend (a multiple of 64 items).
+    let part = items.div_ceil(parts).next_multiple_of(64);
+    let cancel = current_cancel();
+    let (f, cancel) = (&f, &cancel);
+    pool.in_place_scope(|scope| {
+        let mut chunks = a.chunks(part * a_len).zip(b.chunks(part * b_len)).zip(out.chunks_mut(part * out_len));
+        let first = chunks.next();
+        for ((a, b), out) in chunks {
+            scope.spawn(move |_| {
+                if !raised(cancel) {
+                    f(a, b, out)
+                }
+            });
+        }
+        if let Some(((a, b), out)) = first {
+            if !raised(cancel) {
+                f(a, b, out)
+            }
+        }
+    });
 }
 
 /// Runs `f` over matching chunks of one input and one output.

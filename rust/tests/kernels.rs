@@ -388,6 +388,41 @@ fn a_raised_cancel_flag_skips_the_remaining_blocks() {
     spheremap::parallel::set_num_threads(0).unwrap();
 }
 
+/// Calls from `2 * SPLIT_MIN_VERTICES` vertices up to the pool's threshold
+/// are split over the pool: the same bits as on one thread, and a raised
+/// cancel flag skips every part (which a serial call of this size does not
+/// look at).
+#[test]
+fn small_calls_split_over_the_pool_keep_their_results() {
+    use spheremap::parallel::{with_cancel, PARALLEL_MIN_ITEMS};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let g = Texgen::eye_space(Precision::Fast);
+    let split = 2 * texgen::SPLIT_MIN_VERTICES;
+    spheremap::parallel::set_num_threads(2).unwrap();
+    for count in [split - 1, split, 20001, PARALLEL_MIN_ITEMS - 1] {
+        let (p, n) = scene(count, 11);
+        let mut one = vec![0f32; 2 * count];
+        texgen::sphere_texcoords_f32_on(Isa::active(), &g, &p, &n, &mut one);
+        let mut pooled = vec![0f32; 2 * count];
+        texgen::sphere_texcoords_f32(&g, &p, &n, &mut pooled);
+        assert!(one.iter().zip(&pooled).all(|(a, b)| a.to_bits() == b.to_bits()), "{count} vertices");
+        if count >= split {
+            // A call is split only while no other is in flight, and the
+            // other tests of this binary call the kernel on their threads
+            // too: so this asks for one call of several that skipped
+            // every part (a serial call under this size ignores the flag).
+            let skipped = (0..200).any(|_| {
+                let mut out = vec![f32::NAN; 2 * count];
+                with_cancel(Arc::new(AtomicBool::new(true)), || texgen::sphere_texcoords_f32(&g, &p, &n, &mut out));
+                out.iter().all(|x| x.is_nan())
+            });
+            assert!(skipped, "{count} vertices: never split (every part ran under a raised flag)");
+        }
+    }
+    spheremap::parallel::set_num_threads(0).unwrap();
+}
+
 /// The thread count is capped; a refused count leaves the pool as it was.
 #[test]
 fn thread_counts_beyond_the_cap_are_refused() {

@@ -790,8 +790,19 @@ pub fn sphere_texcoords_f32(g: &Texgen, p: &[f32], n: &[f32], out: &mut [f32]) {
     check_lengths(p.len(), n.len(), out.len());
     let isa = Isa::active();
     let stream = out.len() / 2 >= STREAM_MIN_VERTICES;
-    crate::parallel::zip3(p, 3, n, 3, out, 2, |p, n, out| texcoords_f32_chunk(isa, g, p, n, out, stream));
+    crate::parallel::zip3_split_small(SPLIT_MIN_VERTICES, p, 3, n, 3, out, 2, |p, n, out| {
+        texcoords_f32_chunk(isa, g, p, n, out, stream)
+    });
 }
+
+/// Below the pool's own threshold a float32 call is still split over the
+/// pool when every thread gets at least this many vertices (from 16384 on
+/// two threads). Measured on the 2-core AMD EPYC host (fast mode, split
+/// call against the serial one, interleaved): 0.80x at 4096 vertices,
+/// 1.05x at 8192, 1.21x at 16384, 1.49x at 32768 while the other core was
+/// free; 0.35-0.81x at the same sizes while OpenMP threads spun on it
+/// (BENCHMARKS.md, "Small inputs on two threads").
+pub const SPLIT_MIN_VERTICES: usize = 8192;
 
 /// Sphere-map texture coordinates of float64 vertices, on the shared pool.
 ///
