@@ -108,6 +108,33 @@ fn every_isa_and_mode_is_within_its_bound() {
     }
 }
 
+/// Lengths on both sides of the range the float32 reflection accepts
+/// (`|n|^2` and `|r|^2` in `[2^-46, 2^60]`): the lanes outside it take the
+/// float64 path, and every lane keeps the mode's bound.
+#[test]
+fn lengths_at_the_edges_of_the_vector_range_keep_the_bound() {
+    let (mut p, mut n) = (Vec::new(), Vec::new());
+    for i in -30..=34 {
+        for j in -62..=62 {
+            let (sn, sp) = (2f32.powi(i), 2f32.powi(j));
+            p.extend([0.3 * sp, -0.2 * sp, -sp]);
+            // Negative zeros as well as ordinary components in the normal.
+            n.extend([if i % 2 == 0 { -0.0 } else { 0.1 * sn }, 0.2 * sn, 0.9 * sn]);
+        }
+    }
+    let count = p.len() / 3;
+    for isa in Isa::all_supported() {
+        for precision in [Precision::Fast, Precision::Approx] {
+            let g = Texgen::eye_space(precision);
+            let want = reference(&p, &n, &g);
+            let mut out = vec![0f32; 2 * count];
+            texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut out);
+            let err = max_err(&out, &want);
+            assert!(err <= bound_on(isa, precision), "{isa:?} {precision:?}: error {err:e}");
+        }
+    }
+}
+
 #[test]
 fn fma_isas_agree_bit_for_bit_in_exact_mode() {
     // Scalar (Rust's fused mul_add), NEON, AVX2 and AVX-512 all use FMA and
@@ -357,6 +384,41 @@ fn a_raised_cancel_flag_skips_the_remaining_blocks() {
         let flag = Arc::new(AtomicBool::new(true));
         assert_eq!(with_cancel(flag, || map_tasks(10, |i| i)), Err(Cancelled));
         assert_eq!(with_cancel(Arc::new(AtomicBool::new(false)), || map_tasks(4, |i| i)), Ok(vec![0, 1, 2, 3]));
+    }
+    spheremap::parallel::set_num_threads(0).unwrap();
+}
+
+/// Calls from `2 * SPLIT_MIN_VERTICES` vertices up to the pool's threshold
+/// are split over the pool: the same bits as on one thread, and a raised
+/// cancel flag skips every part (which a serial call of this size does not
+/// look at).
+#[test]
+fn small_calls_split_over_the_pool_keep_their_results() {
+    use spheremap::parallel::{with_cancel, PARALLEL_MIN_ITEMS};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let g = Texgen::eye_space(Precision::Fast);
+    let split = 2 * texgen::SPLIT_MIN_VERTICES;
+    spheremap::parallel::set_num_threads(2).unwrap();
+    for count in [split - 1, split, 20001, PARALLEL_MIN_ITEMS - 1] {
+        let (p, n) = scene(count, 11);
+        let mut one = vec![0f32; 2 * count];
+        texgen::sphere_texcoords_f32_on(Isa::active(), &g, &p, &n, &mut one);
+        let mut pooled = vec![0f32; 2 * count];
+        texgen::sphere_texcoords_f32(&g, &p, &n, &mut pooled);
+        assert!(one.iter().zip(&pooled).all(|(a, b)| a.to_bits() == b.to_bits()), "{count} vertices");
+        if count >= split {
+            // A call is split only while no other is in flight, and the
+            // other tests of this binary call the kernel on their threads
+            // too: so this asks for one call of several that skipped
+            // every part (a serial call under this size ignores the flag).
+            let skipped = (0..200).any(|_| {
+                let mut out = vec![f32::NAN; 2 * count];
+                with_cancel(Arc::new(AtomicBool::new(true)), || texgen::sphere_texcoords_f32(&g, &p, &n, &mut out));
+                out.iter().all(|x| x.is_nan())
+            });
+            assert!(skipped, "{count} vertices: never split (every part ran under a raised flag)");
+        }
     }
     spheremap::parallel::set_num_threads(0).unwrap();
 }

@@ -70,6 +70,7 @@ impl Simd for Neon {
     type V = float32x4_t;
     type M = uint32x4_t;
     const LANES: usize = 4;
+    const FUSED: bool = true;
     type W = float64x2_t;
     const PARTS: usize = 2;
 
@@ -212,6 +213,27 @@ impl Simd for Neon {
         // SAFETY: NEON is part of the aarch64 baseline this module is
         // compiled for; the load reads the four elements of a local array.
         unsafe { vaddvq_u32(vandq_u32(m, vld1q_u32(LANE_BITS.as_ptr()))) }
+    }
+    #[inline(always)]
+    fn sign_bits(self, v: float32x4_t) -> u32 {
+        // The sign bit shifted arithmetically across its lane: a full mask.
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        self.bits(unsafe { vreinterpretq_u32_s32(vshrq_n_s32::<31>(vreinterpretq_s32_f32(v))) })
+    }
+    #[inline(always)]
+    fn bits_sub(self, a: float32x4_t, b: float32x4_t) -> float32x4_t {
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        unsafe { vreinterpretq_f32_s32(vsubq_s32(vreinterpretq_s32_f32(a), vreinterpretq_s32_f32(b))) }
+    }
+    #[inline(always)]
+    fn bits_or(self, a: float32x4_t, b: float32x4_t) -> float32x4_t {
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        unsafe { vreinterpretq_f32_u32(vorrq_u32(vreinterpretq_u32_f32(a), vreinterpretq_u32_f32(b))) }
+    }
+    #[inline(always)]
+    fn bits_and(self, a: float32x4_t, b: float32x4_t) -> float32x4_t {
+        // SAFETY: NEON is part of the aarch64 baseline this module is compiled for.
+        unsafe { vreinterpretq_f32_u32(vandq_u32(vreinterpretq_u32_f32(a), vreinterpretq_u32_f32(b))) }
     }
     #[inline(always)]
     fn load(self, src: &[f32]) -> float32x4_t {

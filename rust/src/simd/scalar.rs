@@ -22,6 +22,9 @@ macro_rules! scalar_simd {
             type V = $t;
             type M = bool;
             const LANES: usize = 1;
+            // `mul_add` is fused on every target (a correctly rounded libm
+            // `fma` where the hardware has none).
+            const FUSED: bool = true;
             type W = f64;
             const PARTS: usize = 1;
 
@@ -129,6 +132,22 @@ macro_rules! scalar_simd {
             #[inline(always)]
             fn bits(self, m: bool) -> u32 {
                 m as u32
+            }
+            #[inline(always)]
+            fn sign_bits(self, v: $t) -> u32 {
+                v.is_sign_negative() as u32
+            }
+            #[inline(always)]
+            fn bits_sub(self, a: $t, b: $t) -> $t {
+                <$t>::from_bits(a.to_bits().wrapping_sub(b.to_bits()))
+            }
+            #[inline(always)]
+            fn bits_or(self, a: $t, b: $t) -> $t {
+                <$t>::from_bits(a.to_bits() | b.to_bits())
+            }
+            #[inline(always)]
+            fn bits_and(self, a: $t, b: $t) -> $t {
+                <$t>::from_bits(a.to_bits() & b.to_bits())
             }
             #[inline(always)]
             fn load(self, src: &[$t]) -> $t {
