@@ -345,3 +345,25 @@ def test_results_inside_the_disk(dataset, mode, isa):
     i = int(np.argmax(r2))
     assert r2[i] <= 0.25 + BOUND[mode], f"(s, t) = {st[i]} outside the disk for p={p[i]}, n={n[i]}"
     assert (st >= -BOUND[mode]).all() and (st <= 1 + BOUND[mode]).all()
+
+
+@pytest.mark.parametrize("precision", ["exact", "fast", "approx"])
+def test_float64_reflections_a_hair_from_the_singular_direction_stay_in_the_disk(precision):
+    """A vertex at the eye (straight ahead) with a normal whose y and z are
+    1e-140..1e-300 of its x reflects to R = (2 n_y n_x, ~0, -1): R_xy's
+    squares are subnormal in float64. Their rounded sum put s at
+    1 + 6.6e-14 (hypothesis found n = (5.9e-116, 8.4e-272, 8.4e-272)); the
+    index now takes |R_xy| without squaring it there. The limit is the rim
+    point along R_xy = 2 n_z (n_x, n_y): (0.5 + 0.5 sign(n_z n_x), 0.5), and
+    where n_z = 0 (R exactly singular) the rim point along the normal's xy."""
+    rng = np.random.default_rng(8)
+    small = 10.0 ** -rng.uniform(140, 300, size=(400, 2))
+    n = np.column_stack([10.0 ** rng.uniform(-200, 200, 400), small * rng.choice([-1, 1], size=(400, 2))])
+    n = np.concatenate([n, [[5.9e-116, 8.4e-272, 8.4e-272], [1.0, 1e-156, 1e-156], [1.0, 1e-160, 0.0]]])
+    n[:, 1:] *= np.abs(n[:, :1])  # y and z tiny relative to x
+    p = np.zeros_like(n)
+    st = spheremap.sphere_texcoords(p, n, precision=precision)
+    r2 = (st[:, 0] - 0.5) ** 2 + (st[:, 1] - 0.5) ** 2
+    assert (r2 <= 0.25).all(), st[np.argmax(r2)]
+    side = np.where(n[:, 2] != 0, np.sign(n[:, 2]) * np.sign(n[:, 0]), np.sign(n[:, 0]))
+    np.testing.assert_allclose(st, np.column_stack([0.5 + 0.5 * side, np.full(len(n), 0.5)]), atol=1e-12)

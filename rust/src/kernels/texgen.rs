@@ -907,6 +907,11 @@ fn texcoord_f64_ordinary(p: [f64; 3], n: [f64; 3], g: &Texgen) -> [f64; 2] {
     }
 }
 
+/// Below this `rx^2 + ry^2` (of a reflection rescaled to about unit
+/// length) the squares lose bits to underflow: 2^-968, 2^54 times the
+/// smallest normal float64.
+const TINY_RHO2: f64 = f64::MIN_POSITIVE * 18014398509481984.0;
+
 /// The stable sphere-map index of an unnormalised reflection, in float64.
 pub(crate) fn index_f64(r: [f64; 3], n_view: [f64; 3]) -> [f64; 2] {
     let [rx, ry, rz] = rescale(r);
@@ -915,8 +920,16 @@ pub(crate) fn index_f64(r: [f64; 3], n_view: [f64; 3]) -> [f64; 2] {
     }
     let rho2 = rx * rx + ry * ry;
     let len = (rho2 + rz * rz).sqrt();
-    let plus = if rz >= 0.0 { len + rz } else { rho2 / (len - rz) };
-    let m = 2.0 * (2.0 * len * plus).sqrt();
+    let m = if rz < 0.0 && rho2 < TINY_RHO2 {
+        // R's xy part is below 1e-145 of its length (rescaled to about 1):
+        // its squares are subnormal, and the square root of their rounded
+        // sum put s up to 4e-13 outside the disk. The same m from |R_xy|
+        // itself, sqrt(rho2 / (len - rz)) = hypot(rx, ry) / sqrt(len - rz).
+        2.0 * rx.hypot(ry) * (2.0 * len / (len - rz)).sqrt()
+    } else {
+        let plus = if rz >= 0.0 { len + rz } else { rho2 / (len - rz) };
+        2.0 * (2.0 * len * plus).sqrt()
+    };
     if m > 0.0 {
         return [0.5 + rx / m, 0.5 + ry / m];
     }
