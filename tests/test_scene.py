@@ -425,3 +425,40 @@ def test_higher_png_compression_writes_smaller_files(tmp_path):
 def test_png_compression_outside_0_to_9_is_refused(tmp_path, level):
     with pytest.raises(ValueError, match="png_compression must be an integer in 0..9"):
         spheremap.save_image(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8), png_compression=level)
+
+
+def _gradient(d):
+    return 0.5 + 0.45 * d
+
+
+def test_envmap_samples_choose_the_maps_samples_and_key_the_cache():
+    import pickle
+
+    env = spheremap.Environment.from_function(_gradient)
+    scene = spheremap.Scene(spheremap.sphere_mesh(stacks=6, slices=12), spheremap.Camera([0, 0, 4]), envmap=env,
+                            envmap_size=32)
+    view = scene.camera.view_matrix()[:3, :3]
+    np.testing.assert_array_equal(scene.sphere_map(), np.clip(env.sphere_map(32, eye_from_world=view, samples=4), 0, 1))
+    scene.envmap_samples = 2  # a new value is a new map, not the cached one
+    np.testing.assert_array_equal(scene.sphere_map(), np.clip(env.sphere_map(32, eye_from_world=view, samples=2), 0, 1))
+    assert scene.stats["sphere_maps"] == 2
+    with pytest.raises((TypeError, ValueError), match="envmap_samples"):
+        spheremap.Scene(spheremap.sphere_mesh(), envmap_samples="many")
+    # A pickle made before the attribute existed loads with the default.
+    state = scene.__getstate__()
+    del state["envmap_samples"]
+    old = spheremap.Scene.__new__(spheremap.Scene)
+    old.__setstate__(state)
+    assert old.envmap_samples is None
+    assert pickle.loads(pickle.dumps(scene)).envmap_samples == 2
+
+
+def test_the_orbit_command_bakes_the_sky_and_keeps_its_samples():
+    from spheremap import cli
+
+    args = cli._parser().parse_args(["turntable", "-q", "--orbit", "--envmap-size", "64", "--frames", "2"])
+    scene = cli._scene(args)
+    assert isinstance(scene.envmap, spheremap.Environment) and scene.envmap.kind == "equirect"
+    assert scene.envmap_samples == 3
+    plain = cli._scene(cli._parser().parse_args(["turntable", "-q", "--envmap-size", "64"]))
+    assert plain.envmap is None and plain.envmap_samples is None
