@@ -353,10 +353,10 @@ def _scene(args: argparse.Namespace, progress=None):
         camera.hug(camera.target, reach)
     except ValueError as exc:
         raise UsageError(f"bad camera: {exc}") from None
-    env, samples = _load_env(args), None
+    env = _load_env(args)
     if env is None and getattr(args, "orbit", False):
-        env, samples = _orbit_sky(args.envmap_size), 3  # the built-in sky's samples
-    return Scene(mesh, camera, model, envmap=env, envmap_size=args.envmap_size, envmap_samples=samples)
+        env = _orbit_sky(args.envmap_size)
+    return Scene(mesh, camera, model, envmap=env, envmap_size=args.envmap_size)
 
 
 def _orbit_sky(envmap_size: int):

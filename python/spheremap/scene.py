@@ -77,7 +77,7 @@ def _check_mapping(mapping: object) -> str:
     return mapping
 
 
-_SCENE_PARTS = ("mesh", "camera", "transform", "envmap", "material", "envmap_size", "envmap_samples")
+_SCENE_PARTS = ("mesh", "camera", "transform", "envmap", "material", "envmap_size")
 
 
 class Scene:
@@ -100,10 +100,6 @@ class Scene:
         Mixed with the reflection; default none (the reflection alone).
     envmap_size : int
         Side of the sphere map built from an Environment.
-    envmap_samples : int, optional
-        Samples per texel side of that map (``Environment.sphere_map``'s
-        ``samples``); default 3 for the built-in sky and 4 for any other
-        Environment.
 
     Attributes
     ----------
@@ -132,7 +128,6 @@ class Scene:
         material: Optional[Any] = None,
         *,
         envmap_size: int = 512,
-        envmap_samples: Optional[int] = None,
     ) -> None:
         self.mesh = mesh
         self.camera = Camera() if camera is None else camera
@@ -140,7 +135,6 @@ class Scene:
         self.envmap = envmap
         self.material = material
         self.envmap_size = _arrays.index("envmap_size", envmap_size)
-        self.envmap_samples = None if envmap_samples is None else _arrays.index("envmap_samples", envmap_samples)
         self.stats: Dict[str, int] = {"texcoords": 0, "sphere_maps": 0}
         self._texcoord_cache: Dict[Tuple[str, str], Tuple[Tuple[int, ...], np.ndarray]] = {}
         self._sphere_map_cache: Optional[Tuple[Tuple[Any, ...], np.ndarray]] = None
@@ -162,7 +156,7 @@ class Scene:
         if name == "material" and value is not None and not isinstance(value, Material):
             raise TypeError(f"material must be a spheremap Material, got {type(value).__name__}")
         object.__setattr__(self, name, value)
-        if name in ("envmap", "envmap_size", "envmap_samples"):
+        if name in ("envmap", "envmap_size"):
             # The map and background caches key the environment by id(); a
             # replaced environment can be freed and its id reused by the next.
             object.__setattr__(self, "_sphere_map_cache", None)
@@ -175,8 +169,7 @@ class Scene:
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
         for name in _SCENE_PARTS:
-            # envmap_samples is absent from older pickles: None, as it was then
-            value = state.get(name) if name == "envmap_samples" else state[name]
+            value = state[name]
             object.__setattr__(self, name, _arrays.loaded(value, value.dtype) if isinstance(value, np.ndarray) else value)
         self.stats = {"texcoords": 0, "sphere_maps": 0}
         self._texcoord_cache = {}
@@ -231,16 +224,14 @@ class Scene:
         if not isinstance(env, Environment):
             return np.asarray(env)
         rotation = self.camera.view_matrix()[:3, :3]
-        samples = self.envmap_samples
-        key = (id(env), self.envmap_size, samples, rotation.round(12).tobytes())
+        key = (id(env), self.envmap_size, rotation.round(12).tobytes())
         if self._sphere_map_cache is not None and self._sphere_map_cache[0] == key:
             return self._sphere_map_cache[1]
         if self.envmap is None:
-            image = default_environment(self.envmap_size, eye_from_world=rotation, samples=samples or 3)
+            image = default_environment(self.envmap_size, eye_from_world=rotation)
         else:
             # Clipped to [0, 1], as GL clamps an HDR map uploaded to an 8-bit texture.
-            made = env.sphere_map(self.envmap_size, eye_from_world=rotation, samples=samples or 4)
-            image = _arrays.readonly(np.clip(made, 0.0, 1.0))
+            image = _arrays.readonly(np.clip(env.sphere_map(self.envmap_size, eye_from_world=rotation), 0.0, 1.0))
         self.stats["sphere_maps"] += 1
         self._sphere_map_cache = (key, image)
         return image
