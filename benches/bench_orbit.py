@@ -13,7 +13,8 @@ one map. Three contenders, interleaved repeat by repeat:
 * ``turntable``: the plain turntable's frames;
 * ``orbit``: the orbit's frames as the command makes them (what ships):
   the sky made once into a panorama whose pixels are half a central map
-  texel apart (``cli._orbit_sky``), every frame's sphere map resampled
+  texel apart (``sky._baked_sky``, what ``default_environment`` reads),
+  every frame's sphere map resampled
   from it by the compiled resampler;
 * ``orbit, sky function per map``: the same frames with the sky function
   itself as the world-fixed environment, so that every map evaluates it at
@@ -21,8 +22,8 @@ one map. Three contenders, interleaved repeat by repeat:
   directions a map).
 
 Per frame: the fastest repeat's total over its frames, divided by the
-frame count; making the scene is included (the orbit's panorama is made
-there). Also timed alone: one orbit map from the panorama, the panorama
+frame count; making the scene is included, and the sky's panorama is
+made in the first frame. Also timed alone: one orbit map from the panorama, the panorama
 itself, one map from the sky function, compiled and by numpy.
 """
 
@@ -42,7 +43,8 @@ def frames_time(argv, sky_function: bool = False) -> float:
 
     args = cli._parser().parse_args(["turntable", "-q"] + argv)
     sky._MAPS.clear()
-    sky._SKY.clear()  # a fresh sky: nothing made before the timed run
+    sky._SKY.clear()
+    sky._BAKED.clear()  # a fresh sky: nothing made before the timed run
     start = time.perf_counter()
     scene = cli._scene(args)
     if sky_function:
@@ -76,12 +78,13 @@ def main(argv=None) -> int:
     times = interleaved(contenders, args.repeat, progress=lambda done: log(f"repeat {done}/{args.repeat} done"))
     best = {name: min(t) for name, t in times.items()}
 
-    from spheremap import cli
+    from spheremap import sky as sky_module
 
     sky = spheremap.Environment.from_function(spheremap.default_sky)
     view = look_at([0.0, 0.9, 4.2], [0.0, 0.0, 0.0])
     start = time.perf_counter()
-    panorama = cli._orbit_sky(512)
+    sky_module._BAKED.clear()
+    panorama = sky_module._baked_sky(512)
     made = time.perf_counter() - start
     panorama.sphere_map(512, eye_from_world=view, samples=3)  # its mip levels made and kept
     baked_map = timed(lambda: panorama.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3))

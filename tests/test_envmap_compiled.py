@@ -160,6 +160,32 @@ def test_the_sky_map_at_the_command_lines_size_agrees_with_numpy():
     assert np.abs(got - want).max() <= 1e-6
 
 
+def test_the_built_in_skys_maps_bake_it_once(monkeypatch):
+    from collections import OrderedDict
+
+    from spheremap import sky
+
+    calls = []
+
+    def counted(d):
+        calls.append(len(d))
+        return spheremap.default_sky(d)
+
+    monkeypatch.setattr(sky, "_SKY", [Environment.from_function(counted)])
+    monkeypatch.setattr(sky, "_BAKED", [])
+    monkeypatch.setattr(sky, "_MAPS", OrderedDict())
+    first, second = look_at([0, 0, 0], [0.5, 0.2, -1.0]), look_at([0, 0, 0], [-0.7, 0.3, 0.4])
+    sky.default_environment(64, eye_from_world=first)
+    made = len(calls)
+    got = sky.default_environment(64, eye_from_world=second)
+    assert len(calls) == made  # a second view resamples the baked panorama
+    np.testing.assert_array_equal(got, sky._BAKED[0][1].sphere_map(64, eye_from_world=second, samples=3))
+    # The bake is a filter of its own: against the sky at every sample it
+    # agrees to 31.2 dB here, 39.2 dB at 512 (the sun's edge, the far tiles).
+    exact = Environment.from_function(spheremap.default_sky).sphere_map(64, eye_from_world=second, samples=3)
+    assert psnr(got, exact, disk(64)) >= 27
+
+
 def test_a_function_is_called_with_the_directions_inside_the_disk_only():
     seen = []
 

@@ -353,29 +353,7 @@ def _scene(args: argparse.Namespace, progress=None):
         camera.hug(camera.target, reach)
     except ValueError as exc:
         raise UsageError(f"bad camera: {exc}") from None
-    env = _load_env(args)
-    if env is None and getattr(args, "orbit", False):
-        env = _orbit_sky(args.envmap_size)
-    return Scene(mesh, camera, model, envmap=env, envmap_size=args.envmap_size)
-
-
-def _orbit_sky(envmap_size: int):
-    """The built-in sky as a panorama made once, for an orbit's many views.
-
-    Every camera place of an orbit needs its own sphere map of the
-    world-fixed sky. Made from the sky function, each map evaluates it at
-    all its samples (2.7 million for a 512 map); made from this panorama,
-    the sky is evaluated once, at pixel centres half a central map texel
-    apart (805 rows for a 512 map), and every map resamples it.
-    """
-    import math
-
-    from .envmap import Environment
-    from .sky import default_sky_environment
-
-    height = min(2048, max(16, math.ceil(math.pi * envmap_size / 2)))
-    panorama = default_sky_environment().equirect((2 * height, height), samples=1)
-    return Environment.from_equirect(panorama)
+    return Scene(mesh, camera, model, envmap=_load_env(args), envmap_size=args.envmap_size)
 
 
 def _points_through(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -52,7 +52,8 @@ horizon in an unrotated map). Its cost is the function's: the built-in sky
 takes about 0.3 s for a 512² map at 3 samples, 2.7 million directions. Many
 views of one function (a turntable's orbit) are cheaper from a panorama of it
 made once, ``Environment.from_equirect(env.equirect(width, samples=1))``,
-which is what ``spheremap turntable --orbit`` does with the built-in sky.
+which is how the built-in sky's maps (``spheremap.default_environment``,
+what a Scene and the command line render with) are made.
 :meth:`Environment.sample` and :meth:`Environment.view` evaluate the
 function itself at every direction.
 

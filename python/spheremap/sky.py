@@ -99,6 +99,26 @@ def default_sky_environment() -> Environment:
 _MAPS: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
 _KEEP = 8
 
+# The sky baked into a panorama, by height: the last one made.
+_BAKED: list = []
+
+
+def _baked_sky(size: int) -> Environment:
+    """The built-in sky as a panorama for ``size`` sphere maps, made once.
+
+    A turntable's orbit, or any Scene whose camera turns, needs a sphere
+    map of the world-fixed sky for every view. Made from the sky function,
+    each map evaluates it at all its samples (2.7 million for a 512 map at
+    3 samples, 0.3 s); made from this panorama, the sky is evaluated once at
+    pixel centres half a central map texel apart (805 rows for a 512 map, at
+    most 2048) and every view's map resamples it (0.03 s).
+    """
+    height = min(2048, max(16, math.ceil(math.pi * size / 2)))
+    if not _BAKED or _BAKED[0][0] != height:
+        panorama = _sky().equirect((2 * height, height), samples=1)
+        _BAKED[:] = [(height, Environment.from_equirect(panorama))]
+    return _BAKED[0][1]
+
 
 def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> np.ndarray:
     key = (size, rotation, samples)
@@ -106,7 +126,7 @@ def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> 
         _MAPS.move_to_end(key)
         return _MAPS[key]
     eye_from_world = None if rotation is None else np.frombuffer(rotation).reshape(3, 3)
-    image = _sky().sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+    image = _baked_sky(size).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
     image.flags.writeable = False
     _MAPS[key] = image
     while len(_MAPS) > _KEEP:
@@ -118,6 +138,13 @@ def default_environment(
     size: int = 512, *, eye_from_world: Optional[ArrayLike] = None, samples: int = 3
 ) -> NDArray[np.float32]:
     """The built-in environment as a sphere map, computed once per size and view.
+
+    The map is resampled from the sky baked once into a panorama whose
+    pixels are half a central texel apart (at most 4096x2048), so that the
+    maps of many views (an orbit) cost a resample each; the sky's finer
+    detail than that panorama (its sun's edge, the floor's far tiles) is
+    filtered by it. ``default_sky_environment().sphere_map(...)`` evaluates
+    the sky at every sample instead, as for any function.
 
     Parameters
     ----------
