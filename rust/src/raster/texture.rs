@@ -139,25 +139,30 @@ impl SphereTexture {
         }
         let stride = w + 2;
         let mut texels = super::try_filled(stride * h, [0u8; 4], "the sphere map")?;
-        for j in 0..h {
-            // GL row j is image row h - 1 - j.
-            let src_row = (h - 1 - j) * w * ch;
-            let y = (2 * j + 1) as f64 / h as f64 - 1.0;
-            for i in 0..w {
-                let x = (2 * i + 1) as f64 / w as f64 - 1.0;
-                if x * x + y * y > 1.0 {
-                    continue;
+        // Rows in parallel: on one thread this was the serial part of a
+        // large-triangle frame (0.15 ms of a 1024² floor's 3.1 at two threads).
+        let fill_rows = |first: usize, rows: &mut [[u8; 4]]| {
+            for (k, row) in rows.chunks_exact_mut(stride).enumerate() {
+                let j = first / stride + k;
+                // GL row j is image row h - 1 - j.
+                let src_row = (h - 1 - j) * w * ch;
+                let y = (2 * j + 1) as f64 / h as f64 - 1.0;
+                for i in 0..w {
+                    let x = (2 * i + 1) as f64 / w as f64 - 1.0;
+                    if x * x + y * y > 1.0 {
+                        continue;
+                    }
+                    let at = src_row + i * ch;
+                    let rgb: [u8; 3] = match env.texels {
+                        Texels::U8(t) => [t[at], t[at + 1], t[at + 2]],
+                        Texels::F32(t) => core::array::from_fn(|c| (t[at + c].clamp(0.0, 1.0) * 255.0 + 0.5) as u8),
+                    };
+                    row[i + 1] = [rgb[0], rgb[1], rgb[2], 255];
                 }
-                let at = src_row + i * ch;
-                let rgb: [u8; 3] = match env.texels {
-                    Texels::U8(t) => [t[at], t[at + 1], t[at + 2]],
-                    Texels::F32(t) => core::array::from_fn(|c| (t[at + c].clamp(0.0, 1.0) * 255.0 + 0.5) as u8),
-                };
-                texels[j * stride + i + 1] = [rgb[0], rgb[1], rgb[2], 255];
+                (row[0], row[w + 1]) = (row[1], row[w]);
             }
-            let row = &mut texels[j * stride..(j + 1) * stride];
-            (row[0], row[w + 1]) = (row[1], row[w]);
-        }
+        };
+        crate::parallel::for_each_chunk_mut(&mut texels, 32 * stride, fill_rows);
         let half_texel = 0.5 / w.max(h) as f32;
         Ok(SphereTexture { width: w, height: h, texels: std::sync::Arc::new(texels), filter, inner_radius: 0.5 - half_texel })
     }
