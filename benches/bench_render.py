@@ -20,7 +20,10 @@ per-vertex GL_SPHERE_MAP, GL_LINEAR, depth test), interleaved repeat by
 repeat so that load from elsewhere on the machine hits them alike. The
 figures are the median over repeats of each contender's time, and the
 ratios the median over repeats of the ratio within each repeat (each pair
-measured back to back).
+measured back to back). Two threads over one is given twice: from those
+interleaved times, and from each renderer timed alone, its calls back to
+back as a batch of frames draws them (the interleaving leaves caches cold
+between calls, which costs a two-thread call relatively more).
 
 What is timed is one call each, from numpy arrays in to an image out:
 for Mesa that includes uploading the vertex arrays and the map, drawing,
@@ -45,6 +48,7 @@ import os
 import platform
 import statistics
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -153,6 +157,18 @@ def child(threads: int, names, repeat: int) -> None:
             row[k] = statistics.median(ts) * 1e3
             if k != "mesa":
                 row[k + "_ratio"] = median_ratio(ts, times["mesa"])
+        # Each renderer alone, frames back to back as a batch or a turntable
+        # draws them: the other renderer's work between two calls leaves
+        # cold caches that cost a two-thread call relatively more.
+        for k in ("vertex", "pixel", "mesa"):
+            f = runs[k]
+            f()
+            alone = []
+            for _ in range(repeat):
+                start = time.perf_counter()
+                f()
+                alone.append(time.perf_counter() - start)
+            row[k + "_alone"] = statistics.median(alone) * 1e3
         print(json.dumps(row), flush=True)
         print(f"  threads {threads} {name}: " + ", ".join(f"{k} {row[k]:.2f} ms" for k in runs),
               file=sys.stderr, flush=True)
@@ -214,6 +230,8 @@ def print_table(rows, markdown: bool) -> None:
     by = {(r["threads"], r["label"]): r for r in rows}
     scaling = [(label, {k: by[(1, label)][k] / by[(2, label)][k] for k in ("vertex", "pixel", "mesa")})
                for (t, label) in by if t == 2 and (1, label) in by]
+    alone = [(label, {k: by[(1, label)][k + "_alone"] / by[(2, label)][k + "_alone"] for k in ("vertex", "pixel", "mesa")})
+             for (t, label) in by if t == 2 and (1, label) in by and "vertex_alone" in by[(1, label)]]
     if markdown:
         print_markdown_table(head, body, "rl" + "r" * (len(head) - 2))
         worst_v = max(r["vertex_ratio"] for r in rows)
@@ -221,9 +239,16 @@ def print_table(rows, markdown: bool) -> None:
         print(f"\nWorst ratios: vertex {worst_v:.2f}, pixel {worst_p:.2f} (of llvmpipe's per-vertex time)"
               + (f", prepared vertex {max(r['prepared_ratio'] for r in rows):.2f}." if prepared else "."))
         if scaling:
-            print("\n| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
+            print("\nTwo threads over one, from the interleaved times above:\n")
+            print("| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
             print("|---|---:|---:|---:|")
             for label, s in scaling:
+                print(f"| {label} | {s['vertex']:.2f}x | {s['pixel']:.2f}x | {s['mesa']:.2f}x |")
+        if alone:
+            print("\nTwo threads over one, each renderer alone (calls back to back, median):\n")
+            print("| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
+            print("|---|---:|---:|---:|")
+            for label, s in alone:
                 print(f"| {label} | {s['vertex']:.2f}x | {s['pixel']:.2f}x | {s['mesa']:.2f}x |")
         loads = sorted({(r["threads"], round(r["other_load"], 2)) for r in rows})
         print("\nOther load on the machine during the runs (cores busy with other work): "
@@ -235,6 +260,9 @@ def print_table(rows, markdown: bool) -> None:
         print_text_table(head, body, right=True, rule=False)
         for label, s in scaling:
             print(f"2 threads / 1, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
+                  f"llvmpipe {s['mesa']:.2f}x")
+        for label, s in alone:
+            print(f"2 threads / 1 alone, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
                   f"llvmpipe {s['mesa']:.2f}x")
 
 
