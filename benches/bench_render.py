@@ -228,28 +228,26 @@ def print_table(rows, markdown: bool) -> None:
         body.append(b)
     # Two threads against one, per contender, where both were run.
     by = {(r["threads"], r["label"]): r for r in rows}
-    scaling = [(label, {k: by[(1, label)][k] / by[(2, label)][k] for k in ("vertex", "pixel", "mesa")})
-               for (t, label) in by if t == 2 and (1, label) in by]
-    alone = [(label, {k: by[(1, label)][k + "_alone"] / by[(2, label)][k + "_alone"] for k in ("vertex", "pixel", "mesa")})
-             for (t, label) in by if t == 2 and (1, label) in by and "vertex_alone" in by[(1, label)]]
+
+    def two_over_one(suffix):
+        return [(label, {k: by[(1, label)][k + suffix] / by[(2, label)][k + suffix] for k in ("vertex", "pixel", "mesa")})
+                for (t, label) in by if t == 2 and (1, label) in by and "vertex" + suffix in by[(1, label)]]
+
+    scaling, alone = two_over_one(""), two_over_one("_alone")
     if markdown:
         print_markdown_table(head, body, "rl" + "r" * (len(head) - 2))
         worst_v = max(r["vertex_ratio"] for r in rows)
         worst_p = max(r["pixel_ratio"] for r in rows)
         print(f"\nWorst ratios: vertex {worst_v:.2f}, pixel {worst_p:.2f} (of llvmpipe's per-vertex time)"
               + (f", prepared vertex {max(r['prepared_ratio'] for r in rows):.2f}." if prepared else "."))
-        if scaling:
-            print("\nTwo threads over one, from the interleaved times above:\n")
-            print("| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
-            print("|---|---:|---:|---:|")
-            for label, s in scaling:
-                print(f"| {label} | {s['vertex']:.2f}x | {s['pixel']:.2f}x | {s['mesa']:.2f}x |")
-        if alone:
-            print("\nTwo threads over one, each renderer alone (calls back to back, median):\n")
-            print("| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
-            print("|---|---:|---:|---:|")
-            for label, s in alone:
-                print(f"| {label} | {s['vertex']:.2f}x | {s['pixel']:.2f}x | {s['mesa']:.2f}x |")
+        for title, table in (("from the interleaved times above", scaling),
+                             ("each renderer alone (calls back to back, median)", alone)):
+            if table:
+                print(f"\nTwo threads over one, {title}:\n")
+                print("| scene | spheremap vertex, 2 threads / 1 | spheremap pixel | llvmpipe |")
+                print("|---|---:|---:|---:|")
+                for label, s in table:
+                    print(f"| {label} | {s['vertex']:.2f}x | {s['pixel']:.2f}x | {s['mesa']:.2f}x |")
         loads = sorted({(r["threads"], round(r["other_load"], 2)) for r in rows})
         print("\nOther load on the machine during the runs (cores busy with other work): "
               + ", ".join(f"{lo:.2f} at {t} thread{'s' if t > 1 else ''}" for t, lo in loads)
@@ -258,12 +256,10 @@ def print_table(rows, markdown: bool) -> None:
               f"Python {platform.python_version()}.")
     else:
         print_text_table(head, body, right=True, rule=False)
-        for label, s in scaling:
-            print(f"2 threads / 1, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
-                  f"llvmpipe {s['mesa']:.2f}x")
-        for label, s in alone:
-            print(f"2 threads / 1 alone, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
-                  f"llvmpipe {s['mesa']:.2f}x")
+        for how, table in (("", scaling), (" alone", alone)):
+            for label, s in table:
+                print(f"2 threads / 1{how}, {label}: vertex {s['vertex']:.2f}x, pixel {s['pixel']:.2f}x, "
+                      f"llvmpipe {s['mesa']:.2f}x")
 
 
 if __name__ == "__main__":

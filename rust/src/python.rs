@@ -1194,11 +1194,9 @@ fn envmap_resample<'py>(
         for p in &pyramids {
             p.check()?;
         }
-        let source = match (kind, &function) {
-            ("function", Some((_, channels))) => envmap::Source::Function { channels: *channels, eval: &eval },
-            ("equirect", _) => envmap::Source::Equirect(pyramids.pop().expect("one image")),
-            ("sphere", _) => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world: source_rotation },
-            _ => envmap::Source::Cube(pyramids),
+        let source = match &function {
+            Some((_, channels)) => envmap::Source::Function { channels: *channels, eval: &eval },
+            None => image_source(kind, pyramids, source_rotation),
         };
         let channels = source.channels();
         let out = match target {
@@ -1274,11 +1272,7 @@ fn envmap_read<'py>(
         p.check().map_err(PyValueError::new_err)?;
         pyramids.push(p);
     }
-    let source = match kind {
-        "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
-        "sphere" => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world: source_rotation },
-        _ => envmap::Source::Cube(pyramids),
-    };
+    let source = image_source(kind, pyramids, source_rotation);
     source.check().map_err(PyValueError::new_err)?;
     let channels = source.channels();
     let level = source.level(spacing);
@@ -1292,6 +1286,21 @@ fn envmap_read<'py>(
         out
     });
     Ok(PyArray1::from_vec(py, out).reshape([shape[0], channels])?.into_any())
+}
+
+/// The source an image `kind` names, from its checked pyramids: "equirect"
+/// and "sphere" one each (the sphere map made for `eye_from_world`), a cube
+/// map its six.
+fn image_source<'a>(
+    kind: &str,
+    mut pyramids: Vec<envmap::pyramid::Pyramid<'a>>,
+    eye_from_world: Option<envmap::Mat3>,
+) -> envmap::Source<'a> {
+    match kind {
+        "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
+        "sphere" => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world },
+        _ => envmap::Source::Cube(pyramids),
+    }
 }
 
 /// The coarser levels given for each image (`levels=`, made earlier by

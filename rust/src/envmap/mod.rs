@@ -142,18 +142,34 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
         return;
     }
     let cube = source.projection().is_none();
+    average_texels(&s.texels, &s.weight, out, channels, |k, lo, frac| {
+        let d = [s.x[k], s.y[k], s.z[k]];
+        let (u, v) = if cube { (0.0, 0.0) } else { (s.u[k], s.v[k]) };
+        source.read_f32(d, u, v, lo, frac)
+    });
+}
+
+/// The weighted mean of each texel's samples of positive weight into its
+/// place in `out` (`channels` per texel); texels without any are left as
+/// they are. `colour(k, lo, frac)` is sample `k`'s colour, asked for the
+/// samples of positive weight only, in order.
+fn average_texels(
+    texels: &[(usize, usize, f32, usize)],
+    weight: &[f32],
+    out: &mut [f32],
+    channels: usize,
+    mut colour: impl FnMut(usize, usize, f32) -> pyramid::Colour,
+) {
     let mut first = 0;
-    for &(end, lo, frac, at) in &s.texels {
+    for &(end, lo, frac, at) in texels {
         let mut sum = [0.0f32; 4];
         let mut total = 0.0f32;
         for k in first..end {
-            let w = s.weight[k];
+            let w = weight[k];
             if w <= 0.0 {
                 continue;
             }
-            let d = [s.x[k], s.y[k], s.z[k]];
-            let (u, v) = if cube { (0.0, 0.0) } else { (s.u[k], s.v[k]) };
-            let c = source.read_f32(d, u, v, lo, frac);
+            let c = colour(k, lo, frac);
             for ch in 0..4 {
                 sum[ch] += w * c[ch];
             }
@@ -173,39 +189,22 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
 /// weight evaluated in one call, then averaged per texel. Only those
 /// samples are passed: a sample outside the disk has no direction.
 fn resolve_function_row(eval: &sources::DirectionFn<'_>, c: usize, s: &mut Samples, out: &mut [f32], channels: usize) {
-    let n = s.x.len();
-    let keep = (0..n).filter(|&k| s.weight[k] > 0.0).count();
-    if keep == 0 {
+    debug_assert_eq!(s.d64.len(), s.weight.len(), "a function source's samples are kept in float64");
+    let kept: Vec<[f64; 3]> = s.d64.iter().zip(&s.weight).filter(|(_, &w)| w > 0.0).map(|(d, _)| *d).collect();
+    if kept.is_empty() {
         return;
     }
-    debug_assert_eq!(s.d64.len(), n, "a function source's samples are kept in float64");
-    let kept: Vec<[f64; 3]> = (0..n).filter(|&k| s.weight[k] > 0.0).map(|k| s.d64[k]).collect();
     s.colour.clear();
-    s.colour.resize(keep * c, 0.0);
+    s.colour.resize(kept.len() * c, 0.0);
     eval(&kept, &mut s.colour);
-    let (mut first, mut packed) = (0, 0);
-    for &(end, _, _, at) in &s.texels {
-        let mut sum = [0.0f32; 4];
-        let mut total = 0.0f32;
-        for k in first..end {
-            let w = s.weight[k];
-            if w <= 0.0 {
-                continue;
-            }
-            let colour = &s.colour[packed * c..(packed + 1) * c];
-            for (acc, v) in sum.iter_mut().zip(colour) {
-                *acc += w * v;
-            }
-            total += w;
-            packed += 1;
-        }
-        if total > 0.0 {
-            for (o, acc) in out[at * channels..(at + 1) * channels].iter_mut().zip(sum) {
-                *o = acc / total;
-            }
-        }
-        first = end;
-    }
+    let colours = &s.colour;
+    let mut packed = 0;
+    average_texels(&s.texels, &s.weight, out, channels, |_, _, _| {
+        let mut colour = [0.0f32; 4];
+        colour[..c].copy_from_slice(&colours[packed * c..(packed + 1) * c]);
+        packed += 1;
+        colour
+    });
 }
 
 fn check_samples(samples: usize) -> Result<(), String> {
@@ -363,45 +362,48 @@ pub fn sphere_map(
                     (offsets[ib], squares[ib]) = (o, o * o);
                 }
                 let (offsets, squares) = (&offsets[..nt], &squares[..nt]);
-                // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
-                // (2 ia + 1 - nr) half-steps: one multiply, not a division.
-                let half_step = delta / (2 * nr) as f64;
-                for ia in 0..nr {
-                    // The samples of one radial step lie at radius r + a along
-                    // e = c / r and b across it, so 1 - |p|^2, which cancels
-                    // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
-                    // formed in float64, without the cancellation of
-                    // 1 - px^2 - py^2.
-                    let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
-                    let across = (1.0 - ra) * (1.0 + ra);
-                    let (ax, ay) = (ra * ex, ra * ey);
-                    let k = at + ia * nt;
-                    let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
-                    let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
-                    for ib in 0..nt {
-                        let (b, q) = (offsets[ib], across - squares[ib]);
-                        xs[ib] = (ax - b * ey) as f32;
-                        ys[ib] = (ay + b * ex) as f32;
-                        ws[ib] = q as f32;
-                        ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
-                    }
-                    if s.keep_f64 {
-                        // A function is evaluated at numpy's own sample points,
-                        // formed in numpy's order: a function with edges
-                        // (a horizon at y = 0, tiles) has sample points exactly
-                        // on them in an unrotated map, where the last bit
-                        // decides the side.
-                        let (ex, ey, r) = (cx / cx.hypot(cy), cy / cx.hypot(cy), cx.hypot(cy));
-                        let (ex, ey) = if r > 0.0 { (ex, ey) } else { (1.0, 0.0) };
+                if s.keep_f64 {
+                    // A function is evaluated at numpy's own sample points,
+                    // formed in numpy's order: a function with edges (a
+                    // horizon at y = 0, tiles) has sample points exactly on
+                    // them in an unrotated map, where the last bit decides
+                    // the side.
+                    let r = cx.hypot(cy);
+                    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
+                    for ia in 0..nr {
                         let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
-                        for ib in 0..nt {
-                            let b = offsets[ib];
+                        for (ib, &b) in offsets.iter().enumerate() {
+                            let k = at + ia * nt + ib;
                             let (px, py) = (cx + a * ex - b * ey, cy + a * ey + b * ex);
                             let inside = px * px + py * py <= 1.0;
-                            s.weight[k + ib] = if inside { 1.0 } else { 0.0 };
+                            s.weight[k] = if inside { 1.0 } else { 0.0 };
                             if inside {
-                                s.d64[k + ib] = disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
+                                s.d64[k] = disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
                             }
+                        }
+                    }
+                } else {
+                    // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
+                    // (2 ia + 1 - nr) half-steps: one multiply, not a division.
+                    let half_step = delta / (2 * nr) as f64;
+                    for ia in 0..nr {
+                        // The samples of one radial step lie at radius r + a along
+                        // e = c / r and b across it, so 1 - |p|^2, which cancels
+                        // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
+                        // formed in float64, without the cancellation of
+                        // 1 - px^2 - py^2.
+                        let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
+                        let across = (1.0 - ra) * (1.0 + ra);
+                        let (ax, ay) = (ra * ex, ra * ey);
+                        let k = at + ia * nt;
+                        let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
+                        let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
+                        for ib in 0..nt {
+                            let (b, q) = (offsets[ib], across - squares[ib]);
+                            xs[ib] = (ax - b * ey) as f32;
+                            ys[ib] = (ay + b * ex) as f32;
+                            ws[ib] = q as f32;
+                            ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
                         }
                     }
                 }
