@@ -163,3 +163,58 @@ def test_replacing_the_environment_replaces_the_scene_background():
         scene._background_cache = ((id(blue),) + key[1:], scene._background_cache[1])
     second = scene.background((16, 8))
     assert (second[..., 2] > 200).all() and (second[..., 0] < 50).all()
+
+
+def _numpy_pixel_directions(projection, width, height):
+    """The eye rays as numpy made them before the compiled pass: (W H, 3) unit rows, and the
+    angle between the centre pixel's ray and its right and lower neighbours' (the larger)."""
+    inverse = np.linalg.inv(projection)
+    x = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
+    y = 1.0 - (np.arange(height) + 0.5) * (2.0 / height)
+    ends = []
+    for z in (-1.0, 1.0):
+        eye = [(y * inverse[k, 1] + (z * inverse[k, 2] + inverse[k, 3]))[:, None] + (x * inverse[k, 0])[None, :]
+               for k in range(4)]
+        ends.append([eye[k] / eye[3] for k in range(3)])
+    d = np.stack([ends[1][k] - ends[0][k] for k in range(3)], axis=-1).reshape(-1, 3)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    ci, cj = height // 2, width // 2
+    centre = ci * width + cj
+    neighbours = []
+    if width > 1:
+        neighbours.append(centre + 1 if cj + 1 < width else centre - 1)
+    if height > 1:
+        neighbours.append(centre + width if ci + 1 < height else centre - width)
+    step = max([float(np.arccos(np.clip(d[centre] @ d[n], -1.0, 1.0))) for n in neighbours], default=0.0)
+    return d, step
+
+
+@pytest.mark.parametrize("size", [(1, 1), (2, 1), (1, 7), (101, 33), (64, 64)])
+@pytest.mark.parametrize("kind", ["perspective", "wide", "orthographic"])
+def test_the_compiled_eye_rays_are_numpys_to_an_ulp(size, kind):
+    from spheremap import _core
+
+    width, height = size
+    if kind == "orthographic":
+        projection = np.diag([0.5, 2.0, -0.1, 1.0])
+    else:
+        projection = Camera([3, 1, 2], [0, 0, 0], fovy=40 if kind == "perspective" else 150).projection_matrix(width / height)
+    want, want_step = _numpy_pixel_directions(projection, width, height)
+    turn = Camera([3, 1, 2], [0.5, -1, 0]).view_matrix()[:3, :3].copy()
+    for rotation in (None, turn):
+        got, step = _core.envmap_pixel_directions(np.linalg.inv(projection), width, height, rotation)
+        expected = want if rotation is None else want @ rotation  # world = eye_from_world.T @ eye
+        assert got.shape == (width * height, 3) and got.dtype == np.float64
+        assert np.abs(got - expected).max() <= 4.5e-16
+        assert step == pytest.approx(want_step, abs=1e-12) if kind != "orthographic" else step == 0.0
+
+
+def test_the_eye_rays_refuse_bad_arguments():
+    from spheremap import _core
+
+    with pytest.raises(ValueError, match="inverse has a NaN"):
+        _core.envmap_pixel_directions(np.full((4, 4), np.nan), 4, 4)
+    with pytest.raises(ValueError, match="width and height must be positive"):
+        _core.envmap_pixel_directions(np.eye(4), 0, 4)
+    with pytest.raises(ValueError, match="4x4"):
+        _core.envmap_pixel_directions(np.eye(3), 4, 4)

@@ -11,6 +11,7 @@ __all__ = [
     "_profile_render",
     "_render_stages",
     "envmap_mip_levels",
+    "envmap_pixel_directions",
     "envmap_read",
     "envmap_resample",
     "get_num_threads",
@@ -137,6 +138,9 @@ def envmap_read(
     spacing: float,
     source_eye_from_world: Optional[np.ndarray] = None,
 ) -> np.ndarray: ...
+def envmap_pixel_directions(
+    inverse: np.ndarray, width: int, height: int, eye_from_world: Optional[np.ndarray] = None
+) -> Tuple[np.ndarray, float]: ...
 def png_decode(data: bytes) -> Optional[np.ndarray]: ...
 def png_encode(image: np.ndarray, level: int) -> bytes: ...
 def _profile_render(enabled: bool) -> None: ...

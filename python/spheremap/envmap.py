@@ -643,44 +643,6 @@ def _callback(progress: Any) -> Progress:
     return progress  # type: ignore[return-value]
 
 
-def _pixel_directions(projection: np.ndarray, width: int, height: int) -> Tuple[np.ndarray, float]:
-    """Unit eye-space directions (W H, 3) of the rays through the pixel centres, row 0 at the top,
-    and the largest angle between neighbouring rays (radians)."""
-    try:
-        inverse = np.linalg.inv(projection)
-    except np.linalg.LinAlgError:
-        raise ValueError("projection must be invertible") from None
-    x = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
-    y = 1.0 - (np.arange(height) + 0.5) * (2.0 / height)
-    # inverse @ (x, y, z, 1) for the near (z = -1) and far (z = 1) planes in
-    # normalised device coordinates, each component a row term plus a column
-    # term (a pixel's clip point is separable in x and y): four (H, W) sums
-    # per plane instead of a (W H, 4) product, a quarter of the time.
-    ends = []
-    for z in (-1.0, 1.0):
-        eye = [
-            (y * inverse[k, 1] + (z * inverse[k, 2] + inverse[k, 3]))[:, None] + (x * inverse[k, 0])[None, :]
-            for k in range(4)
-        ]
-        ends.append([eye[k] / eye[3] for k in range(3)])
-    d = np.stack([ends[1][k] - ends[0][k] for k in range(3)], axis=-1).reshape(-1, 3)
-    d = _unit_rows(d)
-    # Through a perspective lens (gnomonic) neighbouring rays are farthest apart at the
-    # image's centre; that angle picks the mip level for every pixel (the edges are read
-    # a little blurrier than they could be, never aliased).
-    ci, cj = height // 2, width // 2
-    centre = ci * width + cj
-    neighbours = []
-    if width > 1:
-        neighbours.append(centre + 1 if cj + 1 < width else centre - 1)
-    if height > 1:
-        neighbours.append(centre + width if ci + 1 < height else centre - width)
-    step = 0.0
-    for neighbour in neighbours:
-        step = max(step, float(np.arccos(np.clip(d[centre] @ d[neighbour], -1.0, 1.0))))
-    return d, step
-
-
 # ---------------------------------------------------------------------------
 # Public API
 
@@ -807,9 +769,15 @@ class Environment:
         width, height = _arrays.image_size(size)
         pr = _arrays.matrix("projection", projection)
         rotation = _rotation(eye_from_world)
-        d, spacing = _pixel_directions(pr, width, height)
-        if rotation is not None:
-            d = d @ rotation  # world = eye_from_world.T @ eye
+        try:
+            inverse = np.linalg.inv(pr)
+        except np.linalg.LinAlgError:
+            raise ValueError("projection must be invertible") from None
+        from . import _core
+
+        # The rays made, normalised and turned in one compiled pass (no BLAS
+        # product, whose spinning threads slowed the next stage of a frame).
+        d, spacing = _core.envmap_pixel_directions(inverse, width, height, rotation)
         values = self._source.read_many(d, spacing)
         picture = np.clip(values[:, :3], 0.0, 1.0) * 255.0 + 0.5
         return picture.astype(np.uint8).reshape(height, width, 3)

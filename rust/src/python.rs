@@ -1227,6 +1227,32 @@ fn envmap_resample<'py>(
     })
 }
 
+/// The unit world directions of a `width x height` picture's eye rays,
+/// (height * width, 3) float64 with row 0 at the top, and the angle between
+/// the centre pixel's ray and its neighbours' (radians): `inverse` is the
+/// inverse of the eye-to-clip projection, `eye_from_world` the camera's
+/// rotation (`envmap::view::pixel_directions`), for `Environment.view`.
+#[pyfunction]
+#[pyo3(signature = (inverse, width, height, eye_from_world=None))]
+fn envmap_pixel_directions<'py>(
+    py: Python<'py>,
+    inverse: &Bound<'py, PyAny>,
+    width: usize,
+    height: usize,
+    eye_from_world: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyAny>, f64)> {
+    let inverse = mat4("inverse", inverse)?;
+    if inverse.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err("inverse has a NaN or infinite entry"));
+    }
+    let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
+    if width == 0 || height == 0 || width.checked_mul(height).and_then(|n| n.checked_mul(3)).is_none() {
+        return Err(PyValueError::new_err(format!("width and height must be positive, got {width}x{height}")));
+    }
+    let (d, step) = py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref()));
+    Ok((PyArray1::from_vec(py, d).reshape([width * height, 3])?.into_any(), step))
+}
+
 /// Colours of unit world directions, (n, 3) float64, read from an image
 /// source ("equirect", "cube" or "sphere", as for `envmap_resample`, with
 /// its kept `levels`) at the mip level whose texels match `spacing`
@@ -1447,6 +1473,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(envmap_resample, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_mip_levels, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_read, m)?)?;
+    m.add_function(wrap_pyfunction!(envmap_pixel_directions, m)?)?;
     m.add_function(wrap_pyfunction!(png_decode, m)?)?;
     m.add_function(wrap_pyfunction!(png_encode, m)?)?;
     Ok(())

@@ -1,11 +1,14 @@
-//! The read pass for three-channel panoramas in AVX2 gathers, eight samples
-//! at a time.
+//! The read pass for three-channel panoramas in AVX2, eight samples at a
+//! time: their taps found in one vector pass, then each sample's texels
+//! read whole (three channels in one 16-byte load).
 //!
 //! The scalar read (`Pyramid::read_f32`) measured about two thirds of the
 //! compiled part of a conversion once the vector pass had taken the
-//! directions (perf, one thread, 2048x1024 to 512²), and this cut the
-//! conversion's time by a third. This is the same bilinear or trilinear read
-//! lane by lane, with one difference that no source makes: a column outside
+//! directions (perf, one thread, 2048x1024 to 512²), and an eight-lane
+//! gather per channel and tap cut the conversion's time by a third; loading
+//! each texel whole instead halved what was left of the read (see
+//! [`bilinear_lane`]). This is the same bilinear or trilinear read lane by
+//! lane, with one difference that no source makes: a column outside
 //! `-1..width` (a coordinate `u` outside [0, 1] by more than half a texel)
 //! is clamped instead of wrapped.
 
@@ -23,14 +26,15 @@ pub fn applies(p: &Pyramid<'_>) -> bool {
     p.channels == 3 && p.wrap_x && p.levels.iter().all(|l| l.weights.is_none() && l.values.len() < (i32::MAX as usize))
 }
 
-/// One level's bilinear read of eight samples: r, g, b.
+/// The four taps of eight samples' bilinear reads of one level: each tap's
+/// element offset (`3 * texel`) and weight, lane by lane, in the order
+/// (r0, c0), (r0, c1), (r1, c0), (r1, c1).
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA; the level must satisfy [`applies`]'s
-/// conditions and have been checked (`values.len() == width * height * 3`).
+/// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn bilinear8(l: &Level<'_>, u: __m256, v: __m256) -> [__m256; 3] {
+unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256) -> ([[i32; 8]; 4], [[f32; 8]; 4]) {
     let (w, h) = (l.width as i32, l.height as i32);
     let half = _mm256_set1_ps(0.5);
     let row = _mm256_fmsub_ps(v, _mm256_set1_ps(h as f32), half);
@@ -54,21 +58,52 @@ unsafe fn bilinear8(l: &Level<'_>, u: __m256, v: __m256) -> [__m256; 3] {
     let (a0, a1) = (_mm256_mullo_epi32(r0, width), _mm256_mullo_epi32(r1, width));
     let one_f = _mm256_set1_ps(1.0);
     let (gr, gc) = (_mm256_sub_ps(one_f, fr), _mm256_sub_ps(one_f, fc));
-    let taps = [
-        (three(_mm256_add_epi32(a0, c0)), _mm256_mul_ps(gr, gc)),
-        (three(_mm256_add_epi32(a0, c1)), _mm256_mul_ps(gr, fc)),
-        (three(_mm256_add_epi32(a1, c0)), _mm256_mul_ps(fr, gc)),
-        (three(_mm256_add_epi32(a1, c1)), _mm256_mul_ps(fr, fc)),
+    let offsets = [
+        three(_mm256_add_epi32(a0, c0)),
+        three(_mm256_add_epi32(a0, c1)),
+        three(_mm256_add_epi32(a1, c0)),
+        three(_mm256_add_epi32(a1, c1)),
     ];
-    let base = l.values.as_ptr();
-    let mut out = [_mm256_setzero_ps(); 3];
-    for (idx, k) in taps {
-        for (c, o) in out.iter_mut().enumerate() {
-            // SAFETY: rows are clamped to 0..h and columns to 0..w, so every index
-            // is at most ((h - 1) w + w - 1) 3 + 2 < values.len(), which fits in i32.
-            let x = unsafe { _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(idx, _mm256_set1_epi32(c as i32))) };
-            *o = _mm256_fmadd_ps(k, x, *o);
+    let weights = [_mm256_mul_ps(gr, gc), _mm256_mul_ps(gr, fc), _mm256_mul_ps(fr, gc), _mm256_mul_ps(fr, fc)];
+    let (mut at, mut k) = ([[0i32; 8]; 4], [[0.0f32; 8]; 4]);
+    for t in 0..4 {
+        // SAFETY: each destination is an array of eight 32-bit values.
+        unsafe {
+            _mm256_storeu_si256(at[t].as_mut_ptr().cast(), offsets[t]);
+            _mm256_storeu_ps(k[t].as_mut_ptr(), weights[t]);
         }
+    }
+    (at, k)
+}
+
+/// One lane's bilinear read from its taps: (r, g, b, -) as the four
+/// weighted texels summed in tap order, each by a fused multiply-add onto
+/// the last (the fourth lane is the next value in memory times the same
+/// weights, unused).
+///
+/// Each texel is one unaligned 16-byte load of its three channels and the
+/// value after them, where the eight-lane gathers this replaced took a
+/// gather per channel and tap: twelve gathers of eight for eight reads,
+/// about half a 512² orbit map's time (perf).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA; every offset must be `3 * texel` of a
+/// texel of `values` (the rows and columns clamped or wrapped into it).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn bilinear_lane(values: &[f32], at: &[[i32; 8]; 4], k: &[[f32; 8]; 4], lane: usize) -> __m128 {
+    let mut out = _mm_setzero_ps();
+    for t in 0..4 {
+        let o = at[t][lane] as usize;
+        let texel = if o + 4 <= values.len() {
+            // SAFETY: o + 4 <= values.len().
+            unsafe { _mm_loadu_ps(values.as_ptr().add(o)) }
+        } else {
+            // The last texel: nothing after it to load.
+            _mm_set_ps(0.0, values[o + 2], values[o + 1], values[o])
+        };
+        out = _mm_fmadd_ps(_mm_set1_ps(k[t][lane]), texel, out);
     }
     out
 }
@@ -76,7 +111,7 @@ unsafe fn bilinear8(l: &Level<'_>, u: __m256, v: __m256) -> [__m256; 3] {
 /// The weighted means of each texel's samples, as `resolve_row`'s scalar
 /// loop computes them: `texels` as there (end, level, weight of the next
 /// level, place), `u`, `v`, `weight` padded with at least 8 zeros past the
-/// last sample, `colour` scratch of three times that padded length.
+/// last sample, `colour` scratch of four values per padded sample.
 ///
 /// The reads run over whole vectors of a run of consecutive texels that
 /// read the same levels (most of a row), not texel by texel: a texel of a
@@ -104,10 +139,7 @@ pub unsafe fn resolve_texels(
     let last = texels.last().map_or(0, |t| t.0);
     let padded = last + 8;
     assert!(padded <= u.len() && padded <= v.len() && padded <= weight.len(), "sample buffers must be padded");
-    assert!(3 * padded <= colour.len(), "the colour scratch must hold three padded channels");
-    let (red, rest) = colour.split_at_mut(padded);
-    let (green, rest) = rest.split_at_mut(padded);
-    let blue = &mut rest[..padded];
+    assert!(4 * padded <= colour.len(), "the colour scratch must hold four values per padded sample");
     let (mut first, mut t) = (0, 0);
     while t < texels.len() {
         let (lo, frac) = (texels[t].1, texels[t].2);
@@ -118,41 +150,42 @@ pub unsafe fn resolve_texels(
         // overwritten by the next run or never summed.
         while k < end {
             // SAFETY: k < end <= last, and the assertion above keeps k + 8 in bounds.
-            let (uu, vv, ww) = unsafe {
-                (
-                    _mm256_loadu_ps(u.as_ptr().add(k)),
-                    _mm256_loadu_ps(v.as_ptr().add(k)),
-                    _mm256_loadu_ps(weight.as_ptr().add(k)),
-                )
-            };
-            // SAFETY: AVX2 and FMA as this function; the level is checked (the caller).
-            let mut c = unsafe { bilinear8(&p.levels[lo], uu, vv) };
-            if frac > 0.0 {
+            let (uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k)), _mm256_loadu_ps(v.as_ptr().add(k))) };
+            let fine = &p.levels[lo];
+            // SAFETY: AVX2 and FMA as this function.
+            let (at, kf) = unsafe { taps8(fine, uu, vv) };
+            let coarse = (frac > 0.0).then(|| {
                 // SAFETY: as above; the caller gives a next level wherever frac > 0.
-                let b = unsafe { bilinear8(&p.levels[lo + 1], uu, vv) };
-                let (wa, wb) = (_mm256_set1_ps(1.0 - frac), _mm256_set1_ps(frac));
-                for (a, b) in c.iter_mut().zip(b) {
-                    *a = _mm256_fmadd_ps(wa, *a, _mm256_mul_ps(wb, b));
+                (&p.levels[lo + 1], unsafe { taps8(&p.levels[lo + 1], uu, vv) })
+            });
+            let (wa, wb) = (_mm_set1_ps(1.0 - frac), _mm_set1_ps(frac));
+            for lane in 0..8 {
+                // SAFETY: AVX2 and FMA as this function; the offsets come from
+                // `taps8` of the same level, clamped or wrapped into it.
+                let mut c = unsafe { bilinear_lane(fine.values, &at, &kf, lane) };
+                if let Some((level, (at, kc))) = &coarse {
+                    // SAFETY: as above, for the next level.
+                    let b = unsafe { bilinear_lane(level.values, at, kc, lane) };
+                    c = _mm_fmadd_ps(wa, c, _mm_mul_ps(wb, b));
                 }
-            }
-            for (channel, c) in [&mut *red, &mut *green, &mut *blue].into_iter().zip(c) {
-                // SAFETY: k + 8 <= padded, the length of each channel's slice.
-                unsafe { _mm256_storeu_ps(channel.as_mut_ptr().add(k), _mm256_mul_ps(ww, c)) };
+                // SAFETY: k + 8 <= padded, so (k + lane + 1) * 4 <= colour's 4 * padded.
+                unsafe { _mm_storeu_ps(colour.as_mut_ptr().add(4 * (k + lane)), _mm_mul_ps(_mm_set1_ps(weight[k + lane]), c)) };
             }
             k += 8;
         }
         for &(end, _, _, at) in &texels[t..run] {
-            let (mut r, mut g, mut b, mut total) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            // Summed sample by sample in order, each channel as the scalar loop would.
+            let (mut sum, mut total) = (_mm_setzero_ps(), 0.0f32);
             for k in first..end {
-                r += red[k];
-                g += green[k];
-                b += blue[k];
+                // SAFETY: k < end <= last < padded, and colour holds 4 * padded values.
+                sum = _mm_add_ps(sum, unsafe { _mm_loadu_ps(colour.as_ptr().add(4 * k)) });
                 total += weight[k];
             }
             if total > 0.0 {
-                out[at * 3] = r / total;
-                out[at * 3 + 1] = g / total;
-                out[at * 3 + 2] = b / total;
+                let mut mean = [0.0f32; 4];
+                // SAFETY: mean holds four values.
+                unsafe { _mm_storeu_ps(mean.as_mut_ptr(), _mm_div_ps(sum, _mm_set1_ps(total))) };
+                out[at * 3..at * 3 + 3].copy_from_slice(&mean[..3]);
             }
             first = end;
         }

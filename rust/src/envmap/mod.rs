@@ -33,12 +33,14 @@
 //!
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
 //! cube map, sphere map by direction), [`coords`] (the vector pass),
-//! `gather` (the gathered panorama read).
+//! `gather` (the gathered panorama read), [`view`] (a picture's eye rays,
+//! for the environment behind a model).
 
 pub mod coords;
 mod gather;
 pub mod pyramid;
 pub mod sources;
+pub mod view;
 
 use crate::simd::Isa;
 
@@ -129,7 +131,7 @@ fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], 
             for b in [&mut s.u, &mut s.v, &mut s.weight] {
                 b.resize(n + 8, 0.0);
             }
-            s.colour.resize(3 * (n + 8), 0.0);
+            s.colour.resize(4 * (n + 8), 0.0);
             // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
             // pyramid passed `applies` and `check`; the levels come from its
             // own `split_level`.
@@ -442,18 +444,28 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
         return Err(format!("a sphere map of {size}x{size}x{channels} has {} values", size * size * channels));
     }
     let delta = 2.0 / size as f64;
-    // hypot, as sphere_map and numpy decide which texels are inside.
-    let inside = |i: usize, j: usize| {
-        let (x, y) = ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
-        x.hypot(y) <= 1.0
-    };
+    // hypot, as sphere_map and numpy decide which texels are inside. Each
+    // row's inside texels are one run of columns (|x| falls and rises along
+    // it), found from both ends; the inside test is then a range check, not
+    // the up to eight hypot calls per outside texel it took (serial, a tenth
+    // of a 512² map's time on one thread, perf).
+    let centre_x = |j: usize| (j as f64 + 0.5) * delta - 1.0;
+    let centre_y = |i: usize| 1.0 - (i as f64 + 0.5) * delta;
+    let runs: Vec<core::ops::Range<usize>> = (0..size)
+        .map(|i| {
+            let y = centre_y(i);
+            let inside = |j: &usize| centre_x(*j).hypot(y) <= 1.0;
+            match (0..size).find(inside) {
+                Some(first) => first..(first..size).rev().find(inside).map_or(first, |last| last + 1),
+                None => 0..0,
+            }
+        })
+        .collect();
+    let inside = |i: usize, j: usize| runs[i].contains(&j);
     let top = (size - 1) as f64;
     for row in 0..size {
-        for col in 0..size {
-            if inside(row, col) {
-                continue;
-            }
-            let (x, y) = ((col as f64 + 0.5) * delta - 1.0, 1.0 - (row as f64 + 0.5) * delta);
+        for col in (0..size).filter(|&col| !runs[row].contains(&col)) {
+            let (x, y) = (centre_x(col), centre_y(row));
             let r = x.hypot(y);
             let mut from = (size / 2, size / 2);
             for step in 1..8 {
