@@ -393,6 +393,42 @@ def test_maps_of_sizes_met_before_agree_with_maps_made_fresh():
     np.testing.assert_array_equal(env.sphere_map(24, samples=3), reference_free_sphere_map(env, 24, 3))
 
 
+def orbit_views(height, count, up=(0.0, 1.0, 0.0)):
+    """eye_from_world of cameras circling the origin about world y at one height."""
+    angles = np.linspace(0.0, 2 * np.pi, count, endpoint=False) + 0.1
+    return [look_at([3 * np.sin(a), height, 3 * np.cos(a)], [0.0, 0.0, 0.0], up) for a in angles]
+
+
+@pytest.mark.parametrize("height, up", [(1.0, (0, 1, 0)), (-2.0, (0, 1, 0)), (40.0, (0, 0, -1)), (0.0, (0.3, 1, 0))])
+def test_an_orbits_maps_are_the_maps_of_its_views_made_alone(height, up):
+    # Views that differ by a turn about the panorama's pole share their sample
+    # coordinates (envmap/turns.rs): an orbit's later maps reuse the earlier
+    # ones'. Made in a row (reusing) or each between maps of other views (every
+    # one made afresh), each view's map must be the same to the bit.
+    env = SOURCES["equirect"]
+    views = orbit_views(height, 6, up)
+    other = look_at([0, 0, 0], [0.3, -0.5, -1.0], [0.2, 1.0, 0.0])
+    alone = []
+    for view in views:
+        env.sphere_map(40, samples=3, eye_from_world=other)
+        alone.append(env.sphere_map(40, samples=3, eye_from_world=view))
+    in_a_row = [env.sphere_map(40, samples=3, eye_from_world=view) for view in views + views]
+    for k, got in enumerate(in_a_row):
+        np.testing.assert_array_equal(got, alone[k % len(views)])
+
+
+@pytest.mark.parametrize("height", [1.0, 40.0, -0.3])
+def test_an_orbits_maps_agree_with_numpy(height):
+    # The turn about the pole moves every sample's u; numpy forms each view's
+    # directions directly, and the two agree as any compiled map does.
+    env = SOURCES["equirect"]
+    for view in orbit_views(height, 4) * 2:
+        got = env.sphere_map(33, samples=2, eye_from_world=view)
+        want = reference.environment_sphere_map(env, 33, samples=2, eye_from_world=view)
+        assert psnr(got, want, disk(33)) >= 80
+        assert np.abs(got - want).max() < 2e-3
+
+
 def reference_free_sphere_map(env, size, samples):
     """The map of a new environment of the same image (nothing kept from `env`)."""
     return Environment.from_equirect(env._source.pyramid.image).sphere_map(size, samples=samples)

@@ -26,15 +26,29 @@ pub fn applies(p: &Pyramid<'_>) -> bool {
     p.channels == 3 && p.wrap_x && p.levels.iter().all(|l| l.weights.is_none() && l.values.len() < (i32::MAX as usize))
 }
 
-/// The four taps of eight samples' bilinear reads of one level: each tap's
-/// element offset (`3 * texel`) and weight, lane by lane, in the order
-/// (r0, c0), (r0, c1), (r1, c0), (r1, c1).
+/// Samples whose taps are found before any of them is read: the taps'
+/// stores have retired by the time the reads load them (read back at once,
+/// eight at a time, store-to-load forwarding stalled about a third of the
+/// read pass, perf).
+#[cfg(target_arch = "x86_64")]
+const CHUNK: usize = 64;
+
+/// The four taps of [`CHUNK`] samples' bilinear reads of one level: each
+/// tap's element offset (`3 * texel`) and weight, sample by sample, in the
+/// order (r0, c0), (r0, c1), (r1, c0), (r1, c1).
+#[cfg(target_arch = "x86_64")]
+struct Taps {
+    at: [[i32; CHUNK]; 4],
+    k: [[f32; CHUNK]; 4],
+}
+
+/// The taps of eight samples of one level into `taps` at `first..first + 8`.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256) -> ([[i32; 8]; 4], [[f32; 8]; 4]) {
+unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256, taps: &mut Taps, first: usize) {
     let (w, h) = (l.width as i32, l.height as i32);
     let half = _mm256_set1_ps(0.5);
     let row = _mm256_fmsub_ps(v, _mm256_set1_ps(h as f32), half);
@@ -65,15 +79,14 @@ unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256) -> ([[i32; 8]; 4], [[f32; 8
         three(_mm256_add_epi32(a1, c1)),
     ];
     let weights = [_mm256_mul_ps(gr, gc), _mm256_mul_ps(gr, fc), _mm256_mul_ps(fr, gc), _mm256_mul_ps(fr, fc)];
-    let (mut at, mut k) = ([[0i32; 8]; 4], [[0.0f32; 8]; 4]);
     for t in 0..4 {
-        // SAFETY: each destination is an array of eight 32-bit values.
+        let (at, k) = (&mut taps.at[t][first..first + 8], &mut taps.k[t][first..first + 8]);
+        // SAFETY: each destination is a slice of eight 32-bit values.
         unsafe {
-            _mm256_storeu_si256(at[t].as_mut_ptr().cast(), offsets[t]);
-            _mm256_storeu_ps(k[t].as_mut_ptr(), weights[t]);
+            _mm256_storeu_si256(at.as_mut_ptr().cast(), offsets[t]);
+            _mm256_storeu_ps(k.as_mut_ptr(), weights[t]);
         }
     }
-    (at, k)
 }
 
 /// One lane's bilinear read from its taps: (r, g, b, -) as the four
@@ -92,10 +105,10 @@ unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256) -> ([[i32; 8]; 4], [[f32; 8
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn bilinear_lane(values: &[f32], at: &[[i32; 8]; 4], k: &[[f32; 8]; 4], lane: usize) -> __m128 {
+unsafe fn bilinear_lane(values: &[f32], taps: &Taps, lane: usize) -> __m128 {
     let mut out = _mm_setzero_ps();
     for t in 0..4 {
-        let o = at[t][lane] as usize;
+        let o = taps.at[t][lane] as usize;
         let texel = if o + 4 <= values.len() {
             // SAFETY: o + 4 <= values.len().
             unsafe { _mm_loadu_ps(values.as_ptr().add(o)) }
@@ -103,9 +116,29 @@ unsafe fn bilinear_lane(values: &[f32], at: &[[i32; 8]; 4], k: &[[f32; 8]; 4], l
             // The last texel: nothing after it to load.
             _mm_set_ps(0.0, values[o + 2], values[o + 1], values[o])
         };
-        out = _mm_fmadd_ps(_mm_set1_ps(k[t][lane]), texel, out);
+        out = _mm_fmadd_ps(_mm_set1_ps(taps.k[t][lane]), texel, out);
     }
     out
+}
+
+/// Samples read ahead of the one being read: the texel rows of a sample's
+/// taps are asked of memory this many samples before they are needed.
+#[cfg(target_arch = "x86_64")]
+const AHEAD: usize = 8;
+
+/// Asks the cache for the two texel rows a sample's taps read (its first
+/// and third taps: the second and fourth are their neighbours).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn prefetch_rows(values: &[f32], taps: &Taps, lane: usize) {
+    for t in [0, 2] {
+        let o = taps.at[t][lane] as usize;
+        if o < values.len() {
+            // SAFETY: a prefetch of an address inside `values` reads nothing
+            // and cannot fault.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(values.as_ptr().add(o).cast()) };
+        }
+    }
 }
 
 /// The weighted means of each texel's samples, as `resolve_row`'s scalar
@@ -146,32 +179,43 @@ pub unsafe fn resolve_texels(
         let run = t + texels[t..].iter().take_while(|x| x.1 == lo && x.2 == frac).count();
         let end = texels[run - 1].0;
         let mut k = first;
+        let (fine, coarse) = (&p.levels[lo], (frac > 0.0).then(|| &p.levels[lo + 1]));
+        let mut fine_taps = Taps { at: [[0; CHUNK]; 4], k: [[0.0; CHUNK]; 4] };
+        let mut coarse_taps = Taps { at: [[0; CHUNK]; 4], k: [[0.0; CHUNK]; 4] };
+        let (wa, wb) = (_mm_set1_ps(1.0 - frac), _mm_set1_ps(frac));
         // Lanes past `end` read the zeros (or the next run's samples) and are
         // overwritten by the next run or never summed.
         while k < end {
-            // SAFETY: k < end <= last, and the assertion above keeps k + 8 in bounds.
-            let (uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k)), _mm256_loadu_ps(v.as_ptr().add(k))) };
-            let fine = &p.levels[lo];
-            // SAFETY: AVX2 and FMA as this function.
-            let (at, kf) = unsafe { taps8(fine, uu, vv) };
-            let coarse = (frac > 0.0).then(|| {
-                // SAFETY: as above; the caller gives a next level wherever frac > 0.
-                (&p.levels[lo + 1], unsafe { taps8(&p.levels[lo + 1], uu, vv) })
-            });
-            let (wa, wb) = (_mm_set1_ps(1.0 - frac), _mm_set1_ps(frac));
-            for lane in 0..8 {
+            let lanes = 8 * (end - k).min(CHUNK).div_ceil(8);
+            for b in (0..lanes).step_by(8) {
+                // SAFETY: k + b < end <= last, and the assertion above keeps k + b + 8 in bounds.
+                let (uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k + b)), _mm256_loadu_ps(v.as_ptr().add(k + b))) };
+                // SAFETY: AVX2 and FMA as this function.
+                unsafe { taps8(fine, uu, vv, &mut fine_taps, b) };
+                if let Some(level) = coarse {
+                    // SAFETY: as above; the caller gives a next level wherever frac > 0.
+                    unsafe { taps8(level, uu, vv, &mut coarse_taps, b) };
+                }
+            }
+            for lane in 0..lanes {
+                if lane + AHEAD < lanes {
+                    prefetch_rows(fine.values, &fine_taps, lane + AHEAD);
+                    if let Some(level) = coarse {
+                        prefetch_rows(level.values, &coarse_taps, lane + AHEAD);
+                    }
+                }
                 // SAFETY: AVX2 and FMA as this function; the offsets come from
                 // `taps8` of the same level, clamped or wrapped into it.
-                let mut c = unsafe { bilinear_lane(fine.values, &at, &kf, lane) };
-                if let Some((level, (at, kc))) = &coarse {
+                let mut c = unsafe { bilinear_lane(fine.values, &fine_taps, lane) };
+                if let Some(level) = coarse {
                     // SAFETY: as above, for the next level.
-                    let b = unsafe { bilinear_lane(level.values, at, kc, lane) };
+                    let b = unsafe { bilinear_lane(level.values, &coarse_taps, lane) };
                     c = _mm_fmadd_ps(wa, c, _mm_mul_ps(wb, b));
                 }
-                // SAFETY: k + 8 <= padded, so (k + lane + 1) * 4 <= colour's 4 * padded.
+                // SAFETY: k + lanes <= end + 7 < padded, so 4 (k + lane) + 4 <= colour's 4 * padded.
                 unsafe { _mm_storeu_ps(colour.as_mut_ptr().add(4 * (k + lane)), _mm_mul_ps(_mm_set1_ps(weight[k + lane]), c)) };
             }
-            k += 8;
+            k += lanes;
         }
         for &(end, _, _, at) in &texels[t..run] {
             // Summed sample by sample in order, each channel as the scalar loop would.

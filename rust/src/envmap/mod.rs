@@ -40,9 +40,11 @@ pub mod coords;
 mod gather;
 pub mod pyramid;
 pub mod sources;
+pub mod turns;
 pub mod view;
 
 use crate::simd::Isa;
+use std::sync::Arc;
 
 pub use sources::{Mat3, Source};
 
@@ -107,6 +109,28 @@ impl Samples {
         Samples { keep_f64: matches!(source, Source::Function { .. }), ..Samples::default() }
     }
 
+    /// Drops the samples of weight 0 (outside the disk) from `u`, `v` and
+    /// `weight`, and moves the texels' ends to match: the read then reads
+    /// only what counts (a 512² map at 3 samples a side lays out 4.4
+    /// million samples, of which 2.7 million are inside the disk). Each
+    /// texel's weighted sum is unchanged: a dropped sample added a zero.
+    fn drop_unweighted(&mut self) {
+        let (mut kept, mut first) = (0, 0);
+        for texel in &mut self.texels {
+            for k in first..texel.0 {
+                if self.weight[k] > 0.0 {
+                    (self.u[kept], self.v[kept], self.weight[kept]) = (self.u[k], self.v[k], self.weight[k]);
+                    kept += 1;
+                }
+            }
+            first = texel.0;
+            texel.0 = kept;
+        }
+        for b in [&mut self.u, &mut self.v, &mut self.weight] {
+            b.truncate(kept);
+        }
+    }
+
     /// Ends the current texel, to be read at `(lo, frac)` into texel `at` of the row.
     fn end_texel(&mut self, lo: usize, frac: f32, at: usize) {
         self.texels.push((self.x.len(), lo, frac, at));
@@ -117,38 +141,75 @@ impl Samples {
 /// texel): the weighted mean of each texel's samples of positive weight;
 /// texels without any are left as they are.
 fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) {
+    project_row(isa, source, s);
+    read_row(isa, source, s, out, channels);
+}
+
+/// The image coordinates `(u, v)` of one row's world directions, for a
+/// source with a projection.
+fn project_row(isa: Isa, source: &Source<'_>, s: &mut Samples) {
     let n = s.x.len();
     if let Some(p) = source.projection() {
         s.u.resize(n, 0.0);
         s.v.resize(n, 0.0);
         coords::world_to_uv(isa, p, &s.x, &s.y, &s.z, &mut s.u, &mut s.v);
     }
-    #[cfg(target_arch = "x86_64")]
-    if let Source::Equirect(p) = source {
-        // The token proves AVX2 and FMA (a chosen Isa alone does not).
-        if let (Some(avx2), true) = (isa.avx2(), gather::applies(p)) {
-            // Eight zeros past the end: whole vectors read past a texel's last sample.
-            for b in [&mut s.u, &mut s.v, &mut s.weight] {
-                b.resize(n + 8, 0.0);
-            }
-            s.colour.resize(4 * (n + 8), 0.0);
-            // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
-            // pyramid passed `applies` and `check`; the levels come from its
-            // own `split_level`.
-            unsafe { gather::resolve_texels(avx2, p, &s.texels, &s.u, &s.v, &s.weight, &mut s.colour, out) };
-            return;
+}
+
+/// [`resolve_row`]'s read, of samples whose coordinates are made: `(u, v)`
+/// for a source with a projection, the directions for a cube map or a
+/// function.
+fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) {
+    if source.projection().is_some() {
+        // Eight zeros past the end: whole vectors read past a texel's last sample.
+        let n = s.weight.len();
+        for b in [&mut s.u, &mut s.v, &mut s.weight] {
+            b.resize(n + 8, 0.0);
         }
+        let Samples { texels, u, v, weight, colour, .. } = s;
+        read_uv(isa, source, texels, u, v, weight, colour, out, channels);
+        return;
     }
     if let Source::Function { eval, channels: c } = source {
         resolve_function_row(eval, *c, s, out, channels);
         return;
     }
-    let cube = source.projection().is_none();
     average_texels(&s.texels, &s.weight, out, channels, |k, lo, frac| {
-        let d = [s.x[k], s.y[k], s.z[k]];
-        let (u, v) = if cube { (0.0, 0.0) } else { (s.u[k], s.v[k]) };
-        source.read_f32(d, u, v, lo, frac)
+        source.read_f32([s.x[k], s.y[k], s.z[k]], 0.0, 0.0, lo, frac)
     });
+}
+
+/// [`read_row`] for a source with a projection, from the samples' image
+/// coordinates and weights, each padded with at least 8 zeros past the
+/// texels' last sample; `colour` is scratch.
+#[allow(clippy::too_many_arguments)]
+fn read_uv(
+    isa: Isa,
+    source: &Source<'_>,
+    texels: &[(usize, usize, f32, usize)],
+    u: &[f32],
+    v: &[f32],
+    weight: &[f32],
+    colour: &mut Vec<f32>,
+    out: &mut [f32],
+    channels: usize,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if let Source::Equirect(p) = source {
+        // The token proves AVX2 and FMA (a chosen Isa alone does not).
+        if let (Some(avx2), true) = (isa.avx2(), gather::applies(p)) {
+            let n = texels.last().map_or(0, |t| t.0);
+            colour.resize(4 * (n + 8), 0.0);
+            // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
+            // pyramid passed `applies` and `check`; the levels come from its
+            // own `split_level`.
+            unsafe { gather::resolve_texels(avx2, p, texels, u, v, weight, colour, out) };
+            return;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (isa, colour);
+    average_texels(texels, weight, out, channels, |k, lo, frac| source.read_f32([0.0; 3], u[k], v[k], lo, frac));
 }
 
 /// The weighted mean of each texel's samples of positive weight into its
@@ -326,14 +387,35 @@ pub fn sphere_map(
     let (count_rows, widest) = (&counted.rows, &counted.widest);
     let levels: Vec<(usize, f32)> = widest.iter().map(|&w| source.split_level(w.max(1e-12))).collect();
     let levels = &levels;
-    let m = eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
+    // A panorama is read through the view's canonical one and a turn about
+    // its pole, so that views of one orbit share their samples (`turns`).
+    let equirect = matches!(source, Source::Equirect(_));
+    let turn = if equirect { turns::about_pole(eye_from_world.as_ref()) } else { turns::PoleTurn { eye_from_world, shift: 0.0 } };
+    let m = turn.eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
+    let plan = if equirect {
+        let key = turns::Key::new(size, samples, isa, turn.eye_from_world.as_ref(), levels);
+        let total = count_rows.iter().flatten().map(|&(nr, nt)| nr as usize * nt as usize).sum();
+        turns::plan(&key, total, size)
+    } else {
+        turns::Plan::Make
+    };
+    let plan = &plan;
 
+    // Fixed: a kept row's texels hold their places within its task's rows.
     let rows_per_task = 4usize;
-    fill_chunks(size * size * channels, rows_per_task * size * channels, |task, out| {
+    let made = fill_chunks(size * size * channels, rows_per_task * size * channels, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut s = Samples::for_source(source);
         for i in first..last {
+            if let turns::Plan::Reuse(kept) = plan {
+                // Only u changes with the turn; v and the weights are read as kept.
+                let row = kept.rows[i].get().expect("a reused view has every row");
+                s.u.clone_from(&row.u);
+                turns::shift_u(&mut s.u, turn.shift);
+                read_uv(isa, source, &row.texels, &s.u, &row.v, &row.weight, &mut s.colour, out, channels);
+                continue;
+            }
             // The row's sample count is known from its texels' counts, so its
             // buffers are sized once and every sample is written in place:
             // growing them texel by texel (a resize, with its fill, per
@@ -417,9 +499,24 @@ pub fn sphere_map(
                 let Samples { x, y, z, .. } = &mut s;
                 coords::disk_to_world(isa, x, y, z, m);
             }
-            resolve_row(isa, source, &mut s, out, channels);
+            project_row(isa, source, &mut s);
+            if equirect {
+                s.drop_unweighted();
+            }
+            if let turns::Plan::Keep(kept) = plan {
+                // u padded as read_row pads it; v and the weights padded once here.
+                let padded = |b: &[f32]| b.iter().copied().chain([0.0; 8]).collect::<Vec<f32>>();
+                let row = turns::KeptRow { u: padded(&s.u), v: padded(&s.v), weight: padded(&s.weight), texels: s.texels.clone() };
+                let _ = kept.rows[i].set(row);
+            }
+            turns::shift_u(&mut s.u, turn.shift);
+            read_row(isa, source, &mut s, out, channels);
         }
-    })
+    })?;
+    if let turns::Plan::Keep(kept) = plan {
+        turns::finish(Arc::clone(kept));
+    }
+    Ok(made)
 }
 
 /// The world direction of sphere-map coordinates (s, t) inside the disk, in
@@ -440,15 +537,30 @@ fn disk_to_world_f64(s: f64, t: f64, eye_from_world: Option<&Mat3>) -> [f64; 3] 
 /// lies outside the disk the value of the nearest inside texel along its
 /// radius (`_numpy_resampler.fill_outside`, the same steps).
 pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
-    if size == 0 || image.len() != size * size * channels {
-        return Err(format!("a sphere map of {size}x{size}x{channels} has {} values", size * size * channels));
+    if !(1..=16384).contains(&size) || image.len() != size * size * channels {
+        return Err(format!("a sphere map of {size}x{size}x{channels} (size 1..16384) has {} values", size * size * channels));
+    }
+    for &(to, from) in outside_sources(size).iter() {
+        let (a, b) = (to as usize * channels, from as usize * channels);
+        image.copy_within(b..b + channels, a);
+    }
+    Ok(())
+}
+
+/// [`fill_outside`]'s copies for a `size` map: (outside texel, the inside
+/// texel it takes), kept for the last two sizes of at most 2048 (an orbit
+/// fills one map a frame; finding them was a tenth of a 512² map's time
+/// on one thread, serial).
+fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
+    use std::sync::Mutex;
+    static KEPT: Mutex<Vec<(usize, Arc<Vec<(u32, u32)>>)>> = Mutex::new(Vec::new());
+    if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == size) {
+        return Arc::clone(hit);
     }
     let delta = 2.0 / size as f64;
     // hypot, as sphere_map and numpy decide which texels are inside. Each
     // row's inside texels are one run of columns (|x| falls and rises along
-    // it), found from both ends; the inside test is then a range check, not
-    // the up to eight hypot calls per outside texel it took (serial, a tenth
-    // of a 512² map's time on one thread, perf).
+    // it), found from both ends; the inside test is then a range check.
     let centre_x = |j: usize| (j as f64 + 0.5) * delta - 1.0;
     let centre_y = |i: usize| 1.0 - (i as f64 + 0.5) * delta;
     let runs: Vec<core::ops::Range<usize>> = (0..size)
@@ -463,6 +575,7 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
         .collect();
     let inside = |i: usize, j: usize| runs[i].contains(&j);
     let top = (size - 1) as f64;
+    let mut pairs = Vec::new();
     for row in 0..size {
         for col in (0..size).filter(|&col| !runs[row].contains(&col)) {
             let (x, y) = (centre_x(col), centre_y(row));
@@ -477,11 +590,19 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
                     break;
                 }
             }
-            let (a, b) = ((row * size + col) * channels, (from.0 * size + from.1) * channels);
-            image.copy_within(b..b + channels, a);
+            // size <= 16384, so a texel's index fits in u32.
+            pairs.push(((row * size + col) as u32, (from.0 * size + from.1) as u32));
         }
     }
-    Ok(())
+    let made = Arc::new(pairs);
+    if size <= 2048 {
+        let mut kept = KEPT.lock().unwrap_or_else(|e| e.into_inner());
+        if kept.len() >= 2 {
+            kept.remove(0);
+        }
+        kept.push((size, Arc::clone(&made)));
+    }
+    made
 }
 
 /// The environment as an equirectangular panorama, `height * width *
