@@ -267,7 +267,7 @@ import numpy as np
 import spheremap
 from spheremap import Environment, reference
 sys.path.insert(0, {tests!r})
-from test_envmap_compiled import SOURCES, disk, psnr
+from test_envmap_compiled import SOURCES, disk, orbit_views, psnr
 worst = np.inf
 for name in ("equirect", "cube", "turned sphere map"):
     env = SOURCES[name]
@@ -275,6 +275,15 @@ for name in ("equirect", "cube", "turned sphere map"):
     worst = min(worst, psnr(got, want, disk(33)))
     got, want = env.equirect((40, 20), samples=2), reference.environment_equirect(env, (40, 20), samples=2)
     worst = min(worst, psnr(got, want, np.ones(got.shape[:2], bool)))
+# An orbit: its later maps read the first ones' kept samples, u moved by the turn.
+env = SOURCES["equirect"]
+views = orbit_views(1.0, 3)
+in_a_row = [env.sphere_map(33, samples=3, eye_from_world=view) for view in views * 2]
+for k, view in enumerate(views * 2):
+    want = reference.environment_sphere_map(env, 33, samples=3, eye_from_world=view)
+    worst = min(worst, psnr(in_a_row[k], want, disk(33)))
+    env.sphere_map(20, samples=3)  # between them: each next map made afresh
+    assert np.array_equal(env.sphere_map(33, samples=3, eye_from_world=view), in_a_row[k]), k
 print(spheremap.isa(), worst)
 """
 

@@ -143,8 +143,9 @@ fn prefetch_rows(values: &[f32], taps: &Taps, lane: usize) {
 
 /// The weighted means of each texel's samples, as `resolve_row`'s scalar
 /// loop computes them: `texels` as there (end, level, weight of the next
-/// level, place), `u`, `v`, `weight` padded with at least 8 zeros past the
-/// last sample, `colour` scratch of four values per padded sample.
+/// level, place), `u` (read moved by `shift`, as `turns::shifted` moves
+/// it), `v`, `weight` padded with at least 8 zeros past the last sample,
+/// `colour` scratch of four values per padded sample.
 ///
 /// The reads run over whole vectors of a run of consecutive texels that
 /// read the same levels (most of a row), not texel by texel: a texel of a
@@ -159,10 +160,12 @@ fn prefetch_rows(values: &[f32], taps: &Taps, lane: usize) {
 /// level must be a level of `p` (its next too where the weight is positive).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn resolve_texels(
     _: Avx2,
     p: &Pyramid<'_>,
     texels: &[(usize, usize, f32, usize)],
+    shift: f32,
     u: &[f32],
     v: &[f32],
     weight: &[f32],
@@ -174,6 +177,7 @@ pub unsafe fn resolve_texels(
     assert!(padded <= u.len() && padded <= v.len() && padded <= weight.len(), "sample buffers must be padded");
     assert!(4 * padded <= colour.len(), "the colour scratch must hold four values per padded sample");
     let (mut first, mut t) = (0, 0);
+    let (moved, one) = (_mm256_set1_ps(shift), _mm256_set1_ps(1.0));
     while t < texels.len() {
         let (lo, frac) = (texels[t].1, texels[t].2);
         let run = t + texels[t..].iter().take_while(|x| x.1 == lo && x.2 == frac).count();
@@ -189,7 +193,12 @@ pub unsafe fn resolve_texels(
             let lanes = 8 * (end - k).min(CHUNK).div_ceil(8);
             for b in (0..lanes).step_by(8) {
                 // SAFETY: k + b < end <= last, and the assertion above keeps k + b + 8 in bounds.
-                let (uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k + b)), _mm256_loadu_ps(v.as_ptr().add(k + b))) };
+                let (mut uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k + b)), _mm256_loadu_ps(v.as_ptr().add(k + b))) };
+                if shift != 0.0 {
+                    // turns::shifted lane by lane: u + shift, less 1 where that reaches 1.
+                    uu = _mm256_add_ps(uu, moved);
+                    uu = _mm256_sub_ps(uu, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(uu, one), one));
+                }
                 // SAFETY: AVX2 and FMA as this function.
                 unsafe { taps8(fine, uu, vv, &mut fine_taps, b) };
                 if let Some(level) = coarse {

@@ -142,7 +142,7 @@ impl Samples {
 /// texels without any are left as they are.
 fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) {
     project_row(isa, source, s);
-    read_row(isa, source, s, out, channels);
+    read_row(isa, source, s, out, channels, 0.0);
 }
 
 /// The image coordinates `(u, v)` of one row's world directions, for a
@@ -157,9 +157,9 @@ fn project_row(isa: Isa, source: &Source<'_>, s: &mut Samples) {
 }
 
 /// [`resolve_row`]'s read, of samples whose coordinates are made: `(u, v)`
-/// for a source with a projection, the directions for a cube map or a
-/// function.
-fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) {
+/// for a source with a projection (`u` read moved by `shift`,
+/// `turns::shifted`), the directions for a cube map or a function.
+fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize, shift: f32) {
     if source.projection().is_some() {
         // Eight zeros past the end: whole vectors read past a texel's last sample.
         let n = s.weight.len();
@@ -167,7 +167,7 @@ fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], cha
             b.resize(n + 8, 0.0);
         }
         let Samples { texels, u, v, weight, colour, .. } = s;
-        read_uv(isa, source, texels, u, v, weight, colour, out, channels);
+        read_uv(isa, source, texels, shift, u, v, weight, colour, out, channels);
         return;
     }
     if let Source::Function { eval, channels: c } = source {
@@ -181,12 +181,14 @@ fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], cha
 
 /// [`read_row`] for a source with a projection, from the samples' image
 /// coordinates and weights, each padded with at least 8 zeros past the
-/// texels' last sample; `colour` is scratch.
+/// texels' last sample, `u` read moved by `shift` (`turns::shifted`);
+/// `colour` is scratch.
 #[allow(clippy::too_many_arguments)]
 fn read_uv(
     isa: Isa,
     source: &Source<'_>,
     texels: &[(usize, usize, f32, usize)],
+    shift: f32,
     u: &[f32],
     v: &[f32],
     weight: &[f32],
@@ -203,13 +205,16 @@ fn read_uv(
             // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
             // pyramid passed `applies` and `check`; the levels come from its
             // own `split_level`.
-            unsafe { gather::resolve_texels(avx2, p, texels, u, v, weight, colour, out) };
+            unsafe { gather::resolve_texels(avx2, p, texels, shift, u, v, weight, colour, out) };
             return;
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (isa, colour);
-    average_texels(texels, weight, out, channels, |k, lo, frac| source.read_f32([0.0; 3], u[k], v[k], lo, frac));
+    average_texels(texels, weight, out, channels, |k, lo, frac| {
+        let u = if shift == 0.0 { u[k] } else { turns::shifted(u[k], shift) };
+        source.read_f32([0.0; 3], u, v[k], lo, frac)
+    });
 }
 
 /// The weighted mean of each texel's samples of positive weight into its
@@ -401,21 +406,16 @@ pub fn sphere_map(
     };
     let plan = &plan;
 
-    // Fixed: a kept row's texels hold their places within its task's rows.
+    if let turns::Plan::Reuse(kept) = plan {
+        return reuse(isa, source, kept, size, channels, turn.shift);
+    }
+    let row_len = size * channels;
     let rows_per_task = 4usize;
-    let made = fill_chunks(size * size * channels, rows_per_task * size * channels, |task, out| {
+    let made = fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut s = Samples::for_source(source);
         for i in first..last {
-            if let turns::Plan::Reuse(kept) = plan {
-                // Only u changes with the turn; v and the weights are read as kept.
-                let row = kept.rows[i].get().expect("a reused view has every row");
-                s.u.clone_from(&row.u);
-                turns::shift_u(&mut s.u, turn.shift);
-                read_uv(isa, source, &row.texels, &s.u, &row.v, &row.weight, &mut s.colour, out, channels);
-                continue;
-            }
             // The row's sample count is known from its texels' counts, so its
             // buffers are sized once and every sample is written in place:
             // growing them texel by texel (a resize, with its fill, per
@@ -493,7 +493,7 @@ pub fn sphere_map(
                 }
                 at = len;
                 let (lo, frac) = levels[nr * (samples + 1) + nt];
-                s.texels.push((len, lo, frac, (i - first) * size + j));
+                s.texels.push((len, lo, frac, j));
             }
             if !s.keep_f64 {
                 let Samples { x, y, z, .. } = &mut s;
@@ -504,19 +504,34 @@ pub fn sphere_map(
                 s.drop_unweighted();
             }
             if let turns::Plan::Keep(kept) = plan {
-                // u padded as read_row pads it; v and the weights padded once here.
+                // Padded as read_row pads them, so that a reuse reads them in place.
                 let padded = |b: &[f32]| b.iter().copied().chain([0.0; 8]).collect::<Vec<f32>>();
                 let row = turns::KeptRow { u: padded(&s.u), v: padded(&s.v), weight: padded(&s.weight), texels: s.texels.clone() };
                 let _ = kept.rows[i].set(row);
             }
-            turns::shift_u(&mut s.u, turn.shift);
-            read_row(isa, source, &mut s, out, channels);
+            read_row(isa, source, &mut s, &mut out[(i - first) * row_len..(i - first + 1) * row_len], channels, turn.shift);
         }
     })?;
     if let turns::Plan::Keep(kept) = plan {
         turns::finish(Arc::clone(kept));
     }
     Ok(made)
+}
+
+/// A sphere map read from kept sample coordinates (`turns`), `u` moved by
+/// `shift` as it is read. (Reading it in tiles of 8 rows by 32 or 128
+/// texels, so that a tile's samples would find the panorama's texels in
+/// the cache, measured 3-20% slower than row by row.)
+fn reuse(isa: Isa, source: &Source<'_>, kept: &turns::Kept, size: usize, channels: usize, shift: f32) -> Result<Vec<f32>, String> {
+    let row_len = size * channels;
+    let rows_per_task = 4usize;
+    fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
+        let mut colour = Vec::new();
+        for (r, out_row) in out.chunks_mut(row_len).enumerate() {
+            let row = kept.rows[task * rows_per_task + r].get().expect("a reused view has every row");
+            read_uv(isa, source, &row.texels, shift, &row.u, &row.v, &row.weight, &mut colour, out_row, channels);
+        }
+    })
 }
 
 /// The world direction of sphere-map coordinates (s, t) inside the disk, in

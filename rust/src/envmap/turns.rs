@@ -71,15 +71,17 @@ pub fn about_pole(eye_from_world: Option<&Mat3>) -> PoleTurn {
     PoleTurn { eye_from_world: if turned == identity { None } else { Some(turned) }, shift }
 }
 
-/// Adds `shift` (0..1) to every panorama coordinate `u` (0..1), wrapping
-/// into 0..1 as the longitude wraps.
-pub fn shift_u(u: &mut [f32], shift: f32) {
-    if shift == 0.0 {
-        return;
-    }
-    for x in u {
-        let moved = *x + shift;
-        *x = if moved >= 1.0 { moved - 1.0 } else { moved };
+/// A panorama coordinate `u` (0..1) moved by `shift` (0..1, not 0),
+/// wrapped into 0..1 as the longitude wraps. The read pass moves each
+/// sample's `u` so as it reads it (`gather.rs` in eight lanes).
+#[inline(always)]
+#[must_use]
+pub fn shifted(u: f32, shift: f32) -> f32 {
+    let moved = u + shift;
+    if moved >= 1.0 {
+        moved - 1.0
+    } else {
+        moved
     }
 }
 
@@ -244,8 +246,7 @@ mod tests {
 
     #[test]
     fn shifted_coordinates_wrap_into_the_panorama() {
-        let mut u = vec![0.0, 0.25, 0.5, 0.999, 1.0];
-        shift_u(&mut u, 0.5);
-        assert_eq!(u, vec![0.5, 0.75, 0.0, 0.999f32 + 0.5 - 1.0, 0.5]);
+        let u = [0.0, 0.25, 0.5, 0.999, 1.0].map(|u| shifted(u, 0.5));
+        assert_eq!(u, [0.5, 0.75, 0.0, 0.999f32 + 0.5 - 1.0, 0.5]);
     }
 }
