@@ -42,13 +42,15 @@ struct Taps {
     k: [[f32; CHUNK]; 4],
 }
 
-/// The taps of eight samples of one level into `taps` at `first..first + 8`.
+/// The taps of eight samples of one level into `taps` at `first..first + 8`;
+/// true when one of them is the level's last texel, which has no value
+/// after it for a 16-byte load.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256, taps: &mut Taps, first: usize) {
+unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256, taps: &mut Taps, first: usize) -> bool {
     let (w, h) = (l.width as i32, l.height as i32);
     let half = _mm256_set1_ps(0.5);
     let row = _mm256_fmsub_ps(v, _mm256_set1_ps(h as f32), half);
@@ -79,6 +81,10 @@ unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256, taps: &mut Taps, first: usi
         three(_mm256_add_epi32(a1, c1)),
     ];
     let weights = [_mm256_mul_ps(gr, gc), _mm256_mul_ps(gr, fc), _mm256_mul_ps(fr, gc), _mm256_mul_ps(fr, fc)];
+    // Rows r1 >= r0, so the farthest tap is in row r1 (taps 2 and 3).
+    let farthest = _mm256_max_epi32(offsets[2], offsets[3]);
+    let last = _mm256_set1_epi32((l.values.len() - 3) as i32);
+    let at_end = _mm256_movemask_epi8(_mm256_cmpeq_epi32(farthest, last)) != 0;
     for t in 0..4 {
         let (at, k) = (&mut taps.at[t][first..first + 8], &mut taps.k[t][first..first + 8]);
         // SAFETY: each destination is a slice of eight 32-bit values.
@@ -87,6 +93,7 @@ unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256, taps: &mut Taps, first: usi
             _mm256_storeu_ps(k.as_mut_ptr(), weights[t]);
         }
     }
+    at_end
 }
 
 /// One lane's bilinear read from its taps: (r, g, b, -) as the four
@@ -99,17 +106,27 @@ unsafe fn taps8(l: &Level<'_>, u: __m256, v: __m256, taps: &mut Taps, first: usi
 /// gather per channel and tap: twelve gathers of eight for eight reads,
 /// about half a 512² orbit map's time (perf).
 ///
+/// With `AT_END` false, no offset may be the level's last texel (taps8's
+/// answer for the lane's eight), and the loads go unchecked; with it true,
+/// each load checks (the checks were a third of the read's instructions).
+///
 /// # Safety
 /// The CPU must have AVX2 and FMA; every offset must be `3 * texel` of a
-/// texel of `values` (the rows and columns clamped or wrapped into it).
+/// texel of `values` (the rows and columns clamped or wrapped into it),
+/// and with `AT_END` false not of its last texel.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn bilinear_lane(values: &[f32], taps: &Taps, lane: usize) -> __m128 {
+unsafe fn bilinear_lane<const AT_END: bool>(values: &[f32], taps: &Taps, lane: usize) -> __m128 {
     let mut out = _mm_setzero_ps();
     for t in 0..4 {
         let o = taps.at[t][lane] as usize;
-        let texel = if o + 4 <= values.len() {
+        let texel = if !AT_END {
+            debug_assert!(o + 4 <= values.len());
+            // SAFETY: o is 3 * a texel that is not the last (the caller), so
+            // o + 4 <= 3 * (texels - 1) + 4 < values.len().
+            unsafe { _mm_loadu_ps(values.as_ptr().add(o)) }
+        } else if o + 4 <= values.len() {
             // SAFETY: o + 4 <= values.len().
             unsafe { _mm_loadu_ps(values.as_ptr().add(o)) }
         } else {
@@ -132,12 +149,11 @@ const AHEAD: usize = 8;
 #[inline(always)]
 fn prefetch_rows(values: &[f32], taps: &Taps, lane: usize) {
     for t in [0, 2] {
-        let o = taps.at[t][lane] as usize;
-        if o < values.len() {
-            // SAFETY: a prefetch of an address inside `values` reads nothing
-            // and cannot fault.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(values.as_ptr().add(o).cast()) };
-        }
+        // A prefetch reads nothing and cannot fault, and wrapping_add makes
+        // the address without a bounds check (the offsets are in bounds).
+        let at = values.as_ptr().wrapping_add(taps.at[t][lane] as usize);
+        // SAFETY: as above; SSE is in the x86-64 baseline.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(at.cast()) };
     }
 }
 
@@ -191,6 +207,7 @@ pub unsafe fn resolve_texels(
         // overwritten by the next run or never summed.
         while k < end {
             let lanes = 8 * (end - k).min(CHUNK).div_ceil(8);
+            let mut at_end = false;
             for b in (0..lanes).step_by(8) {
                 // SAFETY: k + b < end <= last, and the assertion above keeps k + b + 8 in bounds.
                 let (mut uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k + b)), _mm256_loadu_ps(v.as_ptr().add(k + b))) };
@@ -200,10 +217,10 @@ pub unsafe fn resolve_texels(
                     uu = _mm256_sub_ps(uu, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(uu, one), one));
                 }
                 // SAFETY: AVX2 and FMA as this function.
-                unsafe { taps8(fine, uu, vv, &mut fine_taps, b) };
+                at_end |= unsafe { taps8(fine, uu, vv, &mut fine_taps, b) };
                 if let Some(level) = coarse {
                     // SAFETY: as above; the caller gives a next level wherever frac > 0.
-                    unsafe { taps8(level, uu, vv, &mut coarse_taps, b) };
+                    at_end |= unsafe { taps8(level, uu, vv, &mut coarse_taps, b) };
                 }
             }
             for lane in 0..lanes {
@@ -214,11 +231,18 @@ pub unsafe fn resolve_texels(
                     }
                 }
                 // SAFETY: AVX2 and FMA as this function; the offsets come from
-                // `taps8` of the same level, clamped or wrapped into it.
-                let mut c = unsafe { bilinear_lane(fine.values, &fine_taps, lane) };
+                // `taps8` of the same level, clamped or wrapped into it, and
+                // none is a level's last texel unless `at_end`.
+                let read = |values: &[f32], taps: &Taps| unsafe {
+                    if at_end {
+                        bilinear_lane::<true>(values, taps, lane)
+                    } else {
+                        bilinear_lane::<false>(values, taps, lane)
+                    }
+                };
+                let mut c = read(fine.values, &fine_taps);
                 if let Some(level) = coarse {
-                    // SAFETY: as above, for the next level.
-                    let b = unsafe { bilinear_lane(level.values, &coarse_taps, lane) };
+                    let b = read(level.values, &coarse_taps);
                     c = _mm_fmadd_ps(wa, c, _mm_mul_ps(wb, b));
                 }
                 // SAFETY: k + lanes <= end + 7 < padded, so 4 (k + lane) + 4 <= colour's 4 * padded.
