@@ -194,14 +194,15 @@ pub unsafe fn resolve_texels(
     assert!(4 * padded <= colour.len(), "the colour scratch must hold four values per padded sample");
     let (mut first, mut t) = (0, 0);
     let (moved, one) = (_mm256_set1_ps(shift), _mm256_set1_ps(1.0));
+    // Made once a call: every lane read is written by taps8 first.
+    let mut fine_taps = Taps { at: [[0; CHUNK]; 4], k: [[0.0; CHUNK]; 4] };
+    let mut coarse_taps = Taps { at: [[0; CHUNK]; 4], k: [[0.0; CHUNK]; 4] };
     while t < texels.len() {
         let (lo, frac) = (texels[t].1, texels[t].2);
         let run = t + texels[t..].iter().take_while(|x| x.1 == lo && x.2 == frac).count();
         let end = texels[run - 1].0;
         let mut k = first;
         let (fine, coarse) = (&p.levels[lo], (frac > 0.0).then(|| &p.levels[lo + 1]));
-        let mut fine_taps = Taps { at: [[0; CHUNK]; 4], k: [[0.0; CHUNK]; 4] };
-        let mut coarse_taps = Taps { at: [[0; CHUNK]; 4], k: [[0.0; CHUNK]; 4] };
         let (wa, wb) = (_mm_set1_ps(1.0 - frac), _mm_set1_ps(frac));
         // Lanes past `end` read the zeros (or the next run's samples) and are
         // overwritten by the next run or never summed.

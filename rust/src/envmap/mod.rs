@@ -201,7 +201,10 @@ fn read_uv(
         // The token proves AVX2 and FMA (a chosen Isa alone does not).
         if let (Some(avx2), true) = (isa.avx2(), gather::applies(p)) {
             let n = texels.last().map_or(0, |t| t.0);
-            colour.resize(4 * (n + 8), 0.0);
+            // Grown, never shrunk: every value read is written first.
+            if colour.len() < 4 * (n + 8) {
+                colour.resize(4 * (n + 8), 0.0);
+            }
             // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
             // pyramid passed `applies` and `check`; the levels come from its
             // own `split_level`.
