@@ -506,13 +506,21 @@ pub fn sphere_map(
             if equirect {
                 s.drop_unweighted();
             }
+            let out_row = &mut out[(i - first) * row_len..(i - first + 1) * row_len];
             if let turns::Plan::Keep(kept) = plan {
-                // Padded as read_row pads them, so that a reuse reads them in place.
-                let padded = |b: &[f32]| b.iter().copied().chain([0.0; 8]).collect::<Vec<f32>>();
-                let row = turns::KeptRow { u: padded(&s.u), v: padded(&s.v), weight: padded(&s.weight), texels: s.texels.clone() };
-                let _ = kept.rows[i].set(row);
+                // The row's buffers move into the kept row, padded as read_row
+                // pads them, and are read from there (no copy).
+                let n = s.weight.len();
+                for b in [&mut s.u, &mut s.v, &mut s.weight] {
+                    b.resize(n + 8, 0.0);
+                }
+                use std::mem::take;
+                let row = turns::KeptRow { u: take(&mut s.u), v: take(&mut s.v), weight: take(&mut s.weight), texels: take(&mut s.texels) };
+                let row = kept.rows[i].get_or_init(|| row);
+                read_uv(isa, source, &row.texels, turn.shift, &row.u, &row.v, &row.weight, &mut s.colour, out_row, channels);
+                continue;
             }
-            read_row(isa, source, &mut s, &mut out[(i - first) * row_len..(i - first + 1) * row_len], channels, turn.shift);
+            read_row(isa, source, &mut s, out_row, channels, turn.shift);
         }
     })?;
     if let turns::Plan::Keep(kept) = plan {
