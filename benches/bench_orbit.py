@@ -30,6 +30,7 @@ itself, one map from the sky function, compiled and by numpy.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -55,6 +56,56 @@ def frames_time(argv, sky_function: bool = False) -> float:
         scene.camera, scene.transform = camera, transform
         scene.render(args.size, **options)
     return time.perf_counter() - start
+
+
+def frame_parts(frames: int) -> list:
+    """Each frame of a `turntable --orbit` run, as the command renders it, split into its
+    parts (seconds): the whole frame, its sphere map, its background, the render call, and
+    what is left (the map's texture, Python). The sky's panorama is made before frame 1."""
+    import statistics  # noqa: F401  (the caller takes medians)
+
+    import spheremap
+    from spheremap import cli, envmap, scene as scene_module, sky
+    from spheremap.camera import look_at
+
+    args = cli._parser().parse_args(["turntable", "-q", "--orbit", "--frames", str(frames)])
+    sky._MAPS.clear()
+    scene = cli._scene(args)
+    options = cli._render_options(args)
+    cameras, transforms = cli._turntable_views(args, scene)
+    panorama = sky._baked_sky(scene.envmap_size)
+    # Two maps of an unrelated view, so that nothing an earlier orbit kept is reused.
+    for _ in range(2):
+        panorama.sphere_map(scene.envmap_size, eye_from_world=look_at([0.0, -3.0, 1.0], [0.0, 0.0, 0.0]))
+    spent = {"map": 0.0, "background": 0.0, "render call": 0.0}
+
+    def clocked(name, fn):
+        def run(*a, **k):
+            start = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[name] += time.perf_counter() - start
+        return run
+
+    saved = (envmap.Environment.sphere_map, scene_module.Scene.background, scene_module._rasterizer)
+    envmap.Environment.sphere_map = clocked("map", saved[0])
+    scene_module.Scene.background = clocked("background", saved[1])
+    scene_module._rasterizer = clocked("render call", saved[2])
+    rows = []
+    try:
+        for camera, transform in zip(cameras, transforms):
+            scene.camera, scene.transform = camera, transform
+            for k in spent:
+                spent[k] = 0.0
+            start = time.perf_counter()
+            scene.render(args.size, **options)
+            frame = time.perf_counter() - start
+            rows.append({"frame": frame, **spent, "rest": frame - sum(spent.values())})
+    finally:
+        envmap.Environment.sphere_map, scene_module.Scene.background, scene_module._rasterizer = saved
+    del spheremap
+    return rows
 
 
 def main(argv=None) -> int:
@@ -87,7 +138,18 @@ def main(argv=None) -> int:
     panorama = sky_module._baked_sky(512)
     made = time.perf_counter() - start
     panorama.sphere_map(512, eye_from_world=view, samples=3)  # its mip levels made and kept
-    baked_map = timed(lambda: panorama.sphere_map(512, eye_from_world=look_at([0.0, 0.9, -4.2], [0.0, 0.0, 0.0]), samples=3))
+    # A view's first map lays its samples out; its second keeps them; an orbit's
+    # later maps (views turned about the pole) read them turned.
+    other = look_at([0.0, -3.0, 1.0], [0.0, 0.0, 0.0])
+    made_maps, reused_maps = [], []
+    for k in range(3):
+        panorama.sphere_map(512, eye_from_world=other, samples=3)
+        made_maps.append(timed(lambda: panorama.sphere_map(512, eye_from_world=view, samples=3)))
+    panorama.sphere_map(512, eye_from_world=view, samples=3)
+    for k in range(5):
+        turned = look_at([4.2 * math.sin(0.5 + k), 0.9, 4.2 * math.cos(0.5 + k)], [0.0, 0.0, 0.0])
+        reused_maps.append(timed(lambda: panorama.sphere_map(512, eye_from_world=turned, samples=3)))
+    baked_map, reused_map = min(made_maps), min(reused_maps)
     function_map = timed(lambda: sky.sphere_map(512, eye_from_world=view, samples=3))
     numpy_map = timed(lambda: reference.environment_sphere_map(sky, 512, eye_from_world=view, samples=3))
 
@@ -100,8 +162,23 @@ def main(argv=None) -> int:
     print("|---|---:|---:|")
     for name, t in best.items():
         print(f"| {name} | {t / args.frames:.3f} | {t / args.frames / plain:.2f}x |")
-    print(f"\none orbit map (512, samples 3): {baked_map:.3f} s from the sky's panorama (made once in {made:.3f} s); "
+    print(f"\none orbit map (512, samples 3): {baked_map:.3f} s from the sky's panorama (made once in {made:.3f} s), "
+          f"{reused_map:.3f} s from the samples kept from a view turned about the pole; "
           f"from the sky function {function_map:.3f} s compiled, {numpy_map:.3f} s by numpy; a plain frame {plain:.3f} s")
+
+    # The frames of one orbit, part by part. Its first two maps lay their samples
+    # out (the second keeps them); the later ones read the kept samples, turned.
+    import statistics
+
+    runs = [frame_parts(max(args.frames, 6)) for _ in range(args.repeat)]
+    parts = ["frame", "map", "background", "render call", "rest"]
+    print(f"\nOne orbit's frames part by part (ms; median over {args.repeat} runs of {max(args.frames, 6)} frames):\n")
+    print("| frames | " + " | ".join(parts) + " | map / frame |")
+    print("|---|" + "---:|" * (len(parts) + 1))
+    for label, pick in (("1 (map laid out)", slice(0, 1)), ("2 (map laid out, kept)", slice(1, 2)),
+                        ("3 on (map from the kept samples)", slice(2, None))):
+        med = {p: statistics.median(r[p] for run in runs for r in run[pick]) for p in parts}
+        print(f"| {label} | " + " | ".join(f"{1e3 * med[p]:.1f}" for p in parts) + f" | {med['map'] / med['frame']:.2f} |")
     return 0
 
 

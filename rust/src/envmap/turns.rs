@@ -133,9 +133,11 @@ impl Kept {
     }
 }
 
-/// At most this many samples are kept (12 bytes each: 48 MB; a 512² map at
-/// 3 samples a side reads 2.7 million, a 1024² one 10.9 million, not kept).
-pub const KEEP_SAMPLES: usize = 4 << 20;
+/// Views whose maps lay out at most this many samples keep them: a 512²
+/// map at 3 samples a side lays out 4.4 million, of which the 2.7 million
+/// inside the disk are kept (12 bytes each, 33 MB); a 1024² one lays out
+/// 17.7 million and is not kept.
+pub const KEEP_SAMPLES: usize = 6 << 20;
 
 /// What to do with a map's sample coordinates.
 pub enum Plan {
@@ -157,7 +159,7 @@ struct Store {
 
 static STORE: Mutex<Store> = Mutex::new(Store { seen: None, kept: None });
 
-/// The plan for a map of `key` with `samples` samples in all.
+/// The plan for a map of `key` that lays out `samples` samples in `rows` rows.
 #[must_use]
 pub fn plan(key: &Key, samples: usize, rows: usize) -> Plan {
     let mut store = STORE.lock().unwrap_or_else(|e| e.into_inner());
