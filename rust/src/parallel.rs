@@ -425,26 +425,50 @@ pub fn for_each_chunk_mut<T: Send>(data: &mut [T], chunk: usize, f: impl Fn(usiz
     }
 }
 
-/// `f(i, chunk_i)` for each `chunk`-long chunk of `data`, on the pool
-/// whenever it has more than one thread (however few the chunks: each is a
-/// task of its own, as the rasterizer's tiles are), balanced dynamically;
-/// results in chunk order.
+/// Two levels of tasks: each of `groups` is turned by `split(g, group)`
+/// into items on the thread that takes it, and each `chunk`-long chunk of
+/// those items is then a task of its own, `f(g, i, chunk_i)`; on the pool
+/// whenever it has more than one thread, balanced dynamically (a thread
+/// that runs out of groups takes chunks from another's).
+///
+/// This is how the rasterizer cuts its frame: a row of tiles is split into
+/// the tiles' row segments by whichever thread takes it, so that no serial
+/// pass over the whole frame precedes the tiles.
 ///
 /// # Errors
-/// [`Cancelled`] when the cancel flag was raised before every chunk ran.
-pub fn map_chunks_mut<T: Send, R: Send>(
-    data: &mut [T],
+/// [`Cancelled`] when the cancel flag was raised before every chunk ran;
+/// otherwise `Ok` of the first error of `split` or `f` met, if any (which
+/// one, when several fail, depends on the threads' timing). `Ok(Ok(()))`
+/// means that every `split` and every `f` ran and returned `Ok`.
+pub fn for_each_group_chunk_mut<G: Send, T: Send, E: Send>(
+    groups: Vec<G>,
+    split: impl Fn(usize, G) -> Result<Vec<T>, E> + Sync + Send,
     chunk: usize,
-    f: impl Fn(usize, &mut [T]) -> R + Sync + Send,
-) -> Result<Vec<R>, Cancelled> {
+    f: impl Fn(usize, usize, &mut [T]) -> Result<(), E> + Sync + Send,
+) -> Result<Result<(), E>, Cancelled> {
     let chunk = chunk.max(1);
     let cancel = current_cancel();
-    let task = |(i, c): (usize, &mut [T])| if raised(&cancel) { None } else { Some(f(i, c)) };
-    let done: Option<Vec<R>> = match pool_always() {
-        None => data.chunks_mut(chunk).enumerate().map(task).collect(),
-        // One chunk per task: rayon would otherwise split the range in
-        // halves, and a heavy half could keep one thread busy alone.
-        Some(pool) => pool.install(|| data.par_chunks_mut(chunk).with_max_len(1).enumerate().map(task).collect()),
+    let pool = pool_always();
+    let group = |(g, group): (usize, G)| -> Option<Result<(), E>> {
+        if raised(&cancel) {
+            return None;
+        }
+        let mut items = match split(g, group) {
+            Ok(items) => items,
+            Err(e) => return Some(Err(e)),
+        };
+        let task = |(i, c): (usize, &mut [T])| if raised(&cancel) { None } else { Some(f(g, i, c)) };
+        match pool {
+            None => items.chunks_mut(chunk).enumerate().map(task).collect(),
+            // Already on the pool: these tasks join the groups' there.
+            Some(_) => items.par_chunks_mut(chunk).with_max_len(1).enumerate().map(task).collect(),
+        }
+    };
+    let done: Option<Result<(), E>> = match &pool {
+        None => groups.into_iter().enumerate().map(group).collect(),
+        // One group or chunk per task: rayon would otherwise split the
+        // ranges in halves, and a heavy half could keep one thread busy alone.
+        Some(pool) => pool.install(|| groups.into_par_iter().with_max_len(1).enumerate().map(group).collect()),
     };
     done.ok_or(Cancelled)
 }

@@ -560,31 +560,23 @@ fn render_checked(
     let mut samples = resolve::Samples::default();
     let coverage = o.mode == Mode::Coverage;
     let (mut color, mut depth) = (color, depth);
-    if coverage {
-        count = try_filled(viewport.width * viewport.height, 0u32, "the frame")?;
-    } else {
-        if color.is_none() {
-            own_color = try_filled(3 * w * h, 0u8, "the frame")?;
-        }
-        if o.depth && depth.is_none() {
-            own_depth = try_filled(w * h, 1.0f32, "the depth buffer")?;
-        }
-    }
-    let color: &mut [u8] = match color.as_deref_mut() {
-        Some(c) => c,
-        None => &mut own_color,
-    };
-    let depth: &mut [f32] = match (o.depth, depth.as_deref_mut()) {
-        (false, _) => &mut [],
-        (true, Some(d)) => d,
-        (true, None) => &mut own_depth,
-    };
     let behind = behind.unwrap_or(&[]);
     {
-        let (rgb_t, depth_t, behind_t): (&mut [u8], &mut [f32], &[u8]) = if coverage {
-            (&mut [], &mut [], &[])
+        use resolve::Out;
+        // New buffers are cleared by the tiles' threads (`resolve::Out::New`).
+        let (rgb_t, depth_t, count_t, behind_t) = if coverage {
+            (Out::None, Out::None, Out::New(&mut count, viewport.width * viewport.height, 0u32), &[][..])
         } else if k == 1 {
-            (&mut *color, &mut *depth, behind)
+            let rgb = match color.as_deref_mut() {
+                Some(c) => Out::Given(c),
+                None => Out::New(&mut own_color, 3 * w * h, 0u8),
+            };
+            let z = match (o.depth, depth.as_deref_mut()) {
+                (false, _) => Out::None,
+                (true, Some(d)) => Out::Given(d),
+                (true, None) => Out::New(&mut own_depth, w * h, 1.0f32),
+            };
+            (rgb, z, Out::None, behind)
         } else {
             samples = resolve::Samples::take();
             let n = viewport.width * viewport.height;
@@ -596,13 +588,10 @@ fn render_checked(
             if need_depth {
                 try_resize(&mut samples.depth, n, 1.0f32, "the depth buffer")?;
             }
-            (&mut samples.rgb[..], &mut samples.depth[..], &[])
+            let z = if need_depth { Out::Given(&mut samples.depth[..]) } else { Out::None };
+            (Out::Given(&mut samples.rgb[..]), z, Out::None, &[][..])
         };
-        let mut rows = resolve::targets(&tiling, rgb_t, depth_t, &mut count, behind_t)?;
-        crate::parallel::map_chunks_mut(&mut rows, tiles::TILE, |t, rows| shade::tile(&job, t, rows))
-            .map_err(|_| RenderError::Cancelled)?
-            .into_iter()
-            .collect::<Result<Vec<()>, RenderError>>()?;
+        resolve::run_tiles(&tiling, rgb_t, depth_t, count_t, behind_t, |t, rows| shade::tile(&job, t, rows))?;
     }
     drop(bins);
     if let Some(c) = &mut clock {
@@ -611,7 +600,20 @@ fn render_checked(
     if coverage {
         frame.coverage = Some(count);
     } else if k > 1 {
-        let near = if o.depth { &mut *depth } else { &mut [][..] };
+        // Supersampled: the output is written here, not by the tiles, so a
+        // new one is allocated (and cleared) now.
+        if color.is_none() {
+            own_color = try_filled(3 * w * h, 0u8, "the frame")?;
+        }
+        if o.depth && depth.is_none() {
+            own_depth = try_filled(w * h, 1.0f32, "the depth buffer")?;
+        }
+        let color: &mut [u8] = color.unwrap_or(&mut own_color);
+        let near: &mut [f32] = match (o.depth, depth) {
+            (false, _) => &mut [],
+            (true, Some(d)) => d,
+            (true, None) => &mut own_depth,
+        };
         resolve::downsample(&samples.rgb, &samples.depth, behind, k, w, h, color, near);
         samples.give_back();
     }

@@ -3,9 +3,11 @@
 //! Tiles are in samples with GL's rows (bottom first); the output has row 0
 //! at the top. Each tile writes its rows straight into the output (the
 //! caller's `out` array, or one allocation returned to Python without a
-//! copy): [`targets`] cuts the frame into one row segment per tile and row,
-//! in the tile's own row order, so that the tiles run in parallel on
-//! disjoint slices with no copy in between. (Tiles used to return their
+//! copy): [`run_tiles`] cuts the frame into one row segment per tile and
+//! row, in the tile's own row order, so that the tiles run in parallel on
+//! disjoint slices with no copy in between; each thread cuts (and, for a
+//! new frame, clears) the rows of tiles it takes, so that nothing serial
+//! passes over the frame before the tiles. (Tiles used to return their
 //! pixels in buffers of their own, which the resolve copied: two
 //! frame-sized allocations and a pass over the frame more per render.)
 //!
@@ -19,6 +21,7 @@
 use super::tiles::{Tiling, TILE};
 use super::RenderError;
 use crate::simd::Avx2;
+use core::mem::MaybeUninit;
 use std::sync::Mutex;
 
 /// One tile row's part of the frame: its samples' colours (3 bytes each),
@@ -32,73 +35,180 @@ pub struct RowTarget<'a> {
     pub behind: &'a [u8],
 }
 
-/// `buf` (a frame of `tiling.width x tiling.height` elements of `per`
-/// values each, top row first) cut into row segments, at
-/// `[t * TILE + y]` the segment of tile t's row y (GL rows, bottom first).
-fn segments<'a, T>(buf: &'a mut [T], per: usize, tiling: &Tiling, out: &mut [&'a mut [T]]) {
+/// A frame-sized buffer the tiles write (`tiling.width x tiling.height`
+/// elements of `per` values each, top row first).
+pub enum Out<'a, T> {
+    /// Nothing to write.
+    None,
+    /// The caller's buffer, or one kept from an earlier render.
+    Given(&'a mut [T]),
+    /// A new buffer of that many elements, each set to the value on the
+    /// thread of its row of tiles, just before those tiles write it: the
+    /// vector is emptied, and holds the frame once the tiles have run.
+    /// (Clearing a 1024x1024 frame before the tiles was a serial 0.15-0.3
+    /// ms, 5-9% of a two-thread render of a floor.)
+    New(&'a mut Vec<T>, usize, T),
+}
+
+/// One row of tiles' part of a buffer: initialised, or still to be set.
+enum Band<'a, T> {
+    Ready(&'a mut [T]),
+    Fill(&'a mut [MaybeUninit<T>], T),
+}
+
+impl<'a, T: Copy> Band<'a, T> {
+    /// The band, its elements set first if it was to be filled.
+    fn init(self) -> &'a mut [T] {
+        match self {
+            Band::Ready(b) => b,
+            Band::Fill(b, value) => {
+                b.fill(MaybeUninit::new(value));
+                let len = b.len();
+                // SAFETY: every element of `b` was written just above, and
+                // `MaybeUninit<T>` has the size and alignment of `T`, so the
+                // same memory is `len` initialised `T`s, borrowed as `b` was.
+                unsafe { core::slice::from_raw_parts_mut(b.as_mut_ptr().cast::<T>(), len) }
+            }
+        }
+    }
+}
+
+/// `buf` (the whole frame, or empty) cut into one band per row of tiles,
+/// the bottom one first (the frame's rows are top first; the top band is
+/// the short one when the height is not a multiple of `TILE`).
+fn bands<'a, T>(buf: &'a mut [T], per: usize, tiling: &Tiling) -> Vec<&'a mut [T]> {
     if buf.is_empty() {
+        return (0..tiling.rows).map(|_| Default::default()).collect();
+    }
+    let band = TILE * per * tiling.width;
+    buf[..per * tiling.width * tiling.height].rchunks_mut(band).collect()
+}
+
+/// `band` (row of tiles `g`, top row first) cut into its tiles' row
+/// segments: `put(c * TILE + y, segment)` for tile column c and the
+/// tile's row y (GL rows, bottom first).
+fn cut<'a, T>(band: &'a mut [T], per: usize, tiling: &Tiling, g: usize, mut put: impl FnMut(usize, &'a mut [T])) {
+    if band.is_empty() {
         return;
     }
-    let (sw, sh) = (tiling.width, tiling.height);
-    for (r, row) in buf.chunks_exact_mut(per * sw).take(sh).enumerate() {
-        let y = sh - 1 - r;
-        let (tile_row, in_tile) = (y / TILE, y % TILE);
+    let (sw, bh) = (tiling.width, TILE.min(tiling.height - g * TILE));
+    for (r, row) in band.chunks_exact_mut(per * sw).enumerate() {
+        let y = bh - 1 - r;
         let mut rest = row;
         for c in 0..tiling.cols {
             let w = TILE.min(sw - c * TILE);
             let (seg, tail) = core::mem::take(&mut rest).split_at_mut(w * per);
             rest = tail;
-            out[(tile_row * tiling.cols + c) * TILE + in_tile] = seg;
+            put(c * TILE + y, seg);
         }
     }
 }
 
-/// The read-only counterpart of [`segments`], for the picture behind.
-fn segments_ref<'a, T>(buf: &'a [T], per: usize, tiling: &Tiling, out: &mut [&'a [T]]) {
-    if buf.is_empty() {
+/// The read-only counterpart of [`cut`], for the picture behind.
+fn cut_ref<'a, T>(band: &'a [T], per: usize, tiling: &Tiling, g: usize, mut put: impl FnMut(usize, &'a [T])) {
+    if band.is_empty() {
         return;
     }
-    let (sw, sh) = (tiling.width, tiling.height);
-    for (r, row) in buf.chunks_exact(per * sw).take(sh).enumerate() {
-        let y = sh - 1 - r;
-        let (tile_row, in_tile) = (y / TILE, y % TILE);
+    let (sw, bh) = (tiling.width, TILE.min(tiling.height - g * TILE));
+    for (r, row) in band.chunks_exact(per * sw).enumerate() {
+        let y = bh - 1 - r;
         for c in 0..tiling.cols {
             let w = TILE.min(sw - c * TILE);
-            out[(tile_row * tiling.cols + c) * TILE + in_tile] = &row[c * TILE * per..(c * TILE + w) * per];
+            put(c * TILE + y, &row[c * TILE * per..(c * TILE + w) * per]);
         }
     }
 }
 
-/// The row targets of every tile, `TILE` per tile (rows past a tile's
-/// height stay empty). Each buffer is either empty (not written) or holds
-/// the whole frame, top row first.
-pub fn targets<'a>(
+/// The parts of [`Out`] a row of tiles works on: its band, and the vector
+/// to set the length of once every band is written.
+fn split_out<'a, 'v, T: Copy>(out: &'v mut Out<'a, T>, per: usize, tiling: &Tiling) -> Result<Vec<Band<'v, T>>, RenderError> {
+    Ok(match out {
+        Out::None => bands(&mut [], per, tiling).into_iter().map(Band::Ready).collect(),
+        Out::Given(buf) => bands(buf, per, tiling).into_iter().map(Band::Ready).collect(),
+        Out::New(v, len, value) => {
+            v.clear();
+            v.try_reserve_exact(*len)
+                .map_err(|_| super::out_of_memory(len.saturating_mul(core::mem::size_of::<T>()), "the frame"))?;
+            let value = *value;
+            bands(&mut v.spare_capacity_mut()[..*len], per, tiling)
+                .into_iter()
+                .map(|b| Band::Fill(b, value))
+                .collect()
+        }
+    })
+}
+
+/// Runs `tile(t, rows)` for every tile t of the frame, on the pool, with
+/// `rows` the tile's row targets (`TILE` of them, GL rows, bottom first;
+/// rows past the tile's height stay empty). `rgb`, `depth` and `count` are
+/// what the tiles write, `behind` (the whole frame or empty) what they
+/// read. The frame is cut into the tiles' rows by the threads themselves,
+/// a row of tiles at a time (cutting all 16384 row segments of a 1024x1024
+/// frame first was a serial 0.2-0.3 ms), and the tiles of one row of tiles
+/// are tasks of their own.
+///
+/// # Errors
+/// The first error a tile returned; [`RenderError::OutOfMemory`] when a
+/// buffer could not be allocated; [`RenderError::Cancelled`].
+pub fn run_tiles(
     tiling: &Tiling,
-    rgb: &'a mut [u8],
-    depth: &'a mut [f32],
-    count: &'a mut [u32],
-    behind: &'a [u8],
-) -> Result<Vec<RowTarget<'a>>, RenderError> {
-    let n = tiling.count() * TILE;
-    let mut rows: Vec<RowTarget<'a>> = Vec::new();
-    rows.try_reserve_exact(n).map_err(|_| super::out_of_memory(n * core::mem::size_of::<RowTarget>(), "the frame"))?;
-    rows.resize_with(n, RowTarget::default);
-    // One pass per buffer, through a plain vector of slices each time.
-    let mut rgb_rows: Vec<&mut [u8]> = (0..n).map(|_| Default::default()).collect();
-    segments(rgb, 3, tiling, &mut rgb_rows);
-    let mut depth_rows: Vec<&mut [f32]> = (0..n).map(|_| Default::default()).collect();
-    segments(depth, 1, tiling, &mut depth_rows);
-    let mut count_rows: Vec<&mut [u32]> = (0..n).map(|_| Default::default()).collect();
-    segments(count, 1, tiling, &mut count_rows);
-    let mut behind_rows: Vec<&[u8]> = vec![&[]; n];
-    segments_ref(behind, 3, tiling, &mut behind_rows);
-    for ((((r, c), d), k), b) in rows.iter_mut().zip(rgb_rows).zip(depth_rows).zip(count_rows).zip(behind_rows) {
-        r.rgb = c;
-        r.depth = d;
-        r.count = k;
-        r.behind = b;
+    mut rgb: Out<u8>,
+    mut depth: Out<f32>,
+    mut count: Out<u32>,
+    behind: &[u8],
+    tile: impl Fn(usize, &mut [RowTarget]) -> Result<(), RenderError> + Sync + Send,
+) -> Result<(), RenderError> {
+    {
+        let rgb_b = split_out(&mut rgb, 3, tiling)?;
+        let depth_b = split_out(&mut depth, 1, tiling)?;
+        let count_b = split_out(&mut count, 1, tiling)?;
+        let behind_b: Vec<&[u8]> = if behind.is_empty() {
+            vec![&[]; tiling.rows]
+        } else {
+            behind[..3 * tiling.width * tiling.height].rchunks(TILE * 3 * tiling.width).collect()
+        };
+        let groups: Vec<_> = rgb_b.into_iter().zip(depth_b).zip(count_b).zip(behind_b).collect();
+        let split = |g, group| band_rows(tiling, g, group);
+        crate::parallel::for_each_group_chunk_mut(groups, split, TILE, |g, c, rows| tile(g * tiling.cols + c, rows))
+            .map_err(|_| RenderError::Cancelled)??;
     }
+    set_len_written(rgb);
+    set_len_written(depth);
+    set_len_written(count);
+    Ok(())
+}
+
+/// One row of tiles' bands: colours, depths, counts, the picture behind.
+type Group<'b> = (((Band<'b, u8>, Band<'b, f32>), Band<'b, u32>), &'b [u8]);
+
+/// Row of tiles `g`'s row targets, `TILE` per tile, its bands initialised
+/// first.
+fn band_rows<'b>(tiling: &Tiling, g: usize, group: Group<'b>) -> Result<Vec<RowTarget<'b>>, RenderError> {
+    let (((rgb, depth), count), behind) = group;
+    let (rgb, depth, count) = (rgb.init(), depth.init(), count.init());
+    let n = tiling.cols * TILE;
+    let mut rows: Vec<RowTarget> = Vec::new();
+    rows.try_reserve_exact(n)
+        .map_err(|_| super::out_of_memory(n * core::mem::size_of::<RowTarget>(), "the frame"))?;
+    rows.resize_with(n, RowTarget::default);
+    cut(rgb, 3, tiling, g, |i, s| rows[i].rgb = s);
+    cut(depth, 1, tiling, g, |i, s| rows[i].depth = s);
+    cut(count, 1, tiling, g, |i, s| rows[i].count = s);
+    cut_ref(behind, 3, tiling, g, |i, s| rows[i].behind = s);
     Ok(rows)
+}
+
+/// After [`run_tiles`] succeeded: a new buffer's length set to the elements
+/// its bands wrote.
+fn set_len_written<T>(out: Out<T>) {
+    if let Out::New(v, len, _) = out {
+        // SAFETY: `run_tiles` calls this only after the tile stage returned
+        // `Ok(Ok(()))`, which `for_each_group_chunk_mut` does only when every
+        // group's `split` returned `Ok`; `split` (`band_rows`) initialises
+        // its bands (`Band::init`) before anything else, and the bands of a new
+        // buffer cover `v[..len]`, within the capacity `split_out` reserved.
+        unsafe { v.set_len(len) };
+    }
 }
 
 /// Packed `r | g << 8 | b << 16` pixels to RGB bytes (`dst.len() == 3 * src.len()`).

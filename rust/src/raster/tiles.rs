@@ -63,10 +63,6 @@ impl Tiling {
         Tiling { width, height, cols: width.div_ceil(TILE), rows: height.div_ceil(TILE) }
     }
 
-    pub fn count(&self) -> usize {
-        self.cols * self.rows
-    }
-
     /// Tile `t`'s first sample and size: (x0, y0, width, height).
     pub fn rect(&self, t: usize) -> (usize, usize, usize, usize) {
         let (x0, y0) = ((t % self.cols) * TILE, (t / self.cols) * TILE);
