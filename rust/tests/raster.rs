@@ -236,3 +236,53 @@ proptest! {
         check_first_drawn_wins(&corners, &n, 640);
     }
 }
+
+/// Renders at 1, 2 and 3 threads are equal to the bit, on frames whose
+/// sides are and are not multiples of the 64-sample tile (the tile stage
+/// cuts the frame into rows of tiles on the threads that take them, and
+/// clears a new frame there); where nothing is drawn, a new frame holds
+/// the background colour and depth 1.
+#[test]
+fn frames_do_not_depend_on_the_thread_count_or_the_frame_size() {
+    let render_at = |threads: usize, w: usize, h: usize, mode: Mode, k: usize| -> Frame {
+        spheremap::parallel::set_num_threads(threads).expect("a thread count");
+        // Two triangles over part of the frame, one of them partly off it.
+        let (fw, fh) = (w as f32, h as f32);
+        let positions = [
+            0.1 * fw, 0.2 * fh, -0.5, 0.7 * fw, 0.1 * fh, -0.5, 0.4 * fw, 0.8 * fh, -0.5, //
+            0.5 * fw, 0.5 * fh, -0.3, 1.3 * fw, 0.6 * fh, -0.7, 0.6 * fw, 1.2 * fh, -0.6,
+        ];
+        let normals = [0.0, 0.0, 1.0, 0.3, 0.0, 1.0, 0.0, 0.4, 1.0, 0.2, 0.2, 1.0, -0.3, 0.1, 1.0, 0.0, -0.2, 1.0];
+        let triangles = [0, 1, 2, 3, 4, 5];
+        let mesh = Mesh { positions: &positions, normals: &normals, triangles: &triangles };
+        let o = Options { background: [7, 8, 9], supersample: k, ..options(w, h, mode) };
+        render(&mesh, &env(), &o).expect("a valid render")
+    };
+    let sizes = [(1, 1), (63, 65), (64, 64), (130, 67), (200, 129)];
+    for (w, h) in sizes {
+        for (mode, k) in [(Mode::Vertex, 1), (Mode::Pixel, 1), (Mode::Vertex, 2), (Mode::Coverage, 1)] {
+            let one = render_at(1, w, h, mode, k);
+            for threads in [2, 3] {
+                let other = render_at(threads, w, h, mode, k);
+                let what = format!("{w}x{h} {mode:?} supersample {k} at {threads} threads");
+                assert_eq!(one.color, other.color, "{what}: colours");
+                assert_eq!(one.depth, other.depth, "{what}: depths");
+                assert_eq!(one.coverage, other.coverage, "{what}: coverage");
+            }
+            if mode == Mode::Coverage {
+                let counts = one.coverage.expect("coverage counts");
+                assert_eq!(counts.len(), w * h);
+                assert!(w < 2 || counts.contains(&0) && counts.iter().any(|&c| c > 0), "{w}x{h}: coverage drawn and not");
+                continue;
+            }
+            let (color, depth) = (one.color, one.depth.expect("depths"));
+            assert_eq!((color.len(), depth.len()), (3 * w * h, w * h));
+            assert!(depth.iter().any(|&d| d < 1.0), "{w}x{h} {mode:?}: something drawn");
+            if w > 1 {
+                // The top-left corner is outside both triangles.
+                assert_eq!((&color[..3], depth[0]), (&[7u8, 8, 9][..], 1.0), "{w}x{h} {mode:?}: the background");
+            }
+        }
+    }
+    spheremap::parallel::set_num_threads(0).expect("the default thread count");
+}
