@@ -82,7 +82,25 @@ def _background(b: Any, width: int, height: int) -> Union[str, np.ndarray, Tuple
                 f"got {b.dtype} {b.shape}"
             )
         return b
+    if type(b) is tuple and len(b) == 3 and all(type(c) is int and 0 <= c <= 255 for c in b):
+        return b  # the usual (r, g, b) of ints, as colour255 would return it
     return _arrays.colour255("background", b)
+
+
+#: ``precision="auto"``'s choice per (map size, instruction set), which is all
+#: it depends on: making it anew (with its sentence of reasons) was a sixth
+#: of the wrapper's own time per call.
+_AUTO_PRECISION: dict[tuple[int, str], str] = {}
+
+
+def _auto_precision(map_size: int) -> str:
+    key = (map_size, _core.isa())
+    choice = _AUTO_PRECISION.get(key)
+    if choice is None:
+        if len(_AUTO_PRECISION) >= 64:
+            _AUTO_PRECISION.clear()
+        choice = _AUTO_PRECISION[key] = choose_precision(map_size).precision
+    return choice
 
 
 def _refined(
@@ -327,7 +345,7 @@ def render(
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
     if precision == "auto":
-        precision = choose_precision(map_size).precision
+        precision = _auto_precision(map_size)
     precision = _arrays.check_precision(precision)
     image_out, depth_out = _outputs(out, bool(return_depth), width, height)
     if prepared is not None and refine is None:
