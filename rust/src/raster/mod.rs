@@ -565,16 +565,16 @@ fn render_checked(
         use resolve::Out;
         // New buffers are cleared by the tiles' threads (`resolve::Out::New`).
         let (rgb_t, depth_t, count_t, behind_t) = if coverage {
-            (Out::None, Out::None, Out::New(&mut count, viewport.width * viewport.height, 0u32), &[][..])
+            (Out::None, Out::None, Out::New(&mut count, 0u32), &[][..])
         } else if k == 1 {
             let rgb = match color.as_deref_mut() {
                 Some(c) => Out::Given(c),
-                None => Out::New(&mut own_color, 3 * w * h, 0u8),
+                None => Out::New(&mut own_color, 0u8),
             };
             let z = match (o.depth, depth.as_deref_mut()) {
                 (false, _) => Out::None,
                 (true, Some(d)) => Out::Given(d),
-                (true, None) => Out::New(&mut own_depth, w * h, 1.0f32),
+                (true, None) => Out::New(&mut own_depth, 1.0f32),
             };
             (rgb, z, Out::None, behind)
         } else {

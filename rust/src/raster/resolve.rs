@@ -42,12 +42,12 @@ pub enum Out<'a, T> {
     None,
     /// The caller's buffer, or one kept from an earlier render.
     Given(&'a mut [T]),
-    /// A new buffer of that many elements, each set to the value on the
-    /// thread of its row of tiles, just before those tiles write it: the
-    /// vector is emptied, and holds the frame once the tiles have run.
-    /// (Clearing a 1024x1024 frame before the tiles was a serial 0.15-0.3
-    /// ms, 5-9% of a two-thread render of a floor.)
-    New(&'a mut Vec<T>, usize, T),
+    /// A new buffer, each element set to the value on the thread of its row
+    /// of tiles, just before those tiles write it: the vector is emptied,
+    /// and holds the whole frame once the tiles have run.
+    /// (Clearing a 1024x1024 frame before the tiles was a serial 0.13-0.31
+    /// ms, 4-9% of a two-thread render of a floor.)
+    New(&'a mut Vec<T>, T),
 }
 
 /// One row of tiles' part of a buffer: initialised, or still to be set.
@@ -119,18 +119,19 @@ fn cut_ref<'a, T>(band: &'a [T], per: usize, tiling: &Tiling, g: usize, mut put:
     }
 }
 
-/// The parts of [`Out`] a row of tiles works on: its band, and the vector
-/// to set the length of once every band is written.
+/// `out` cut into one band per row of tiles, bottom first (a new buffer's
+/// frame reserved, its bands still to be filled).
 fn split_out<'a, 'v, T: Copy>(out: &'v mut Out<'a, T>, per: usize, tiling: &Tiling) -> Result<Vec<Band<'v, T>>, RenderError> {
     Ok(match out {
         Out::None => bands(&mut [], per, tiling).into_iter().map(Band::Ready).collect(),
         Out::Given(buf) => bands(buf, per, tiling).into_iter().map(Band::Ready).collect(),
-        Out::New(v, len, value) => {
+        Out::New(v, value) => {
+            let len = per * tiling.width * tiling.height;
             v.clear();
-            v.try_reserve_exact(*len)
+            v.try_reserve_exact(len)
                 .map_err(|_| super::out_of_memory(len.saturating_mul(core::mem::size_of::<T>()), "the frame"))?;
             let value = *value;
-            bands(&mut v.spare_capacity_mut()[..*len], per, tiling)
+            bands(&mut v.spare_capacity_mut()[..len], per, tiling)
                 .into_iter()
                 .map(|b| Band::Fill(b, value))
                 .collect()
@@ -144,7 +145,7 @@ fn split_out<'a, 'v, T: Copy>(out: &'v mut Out<'a, T>, per: usize, tiling: &Tili
 /// what the tiles write, `behind` (the whole frame or empty) what they
 /// read. The frame is cut into the tiles' rows by the threads themselves,
 /// a row of tiles at a time (cutting all 16384 row segments of a 1024x1024
-/// frame first was a serial 0.2-0.3 ms), and the tiles of one row of tiles
+/// frame first was a serial 0.2-0.4 ms), and the tiles of one row of tiles
 /// are tasks of their own.
 ///
 /// # Errors
@@ -172,9 +173,16 @@ pub fn run_tiles(
         crate::parallel::for_each_group_chunk_mut(groups, split, TILE, |g, c, rows| tile(g * tiling.cols + c, rows))
             .map_err(|_| RenderError::Cancelled)??;
     }
-    set_len_written(rgb);
-    set_len_written(depth);
-    set_len_written(count);
+    // SAFETY: the tile stage returned `Ok(Ok(()))`, which
+    // `for_each_group_chunk_mut` does only when every group's `split`
+    // returned `Ok`, and `split` (`band_rows`) initialises its group's
+    // bands (`Band::init`) before anything else: every band of every new
+    // buffer was written.
+    unsafe {
+        set_len_written(rgb, 3, tiling);
+        set_len_written(depth, 1, tiling);
+        set_len_written(count, 1, tiling);
+    }
     Ok(())
 }
 
@@ -198,16 +206,17 @@ fn band_rows<'b>(tiling: &Tiling, g: usize, group: Group<'b>) -> Result<Vec<RowT
     Ok(rows)
 }
 
-/// After [`run_tiles`] succeeded: a new buffer's length set to the elements
-/// its bands wrote.
-fn set_len_written<T>(out: Out<T>) {
-    if let Out::New(v, len, _) = out {
-        // SAFETY: `run_tiles` calls this only after the tile stage returned
-        // `Ok(Ok(()))`, which `for_each_group_chunk_mut` does only when every
-        // group's `split` returned `Ok`; `split` (`band_rows`) initialises
-        // its bands (`Band::init`) before anything else, and the bands of a new
-        // buffer cover `v[..len]`, within the capacity `split_out` reserved.
-        unsafe { v.set_len(len) };
+/// A new buffer's length set to the whole frame, `per` elements a sample.
+///
+/// # Safety
+/// `out` went through [`split_out`] with the same `per` and `tiling`, and
+/// every band that gave was initialised ([`Band::init`]).
+unsafe fn set_len_written<T>(out: Out<T>, per: usize, tiling: &Tiling) {
+    if let Out::New(v, _) = out {
+        // SAFETY: `split_out` reserved this many elements of `v` and cut
+        // all of them into the bands, which the caller promises were all
+        // initialised.
+        unsafe { v.set_len(per * tiling.width * tiling.height) };
     }
 }
 
