@@ -475,11 +475,12 @@ def test_conversion_shows_progress_on_a_terminal(files, tmp_path):
 
 
 def test_turntable_shows_frames_on_a_terminal(tmp_path):
-    # Enough frames to outlast the bar's half-second delay (about 3 s here).
-    status, out, shown = run_on_terminal("turntable", "--orbit", "--frames", "48", "--size", "64", "--envmap-size",
-                                         "256", "-o", tmp_path / "t.gif")
+    # Enough frames to outlast the bar's half-second delay (about 3 s here;
+    # 48 orbit frames of 64x64 took under half a second once orbit maps reused their samples).
+    status, out, shown = run_on_terminal("turntable", "--orbit", "--frames", "96", "--size", "128", "--envmap-size",
+                                         "512", "-o", tmp_path / "t.gif")
     assert status == 0, shown
-    assert "turntable" in shown and "/48" in shown
+    assert "turntable" in shown and "/96" in shown
 
 
 # ---------------------------------------------------------------------------

@@ -1249,7 +1249,13 @@ fn envmap_pixel_directions<'py>(
     if width == 0 || height == 0 || width.checked_mul(height).and_then(|n| n.checked_mul(3)).is_none() {
         return Err(PyValueError::new_err(format!("width and height must be positive, got {width}x{height}")));
     }
-    let (d, step) = py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref()));
+    let (d, step) = py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(|e| {
+        if e == envmap::OUT_OF_MEMORY {
+            PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
+        } else {
+            PyValueError::new_err(e)
+        }
+    })?;
     Ok((PyArray1::from_vec(py, d).reshape([width * height, 3])?.into_any(), step))
 }
 
@@ -1303,14 +1309,17 @@ fn envmap_read<'py>(
     let channels = source.channels();
     let level = source.level(spacing);
     let out = py.detach(|| {
-        let mut out = vec![0.0f32; shape[0] * channels];
+        let mut out = Vec::new();
+        out.try_reserve_exact(shape[0] * channels).ok()?;
+        out.resize(shape[0] * channels, 0.0f32);
         crate::parallel::zip2(d, 3, &mut out, channels, |d, out| {
             for (d, o) in d.chunks_exact(3).zip(out.chunks_exact_mut(channels)) {
                 o.copy_from_slice(&source.read([d[0], d[1], d[2]], level)[..channels]);
             }
         });
-        out
+        Some(out)
     });
+    let out = out.ok_or_else(|| PyMemoryError::new_err(format!("not enough memory for the colours of {} directions", shape[0])))?;
     Ok(PyArray1::from_vec(py, out).reshape([shape[0], channels])?.into_any())
 }
 

@@ -24,7 +24,15 @@ pub type Mat4 = [[f64; 4]; 4];
 /// centre pixel and its neighbours (right, below; left or above at an
 /// edge), the larger one: through a perspective lens neighbouring rays
 /// are farthest apart there, so it picks one mip level for every pixel.
-pub fn pixel_directions(inverse: &Mat4, width: usize, height: usize, eye_from_world: Option<&[[f64; 3]; 3]>) -> (Vec<f64>, f64) {
+///
+/// # Errors
+/// [`super::OUT_OF_MEMORY`] when the directions cannot be allocated.
+pub fn pixel_directions(
+    inverse: &Mat4,
+    width: usize,
+    height: usize,
+    eye_from_world: Option<&[[f64; 3]; 3]>,
+) -> Result<(Vec<f64>, f64), String> {
     let (dx, dy) = (2.0 / width as f64, 2.0 / height as f64);
     // One ray: numpy's operations in numpy's order (the length's squares
     // summed left to right, where numpy's einsum took another order: the
@@ -41,7 +49,10 @@ pub fn pixel_directions(inverse: &Mat4, width: usize, height: usize, eye_from_wo
         let length = if length > 0.0 { length } else { 1.0 };
         [d[0] / length, d[1] / length, d[2] / length]
     };
-    let mut out = vec![0.0f64; width * height * 3];
+    let len = width.checked_mul(height).and_then(|n| n.checked_mul(3)).ok_or(super::OUT_OF_MEMORY)?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(len).map_err(|_| super::OUT_OF_MEMORY.to_string())?;
+    out.resize(len, 0.0f64);
     let row_len = width * 3;
     crate::parallel::for_each_chunk_mut(&mut out, row_len, |first, rows| {
         for (r, row) in rows.chunks_exact_mut(row_len).enumerate() {
@@ -70,5 +81,5 @@ pub fn pixel_directions(inverse: &Mat4, width: usize, height: usize, eye_from_wo
         let cos = centre[0] * n[0] + centre[1] * n[1] + centre[2] * n[2];
         step.max(cos.clamp(-1.0, 1.0).acos())
     });
-    (out, step)
+    Ok((out, step))
 }
