@@ -181,6 +181,41 @@ fn lanes_keep_their_vertex() {
 }
 
 #[test]
+fn a_vertex_gets_the_same_bits_wherever_it_lies() {
+    // The fast mode runs two vectors side by side on AVX2 (lanes 8-15 from
+    // the second one), then one vector where a window ends on an odd
+    // count, and queues the lanes near the singular direction for a
+    // float64 redo. A vertex computed in a whole array must still get the
+    // bits it gets alone (through the padded tail). The counts end their
+    // last 16-vector window on odd and even vector counts, with a tail.
+    for count in [16 * 8 * 2 + 8 * 3 + 5, 16 * 8 + 8 * 6 + 3] {
+        let (p, n) = scene(count, 11);
+        for isa in Isa::all_supported() {
+            for precision in [Precision::Exact, Precision::Fast, Precision::Approx] {
+                let g = Texgen::eye_space(precision);
+                let mut whole = vec![0f32; 2 * count];
+                texgen::sphere_texcoords_f32_on(isa, &g, &p, &n, &mut whole);
+                let mut near_rim = 0;
+                for i in 0..count {
+                    let mut one = [0f32; 2];
+                    texgen::sphere_texcoords_f32_on(isa, &g, &p[3 * i..3 * i + 3], &n[3 * i..3 * i + 3], &mut one);
+                    let at = &whole[2 * i..2 * i + 2];
+                    assert!(
+                        one.iter().zip(at).all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "{isa:?} {precision:?} count {count} vertex {i}: {one:?} alone, {at:?} in the array"
+                    );
+                    let (x, y) = (one[0] as f64 - 0.5, one[1] as f64 - 0.5);
+                    near_rim += (x * x + y * y > 0.25 * (1.0 - 1.0 / 512.0)) as usize;
+                }
+                // Vertices in the fast mode's redo zone (within asin(2^-3.5) of the
+                // singular direction: map radius^2 > (1 - K / 4) / 4) are present.
+                assert!(near_rim > 8, "{isa:?} {precision:?}: only {near_rim} vertices near the rim");
+            }
+        }
+    }
+}
+
+#[test]
 fn singularity_gives_the_rim_point_along_the_normal() {
     let g = Texgen::eye_space(Precision::Exact);
     let st = texgen::texcoord_f64([0.0, 0.0, -1.0], [0.0, -1.0, 0.0], &g);

@@ -42,6 +42,7 @@ use super::f64::{apply, dot, frexp_exponent, ldexp, limit_direction, rescale};
 pub use super::precision::Precision;
 use super::precision::{APPROX, EXACT, FAST};
 use crate::simd::blocks::{Padded, BUF, MAX_LANES};
+use crate::simd::pair::Pair;
 use crate::simd::{dispatch, Elem, Isa, Simd, WithSimd};
 
 /// Object space to eye space: an affine map for positions and the normal
@@ -446,6 +447,16 @@ fn prefetch<E>(p: &[E], n: &[E], at: usize, len: usize) {
     }
 }
 
+/// The fast mode's loop runs two vectors side by side ([`Pair`]) on the
+/// backend with this many lanes, AVX2. One vector of that loop is a chain
+/// of about 90 cycles of dependent operations (loads, the reflection, two
+/// square roots with their Newton steps, the store) against about 20
+/// cycles of work for the multiply pipes, so how many chains the
+/// processor overlaps decides its speed; written side by side, two of them
+/// overlap where two written one after the other do not (BENCHMARKS.md,
+/// "Two vectors side by side"). The results are the same bits.
+const PAIRED_LANES: usize = 8;
+
 /// A benign vertex for padding the last partial vector.
 const PAD_P: [f64; 3] = [0.0, 0.0, -1.0];
 const PAD_N: [f64; 3] = [0.0, 0.0, 1.0];
@@ -475,6 +486,9 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         (&p[..3 * head], &n[..3 * head], out_head, false),
         (&p[3 * head..], &n[3 * head..], out_rest, stream),
     ] {
+        if out.is_empty() {
+            continue; // the head, unless streaming
+        }
         run_span::<S, MODE, XF, FRAME>(s, &k, g, p, n, out, stream);
     }
     if stream {
@@ -641,7 +655,9 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
                 }
             }
         }
-    } else {
+    } else if full > 0 {
+        // (Not entered without a whole vector: the queue below is zeroed
+        // when made, 2 KiB, a tenth of a 16-vertex call's time.)
         // The blocks are walked a window at a time: inside one, the loop is
         // the plain one over matching chunks, which borrows the output, and
         // the queue is flushed between windows, once that borrow has ended.
@@ -651,27 +667,32 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         let mut queue = [0usize; MAX_LANES * (WINDOW_BLOCKS + 1)];
         let mut queued = 0usize;
         let mut start = 0;
+        // Two vectors side by side where that measured faster ([`PAIRED_LANES`]).
+        let paired = S::LANES == PAIRED_LANES;
+        let kp = Consts::<Pair<S>>::new(Pair(s), g);
+        let step = if paired { 2 * lanes } else { lanes };
         while start < full {
             let end = (start + WINDOW_BLOCKS * lanes).min(full);
-            for (b, ((pb, nb), ob)) in p[3 * start..3 * end]
-                .chunks_exact(3 * lanes)
-                .zip(n[3 * start..3 * end].chunks_exact(3 * lanes))
-                .zip(out[2 * start..2 * end].chunks_exact_mut(2 * lanes))
-                .enumerate()
-            {
-                let at = start + lanes * b;
-                prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * lanes);
-                if narrow {
-                    let mut again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+            // Whole steps, then (paired, at the very end) one vector.
+            let mid = start + (end - start) / step * step;
+            for (first, last, step) in [(start, mid, step), (mid, end, lanes)] {
+                for (b, ((pb, nb), ob)) in p[3 * first..3 * last]
+                    .chunks_exact(3 * step)
+                    .zip(n[3 * first..3 * last].chunks_exact(3 * step))
+                    .zip(out[2 * first..2 * last].chunks_exact_mut(2 * step))
+                    .enumerate()
+                {
+                    let at = first + step * b;
+                    prefetch(p, n, 3 * at + PREFETCH_AHEAD, 3 * step);
+                    let mut again = if step == lanes {
+                        block_narrow::<S, MODE>(s, k, pb, nb, ob, stream)
+                    } else {
+                        block_narrow::<Pair<S>, MODE>(Pair(s), &kp, pb, nb, ob, stream)
+                    };
                     while again != 0 {
                         queue[queued] = at + again.trailing_zeros() as usize;
                         queued += 1;
                         again &= again - 1;
-                    }
-                } else {
-                    let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
-                    if bad.0 != 0 {
-                        fix(g, pb, nb, ob, bad);
                     }
                 }
             }

@@ -21,6 +21,7 @@ pub mod blocks;
 pub mod dispatch;
 #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
 pub mod neon;
+pub mod pair;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
