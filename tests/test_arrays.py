@@ -72,3 +72,58 @@ def test_sphere_maps_are_refused_alike_by_render_texture_and_scene():
     a = np.zeros((8, 8, 3), np.float64)
     scene.envmap = a
     assert scene.envmap is a  # kept as given, not the converted copy the check made
+
+
+class _Sub(np.ndarray):
+    pass
+
+
+def test_the_plain_call_path_takes_only_plain_arrays_and_agrees_with_the_general_one():
+    # sphere_texcoords checks its common case in Rust (_core.sphere_texcoords_plain)
+    # and hands everything else to the general path, by returning None.
+    from spheremap import _core, reference
+
+    rng = np.random.default_rng(3)
+    p = (rng.normal(size=(40, 3)) + [0.0, 0.0, -4.0]).astype(np.float32)
+    n = rng.normal(size=(40, 3)).astype(np.float32)
+    want = reference.sphere_texcoords(p, n)
+    for dtype in (np.float32, np.float64):
+        pd, nd = p.astype(dtype), n.astype(dtype)
+        got = _core.sphere_texcoords_plain(pd, nd, None, "fast")
+        assert type(got) is np.ndarray and got.dtype == dtype and got.shape == (40, 2)
+        np.testing.assert_allclose(got, want, atol=5e-6)
+        out = np.full((40, 2), np.nan, dtype)
+        assert _core.sphere_texcoords_plain(pd, nd, out, "exact") is out
+        np.testing.assert_array_equal(out, spheremap.sphere_texcoords(pd, nd))
+    swapped = np.dtype(np.float32).newbyteorder()
+    p_swapped, n_swapped = p.astype(swapped), n.astype(swapped)
+    declined = {
+        "auto": (p, n, None, "auto"),
+        "precision not a str": (p, n, None, None),
+        "unknown precision": (p, n, None, "quick"),
+        "subclass": (p.view(_Sub), n, None, "fast"),
+        "list": (p.tolist(), n, None, "fast"),
+        "byte-swapped": (p_swapped, n_swapped, None, "fast"),
+        "mixed dtypes": (p, n.astype(np.float64), None, "fast"),
+        "integers": (p.astype(np.int32), n.astype(np.int32), None, "fast"),
+        "(N, 4)": (np.ones((40, 4), np.float32), np.ones((40, 4), np.float32), None, "fast"),
+        "(1, N, 3)": (p[None], n[None], None, "fast"),
+        "broadcast normals": (p, n[:1], None, "fast"),
+        "out (2N,)": (p, n, np.empty(80, np.float32), "fast"),
+        "out float64": (p, n, np.empty((40, 2)), "fast"),
+        "out subclass": (p, n, np.empty((40, 2), np.float32).view(_Sub), "fast"),
+        # Refused by the kernel with a ValueError: the general path decides.
+        "strided": (p[::2], n[::2], None, "fast"),
+        "out overlapping": (p, n, p.reshape(-1)[:80].reshape(40, 2), "fast"),
+        "out read-only": (p, n, np.zeros((40, 2), np.float32).copy(), "fast"),
+    }
+    declined["out read-only"][2].flags.writeable = False
+    for case, args in declined.items():
+        assert _core.sphere_texcoords_plain(*args) is None, case
+    # ... and the public function still does what the general path does with them.
+    np.testing.assert_allclose(spheremap.sphere_texcoords(p[::2], n[::2], precision="fast"), want[::2], atol=5e-6)
+    np.testing.assert_allclose(spheremap.sphere_texcoords(p_swapped, n_swapped, precision="fast"), want, atol=5e-6)
+    with pytest.raises(ValueError, match="out"):
+        spheremap.sphere_texcoords(p, n, out=declined["out read-only"][2])
+    with pytest.raises(ValueError, match="overlap"):
+        spheremap.sphere_texcoords(p, n, out=declined["out overlapping"][2])

@@ -28,6 +28,7 @@ __all__ = [
     "set_num_threads",
     "sphere_directions_into",
     "sphere_texcoords",
+    "sphere_texcoords_plain",
     "supported_isas",
     "transform_normals_into",
     "transform_points_into",
@@ -46,6 +47,9 @@ def sphere_texcoords(
     frame: Optional[np.ndarray] = None,
     isa_name: Optional[str] = None,
 ) -> None: ...
+def sphere_texcoords_plain(
+    positions: object, normals: object, out: object, precision_name: object
+) -> Optional[np.ndarray]: ...
 def rsqrt_into(x: np.ndarray, out: np.ndarray, precision_name: str, isa_name: Optional[str] = None) -> None: ...
 def normalize_into(v: np.ndarray, out: np.ndarray, precision_name: str, isa_name: Optional[str] = None) -> None: ...
 def reflect_into(incident: np.ndarray, normal: np.ndarray, out: np.ndarray, isa_name: Optional[str] = None) -> None: ...

@@ -14,12 +14,6 @@ from .precision import choose_precision
 
 __all__ = ["sphere_texcoords", "sphere_texcoords_object", "sphere_directions"]
 
-_KERNEL_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
-_F32, _F64 = _KERNEL_DTYPES
-_NDARRAY = np.ndarray
-_empty = np.empty
-_KERNEL_PRECISIONS = frozenset(("exact", "fast", "approx"))
-
 
 def _texcoords(
     positions: ArrayLike,
@@ -196,44 +190,18 @@ def sphere_texcoords(
     """
     # Fast path for what the kernel takes as it is: (N, 3) C-contiguous
     # arrays of one native float dtype, eye space. A 1e4-vertex call takes
-    # about 15 us, so every attribute look-up here counts: the dtypes are
-    # compared by identity (numpy's native float dtypes are singletons;
-    # anything else takes the general path), and the kernel itself checks
-    # that the inputs and out are C-contiguous and aligned, that out is
-    # writeable and overlaps no input, and raises ValueError otherwise,
-    # after which the general path below decides (it copies an input that
-    # is not contiguous, or raises the error that names the argument).
-    if (
-        type(positions) is _NDARRAY
-        and type(normals) is _NDARRAY
-        and modelview is None
-        and mapping == "sphere"
-        and type(precision) is str
-        and precision in _KERNEL_PRECISIONS
-    ):
-        shape = positions.shape
-        dtype = positions.dtype
-        if (
-            len(shape) == 2
-            and shape[1] == 3
-            and normals.shape == shape
-            and (dtype is _F32 or dtype is _F64)
-            and normals.dtype is dtype
-        ):
-            if out is None:
-                res = _empty((shape[0], 2), dtype)
-            elif type(out) is _NDARRAY and out.dtype is dtype and out.shape == (shape[0], 2):
-                res = out
-            else:
-                res = None
-            if res is not None:
-                try:
-                    _core.sphere_texcoords(positions, normals, res, precision, None, None)
-                    return res
-                except ValueError:
-                    # The general path writes into the buffer just made
-                    # rather than making a second one beside it.
-                    out = res
+    # about 20 us, so the checks are made in Rust (_core's
+    # sphere_texcoords_plain: exact ndarray types, shapes, dtypes compared
+    # by identity, out None or of the result's shape and dtype); in Python
+    # they took about 0.7 us. It returns None for anything else, and where
+    # the kernel refuses an input with a ValueError (not C-contiguous, not
+    # aligned, out overlapping an input or not writeable): the general path
+    # below then decides (it copies an input that is not contiguous, or
+    # raises the error that names the argument).
+    if modelview is None and mapping == "sphere":
+        res = _core.sphere_texcoords_plain(positions, normals, out, precision)
+        if res is not None:
+            return res
     if precision == "auto":
         precision = choose_precision(map_size).precision
     if mapping != "sphere":

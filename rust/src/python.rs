@@ -140,12 +140,14 @@ fn overlaps(a: &core::ops::Range<usize>, b: &core::ops::Range<usize>) -> bool {
 /// Overlap is decided by address range, not by which Python objects own
 /// the memory: two views of one buffer made through different objects
 /// (two `memoryview`s of a `bytearray`, say) are caught too.
-fn out_view<'a, 'py, T: numpy::Element>(
+fn out_view<'a, 'py, T: numpy::Element, const K: usize>(
     out: &'a Bound<'py, PyAny>,
     holder: &'a mut Option<PyReadwriteArrayDyn<'py, T>>,
-    inputs: &[(&str, &[T])],
+    inputs: &[(&str, &[T]); K],
 ) -> PyResult<&'a mut [T]> {
-    let spans: Vec<(&str, core::ops::Range<usize>)> = inputs.iter().map(|(name, a)| (*name, span(a))).collect();
+    // An array, not a Vec: a call on a small input is a microsecond, and
+    // an allocation is a few percent of it.
+    let spans: [(&str, core::ops::Range<usize>); K] = core::array::from_fn(|i| (inputs[i].0, span(inputs[i].1)));
     out_view_spans("out", out, holder, &spans)
 }
 
@@ -469,15 +471,15 @@ macro_rules! float_arms {
 /// layout, no shared memory), its length and the inputs' checked by
 /// `lengths` (which sees the output's length), then `work` with the GIL
 /// released (and Ctrl-C polled for large calls).
-fn run_into<T: numpy::Element + Send + Sync>(
+fn run_into<T: numpy::Element + Send + Sync, const K: usize>(
     py: Python<'_>,
     out: &Bound<'_, PyAny>,
-    inputs: &[(&str, &[T])],
+    inputs: &[(&str, &[T]); K],
     lengths: impl FnOnce(usize) -> PyResult<()>,
     work: impl FnOnce(&mut [T]) + Send,
 ) -> PyResult<()> {
     let mut holder = None;
-    let o = out_view::<T>(out, &mut holder, inputs)?;
+    let o = out_view(out, &mut holder, inputs)?;
     lengths(o.len())?;
     detach_polling(py, o.len() >= POLL_MIN_ELEMENTS, || work(o))
 }
@@ -514,6 +516,67 @@ fn sphere_texcoords(
             run_into(py, out, &[("positions", p), ("normals", n)], lengths, |o| Kernels::texcoords(isa, &g, p, n, o))
         }
     )
+}
+
+/// [`sphere_texcoords`] for the call the Python wrapper sees most, checked
+/// here rather than in Python: positions and normals exactly numpy arrays
+/// (no subclass) of shape `(count, 3)` and one native float dtype, `out`
+/// `None` (then made, uninitialised) or exactly a numpy array of shape
+/// `(count, 2)` and that dtype, `precision` one of the kernels' names.
+/// Returns the filled output, or `None` where the wrapper's general path
+/// must decide: another call, or one the kernel refuses with a
+/// `ValueError` (not C-contiguous, not aligned, `out` overlapping an input
+/// or not writeable), whose error that path raises naming the argument.
+/// The same checks in Python took about 0.7 us of a 1e4-vertex call's
+/// 21 us (BENCHMARKS.md, "Two vectors side by side").
+#[pyfunction]
+fn sphere_texcoords_plain<'py>(
+    py: Python<'py>,
+    positions: &Bound<'py, PyAny>,
+    normals: &Bound<'py, PyAny>,
+    out: &Bound<'py, PyAny>,
+    precision_name: &Bound<'py, PyAny>,
+) -> PyResult<Option<Bound<'py, PyAny>>> {
+    use numpy::{PyArray2, PyUntypedArray};
+    use pyo3::types::PyString;
+    let Ok(name) = precision_name.cast_exact::<PyString>() else { return Ok(None) };
+    let name = name.to_cow()?;
+    if Precision::from_name(&name).is_none() {
+        return Ok(None); // "auto", or an error the general path words
+    }
+    let (Ok(p), Ok(n)) = (positions.cast_exact::<PyUntypedArray>(), normals.cast_exact::<PyUntypedArray>()) else {
+        return Ok(None);
+    };
+    let (f32_type, f64_type) = (numpy::dtype::<f32>(py), numpy::dtype::<f64>(py));
+    let dtype = p.dtype();
+    // Identity, as the wrapper compared them: numpy's native float dtypes
+    // are singletons, and a byte-swapped or other equivalent one is not it.
+    let is_f32 = dtype.is(&f32_type);
+    if !(is_f32 || dtype.is(&f64_type)) || !n.dtype().is(&dtype) || p.shape().len() != 2 || p.shape()[1] != 3 || n.shape() != p.shape() {
+        return Ok(None);
+    }
+    let count = p.shape()[0];
+    let res = if out.is_none() {
+        if is_f32 {
+            // SAFETY: every element is written by the kernel before the
+            // array is returned; on an error it is dropped unread.
+            unsafe { PyArray2::<f32>::new(py, [count, 2], false) }.into_any()
+        } else {
+            // SAFETY: as above.
+            unsafe { PyArray2::<f64>::new(py, [count, 2], false) }.into_any()
+        }
+    } else {
+        let Ok(o) = out.cast_exact::<PyUntypedArray>() else { return Ok(None) };
+        if !o.dtype().is(&dtype) || o.shape() != [count, 2] {
+            return Ok(None);
+        }
+        out.clone()
+    };
+    match sphere_texcoords(py, positions, normals, &res, &name, None, None, None) {
+        Ok(()) => Ok(Some(res)),
+        Err(e) if e.is_instance_of::<PyValueError>(py) => Ok(None),
+        Err(e) => Err(e),
+    }
 }
 
 #[pyfunction]
@@ -1431,6 +1494,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(sphere_texcoords, m)?)?;
+    m.add_function(wrap_pyfunction!(sphere_texcoords_plain, m)?)?;
     m.add_function(wrap_pyfunction!(rsqrt_into, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_into, m)?)?;
     m.add_function(wrap_pyfunction!(reflect_into, m)?)?;
