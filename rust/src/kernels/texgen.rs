@@ -259,10 +259,10 @@ fn narrow_reflection<E: Limits, const MODE: u8, const XF: bool, const FRAME: boo
 /// One vector of vertices with the reflection formed in float32 (see
 /// [`narrow_reflection`]). Stores every lane's result and returns the lanes
 /// (bit i for lane i) that must be redone by [`block`]: those out of range
-/// or too close to the singular direction for the mode's bound. A block
-/// with lanes to redo is stored with ordinary stores: the redo writes over
-/// those lanes later, and ordinary stores must not race non-temporal ones
-/// to a line.
+/// or too close to the singular direction for the mode's bound. A vector
+/// with lanes to redo is stored with ordinary stores (on [`Pair`], each of
+/// its two vectors decides for itself): the redo writes over those lanes
+/// later, and ordinary stores must not race non-temporal ones to a line.
 #[inline(always)]
 fn block_narrow<S: Simd, const MODE: u8>(s: S, k: &Consts<S>, p: &[S::E], n: &[S::E], out: &mut [S::E], stream: bool) -> u32
 where
@@ -292,7 +292,7 @@ where
     let near_rim = s.bits_and(rz, s.neg_mul_add(limit, r2, rho2));
     let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
     let redo = s.sign_bits(s.bits_or(out_of_range, near_rim)) & lanes_mask;
-    store(s, out, st_s, st_t, stream && redo == 0);
+    store(s, out, st_s, st_t, stream, redo);
     redo
 }
 
@@ -344,7 +344,7 @@ where
     let (st_s, st_t) = index::<S, MODE>(s, k, [rx, ry, rz], rho2, r2);
     // A block with lanes to fix is stored normally: the fix then writes over
     // it, and ordinary stores must not race non-temporal ones to a line.
-    store(s, out, st_s, st_t, stream && bad == 0);
+    store(s, out, st_s, st_t, stream, bad);
     (bad, special)
 }
 
@@ -363,9 +363,9 @@ fn outside<S: Simd>(s: S, x: S::V, k: &Consts<S>) -> S::V {
 }
 
 #[inline(always)]
-fn store<S: Simd>(s: S, out: &mut [S::E], st_s: S::V, st_t: S::V, stream: bool) {
+fn store<S: Simd>(s: S, out: &mut [S::E], st_s: S::V, st_t: S::V, stream: bool, redo: u32) {
     if stream {
-        s.store_st_stream(out, st_s, st_t);
+        s.store_st_stream_unless(out, st_s, st_t, redo);
     } else {
         s.store_st(out, st_s, st_t);
     }

@@ -208,6 +208,19 @@ pub trait Simd: Copy + Send + Sync + 'static {
         self.store_st(dst, s, t)
     }
 
+    /// [`Simd::store_st_stream`] where no lane of `lanes` (bit i for lane
+    /// i) is set, [`Simd::store_st`] otherwise (for lanes that are written
+    /// again later, with ordinary stores). A backend made of several
+    /// vectors ([`pair::Pair`]) decides per vector.
+    #[inline(always)]
+    fn store_st_stream_unless(self, dst: &mut [Self::E], s: Self::V, t: Self::V, lanes: u32) {
+        if lanes == 0 {
+            self.store_st_stream(dst, s, t)
+        } else {
+            self.store_st(dst, s, t)
+        }
+    }
+
     /// Stores two vectors as `LANES` interleaved (s, t) pairs.
     #[inline(always)]
     fn store_st(self, dst: &mut [Self::E], s: Self::V, t: Self::V) {

@@ -208,4 +208,12 @@ impl<S: Simd> Simd for Pair<S> {
         self.0.store_st_stream(lo, s[0], t[0]);
         self.0.store_st_stream(hi, s[1], t[1]);
     }
+    #[inline(always)]
+    fn store_st_stream_unless(self, dst: &mut [Self::E], s: Self::V, t: Self::V, lanes: u32) {
+        let l = 2 * S::LANES;
+        let (lo, hi) = dst[..2 * l].split_at_mut(l);
+        let first = if S::LANES >= 32 { u32::MAX } else { (1u32 << S::LANES) - 1 };
+        self.0.store_st_stream_unless(lo, s[0], t[0], lanes & first);
+        self.0.store_st_stream_unless(hi, s[1], t[1], lanes.checked_shr(S::LANES as u32).unwrap_or(0));
+    }
 }
