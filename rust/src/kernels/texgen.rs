@@ -450,11 +450,14 @@ fn prefetch<E>(p: &[E], n: &[E], at: usize, len: usize) {
 /// The fast mode's loop runs two vectors side by side ([`Pair`]) on the
 /// backend with this many lanes, AVX2. One vector of that loop is a chain
 /// of about 90 cycles of dependent operations (loads, the reflection, two
-/// square roots with their Newton steps, the store) against about 20
-/// cycles of work for the multiply pipes, so how many chains the
-/// processor overlaps decides its speed; written side by side, two of them
-/// overlap where two written one after the other do not (BENCHMARKS.md,
-/// "Two vectors side by side"). The results are the same bits.
+/// square roots with their Newton steps, the store; estimated from Zen 3
+/// latencies) against about 20 cycles of work for the multiply pipes, so
+/// how many chains the processor overlaps decides its speed: written side
+/// by side, two of them progress together. Measured 3% faster at 1e4
+/// vertices (in L2), about 1% from L3 or memory, with about 20% more
+/// instructions (register spills) (BENCHMARKS.md, "Two vectors side by
+/// side"). The results are the same bits. Not measured on the other
+/// backends, which keep one vector.
 const PAIRED_LANES: usize = 8;
 
 /// A benign vertex for padding the last partial vector.
