@@ -127,3 +127,16 @@ def test_the_plain_call_path_takes_only_plain_arrays_and_agrees_with_the_general
         spheremap.sphere_texcoords(p, n, out=declined["out read-only"][2])
     with pytest.raises(ValueError, match="overlap"):
         spheremap.sphere_texcoords(p, n, out=declined["out overlapping"][2])
+
+
+def test_an_output_too_large_to_make_raises_memory_error_not_a_panic():
+    # A broadcast view is an exact ndarray of shape (N, 3), so the plain call
+    # path makes the (N, 2) output itself; numpy's refusal must come back as
+    # numpy's MemoryError (as np.empty raises it), not as a Rust panic.
+    from spheremap import _core
+
+    huge = np.broadcast_to(np.zeros(3, np.float32), (1 << 42, 3))
+    with pytest.raises(MemoryError):
+        _core.sphere_texcoords_plain(huge, huge, None, "fast")
+    with pytest.raises(MemoryError):
+        spheremap.sphere_texcoords(huge, huge, precision="fast")

@@ -518,6 +518,35 @@ fn sphere_texcoords(
     )
 }
 
+/// A new, uninitialised, C-ordered `(count, 2)` numpy array of `T`, or the
+/// `MemoryError` numpy raised (numpy's `PyArray::new` panics instead).
+fn empty_pairs<'py, T: numpy::Element>(py: Python<'py>, count: usize) -> PyResult<Bound<'py, PyAny>> {
+    use numpy::npyffi::{get_type_object, npy_intp, NpyTypes, PY_ARRAY_API};
+    use numpy::PyArrayDescrMethods;
+    let mut dims: [npy_intp; 2] = [count as npy_intp, 2];
+    // SAFETY: the GIL is held (`py`); PyArray_NewFromDescr gets numpy's
+    // ndarray type, a new reference to T's dtype (which it steals), two
+    // dimensions that outlive the call (`count` is an existing array's
+    // length, so it fits npy_intp) and no strides, data or base object, so
+    // numpy allocates C-ordered memory; it returns a new reference, or NULL
+    // with the exception set, which `from_owned_ptr_or_err` returns as the
+    // error.
+    unsafe {
+        let ptr = PY_ARRAY_API.PyArray_NewFromDescr(
+            py,
+            get_type_object(py, NpyTypes::PyArray_Type),
+            numpy::dtype::<T>(py).into_dtype_ptr(),
+            2,
+            dims.as_mut_ptr(),
+            core::ptr::null_mut(),
+            core::ptr::null_mut(),
+            0,
+            core::ptr::null_mut(),
+        );
+        Bound::from_owned_ptr_or_err(py, ptr)
+    }
+}
+
 /// [`sphere_texcoords`] for the call the Python wrapper sees most, checked
 /// here rather than in Python: positions and normals exactly numpy arrays
 /// (no subclass) of shape `(count, 3)` and one native float dtype, `out`
@@ -537,7 +566,7 @@ fn sphere_texcoords_plain<'py>(
     out: &Bound<'py, PyAny>,
     precision_name: &Bound<'py, PyAny>,
 ) -> PyResult<Option<Bound<'py, PyAny>>> {
-    use numpy::{PyArray2, PyUntypedArray};
+    use numpy::PyUntypedArray;
     use pyo3::types::PyString;
     let Ok(name) = precision_name.cast_exact::<PyString>() else { return Ok(None) };
     let name = name.to_cow()?;
@@ -557,14 +586,8 @@ fn sphere_texcoords_plain<'py>(
     }
     let count = p.shape()[0];
     let res = if out.is_none() {
-        if is_f32 {
-            // SAFETY: every element is written by the kernel before the
-            // array is returned; on an error it is dropped unread.
-            unsafe { PyArray2::<f32>::new(py, [count, 2], false) }.into_any()
-        } else {
-            // SAFETY: as above.
-            unsafe { PyArray2::<f64>::new(py, [count, 2], false) }.into_any()
-        }
+        // Filled by the kernel before it is returned; dropped unread on an error.
+        if is_f32 { empty_pairs::<f32>(py, count)? } else { empty_pairs::<f64>(py, count)? }
     } else {
         let Ok(o) = out.cast_exact::<PyUntypedArray>() else { return Ok(None) };
         if !o.dtype().is(&dtype) || o.shape() != [count, 2] {
