@@ -140,8 +140,12 @@ def main(argv=None) -> int:
     panorama.sphere_map(512, eye_from_world=view, samples=3)  # its mip levels made and kept
     # A view's first map lays its samples out; its second keeps them; an orbit's
     # later maps (views turned about the pole) read them turned.
+    # Two maps of another view keep its samples, not those of `view`'s orbit
+    # (which the frames above kept); `view`'s maps, each after one of the
+    # other view, are then made afresh.
     other = look_at([0.0, -3.0, 1.0], [0.0, 0.0, 0.0])
     made_maps, reused_maps = [], []
+    panorama.sphere_map(512, eye_from_world=other, samples=3)
     for k in range(3):
         panorama.sphere_map(512, eye_from_world=other, samples=3)
         made_maps.append(timed(lambda: panorama.sphere_map(512, eye_from_world=view, samples=3)))

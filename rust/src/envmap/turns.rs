@@ -163,13 +163,13 @@ static STORE: Mutex<Store> = Mutex::new(Store { seen: None, kept: None });
 #[must_use]
 pub fn plan(key: &Key, samples: usize, rows: usize) -> Plan {
     let mut store = STORE.lock().unwrap_or_else(|e| e.into_inner());
+    let again = store.seen.as_ref() == Some(key);
+    store.seen = Some(key.clone());
     if let Some(kept) = &store.kept {
         if kept.key == *key && kept.complete() {
             return Plan::Reuse(Arc::clone(kept));
         }
     }
-    let again = store.seen.as_ref() == Some(key);
-    store.seen = Some(key.clone());
     if again && samples <= KEEP_SAMPLES {
         // The old rows go now, before the new ones take their memory.
         store.kept = None;
