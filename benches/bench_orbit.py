@@ -5,7 +5,8 @@
 
 Frames are rendered in this process exactly as ``spheremap turntable``
 renders them (its parser, scene, options and camera path, default
-arguments: the knot in the built-in sky, 512x512, a 512 sphere map). An
+arguments: the knot in the built-in sky, 256x256 pictures, a 512 sphere
+map). An
 orbit moves the camera, so every frame needs the world-fixed sky's sphere
 map re-seen from a new place; a plain turntable turns the model and keeps
 one map. Three contenders, interleaved repeat by repeat:
@@ -23,8 +24,11 @@ one map. Three contenders, interleaved repeat by repeat:
 
 Per frame: the fastest repeat's total over its frames, divided by the
 frame count; making the scene is included, and the sky's panorama is
-made in the first frame. Also timed alone: one orbit map from the panorama, the panorama
-itself, one map from the sky function, compiled and by numpy.
+made in the first frame. Also timed alone: one orbit map from the panorama
+(made afresh, and from the samples kept from an earlier view of the orbit),
+the panorama itself, one map from the sky function, compiled and by numpy;
+and one orbit's frames part by part (map, background, render call, the
+rest), at the command's picture size and at 512x512.
 """
 
 from __future__ import annotations
@@ -58,7 +62,7 @@ def frames_time(argv, sky_function: bool = False) -> float:
     return time.perf_counter() - start
 
 
-def frame_parts(frames: int) -> list:
+def frame_parts(frames: int, extra: tuple = ()) -> list:
     """Each frame of a `turntable --orbit` run, as the command renders it, split into its
     parts (seconds): the whole frame, its sphere map, its background, the render call, and
     what is left (the map's texture, Python). The sky's panorama is made before frame 1."""
@@ -68,7 +72,7 @@ def frame_parts(frames: int) -> list:
     from spheremap import cli, envmap, scene as scene_module, sky
     from spheremap.camera import look_at
 
-    args = cli._parser().parse_args(["turntable", "-q", "--orbit", "--frames", str(frames)])
+    args = cli._parser().parse_args(["turntable", "-q", "--orbit", "--frames", str(frames), *extra])
     sky._MAPS.clear()
     scene = cli._scene(args)
     options = cli._render_options(args)
@@ -159,7 +163,7 @@ def main(argv=None) -> int:
 
     load = load_average()
     plain = best["turntable"] / args.frames
-    print(f"\n{args.frames} frames of `spheremap turntable` (512x512, knot, built-in sky, 512 map); isa "
+    print(f"\n{args.frames} frames of `spheremap turntable` (256x256, knot, built-in sky, 512 map); isa "
           f"{spheremap.isa()}, {spheremap.get_num_threads()} threads, {os.cpu_count()} cores; load average "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end; fastest of {args.repeat}\n")
     print("| contender | per frame (s) | vs turntable |")
@@ -174,15 +178,19 @@ def main(argv=None) -> int:
     # out (the second keeps them); the later ones read the kept samples, turned.
     import statistics
 
-    runs = [frame_parts(max(args.frames, 6)) for _ in range(args.repeat)]
     parts = ["frame", "map", "background", "render call", "rest"]
-    print(f"\nOne orbit's frames part by part (ms; median over {args.repeat} runs of {max(args.frames, 6)} frames):\n")
-    print("| frames | " + " | ".join(parts) + " | map / frame |")
-    print("|---|" + "---:|" * (len(parts) + 1))
-    for label, pick in (("1 (map laid out)", slice(0, 1)), ("2 (map laid out, kept)", slice(1, 2)),
-                        ("3 on (map from the kept samples)", slice(2, None))):
-        med = {p: statistics.median(r[p] for run in runs for r in run[pick]) for p in parts}
-        print(f"| {label} | " + " | ".join(f"{1e3 * med[p]:.1f}" for p in parts) + f" | {med['map'] / med['frame']:.2f} |")
+    count = max(args.frames, 6)
+    print(f"\nOne orbit's frames part by part (ms; median over {args.repeat} runs of {count} frames; the "
+          "command's 256x256 pictures, and 512x512):\n")
+    print("| picture | frames | " + " | ".join(parts) + " | map / frame |")
+    print("|---|---|" + "---:|" * (len(parts) + 1))
+    for picture, extra in (("256x256", ()), ("512x512", ("--size", "512"))):
+        runs = [frame_parts(count, extra) for _ in range(args.repeat)]
+        for label, pick in (("1 (map laid out)", slice(0, 1)), ("2 (map laid out, kept)", slice(1, 2)),
+                            ("3 on (map from the kept samples)", slice(2, None))):
+            med = {p: statistics.median(r[p] for run in runs for r in run[pick]) for p in parts}
+            print(f"| {picture} | {label} | " + " | ".join(f"{1e3 * med[p]:.1f}" for p in parts)
+                  + f" | {med['map'] / med['frame']:.2f} |")
     return 0
 
 
