@@ -812,6 +812,16 @@ class Environment:
         ndarray of float32, shape (size, size, C)
             Row 0 is ``t = 1``. Texels outside the disk hold the rim colour
             of their radius.
+
+        Notes
+        -----
+        A panorama's maps of views that differ by a turn about world
+        ``y`` (an orbit's) share their sample coordinates: from the
+        second map of such views on, for maps of up to 512x512 at 4
+        samples (or 600x600 at 3), the coordinates are kept (58 MB at
+        512x512 and 4 samples, 33 MB at 3) and each further map only
+        reads the panorama, about half the time of a first map. Each map
+        is the same, to the bit, whatever was made before it.
         """
         size = _size("size", size)
         return _sphere_map(self._source, size, _samples(samples), _rotation(eye_from_world), _callback(progress))

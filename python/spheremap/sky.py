@@ -111,7 +111,8 @@ def _baked_sky(size: int) -> Environment:
     each map evaluates it at all its samples (2.7 million for a 512 map at
     3 samples, 0.3 s); made from this panorama, the sky is evaluated once at
     pixel centres half a central map texel apart (805 rows for a 512 map, at
-    most 2048) and every view's map resamples it (0.03 s).
+    most 2048) and every view's map resamples it (0.02 s; 0.01 s for an
+    orbit's later views, which reuse their sample coordinates).
     """
     height = min(2048, max(16, math.ceil(math.pi * size / 2)))
     if not _BAKED or _BAKED[0][0] != height:

@@ -134,10 +134,11 @@ impl Kept {
 }
 
 /// Views whose maps lay out at most this many samples keep them: a 512²
-/// map at 3 samples a side lays out 4.4 million, of which the 2.7 million
-/// inside the disk are kept (12 bytes each, 33 MB); a 1024² one lays out
-/// 17.7 million and is not kept.
-pub const KEEP_SAMPLES: usize = 6 << 20;
+/// map lays out 4.4 million at 3 samples a side (the built-in sky's), of
+/// which the 2.7 million inside the disk are kept (12 bytes each, 33 MB),
+/// and 7.8 million at 4 (an Environment's default), 4.8 million kept (58
+/// MB); a 1024² map lays out four times as many and is not kept.
+pub const KEEP_SAMPLES: usize = 8 << 20;
 
 /// What to do with a map's sample coordinates.
 pub enum Plan {
