@@ -532,7 +532,7 @@ pub fn sphere_map(
 /// A sphere map read from kept sample coordinates (`turns`), `u` moved by
 /// `shift` as it is read. (Reading it in tiles of 8 rows by 32 or 128
 /// texels, so that a tile's samples would find the panorama's texels in
-/// the cache, measured 3-20% slower than row by row.)
+/// the cache, measured 8-20% slower than row by row.)
 fn reuse(isa: Isa, source: &Source<'_>, kept: &turns::Kept, size: usize, channels: usize, shift: f32) -> Result<Vec<f32>, String> {
     let row_len = size * channels;
     let rows_per_task = 4usize;
