@@ -366,7 +366,17 @@ def test_failed_thread_start_keeps_the_old_pool_and_its_count():
             outcome = type(exc).__name__ + ": " + str(exc)
         resource.setrlimit(resource.RLIMIT_AS, (resource.RLIM_INFINITY, resource.RLIM_INFINITY))
         ok = bool((spheremap.rsqrt(x) == 0.5).all())
-        done(outcome=outcome, threads=spheremap.get_num_threads(), alive=pool_threads(), ok=ok)
+        # A worker names itself when it first runs, and one the scheduler has
+        # not run yet still bears the creator's name (seen once in ten runs on a
+        # busy 2-core machine): wait up to a second for the names to settle.
+        import time
+        alive = pool_threads()
+        for _ in range(50):
+            if alive == 2:
+                break
+            time.sleep(0.02)
+            alive = pool_threads()
+        done(outcome=outcome, threads=spheremap.get_num_threads(), alive=alive, ok=ok)
         """,
         timeout=60,
     )

@@ -218,3 +218,32 @@ def test_the_eye_rays_refuse_bad_arguments():
         _core.envmap_pixel_directions(np.eye(4), 0, 4)
     with pytest.raises(ValueError, match="4x4"):
         _core.envmap_pixel_directions(np.eye(3), 4, 4)
+
+
+def test_the_compiled_sky_is_numpys():
+    # spheremap.default_sky runs numpy's steps in the core; reference.default_sky
+    # is the numpy code. The steps are the same; exp may differ by an ulp
+    # where numpy has a SIMD loop of its own for it.
+    from spheremap import SUN_DIRECTION, default_sky, reference
+
+    rng = np.random.default_rng(11)
+    d = rng.normal(size=(200_000, 3))
+    d[:6] = [[0, 1, 0], [0, -1, 0], [1, 0, 0], [0, 0, 0], SUN_DIRECTION, [0, -1e-12, 1]]
+    d[6:2000, 1] = 0.0  # the horizon
+    d[2000:4000] *= 1e-300  # tiny, nonzero
+    d[4000:6000, 1] = -np.abs(d[4000:6000, 1]) * 1e-7  # grazing the floor: far tiles
+    hits = rng.integers(-50, 50, size=(2000, 2)).astype(np.float64)
+    d[6000:8000] = np.stack([hits[:, 0], -np.ones(2000), hits[:, 1]], axis=1)  # on tile edges
+    got, want = default_sky(d), reference.default_sky(d)
+    assert got.shape == want.shape == d.shape and got.dtype == np.float64
+    assert np.abs(got - want).max() <= 4.5e-16
+    # The tile and sun decisions take no exp: exactly numpy's.
+    light = got[6000:8000, 0] > 0.5
+    np.testing.assert_array_equal(light, want[6000:8000, 0] > 0.5)
+    # Any leading shape, NaN kept.
+    grid = d[:24].reshape(2, 3, 4, 3)
+    np.testing.assert_allclose(default_sky(grid), reference.default_sky(grid), atol=4.5e-16, rtol=0)
+    bad = [[np.nan, 1.0, 0.0], [0.0, np.inf, 0.0]]
+    np.testing.assert_array_equal(np.isnan(default_sky(bad)), np.isnan(reference.default_sky(bad)))
+    with pytest.raises(ValueError, match="shape"):
+        default_sky(np.zeros((4, 2)))

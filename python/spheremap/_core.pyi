@@ -10,6 +10,7 @@ __all__ = [
     "Texture",
     "_profile_render",
     "_render_stages",
+    "default_sky",
     "envmap_mip_levels",
     "envmap_pixel_directions",
     "envmap_read",
@@ -142,6 +143,7 @@ def envmap_read(
     spacing: float,
     source_eye_from_world: Optional[np.ndarray] = None,
 ) -> np.ndarray: ...
+def default_sky(directions: np.ndarray, sun: Tuple[float, float, float], sun_chord: float) -> np.ndarray: ...
 def envmap_pixel_directions(
     inverse: np.ndarray, width: int, height: int, eye_from_world: Optional[np.ndarray] = None
 ) -> Tuple[np.ndarray, float]: ...

@@ -23,7 +23,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from . import _numpy_resampler, envmap
+from . import _numpy_resampler, envmap, sky
 
 __all__ = [
     "rsqrt",
@@ -39,6 +39,7 @@ __all__ = [
     "environment_sphere_map",
     "environment_equirect",
     "environment_cube",
+    "default_sky",
 ]
 
 
@@ -323,3 +324,8 @@ def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> 
     if not isinstance(environment, envmap.Environment):
         raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
     return _numpy_resampler.cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples))
+
+
+def default_sky(directions: object) -> np.ndarray:
+    """:func:`spheremap.default_sky` in numpy: the formula the compiled sky follows step by step."""
+    return sky._numpy_sky(directions)

@@ -53,9 +53,24 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     d = np.asarray(directions, dtype=np.float64)
     if d.ndim < 1 or d.shape[-1] != 3:
         raise ValueError(f"directions must have shape (..., 3), got shape {d.shape}")
+    from . import _core
+
+    # Compiled, numpy's steps in numpy's order (reference.default_sky is the
+    # numpy code): 45 ms of numpy for a 512x512 picture's rays, a few here.
+    flat = np.ascontiguousarray(d.reshape(-1, 3))
+    return _core.default_sky(flat, SUN_DIRECTION, _SUN_CHORD).reshape(d.shape)
+
+
+#: The sun's disk as a chord of the unit sphere, ``2 sin(radius / 2)``.
+_SUN_CHORD = 2 * math.sin(_SUN_RADIUS / 2)
+
+
+def _numpy_sky(directions: ArrayLike) -> NDArray[np.float64]:
+    """:func:`default_sky` in numpy, the code the compiled sky follows (``reference.default_sky``)."""
+    d = np.asarray(directions, dtype=np.float64)
+    if d.ndim < 1 or d.shape[-1] != 3:
+        raise ValueError(f"directions must have shape (..., 3), got shape {d.shape}")
     lead = d.shape[:-1]
-    # Whole-array arithmetic on contiguous columns: masked (N, 3) indexing
-    # measured 1.5 times slower than computing both branches everywhere.
     x, y, z = (np.ascontiguousarray(d[..., k], dtype=np.float64).reshape(-1) for k in range(3))
     length = np.sqrt(x * x + y * y + z * z)
     length[length == 0] = 1.0
@@ -71,7 +86,7 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     # angle out to 30 degrees, past which the glow has faded to nothing.
     sx, sy, sz = SUN_DIRECTION
     chord = np.sqrt(np.maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0))
-    glow = np.minimum(0.6 * np.exp(-chord / 0.12) + (chord < 2 * math.sin(_SUN_RADIUS / 2)), 1.0)
+    glow = np.minimum(0.6 * np.exp(-chord / 0.12) + (chord < _SUN_CHORD), 1.0)
 
     out = np.empty((x.shape[0], 3))
     for k in range(3):

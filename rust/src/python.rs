@@ -1313,6 +1313,33 @@ fn envmap_resample<'py>(
     })
 }
 
+/// The built-in sky's colours (`envmap::sky`) of `directions`, (n, 3)
+/// float64 (any length), as (n, 3) float64; `sun` its unit direction and
+/// `sun_chord` `2 sin(radius / 2)`, for `spheremap.default_sky`.
+#[pyfunction]
+fn default_sky<'py>(
+    py: Python<'py>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    sun: [f64; 3],
+    sun_chord: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let shape = directions.shape().to_vec();
+    if shape.len() != 2 || shape[1] != 3 {
+        return Err(PyValueError::new_err(format!("directions must have shape (n, 3), got {shape:?}")));
+    }
+    let d = view("directions", &directions)?;
+    let sky = envmap::sky::Sky { sun, sun_chord };
+    let out = py.detach(|| {
+        let mut out = Vec::new();
+        out.try_reserve_exact(d.len()).ok()?;
+        out.resize(d.len(), 0.0f64);
+        sky.colours(d, &mut out);
+        Some(out)
+    });
+    let out = out.ok_or_else(|| PyMemoryError::new_err(format!("not enough memory for the sky's colours of {} directions", shape[0])))?;
+    Ok(PyArray1::from_vec(py, out).reshape([shape[0], 3])?.into_any())
+}
+
 /// The unit world directions of a `width x height` picture's eye rays,
 /// (height * width, 3) float64 with row 0 at the top, and the angle between
 /// the centre pixel's ray and its neighbours' (radians): `inverse` is the
@@ -1570,6 +1597,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(envmap_mip_levels, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_read, m)?)?;
     m.add_function(wrap_pyfunction!(envmap_pixel_directions, m)?)?;
+    m.add_function(wrap_pyfunction!(default_sky, m)?)?;
     m.add_function(wrap_pyfunction!(png_decode, m)?)?;
     m.add_function(wrap_pyfunction!(png_encode, m)?)?;
     Ok(())

@@ -34,11 +34,13 @@
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
 //! cube map, sphere map by direction), [`coords`] (the vector pass),
 //! `gather` (the gathered panorama read), [`view`] (a picture's eye rays,
-//! for the environment behind a model).
+//! for the environment behind a model), [`turns`] (views turned about a
+//! panorama's pole), [`sky`] (the built-in sky).
 
 pub mod coords;
 mod gather;
 pub mod pyramid;
+pub mod sky;
 pub mod sources;
 pub mod turns;
 pub mod view;
