@@ -29,9 +29,11 @@ pub fn applies(p: &Pyramid<'_>) -> bool {
 /// Samples whose taps are found before any of them is read: the taps'
 /// stores have retired by the time the reads load them (read back at once,
 /// eight at a time, store-to-load forwarding stalled about a third of the
-/// read pass, perf).
+/// read pass, perf), and a read can prefetch the texels of one [`AHEAD`]
+/// samples on (128 and 32 measured 8% faster on an orbit's maps than 64
+/// and 8, idle).
 #[cfg(target_arch = "x86_64")]
-const CHUNK: usize = 64;
+const CHUNK: usize = 128;
 
 /// The four taps of [`CHUNK`] samples' bilinear reads of one level: each
 /// tap's element offset (`3 * texel`) and weight, sample by sample, in the
@@ -141,7 +143,7 @@ unsafe fn bilinear_lane<const AT_END: bool>(values: &[f32], taps: &Taps, lane: u
 /// Samples read ahead of the one being read: the texel rows of a sample's
 /// taps are asked of memory this many samples before they are needed.
 #[cfg(target_arch = "x86_64")]
-const AHEAD: usize = 8;
+const AHEAD: usize = 32;
 
 /// Asks the cache for the two texel rows a sample's taps read (its first
 /// and third taps: the second and fourth are their neighbours).
