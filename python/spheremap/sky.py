@@ -42,6 +42,9 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     small sun (:data:`SUN_DIRECTION`, 2.5 degrees across in radius) with a
     glow, and below the horizon a checkered floor of unit tiles one unit
     under the viewer, fading into haze with distance. ``+y`` is up.
+    Computed in the compiled core, step for step as the numpy code of
+    :func:`spheremap.reference.default_sky` (equal to it to the bit, or
+    within an ulp of ``exp`` where numpy has its own SIMD ``exp``).
 
     Examples
     --------
