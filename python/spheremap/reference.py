@@ -22,6 +22,7 @@ from __future__ import annotations
 from typing import Any, Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _numpy_resampler, envmap, sky
 
@@ -326,6 +327,6 @@ def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> 
     return _numpy_resampler.cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples))
 
 
-def default_sky(directions: object) -> np.ndarray:
+def default_sky(directions: ArrayLike) -> np.ndarray:
     """:func:`spheremap.default_sky` in numpy: the formula the compiled sky follows step by step."""
     return sky._numpy_sky(directions)
