@@ -66,9 +66,6 @@ def frame_parts(frames: int, extra: tuple = ()) -> list:
     """Each frame of a `turntable --orbit` run, as the command renders it, split into its
     parts (seconds): the whole frame, its sphere map, its background, the render call, and
     what is left (the map's texture, Python). The sky's panorama is made before frame 1."""
-    import statistics  # noqa: F401  (the caller takes medians)
-
-    import spheremap
     from spheremap import cli, envmap, scene as scene_module, sky
     from spheremap.camera import look_at
 
@@ -108,7 +105,6 @@ def frame_parts(frames: int, extra: tuple = ()) -> list:
             rows.append({"frame": frame, **spent, "rest": frame - sum(spent.values())})
     finally:
         envmap.Environment.sphere_map, scene_module.Scene.background, scene_module._rasterizer = saved
-    del spheremap
     return rows
 
 

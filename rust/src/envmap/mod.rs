@@ -133,6 +133,15 @@ impl Samples {
         }
     }
 
+    /// Eight zeros past the end of `u`, `v` and `weight` (one per sample):
+    /// the read's whole vectors read past a texel's last sample.
+    fn pad(&mut self) {
+        let n = self.weight.len();
+        for b in [&mut self.u, &mut self.v, &mut self.weight] {
+            b.resize(n + 8, 0.0);
+        }
+    }
+
     /// Ends the current texel, to be read at `(lo, frac)` into texel `at` of the row.
     fn end_texel(&mut self, lo: usize, frac: f32, at: usize) {
         self.texels.push((self.x.len(), lo, frac, at));
@@ -163,11 +172,7 @@ fn project_row(isa: Isa, source: &Source<'_>, s: &mut Samples) {
 /// `turns::shifted`), the directions for a cube map or a function.
 fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize, shift: f32) {
     if source.projection().is_some() {
-        // Eight zeros past the end: whole vectors read past a texel's last sample.
-        let n = s.weight.len();
-        for b in [&mut s.u, &mut s.v, &mut s.weight] {
-            b.resize(n + 8, 0.0);
-        }
+        s.pad();
         let Samples { texels, u, v, weight, colour, .. } = s;
         read_uv(isa, source, texels, shift, u, v, weight, colour, out, channels);
         return;
@@ -512,10 +517,7 @@ pub fn sphere_map(
             if let turns::Plan::Keep(kept) = plan {
                 // The row's buffers move into the kept row, padded as read_row
                 // pads them, and are read from there (no copy).
-                let n = s.weight.len();
-                for b in [&mut s.u, &mut s.v, &mut s.weight] {
-                    b.resize(n + 8, 0.0);
-                }
+                s.pad();
                 use std::mem::take;
                 let row = turns::KeptRow { u: take(&mut s.u), v: take(&mut s.v), weight: take(&mut s.weight), texels: take(&mut s.texels) };
                 let row = kept.rows[i].get_or_init(|| row);

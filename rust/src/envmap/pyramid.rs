@@ -35,7 +35,7 @@ pub type Colour = [f32; 4];
 /// rounding instruction, and `f64::floor` there is a libm call that
 /// measured 4% of a conversion (perf). NaN gives 0.
 #[inline(always)]
-fn floor(x: f64) -> f64 {
+pub(crate) fn floor(x: f64) -> f64 {
     let i = x as i64 as f64;
     if i > x {
         i - 1.0

@@ -13,6 +13,8 @@
 //! float64 (the tests compare the two to the last bit where it is, and
 //! allow an ulp of `exp` elsewhere).
 
+use super::pyramid::floor;
+
 /// The sky's constants, as `sky.py` has them (the sun's direction and
 /// radius are passed in: numpy normalised the one and `math` took the sine
 /// of the other).
@@ -28,19 +30,6 @@ const HAZE: [f64; 3] = [0.70, 0.74, 0.78];
 const SUN: [f64; 3] = [1.0, 0.96, 0.86];
 const TILE_LIGHT: [f64; 3] = [0.86, 0.83, 0.76];
 const TILE_DARK: [f64; 3] = [0.20, 0.23, 0.27];
-
-/// `floor(x)` for |x| below 2^62 (the floor's hits are within 1e6 of the
-/// origin), without a call; NaN gives 0, which only makes its tile dark,
-/// as NaN's parity does in numpy.
-#[inline(always)]
-fn floor(x: f64) -> f64 {
-    let i = x as i64 as f64;
-    if i > x {
-        i - 1.0
-    } else {
-        i
-    }
-}
 
 /// numpy's `maximum`: the first argument where it is not below the second
 /// or is NaN.
@@ -95,7 +84,9 @@ impl Sky {
         let (hit_x, hit_z) = (x / down, z / down);
         // numpy's `% 2 > 0` of a sum of floors: its parity, here without
         // fmod (a software loop in Rust's libm, most of the time) or a floor
-        // call (no rounding instruction in the x86-64 baseline).
+        // call (no rounding instruction in the x86-64 baseline; the hits lie
+        // within 1e6 of the origin, in the range of pyramid's `floor`, and a
+        // NaN's 0 makes its tile dark, as NaN's parity does in numpy).
         let tiles = floor(hit_x) + floor(hit_z);
         let light = tiles - 2.0 * floor(tiles / 2.0) > 0.0;
         let fog = 1.0 - (-(hit_x * hit_x + hit_z * hit_z + 1.0).sqrt() / 12.0).exp();
