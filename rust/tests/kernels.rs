@@ -182,12 +182,13 @@ fn lanes_keep_their_vertex() {
 
 #[test]
 fn a_vertex_gets_the_same_bits_wherever_it_lies() {
-    // The fast mode runs two vectors side by side on AVX2 (lanes 8-15 from
-    // the second one), then one vector where a window ends on an odd
-    // count, and queues the lanes near the singular direction for a
-    // float64 redo. A vertex computed in a whole array must still get the
-    // bits it gets alone (through the padded tail). The counts end their
-    // last 16-vector window on odd and even vector counts, with a tail.
+    // The fast mode runs four vectors side by side on AVX2 (lanes 8-31 from
+    // the other three), then single vectors where a window ends on a count
+    // that is not a multiple of four, and queues the lanes near the
+    // singular direction for a float64 redo. A vertex computed in a whole
+    // array must still get the bits it gets alone (through the padded
+    // tail). The counts end their last 16-vector window on three single
+    // vectors, and on one group of four and two single vectors, each with a tail.
     for count in [16 * 8 * 2 + 8 * 3 + 5, 16 * 8 + 8 * 6 + 3] {
         let (p, n) = scene(count, 11);
         for isa in Isa::all_supported() {

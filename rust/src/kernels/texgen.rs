@@ -260,8 +260,8 @@ fn narrow_reflection<E: Limits, const MODE: u8, const XF: bool, const FRAME: boo
 /// [`narrow_reflection`]). Stores every lane's result and returns the lanes
 /// (bit i for lane i) that must be redone by [`block`]: those out of range
 /// or too close to the singular direction for the mode's bound. A vector
-/// with lanes to redo is stored with ordinary stores (on [`Pair`], each of
-/// its two vectors decides for itself): the redo writes over those lanes
+/// with lanes to redo is stored with ordinary stores (on [`Pair`] and
+/// [`Quad`], each of their vectors decides for itself): the redo writes over those lanes
 /// later, and ordinary stores must not race non-temporal ones to a line.
 #[inline(always)]
 fn block_narrow<S: Simd, const MODE: u8>(s: S, k: &Consts<S>, p: &[S::E], n: &[S::E], out: &mut [S::E], stream: bool) -> u32
@@ -447,18 +447,21 @@ fn prefetch<E>(p: &[E], n: &[E], at: usize, len: usize) {
     }
 }
 
-/// The fast mode's loop runs two vectors side by side ([`Pair`]) on the
+/// The fast mode's loop runs four vectors side by side ([`Quad`]) on the
 /// backend with this many lanes, AVX2. One vector of that loop is a chain
 /// of about 90 cycles of dependent operations (loads, the reflection, two
 /// square roots with their Newton steps, the store; estimated from Zen 3
 /// latencies) against about 20 cycles of work for the multiply pipes, so
 /// how many chains the processor overlaps decides its speed: written side
-/// by side, two of them progress together. Measured 3% faster at 1e4
-/// vertices (in L2), about 1% from L3 or memory, with about 20% more
-/// instructions (register spills) (BENCHMARKS.md, "Two vectors side by
-/// side"). The results are the same bits. Not measured on the other
-/// backends, which keep one vector.
-const PAIRED_LANES: usize = 8;
+/// by side, the chains progress together. On the AMD EPYC host, one thread,
+/// fast mode against the unit-normal C loop (BENCHMARKS.md, "Four vectors
+/// side by side"): one vector 0.93x at 1e4 vertices, two 1.03-1.04x, four
+/// 1.17-1.20x; at 1e7, two 1.08x and four 1.17x. The results are the same
+/// bits. Not measured on the other backends, which keep one vector.
+const SIDE_BY_SIDE_LANES: usize = 8;
+
+/// Four vectors of a backend side by side: two pairs.
+type Quad<S> = Pair<Pair<S>>;
 
 /// A benign vertex for padding the last partial vector.
 const PAD_P: [f64; 3] = [0.0, 0.0, -1.0];
@@ -670,13 +673,14 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         let mut queue = [0usize; MAX_LANES * (WINDOW_BLOCKS + 1)];
         let mut queued = 0usize;
         let mut start = 0;
-        // Two vectors side by side where that measured faster ([`PAIRED_LANES`]).
-        let paired = S::LANES == PAIRED_LANES;
-        let kp = Consts::<Pair<S>>::new(Pair(s), g);
-        let step = if paired { 2 * lanes } else { lanes };
+        // Four vectors side by side where that measured faster ([`SIDE_BY_SIDE_LANES`]).
+        let quad = S::LANES == SIDE_BY_SIDE_LANES;
+        let kq = Consts::<Quad<S>>::new(Pair(Pair(s)), g);
+        let step = if quad { 4 * lanes } else { lanes };
         while start < full {
             let end = (start + WINDOW_BLOCKS * lanes).min(full);
-            // Whole steps, then (paired, at the very end) one vector.
+            // Whole steps, then (four side by side, at the very end) up to
+            // three single vectors.
             let mid = start + (end - start) / step * step;
             for (first, last, step) in [(start, mid, step), (mid, end, lanes)] {
                 for (b, ((pb, nb), ob)) in p[3 * first..3 * last]
@@ -690,7 +694,7 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
                     let mut again = if step == lanes {
                         block_narrow::<S, MODE>(s, k, pb, nb, ob, stream)
                     } else {
-                        block_narrow::<Pair<S>, MODE>(Pair(s), &kp, pb, nb, ob, stream)
+                        block_narrow::<Quad<S>, MODE>(Pair(Pair(s)), &kq, pb, nb, ob, stream)
                     };
                     while again != 0 {
                         queue[queued] = at + again.trailing_zeros() as usize;
