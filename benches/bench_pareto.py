@@ -159,6 +159,43 @@ def render_points(quick: bool, threads: int) -> dict:
 # The picture
 # --------------------------------------------------------------------------- #
 
+def place_labels(ax, items, fontsize: float = 7) -> dict:
+    """Annotates each (x, y, text) of ``items`` beside its point, moving a
+    label up or down (in steps of a line) until its box, estimated from the
+    text's length, clears the labels placed before it; crowded points keep
+    the offset that overlaps least. Call once the axes' scales are set.
+    Returns each text's vertical offset in points."""
+    ax.autoscale_view()
+    to_px = ax.figure.dpi / 72.0
+    height = (fontsize + 1) * to_px
+    placed: list = []
+    offsets: dict = {}
+    steps = [3, -11, 13, -21, 23, -31, 33, -41, 43]
+
+    def overlap(a, b) -> float:
+        w = min(a[2], b[2]) - max(a[0], b[0])
+        h = min(a[3], b[3]) - max(a[1], b[1])
+        return max(w, 0.0) * max(h, 0.0)
+
+    for x, y, text in sorted(items, key=lambda it: (it[0], it[1])):
+        px, py = ax.transData.transform((x, y))
+        width = 0.58 * fontsize * len(text) * to_px
+        best = None
+        for dy in steps:
+            x0, y0 = px + 4 * to_px, py + dy * to_px
+            box = (x0, y0, x0 + width, y0 + height)
+            cost = sum(overlap(box, other) for other in placed)
+            if best is None or cost < best[0]:
+                best = (cost, dy, box)
+            if cost == 0:
+                break
+        placed.append(best[2])
+        offsets[text] = best[1]
+        ax.annotate(text, (x, y), fontsize=fontsize, xytext=(4, best[1]), textcoords="offset points",
+                    arrowprops=None if abs(best[1]) < 10 else dict(arrowstyle="-", lw=0.4, color="0.5"))
+    return offsets
+
+
 def draw(doc: dict, out: Path) -> None:
     import matplotlib
 
@@ -169,6 +206,7 @@ def draw(doc: dict, out: Path) -> None:
     pts = doc["kernels"]["points"]
     markers = {1: "o", 2: "s", None: "D"}
     xy = [(p["mvert_per_s"], max(p["worst_error"], 1e-9)) for p in pts]
+    labels1: list = []
     front = set(pareto_front(xy, lambda a, b: a > b, lambda a, b: a < b))
     for i, p in enumerate(pts):
         x, y = xy[i]
@@ -176,7 +214,7 @@ def draw(doc: dict, out: Path) -> None:
         ax1.scatter(x, y, marker=markers.get(p["threads"], "o"), s=60 if i in front else 30,
                     c=colour, edgecolors="black" if i in front else "none", zorder=3)
         thr = "" if p["threads"] is None else f" ({p['threads']}t)"
-        ax1.annotate(p["label"] + thr, (x, y), fontsize=7, xytext=(4, 3), textcoords="offset points")
+        labels1.append((x, y, p["label"] + thr))
     f_pts = sorted((xy[i] for i in front), key=lambda q: q[0])
     ax1.plot([q[0] for q in f_pts], [q[1] for q in f_pts], "k--", lw=0.8, zorder=2, label="Pareto front")
     mesa = doc.get("mesa_texgen", {})
@@ -184,13 +222,16 @@ def draw(doc: dict, out: Path) -> None:
         ax1.axhline(mesa["error"], color="tab:green", lw=1, ls=":", label="Mesa llvmpipe texgen (error only)")
     ax1.set_xscale("log")
     ax1.set_yscale("log")
+    ax1.set_ylim(top=max(q[1] for q in xy) * 30)  # room for the labels stacked above the top row
+    place_labels(ax1, labels1)
     ax1.set_xlabel("throughput, Mvert/s (1e6 float32 vertices; o 1 thread, s 2 threads, D single-threaded)")
     ax1.set_ylabel("worst error in (s, t) over the hard cases")
     ax1.set_title("texture coordinates: speed against error")
     ax1.grid(True, which="both", alpha=0.3)
-    ax1.legend(fontsize=8, loc="upper left")
+    ax1.legend(fontsize=8, loc="lower right")
 
     rp = doc["render"]["points"]
+    labels2: list = []
     for scene, colour in (("sphere 24x12", "tab:purple"), ("torus 32x16, side", "tab:orange")):
         sub = [p for p in rp if p["scene"] == scene]
         xy2 = [(p["ms"], p["psnr_db"]) for p in sub]
@@ -199,11 +240,11 @@ def draw(doc: dict, out: Path) -> None:
             ax2.scatter(*xy2[i], c=colour, s=60 if i in front2 else 30,
                         edgecolors="black" if i in front2 else "none", zorder=3,
                         marker="^" if "Mesa" in p["label"] else "o")
-            ax2.annotate(p["label"].replace("spheremap ", ""), xy2[i], fontsize=7, xytext=(4, 3),
-                         textcoords="offset points")
+            labels2.append((*xy2[i], p["label"].replace("spheremap ", "")))
         f2 = sorted((xy2[i] for i in front2))
         ax2.plot([q[0] for q in f2], [q[1] for q in f2], "--", color=colour, lw=0.8, label=f"{scene}: Pareto front")
     ax2.set_xscale("log")
+    place_labels(ax2, labels2)
     ax2.set_xlabel(f"ms per 512x512 frame ({doc['render']['threads']} threads; llvmpipe LP_NUM_THREADS the same)")
     ax2.set_ylabel("PSNR against the analytic surface, dB (covered pixels)")
     ax2.set_title("rendering: time against fidelity to the true surface")

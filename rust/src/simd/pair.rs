@@ -8,6 +8,8 @@
 //! written side by side progress together where two written one after the
 //! other mostly do not. Every lane's result is what `S` gives it (the same
 //! operations in the same order), so a kernel's results do not change.
+//! A pair of pairs, `Pair<Pair<S>>`, interleaves four vectors the same way
+//! (the fast texture-coordinate loop on AVX2).
 //!
 //! Lanes `0..S::LANES` are the first vector (the first elements of a
 //! slice), `S::LANES..2 * S::LANES` the second. Lane masks are `u32`, so a
