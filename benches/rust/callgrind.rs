@@ -106,7 +106,8 @@ fn floor(size: usize, mode: Mode) -> (Vec<f32>, Vec<f32>, Vec<i64>, Options) {
         let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         v.map(|x| x / l)
     };
-    let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let cross =
+        |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
     let f = unit([target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]]);
     let s = unit(cross(f, [0.0, 1.0, 0.0]));
     let u = cross(s, f);
@@ -188,7 +189,9 @@ fn main() {
             sum
         }
         _ => {
-            eprintln!("usage: callgrind texgen-exact|texgen-fast|texgen-approx|normalize|render|floor-vertex|floor-pixel");
+            eprintln!(
+                "usage: callgrind texgen-exact|texgen-fast|texgen-approx|normalize|render|floor-vertex|floor-pixel"
+            );
             std::process::exit(2);
         }
     };

@@ -30,18 +30,11 @@ fn best_rate(count: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn main() {
-    let count: usize = std::env::args()
-        .skip(1)
-        .find_map(|a| a.parse::<f64>().ok())
-        .map_or(10_000, |x| x as usize);
+    let count: usize = std::env::args().skip(1).find_map(|a| a.parse::<f64>().ok()).map_or(10_000, |x| x as usize);
     let (p, n) = scene(count);
     let mut out = vec![0f32; 2 * count];
-    let modelview: transform::Mat4 = [
-        [0.8, 0.0, -0.6, 0.1],
-        [0.0, 1.0, 0.0, -0.2],
-        [0.6, 0.0, 0.8, -3.0],
-        [0.0, 0.0, 0.0, 1.0],
-    ];
+    let modelview: transform::Mat4 =
+        [[0.8, 0.0, -0.6, 0.1], [0.0, 1.0, 0.0, -0.2], [0.6, 0.0, 0.8, -3.0], [0.0, 0.0, 0.0, 1.0]];
     let xf = transform::eye_from_object(&modelview).expect("invertible");
     println!("{count} vertices, one thread, Mvert/s (best of 7)");
     println!("{:>8} {:>10} {:>10} {:>10}", "isa", "precision", "eye", "modelview");

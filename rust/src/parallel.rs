@@ -122,7 +122,11 @@ pub fn num_threads() -> usize {
     // pool of the parent's size. If that fails, run single-threaded.
     let inherited = {
         let guard = POOL.read().unwrap_or_else(|e| e.into_inner());
-        if guard.pid != std::process::id() { guard.threads } else { 0 }
+        if guard.pid != std::process::id() {
+            guard.threads
+        } else {
+            0
+        }
     };
     if set_num_threads(inherited).is_err() {
         let mut guard = POOL.write().unwrap_or_else(|e| e.into_inner());

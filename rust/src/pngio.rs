@@ -214,7 +214,7 @@ mod tests {
             (-0.5, 0),
             (2.0, 255),
             (0.5, 128), // 127.5 rounds to even
-            (0.25, 64),  // 63.75
+            (0.25, 64), // 63.75
         ];
         for (v, want) in cases {
             assert_eq!(quantize(v), want, "{v}");

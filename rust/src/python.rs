@@ -8,21 +8,19 @@
 //! when handed anything else.
 
 use crate::envmap;
-use crate::pngio;
-use crate::kernels::{rsqrt, texgen, transform, vector};
 use crate::kernels::fakes::Mapping;
 use crate::kernels::texgen::{Precision, Texgen};
-use crate::simd::Isa;
+use crate::kernels::{rsqrt, texgen, transform, vector};
+use crate::pngio;
 use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, RenderError, Texels};
+use crate::simd::Isa;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyReadwriteArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyIndexError, PyMemoryError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 fn precision(name: &str) -> PyResult<Precision> {
     Precision::from_name(name).ok_or_else(|| {
-        PyValueError::new_err(format!(
-            "precision must be one of 'exact', 'fast', 'approx', got {name:?}"
-        ))
+        PyValueError::new_err(format!("precision must be one of 'exact', 'fast', 'approx', got {name:?}"))
     })
 }
 
@@ -44,28 +42,20 @@ fn isa_arg(name: Option<&str>) -> PyResult<Isa> {
 }
 
 fn mat4(name: &str, m: &Bound<'_, PyAny>) -> PyResult<transform::Mat4> {
-    let a: PyReadonlyArrayDyn<'_, f64> = m
-        .extract()
-        .map_err(|_| PyTypeError::new_err(format!("{name} must be a float64 numpy array")))?;
+    let a: PyReadonlyArrayDyn<'_, f64> =
+        m.extract().map_err(|_| PyTypeError::new_err(format!("{name} must be a float64 numpy array")))?;
     if a.shape() != [4, 4] {
-        return Err(PyValueError::new_err(format!(
-            "{name} must be a 4x4 matrix, got shape {:?}",
-            a.shape()
-        )));
+        return Err(PyValueError::new_err(format!("{name} must be a 4x4 matrix, got shape {:?}", a.shape())));
     }
     let v = a.as_array();
     Ok(core::array::from_fn(|i| core::array::from_fn(|j| v[[i, j]])))
 }
 
 fn mat3(name: &str, m: &Bound<'_, PyAny>) -> PyResult<texgen::Mat3> {
-    let a: PyReadonlyArrayDyn<'_, f64> = m
-        .extract()
-        .map_err(|_| PyTypeError::new_err(format!("{name} must be a float64 numpy array")))?;
+    let a: PyReadonlyArrayDyn<'_, f64> =
+        m.extract().map_err(|_| PyTypeError::new_err(format!("{name} must be a float64 numpy array")))?;
     if a.shape() != [3, 3] {
-        return Err(PyValueError::new_err(format!(
-            "{name} must be a 3x3 matrix, got shape {:?}",
-            a.shape()
-        )));
+        return Err(PyValueError::new_err(format!("{name} must be a 3x3 matrix, got shape {:?}", a.shape())));
     }
     let v = a.as_array();
     if v.iter().any(|x| !x.is_finite()) {
@@ -99,9 +89,7 @@ fn layout_error(name: &str, c_contiguous: bool) -> PyErr {
 
 fn check_len(name: &str, got: usize, want: usize) -> PyResult<()> {
     if got != want {
-        return Err(PyValueError::new_err(format!(
-            "{name} has {got} elements, expected {want}"
-        )));
+        return Err(PyValueError::new_err(format!("{name} has {got} elements, expected {want}")));
     }
     Ok(())
 }
@@ -119,9 +107,7 @@ fn float_array<'py>(name: &str, a: &Bound<'py, PyAny>) -> PyResult<Float<'py>> {
     if let Ok(x) = a.extract::<PyReadonlyArrayDyn<'py, f64>>() {
         return Ok(Float::F64(x));
     }
-    Err(PyTypeError::new_err(format!(
-        "{name} must be a float32 or float64 numpy array"
-    )))
+    Err(PyTypeError::new_err(format!("{name} must be a float32 or float64 numpy array")))
 }
 
 /// The bytes `a` spans, as addresses.
@@ -171,7 +157,16 @@ fn out_view_spans<'a, 'py, T: numpy::Element>(
         if what == "out" && want != "u8" && want != "f32" {
             PyValueError::new_err("out must be a numpy array of the inputs' dtype")
         } else {
-            PyValueError::new_err(format!("{what} must be a numpy array of dtype {}", if want == "u8" { "uint8" } else if want == "f32" { "float32" } else { want }))
+            PyValueError::new_err(format!(
+                "{what} must be a numpy array of dtype {}",
+                if want == "u8" {
+                    "uint8"
+                } else if want == "f32" {
+                    "float32"
+                } else {
+                    want
+                }
+            ))
         }
     })?;
     if !typed.is_c_contiguous() || (typed.data() as usize) % core::mem::align_of::<T>() != 0 {
@@ -188,7 +183,9 @@ fn out_view_spans<'a, 'py, T: numpy::Element>(
     }
     let rw = match typed.try_readwrite() {
         Ok(rw) => rw,
-        Err(numpy::BorrowError::NotWriteable) => return Err(PyValueError::new_err(format!("{what} must be writeable"))),
+        Err(numpy::BorrowError::NotWriteable) => {
+            return Err(PyValueError::new_err(format!("{what} must be writeable")))
+        }
         Err(_) => {
             return Err(PyValueError::new_err(format!(
                 "{what} is already in use: another call (in another thread) is writing it or reading it \
@@ -267,7 +264,8 @@ fn detach_reporting<T: Send>(
             // Dropped when the job ends, also by a panic: that wakes the
             // poller too.
             let _done = done_tx;
-            let r = crate::parallel::with_progress(counter.clone(), || crate::parallel::with_cancel(flag.clone(), work));
+            let r =
+                crate::parallel::with_progress(counter.clone(), || crate::parallel::with_cancel(flag.clone(), work));
             *result.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
         };
         let poll = || {
@@ -581,13 +579,22 @@ fn sphere_texcoords_plain<'py>(
     // Identity, as the wrapper compared them: numpy's native float dtypes
     // are singletons, and a byte-swapped or other equivalent one is not it.
     let is_f32 = dtype.is(&f32_type);
-    if !(is_f32 || dtype.is(&f64_type)) || !n.dtype().is(&dtype) || p.shape().len() != 2 || p.shape()[1] != 3 || n.shape() != p.shape() {
+    if !(is_f32 || dtype.is(&f64_type))
+        || !n.dtype().is(&dtype)
+        || p.shape().len() != 2
+        || p.shape()[1] != 3
+        || n.shape() != p.shape()
+    {
         return Ok(None);
     }
     let count = p.shape()[0];
     let res = if out.is_none() {
         // Filled by the kernel before it is returned; dropped unread on an error.
-        if is_f32 { empty_pairs::<f32>(py, count)? } else { empty_pairs::<f64>(py, count)? }
+        if is_f32 {
+            empty_pairs::<f32>(py, count)?
+        } else {
+            empty_pairs::<f64>(py, count)?
+        }
     } else {
         let Ok(o) = out.cast_exact::<PyUntypedArray>() else { return Ok(None) };
         if !o.dtype().is(&dtype) || o.shape() != [count, 2] {
@@ -865,9 +872,8 @@ fn render_frame<'py>(
     precision_name: &str,
     outputs: Outputs<'_, 'py>,
 ) -> PyResult<raster::Frame> {
-    let filter = Filter::from_name(filter).ok_or_else(|| {
-        PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}"))
-    })?;
+    let filter = Filter::from_name(filter)
+        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))?;
     let options = raster::Options {
         modelview: mat4("modelview", modelview)?,
         projection: mat4("projection", projection)?,
@@ -972,9 +978,7 @@ fn render_frame<'py>(
 fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
     match shape {
         [h, w, c] => Ok((*w, *h, *c)),
-        _ => Err(PyValueError::new_err(format!(
-            "envmap must have shape (height, width, 3 or 4), got {shape:?}"
-        ))),
+        _ => Err(PyValueError::new_err(format!("envmap must have shape (height, width, 3 or 4), got {shape:?}"))),
     }
 }
 
@@ -1024,8 +1028,24 @@ fn render<'py>(
     }
     let outputs = Outputs { color: out, depth: depth_out, behind };
     let f = render_frame(
-        py, vertices, normals, triangles, Some(envmap), modelview, projection, (width, height), mode,
-        filter, background, cull, supersample, material, return_depth, mapping, precision_name, outputs,
+        py,
+        vertices,
+        normals,
+        triangles,
+        Some(envmap),
+        modelview,
+        projection,
+        (width, height),
+        mode,
+        filter,
+        background,
+        cull,
+        supersample,
+        material,
+        return_depth,
+        mapping,
+        precision_name,
+        outputs,
     )?;
     let (w, h) = (f.width, f.height);
     let image = match out {
@@ -1083,7 +1103,8 @@ fn refine<'py>(
     let t = triangles
         .extract::<PyReadonlyArrayDyn<'_, i64>>()
         .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
-    let mesh = Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
+    let mesh =
+        Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
     let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(|e| match e {
         RefineError::Mesh(e) => render_error(e),
         e => PyValueError::new_err(e.to_string()),
@@ -1114,8 +1135,24 @@ fn render_coverage<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let outputs = Outputs { color: None, depth: None, behind: None };
     let f = render_frame(
-        py, vertices, None, Some(triangles), None, modelview, projection, (width, height), Mode::Coverage,
-        "nearest", [0; 3], cull, supersample, None, false, Mapping::Sphere, "exact", outputs,
+        py,
+        vertices,
+        None,
+        Some(triangles),
+        None,
+        modelview,
+        projection,
+        (width, height),
+        Mode::Coverage,
+        "nearest",
+        [0; 3],
+        cull,
+        supersample,
+        None,
+        false,
+        Mapping::Sphere,
+        "exact",
+        outputs,
     )?;
     let counts = f.coverage.unwrap_or_default();
     Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())
@@ -1130,9 +1167,8 @@ fn sample_envmap<'py>(
     st: &Bound<'py, PyAny>,
     filter: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let filter = Filter::from_name(filter).ok_or_else(|| {
-        PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}"))
-    })?;
+    let filter = Filter::from_name(filter)
+        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))?;
     let tex = texture_array(envmap)?;
     let st = f32_array("st", st)?;
     let stv = view("st", &st)?;
@@ -1216,9 +1252,9 @@ fn envmap_resample<'py>(
         let called = Python::attach(|py| -> PyResult<()> {
             let d = PyArray1::from_vec(py, d.as_flattened().to_vec()).reshape([n, 3])?;
             let colours = read.bind(py).call1((d,))?;
-            let colours: PyReadonlyArrayDyn<'_, f32> = colours.extract().map_err(|_| {
-                PyTypeError::new_err("the function source's read must return a float32 array")
-            })?;
+            let colours: PyReadonlyArrayDyn<'_, f32> = colours
+                .extract()
+                .map_err(|_| PyTypeError::new_err("the function source's read must return a float32 array"))?;
             if colours.shape() != [n, *channels] {
                 return Err(PyValueError::new_err(format!(
                     "the function source's read gave shape {:?} for {n} directions of {channels} channels",
@@ -1251,14 +1287,8 @@ fn envmap_resample<'py>(
     let heavy = width * height >= 1 << 16;
     let out = detach_reporting(py, heavy, progress, || -> Result<(Vec<f32>, usize), String> {
         // Check the finest levels before making the coarser ones from them.
-        let singles: Vec<envmap::pyramid::Pyramid<'_>> = bases
-            .iter()
-            .map(|(l, c)| envmap::pyramid::Pyramid {
-                levels: vec![*l],
-                channels: *c,
-                wrap_x,
-            })
-            .collect();
+        let singles: Vec<envmap::pyramid::Pyramid<'_>> =
+            bases.iter().map(|(l, c)| envmap::pyramid::Pyramid { levels: vec![*l], channels: *c, wrap_x }).collect();
         for p in &singles {
             p.check()?;
         }
@@ -1299,13 +1329,8 @@ fn envmap_resample<'py>(
     if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
-    let (out, channels) = out.map_err(|e| {
-        if e == envmap::OUT_OF_MEMORY {
-            PyMemoryError::new_err(e)
-        } else {
-            PyValueError::new_err(e)
-        }
-    })?;
+    let (out, channels) =
+        out.map_err(|e| if e == envmap::OUT_OF_MEMORY { PyMemoryError::new_err(e) } else { PyValueError::new_err(e) })?;
     let array = PyArray1::from_vec(py, out);
     Ok(match target {
         "cube" => array.reshape([6, width, width, channels])?.into_any(),
@@ -1336,7 +1361,9 @@ fn default_sky<'py>(
         sky.colours(d, &mut out);
         Some(out)
     });
-    let out = out.ok_or_else(|| PyMemoryError::new_err(format!("not enough memory for the sky's colours of {} directions", shape[0])))?;
+    let out = out.ok_or_else(|| {
+        PyMemoryError::new_err(format!("not enough memory for the sky's colours of {} directions", shape[0]))
+    })?;
     Ok(PyArray1::from_vec(py, out).reshape([shape[0], 3])?.into_any())
 }
 
@@ -1362,13 +1389,14 @@ fn envmap_pixel_directions<'py>(
     if width == 0 || height == 0 || width.checked_mul(height).and_then(|n| n.checked_mul(3)).is_none() {
         return Err(PyValueError::new_err(format!("width and height must be positive, got {width}x{height}")));
     }
-    let (d, step) = py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(|e| {
-        if e == envmap::OUT_OF_MEMORY {
-            PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
-        } else {
-            PyValueError::new_err(e)
-        }
-    })?;
+    let (d, step) =
+        py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(|e| {
+            if e == envmap::OUT_OF_MEMORY {
+                PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
+            } else {
+                PyValueError::new_err(e)
+            }
+        })?;
     Ok((PyArray1::from_vec(py, d).reshape([width * height, 3])?.into_any(), step))
 }
 
@@ -1432,7 +1460,9 @@ fn envmap_read<'py>(
         });
         Some(out)
     });
-    let out = out.ok_or_else(|| PyMemoryError::new_err(format!("not enough memory for the colours of {} directions", shape[0])))?;
+    let out = out.ok_or_else(|| {
+        PyMemoryError::new_err(format!("not enough memory for the colours of {} directions", shape[0]))
+    })?;
     Ok(PyArray1::from_vec(py, out).reshape([shape[0], channels])?.into_any())
 }
 
@@ -1471,7 +1501,8 @@ fn mip_chains<'a>(
         let (mut h, mut w) = (base.height, base.width);
         for (level, c) in &chain {
             (h, w) = (h.div_ceil(2), w.div_ceil(2));
-            if (level.height, level.width, *c) != (h, w, *channels) || level.weights.is_some() != base.weights.is_some() {
+            if (level.height, level.width, *c) != (h, w, *channels) || level.weights.is_some() != base.weights.is_some()
+            {
                 return Err(PyValueError::new_err(
                     "levels must be the mip chain of their image, as envmap_mip_levels makes it",
                 ));
@@ -1541,10 +1572,13 @@ fn png_decode<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'py, P
 /// The PNG file of an (h, w, 3|4) C-contiguous uint8 or float32 image
 /// (floats quantised as `images.to_uint8` does) at zlib level `level`.
 #[pyfunction]
-fn png_encode<'py>(py: Python<'py>, image: &Bound<'py, PyAny>, level: u8) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-    let shape_error = |shape: &[usize]| {
-        PyValueError::new_err(format!("image must have shape (h, w, 3) or (h, w, 4), got {shape:?}"))
-    };
+fn png_encode<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    level: u8,
+) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    let shape_error =
+        |shape: &[usize]| PyValueError::new_err(format!("image must have shape (h, w, 3) or (h, w, 4), got {shape:?}"));
     let file = if let Ok(a) = image.extract::<PyReadonlyArrayDyn<'py, u8>>() {
         let shape = a.shape().to_vec();
         if shape.len() != 3 {

@@ -40,14 +40,15 @@ fn a_constant_panorama_gives_a_constant_disk() {
 #[test]
 fn the_centre_of_the_map_shows_what_is_behind_the_viewer() {
     // Six faces of distinct colours: the map's centre looks along the eye's +z.
-    let colours = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0], [1.0, 0.0, 1.0]];
+    let colours =
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0], [1.0, 0.0, 1.0]];
     let faces: Vec<Vec<f32>> = colours.iter().map(|&c| constant(8, 8, c)).collect();
     let source = Source::Cube(faces.iter().map(|f| single_level(f, 8, 8, false)).collect());
     let size = 32;
     let out = sphere_map(&source, size, 2, None).unwrap();
     let centre = ((size / 2) * size + size / 2) * 3;
     assert_eq!(&out[centre..centre + 3], &colours[4]); // +z
-    // Turned half a turn about y, the centre shows world -z.
+                                                       // Turned half a turn about y, the centre shows world -z.
     let half_turn = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]];
     let out = sphere_map(&source, size, 2, Some(half_turn)).unwrap();
     assert_eq!(&out[centre..centre + 3], &colours[5]);
@@ -186,7 +187,10 @@ fn the_vector_pass_agrees_on_every_instruction_set() {
             for (i, (a, b)) in got.iter().zip(want).enumerate() {
                 // The panorama's u wraps at the seam: 0 and 1 are the same column.
                 let d = (a - b).abs();
-                assert!(d < 2e-6 || (k == 3 && (d - 1.0).abs() < 2e-6), "{isa:?} output {k}, sample {i}: {a} against {b}");
+                assert!(
+                    d < 2e-6 || (k == 3 && (d - 1.0).abs() < 2e-6),
+                    "{isa:?} output {k}, sample {i}: {a} against {b}"
+                );
             }
         }
     }

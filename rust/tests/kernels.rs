@@ -246,12 +246,8 @@ fn nan_stays_in_its_vertex() {
 fn modelview_matches_transforming_first() {
     let (p, n) = scene(500, 5);
     // Rotation about y, non-uniform scale, shear, translation.
-    let m: transform::Mat4 = [
-        [0.8, 0.3, -0.6, 0.2],
-        [0.0, 2.0, 0.1, -0.3],
-        [0.6, 0.0, 0.8, -4.0],
-        [0.0, 0.0, 0.0, 1.0],
-    ];
+    let m: transform::Mat4 =
+        [[0.8, 0.3, -0.6, 0.2], [0.0, 2.0, 0.1, -0.3], [0.6, 0.0, 0.8, -4.0], [0.0, 0.0, 0.0, 1.0]];
     let xf = transform::eye_from_object(&m).unwrap();
     let g = Texgen { precision: Precision::Exact, transform: Some(xf), frame: None };
     let want = reference(&p, &n, &g);
@@ -263,7 +259,8 @@ fn modelview_matches_transforming_first() {
 
 #[test]
 fn singular_and_projective_matrices_are_refused() {
-    let mut m: transform::Mat4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+    let mut m: transform::Mat4 =
+        [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
     assert_eq!(transform::normal_matrix(&m), Err(transform::MatrixError::Singular));
     m[2][2] = 1.0;
     m[3][2] = -1.0;
@@ -311,7 +308,8 @@ fn each_isas_rsqrt_estimate_is_within_its_stated_error() {
         let stated = rsqrt_estimate_bound(isa);
         let mut worst = 0f64;
         for scale in [1f32, 2f32.powi(-120), 2f32.powi(100)] {
-            let xs: Vec<f32> = if scale == 1.0 { x.clone() } else { x.iter().step_by(97).map(|&v| v * scale).collect() };
+            let xs: Vec<f32> =
+                if scale == 1.0 { x.clone() } else { x.iter().step_by(97).map(|&v| v * scale).collect() };
             let out = &mut out[..xs.len()];
             rsqrt::rsqrt_f32_on(isa, Precision::Approx, &xs, out);
             for (&v, &r) in xs.iter().zip(out.iter()) {

@@ -249,8 +249,24 @@ fn frames_do_not_depend_on_the_thread_count_or_the_frame_size() {
         // Two triangles over part of the frame, one of them partly off it.
         let (fw, fh) = (w as f32, h as f32);
         let positions = [
-            0.1 * fw, 0.2 * fh, -0.5, 0.7 * fw, 0.1 * fh, -0.5, 0.4 * fw, 0.8 * fh, -0.5, //
-            0.5 * fw, 0.5 * fh, -0.3, 1.3 * fw, 0.6 * fh, -0.7, 0.6 * fw, 1.2 * fh, -0.6,
+            0.1 * fw,
+            0.2 * fh,
+            -0.5,
+            0.7 * fw,
+            0.1 * fh,
+            -0.5,
+            0.4 * fw,
+            0.8 * fh,
+            -0.5, //
+            0.5 * fw,
+            0.5 * fh,
+            -0.3,
+            1.3 * fw,
+            0.6 * fh,
+            -0.7,
+            0.6 * fw,
+            1.2 * fh,
+            -0.6,
         ];
         let normals = [0.0, 0.0, 1.0, 0.3, 0.0, 1.0, 0.0, 0.4, 1.0, 0.2, 0.2, 1.0, -0.3, 0.1, 1.0, 0.0, -0.2, 1.0];
         let triangles = [0, 1, 2, 3, 4, 5];
@@ -272,7 +288,10 @@ fn frames_do_not_depend_on_the_thread_count_or_the_frame_size() {
             if mode == Mode::Coverage {
                 let counts = one.coverage.expect("coverage counts");
                 assert_eq!(counts.len(), w * h);
-                assert!(w < 2 || counts.contains(&0) && counts.iter().any(|&c| c > 0), "{w}x{h}: coverage drawn and not");
+                assert!(
+                    w < 2 || counts.contains(&0) && counts.iter().any(|&c| c > 0),
+                    "{w}x{h}: coverage drawn and not"
+                );
                 continue;
             }
             let (color, depth) = (one.color, one.depth.expect("depths"));

@@ -213,7 +213,8 @@ pub unsafe fn resolve_texels(
             let mut at_end = false;
             for b in (0..lanes).step_by(8) {
                 // SAFETY: k + b < end <= last, and the assertion above keeps k + b + 8 in bounds.
-                let (mut uu, vv) = unsafe { (_mm256_loadu_ps(u.as_ptr().add(k + b)), _mm256_loadu_ps(v.as_ptr().add(k + b))) };
+                let (mut uu, vv) =
+                    unsafe { (_mm256_loadu_ps(u.as_ptr().add(k + b)), _mm256_loadu_ps(v.as_ptr().add(k + b))) };
                 if shift != 0.0 {
                     // turns::shifted lane by lane: u + shift, less 1 where that reaches 1.
                     uu = _mm256_add_ps(uu, moved);
@@ -249,7 +250,9 @@ pub unsafe fn resolve_texels(
                     c = _mm_fmadd_ps(wa, c, _mm_mul_ps(wb, b));
                 }
                 // SAFETY: k + lanes <= end + 7 < padded, so 4 (k + lane) + 4 <= colour's 4 * padded.
-                unsafe { _mm_storeu_ps(colour.as_mut_ptr().add(4 * (k + lane)), _mm_mul_ps(_mm_set1_ps(weight[k + lane]), c)) };
+                unsafe {
+                    _mm_storeu_ps(colour.as_mut_ptr().add(4 * (k + lane)), _mm_mul_ps(_mm_set1_ps(weight[k + lane]), c))
+                };
             }
             k += lanes;
         }

@@ -67,7 +67,6 @@ fn counts(r: f64, delta: f64, samples: usize) -> (usize, usize, f64, f64) {
     (n_rad, n_tan, extent_radial, extent_tangential)
 }
 
-
 /// One row's samples, laid out by a target and consumed by [`resolve_row`].
 #[derive(Default)]
 struct Samples {
@@ -306,13 +305,18 @@ pub const OUT_OF_MEMORY: &str = "not enough memory for the conversion's output";
 /// `fill(task, chunk)` for consecutive chunks of `chunk_len` floats (the
 /// last one shorter), as counted tasks on the pool. Each chunk is written in
 /// place, so the output is the only allocation of its size.
-fn fill_chunks(len: usize, chunk_len: usize, fill: impl Fn(usize, &mut [f32]) + Sync + Send) -> Result<Vec<f32>, String> {
+fn fill_chunks(
+    len: usize,
+    chunk_len: usize,
+    fill: impl Fn(usize, &mut [f32]) + Sync + Send,
+) -> Result<Vec<f32>, String> {
     let mut out = Vec::new();
     out.try_reserve_exact(len).map_err(|_| OUT_OF_MEMORY.to_string())?;
     out.resize(len, 0.0f32);
     {
         // One uncontended lock per chunk hands each task its own rows.
-        let chunks: Vec<std::sync::Mutex<&mut [f32]>> = out.chunks_mut(chunk_len.max(1)).map(std::sync::Mutex::new).collect();
+        let chunks: Vec<std::sync::Mutex<&mut [f32]>> =
+            out.chunks_mut(chunk_len.max(1)).map(std::sync::Mutex::new).collect();
         interrupted(crate::parallel::map_tasks_counted(chunks.len(), |task| {
             let mut chunk = chunks[task].lock().unwrap_or_else(|e| e.into_inner());
             fill(task, &mut chunk);
@@ -405,7 +409,11 @@ pub fn sphere_map(
     // A panorama is read through the view's canonical one and a turn about
     // its pole, so that views of one orbit share their samples (`turns`).
     let equirect = matches!(source, Source::Equirect(_));
-    let turn = if equirect { turns::about_pole(eye_from_world.as_ref()) } else { turns::PoleTurn { eye_from_world, shift: 0.0 } };
+    let turn = if equirect {
+        turns::about_pole(eye_from_world.as_ref())
+    } else {
+        turns::PoleTurn { eye_from_world, shift: 0.0 }
+    };
     let m = turn.eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
     let plan = if equirect {
         let key = turns::Key::new(size, samples, isa, turn.eye_from_world.as_ref(), levels);
@@ -472,7 +480,8 @@ pub fn sphere_map(
                             let inside = px * px + py * py <= 1.0;
                             s.weight[k] = if inside { 1.0 } else { 0.0 };
                             if inside {
-                                s.d64[k] = disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
+                                s.d64[k] =
+                                    disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
                             }
                         }
                     }
@@ -519,9 +528,25 @@ pub fn sphere_map(
                 // pads them, and are read from there (no copy).
                 s.pad();
                 use std::mem::take;
-                let row = turns::KeptRow { u: take(&mut s.u), v: take(&mut s.v), weight: take(&mut s.weight), texels: take(&mut s.texels) };
+                let row = turns::KeptRow {
+                    u: take(&mut s.u),
+                    v: take(&mut s.v),
+                    weight: take(&mut s.weight),
+                    texels: take(&mut s.texels),
+                };
                 let row = kept.rows[i].get_or_init(|| row);
-                read_uv(isa, source, &row.texels, turn.shift, &row.u, &row.v, &row.weight, &mut s.colour, out_row, channels);
+                read_uv(
+                    isa,
+                    source,
+                    &row.texels,
+                    turn.shift,
+                    &row.u,
+                    &row.v,
+                    &row.weight,
+                    &mut s.colour,
+                    out_row,
+                    channels,
+                );
                 continue;
             }
             read_row(isa, source, &mut s, out_row, channels, turn.shift);
@@ -537,7 +562,14 @@ pub fn sphere_map(
 /// `shift` as it is read. (Reading it in tiles of 8 rows by 32 or 128
 /// texels, so that a tile's samples would find the panorama's texels in
 /// the cache, measured 8-20% slower than row by row.)
-fn reuse(isa: Isa, source: &Source<'_>, kept: &turns::Kept, size: usize, channels: usize, shift: f32) -> Result<Vec<f32>, String> {
+fn reuse(
+    isa: Isa,
+    source: &Source<'_>,
+    kept: &turns::Kept,
+    size: usize,
+    channels: usize,
+    shift: f32,
+) -> Result<Vec<f32>, String> {
     let row_len = size * channels;
     let rows_per_task = 4usize;
     fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
@@ -568,7 +600,10 @@ fn disk_to_world_f64(s: f64, t: f64, eye_from_world: Option<&Mat3>) -> [f64; 3] 
 /// radius (`_numpy_resampler.fill_outside`, the same steps).
 pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
     if !(1..=16384).contains(&size) || image.len() != size * size * channels {
-        return Err(format!("a sphere map of {size}x{size}x{channels} (size 1..16384) has {} values", size * size * channels));
+        return Err(format!(
+            "a sphere map of {size}x{size}x{channels} (size 1..16384) has {} values",
+            size * size * channels
+        ));
     }
     for &(to, from) in outside_sources(size).iter() {
         let (a, b) = (to as usize * channels, from as usize * channels);

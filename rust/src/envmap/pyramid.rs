@@ -76,7 +76,15 @@ pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedL
             None => (base.values, base.weights),
         };
         let (h2, w2) = (h.div_ceil(2), w.div_ceil(2));
-        let col = |j: usize| if j < w { j } else if wrap_x { 0 } else { w - 1 };
+        let col = |j: usize| {
+            if j < w {
+                j
+            } else if wrap_x {
+                0
+            } else {
+                w - 1
+            }
+        };
         let row = |i: usize| i.min(h - 1);
         let mut next = vec![0.0f32; h2 * w2 * channels];
         let mut next_weights = weights.map(|_| vec![0.0f32; h2 * w2]);

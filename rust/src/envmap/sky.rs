@@ -95,7 +95,8 @@ impl Sky {
         let glow = np_minimum(0.6 * (-chord / 0.12).exp() + f64::from(u8::from(chord < self.sun_chord)), 1.0);
         core::array::from_fn(|k| {
             let floor = if light { TILE_LIGHT[k] } else { TILE_DARK[k] };
-            let colour = if y >= 0.0 { HORIZON[k] + (ZENITH[k] - HORIZON[k]) * up } else { floor + (HAZE[k] - floor) * fog };
+            let colour =
+                if y >= 0.0 { HORIZON[k] + (ZENITH[k] - HORIZON[k]) * up } else { floor + (HAZE[k] - floor) * fog };
             np_clip01(colour + (SUN[k] - colour) * glow)
         })
     }

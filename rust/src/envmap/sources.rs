@@ -65,9 +65,7 @@ impl Source<'_> {
         match self {
             Source::Equirect(p) => PI / p.levels[0].height as f64,
             Source::Cube(faces) => 2.0 / faces[0].levels[0].width as f64,
-            Source::SphereMap { pyramid: p, .. } => {
-                4.0 / ((p.levels[0].height * p.levels[0].width) as f64).sqrt()
-            }
+            Source::SphereMap { pyramid: p, .. } => 4.0 / ((p.levels[0].height * p.levels[0].width) as f64).sqrt(),
             Source::Function { .. } => 0.0,
         }
     }
@@ -184,9 +182,17 @@ fn cube_face_coords_f32(d: [f32; 3]) -> (usize, f32, f32) {
     let [x, y, z] = d;
     let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
     let (face, sc, tc, ma) = if ax >= ay && ax >= az {
-        if x < 0.0 { (1, z, -y, ax) } else { (0, -z, -y, ax) }
+        if x < 0.0 {
+            (1, z, -y, ax)
+        } else {
+            (0, -z, -y, ax)
+        }
     } else if ay >= az {
-        if y < 0.0 { (3, x, -z, ay) } else { (2, x, z, ay) }
+        if y < 0.0 {
+            (3, x, -z, ay)
+        } else {
+            (2, x, z, ay)
+        }
     } else if z < 0.0 {
         (5, -x, -y, az)
     } else {

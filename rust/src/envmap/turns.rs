@@ -59,7 +59,8 @@ pub fn about_pole(eye_from_world: Option<&Mat3>) -> PoleTurn {
     let (sin, cos) = phi.sin_cos();
     // R(phi) acting on (x, y, z): x' = x cos - z sin, z' = x sin + z cos
     // (the longitude atan2(x, -z) grows by phi); m R(phi) row by row.
-    let turned = m.map(|row| [on_grid(row[0] * cos + row[2] * sin), on_grid(row[1]), on_grid(row[2] * cos - row[0] * sin)]);
+    let turned =
+        m.map(|row| [on_grid(row[0] * cos + row[2] * sin), on_grid(row[1]), on_grid(row[2] * cos - row[0] * sin)]);
     let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let mut shift = (phi / core::f64::consts::TAU) as f32;
     if shift < 0.0 {

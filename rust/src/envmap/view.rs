@@ -40,7 +40,8 @@ pub fn pixel_directions(
     let ray = |i: usize, j: usize| -> [f64; 3] {
         let (x, y) = ((j as f64 + 0.5) * dx - 1.0, 1.0 - (i as f64 + 0.5) * dy);
         let end = |z: f64| -> [f64; 3] {
-            let e: [f64; 4] = core::array::from_fn(|k| (y * inverse[k][1] + (z * inverse[k][2] + inverse[k][3])) + x * inverse[k][0]);
+            let e: [f64; 4] =
+                core::array::from_fn(|k| (y * inverse[k][1] + (z * inverse[k][2] + inverse[k][3])) + x * inverse[k][0]);
             [e[0] / e[3], e[1] / e[3], e[2] / e[3]]
         };
         let (near, far) = (end(-1.0), end(1.0));

@@ -37,7 +37,6 @@ pub const EXACT: u8 = Precision::Exact as u8;
 pub const FAST: u8 = Precision::Fast as u8;
 pub const APPROX: u8 = Precision::Approx as u8;
 
-
 /// `1 / sqrt(x)` for positive normal x, by mode.
 #[inline(always)]
 pub fn rsqrt_mode<S: Simd, const MODE: u8>(s: S, x: S::V, half: S::V, one: S::V, three_halves: S::V) -> S::V {

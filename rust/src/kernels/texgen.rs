@@ -117,9 +117,9 @@ impl Limits for f32 {
     // 2 |r|^2 RIM_MIN) stays a normal float32 number.
     const SQ_MIN: f64 = 1.4210854715202004e-14; // 2^-46
     const SQ_MAX: f64 = 1.152921504606847e18; // 2^60
-    // r is formed in float64, so its direction is accurate to a float32
-    // rounding however close it is to the singular one: only lanes at (or
-    // within underflow of) the singularity leave the fast path.
+                                              // r is formed in float64, so its direction is accurate to a float32
+                                              // rounding however close it is to the singular one: only lanes at (or
+                                              // within underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 8.271806125530277e-25; // 2^-80
     const CHECK_NORMAL: bool = false;
     const NARROW_REFLECTION: bool = true;
@@ -128,8 +128,8 @@ impl Limits for f32 {
 impl Limits for f64 {
     const SQ_MIN: f64 = 3.8735877171680485e-121; // 2^-400
     const SQ_MAX: f64 = 2.5822498780869086e+120; // 2^400
-    // float64 has no wider type to fall back to; only lanes at (or within
-    // underflow of) the singularity leave the fast path.
+                                                 // float64 has no wider type to fall back to; only lanes at (or within
+                                                 // underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 2.4099198651028841e-181; // 2^-600
     const CHECK_NORMAL: bool = true;
     const NARROW_REFLECTION: bool = false;
@@ -163,11 +163,7 @@ where
 {
     #[inline(always)]
     fn new(s: S, g: &Texgen) -> Self {
-        let xf = g.transform.unwrap_or(EyeFromObject {
-            linear: IDENTITY,
-            translation: [0.0; 3],
-            normal: IDENTITY,
-        });
+        let xf = g.transform.unwrap_or(EyeFromObject { linear: IDENTITY, translation: [0.0; 3], normal: IDENTITY });
         Consts {
             zero: s.splat_f64(0.0),
             half: s.splat_f64(0.5),
@@ -264,7 +260,14 @@ fn narrow_reflection<E: Limits, const MODE: u8, const XF: bool, const FRAME: boo
 /// [`Quad`], each of their vectors decides for itself): the redo writes over those lanes
 /// later, and ordinary stores must not race non-temporal ones to a line.
 #[inline(always)]
-fn block_narrow<S: Simd, const MODE: u8>(s: S, k: &Consts<S>, p: &[S::E], n: &[S::E], out: &mut [S::E], stream: bool) -> u32
+fn block_narrow<S: Simd, const MODE: u8>(
+    s: S,
+    k: &Consts<S>,
+    p: &[S::E],
+    n: &[S::E],
+    out: &mut [S::E],
+    stream: bool,
+) -> u32
 where
     S::E: Limits,
 {
@@ -374,13 +377,7 @@ fn store<S: Simd>(s: S, out: &mut [S::E], st_s: S::V, st_t: S::V, stream: bool, 
 /// The length-invariant index `(s, t)` of the reflections `r` (with `rho2 =
 /// rx^2 + ry^2` and `r2 = |r|^2`).
 #[inline(always)]
-fn index<S: Simd, const MODE: u8>(
-    s: S,
-    k: &Consts<S>,
-    [rx, ry, rz]: [S::V; 3],
-    rho2: S::V,
-    r2: S::V,
-) -> (S::V, S::V) {
+fn index<S: Simd, const MODE: u8>(s: S, k: &Consts<S>, [rx, ry, rz]: [S::V; 3], rho2: S::V, r2: S::V) -> (S::V, S::V) {
     index_of_length::<S, MODE>(s, k, [rx, ry, rz], rho2, sqrt_mode::<S, MODE>(s, r2, k))
 }
 
@@ -488,10 +485,9 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     let head = if stream { ((64 - addr % 64) % 64 / pair).min(count) } else { 0 };
     let (out_head, out_rest) = out.split_at_mut(2 * head);
     // One call site, so the body is inlined (and compiled) once.
-    for (p, n, out, stream) in [
-        (&p[..3 * head], &n[..3 * head], out_head, false),
-        (&p[3 * head..], &n[3 * head..], out_rest, stream),
-    ] {
+    for (p, n, out, stream) in
+        [(&p[..3 * head], &n[..3 * head], out_head, false), (&p[3 * head..], &n[3 * head..], out_rest, stream)]
+    {
         if out.is_empty() {
             continue; // the head, unless streaming
         }

@@ -101,11 +101,7 @@ impl Affine {
             return Err(MatrixError::NotAffine);
         }
         Ok(Affine {
-            linear: [
-                [m[0][0], m[0][1], m[0][2]],
-                [m[1][0], m[1][1], m[1][2]],
-                [m[2][0], m[2][1], m[2][2]],
-            ],
+            linear: [[m[0][0], m[0][1], m[0][2]], [m[1][0], m[1][1], m[1][2]], [m[2][0], m[2][1], m[2][2]]],
             translation: [m[0][3], m[1][3], m[2][3]],
         })
     }

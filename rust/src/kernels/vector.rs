@@ -144,7 +144,7 @@ impl<E: Elem> WithSimd for Reflect<'_, E> {
 
     #[inline(always)]
     fn with_simd<S: Simd<E = E>>(self, s: S) {
-            let (lo, hi) = sq_range::<S::E>();
+        let (lo, hi) = sq_range::<S::E>();
         let k = ReflectBlock::<S> { lo: s.splat_f64(lo), hi: s.splat_f64(hi), two: s.splat_f64(2.0) };
         run_blocks(s, &k, self.out.len() / 3, [self.i, self.n], [self.out]);
     }

@@ -85,11 +85,7 @@ pub fn clip_triangle(tri: [ClipVertex; 3], planes: u8, vp: &Viewport, stride: us
                 out.len += 1;
             }
             if a_in != b_in && out.len < MAX_POLYGON {
-                out.v[out.len] = if a_in {
-                    intersect(a, da, b, db, stride)
-                } else {
-                    intersect(b, db, a, da, stride)
-                };
+                out.v[out.len] = if a_in { intersect(a, da, b, db, stride) } else { intersect(b, db, a, da, stride) };
                 out.len += 1;
             }
         }

@@ -292,11 +292,9 @@ impl core::fmt::Display for RenderError {
             RenderError::IndexOutOfRange { triangle, index, vertices: 0 } => {
                 write!(f, "triangle {triangle} has vertex index {index}, but there are no vertices")
             }
-            RenderError::IndexOutOfRange { triangle, index, vertices } => write!(
-                f,
-                "triangle {triangle} has vertex index {index}, outside 0..{}",
-                vertices - 1
-            ),
+            RenderError::IndexOutOfRange { triangle, index, vertices } => {
+                write!(f, "triangle {triangle} has vertex index {index}, outside 0..{}", vertices - 1)
+            }
             RenderError::Length { what, got, expected } => {
                 write!(f, "{what} has {got} elements, expected {expected}")
             }
@@ -315,15 +313,10 @@ impl std::error::Error for RenderError {}
 fn check_options(o: &Options) -> Result<(), RenderError> {
     let k = o.supersample;
     if o.width == 0 || o.height == 0 {
-        return Err(RenderError::Size(format!(
-            "image size must be positive, got {}x{}",
-            o.width, o.height
-        )));
+        return Err(RenderError::Size(format!("image size must be positive, got {}x{}", o.width, o.height)));
     }
     if k == 0 || k > MAX_SUPERSAMPLE {
-        return Err(RenderError::Size(format!(
-            "supersample must be in 1..={MAX_SUPERSAMPLE}, got {k}"
-        )));
+        return Err(RenderError::Size(format!("supersample must be in 1..={MAX_SUPERSAMPLE}, got {k}")));
     }
     let (w, h) = (o.width.checked_mul(k), o.height.checked_mul(k));
     match (w, h) {
@@ -342,9 +335,7 @@ fn check_options(o: &Options) -> Result<(), RenderError> {
     if let Some(m) = &o.material {
         let unit = |x: f32| (0.0..=1.0).contains(&x);
         if !m.color.iter().all(|&c| unit(c)) || !unit(m.reflectivity) || !unit(m.ambient) {
-            return Err(RenderError::Material(
-                "material color, reflectivity and ambient must be in [0, 1]".into(),
-            ));
+            return Err(RenderError::Material("material color, reflectivity and ambient must be in [0, 1]".into()));
         }
         // In float64 and scaled by the largest component, so that lengths
         // near float32's overflow or underflow are still seen as nonzero.

@@ -121,7 +121,11 @@ fn cut_ref<'a, T>(band: &'a [T], per: usize, tiling: &Tiling, g: usize, mut put:
 
 /// `out` cut into one band per row of tiles, bottom first (a new buffer's
 /// frame reserved, its bands still to be filled).
-fn split_out<'a, 'v, T: Copy>(out: &'v mut Out<'a, T>, per: usize, tiling: &Tiling) -> Result<Vec<Band<'v, T>>, RenderError> {
+fn split_out<'a, 'v, T: Copy>(
+    out: &'v mut Out<'a, T>,
+    per: usize,
+    tiling: &Tiling,
+) -> Result<Vec<Band<'v, T>>, RenderError> {
     Ok(match out {
         Out::None => bands(&mut [], per, tiling).into_iter().map(Band::Ready).collect(),
         Out::Given(buf) => bands(buf, per, tiling).into_iter().map(Band::Ready).collect(),
@@ -131,10 +135,7 @@ fn split_out<'a, 'v, T: Copy>(out: &'v mut Out<'a, T>, per: usize, tiling: &Tili
             v.try_reserve_exact(len)
                 .map_err(|_| super::out_of_memory(len.saturating_mul(core::mem::size_of::<T>()), "the frame"))?;
             let value = *value;
-            bands(&mut v.spare_capacity_mut()[..len], per, tiling)
-                .into_iter()
-                .map(|b| Band::Fill(b, value))
-                .collect()
+            bands(&mut v.spare_capacity_mut()[..len], per, tiling).into_iter().map(|b| Band::Fill(b, value)).collect()
         }
     })
 }
@@ -196,8 +197,7 @@ fn band_rows<'b>(tiling: &Tiling, g: usize, group: Group<'b>) -> Result<Vec<RowT
     let (rgb, depth, count) = (rgb.init(), depth.init(), count.init());
     let n = tiling.cols * TILE;
     let mut rows: Vec<RowTarget> = Vec::new();
-    rows.try_reserve_exact(n)
-        .map_err(|_| super::out_of_memory(n * core::mem::size_of::<RowTarget>(), "the frame"))?;
+    rows.try_reserve_exact(n).map_err(|_| super::out_of_memory(n * core::mem::size_of::<RowTarget>(), "the frame"))?;
     rows.resize_with(n, RowTarget::default);
     cut(rgb, 3, tiling, g, |i, s| rows[i].rgb = s);
     cut(depth, 1, tiling, g, |i, s| rows[i].depth = s);
@@ -346,7 +346,8 @@ pub fn downsample(
                     let s = row + sx;
                     // Depths are there when wanted or when a picture is behind.
                     let d = depth.get(s).copied().unwrap_or(1.0);
-                    let src = if !behind.is_empty() && d >= 1.0 { &behind[3 * p..3 * p + 3] } else { &rgb[3 * s..3 * s + 3] };
+                    let src =
+                        if !behind.is_empty() && d >= 1.0 { &behind[3 * p..3 * p + 3] } else { &rgb[3 * s..3 * s + 3] };
                     for c in 0..3 {
                         acc[c] += src[c] as u32;
                     }

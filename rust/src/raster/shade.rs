@@ -219,7 +219,8 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
     let ox = (s.x0 - tx) as f32;
     let (zdx, iwdx) = (_mm256_set1_ps(s.z.dx), _mm256_set1_ps(s.inv_w.dx));
     // SAFETY: both tables hold eight lanes, which the loads read.
-    let (lane_f, lane_i) = unsafe { (_mm256_loadu_ps(LANE_F32.as_ptr()), _mm256_loadu_si256(LANE_I32.as_ptr() as *const __m256i)) };
+    let (lane_f, lane_i) =
+        unsafe { (_mm256_loadu_ps(LANE_F32.as_ptr()), _mm256_loadu_si256(LANE_I32.as_ptr() as *const __m256i)) };
     let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
     let [e0, e1, e2] = s.edges;
     let (dx0, dx1, dx2) = (_mm256_set1_epi32(e0.dx), _mm256_set1_epi32(e1.dx), _mm256_set1_epi32(e2.dx));
@@ -254,7 +255,8 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
         // product per group (`inside`'s wrapping arithmetic), without the
         // three `vpmulld` a group.
         let xl = _mm256_add_epi32(_mm256_set1_epi32(lo as i32), lane_i);
-        let mut ev = [(r[0], dx0), (r[1], dx1), (r[2], dx2)].map(|(r, dx)| _mm256_add_epi32(_mm256_set1_epi32(r), _mm256_mullo_epi32(dx, xl)));
+        let mut ev = [(r[0], dx0), (r[1], dx1), (r[2], dx2)]
+            .map(|(r, dx)| _mm256_add_epi32(_mm256_set1_epi32(r), _mm256_mullo_epi32(dx, xl)));
         for g in 0..groups {
             let (first, offset) = ((lo + g * LANES) as i32, (g * LANES) as f32);
             let f = _mm256_add_ps(_mm256_set1_ps(offset), lane_f);
@@ -262,7 +264,10 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
             let edge = _mm256_or_si256(ev[0], _mm256_or_si256(ev[1], ev[2]));
             ev = [(ev[0], step[0]), (ev[1], step[1]), (ev[2], step[2])].map(|(e, d)| _mm256_add_epi32(e, d));
             // All edges >= 0 and the lane inside the box (lane < n - first).
-            let inside = _mm256_andnot_si256(_mm256_srai_epi32::<31>(edge), _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32 - first), lane_i));
+            let inside = _mm256_andnot_si256(
+                _mm256_srai_epi32::<31>(edge),
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32 - first), lane_i),
+            );
             let p = p0 + g * LANES;
             // The buffers have LANES of slack: p + 8 never leaves them.
             let dp = b.depth[p..p + LANES].as_mut_ptr();
@@ -304,7 +309,9 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
                 let mut v = unsafe { _mm256_loadu_ps(p) };
                 // SAFETY: an empty instruction template: it reads and
                 // writes nothing but the register that holds `v`.
-                unsafe { core::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags)) };
+                unsafe {
+                    core::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags))
+                };
                 v
             };
             // SAFETY: as for the plain stores above.
@@ -331,8 +338,7 @@ fn count(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
         let r = row_start(s, py);
         let p0 = (py - ty) as usize * TILE + (s.x0 - tx) as usize;
         let bounds = if n <= LANES { Some((0, n - 1)) } else { row_bounds(s, r, n) };
-        debug_assert!((0..n).all(|i| inside(s, r, i as i32) == 0
-            || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi)));
+        debug_assert!((0..n).all(|i| inside(s, r, i as i32) == 0 || bounds.is_some_and(|(lo, hi)| lo <= i && i <= hi)));
         let Some((lo, hi)) = bounds else { continue };
         for i in lo..hi.min(n - 1) + 1 {
             b.count[p0 + i] += (inside(s, r, i as i32) & 1) as u32;
@@ -377,7 +383,12 @@ fn tile_avx2<const STRIDE: usize>(avx2: Avx2, job: &Job, t: usize, rows: &mut [R
 /// `avx2`: the token when this copy may use AVX2 and FMA (and is compiled
 /// for them: [`tile_avx2`]). `STRIDE` is `job.verts.stride`.
 #[inline(always)]
-fn tile_body<const STRIDE: usize>(job: &Job, t: usize, rows: &mut [RowTarget], avx2: Option<Avx2>) -> Result<(), RenderError> {
+fn tile_body<const STRIDE: usize>(
+    job: &Job,
+    t: usize,
+    rows: &mut [RowTarget],
+    avx2: Option<Avx2>,
+) -> Result<(), RenderError> {
     let o = job.options;
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = STRIDE;
@@ -466,7 +477,14 @@ fn pack(c: [u8; 3]) -> u32 {
 }
 
 #[inline(always)]
-fn shade(job: &Job, b: &mut Buffers, tw: usize, th: usize, avx2: Option<Avx2>, rows: &mut [RowTarget]) -> Result<(), RenderError> {
+fn shade(
+    job: &Job,
+    b: &mut Buffers,
+    tw: usize,
+    th: usize,
+    avx2: Option<Avx2>,
+    rows: &mut [RowTarget],
+) -> Result<(), RenderError> {
     let o = job.options;
     let tex = job.texture.expect("a texture in the shading modes");
     let background = pack(o.background);
@@ -614,8 +632,9 @@ fn divide_avx2(_: Avx2, b: &mut Buffers, used: usize) {
     let one = _mm256_set1_ps(1.0);
     for p in (0..AREA).step_by(LANES) {
         // SAFETY: each pointer comes from a slice of LANES (eight) floats.
-        let (depth, inv_w) =
-            unsafe { (_mm256_loadu_ps(b.depth[p..p + LANES].as_ptr()), _mm256_loadu_ps(b.inv_w[p..p + LANES].as_ptr())) };
+        let (depth, inv_w) = unsafe {
+            (_mm256_loadu_ps(b.depth[p..p + LANES].as_ptr()), _mm256_loadu_ps(b.inv_w[p..p + LANES].as_ptr()))
+        };
         let covered = _mm256_cmp_ps(depth, one, _CMP_LT_OQ);
         // 0 for uncovered pixels, as in the portable loop.
         let w = _mm256_and_ps(_mm256_div_ps(one, inv_w), covered);

@@ -128,9 +128,7 @@ impl SphereTexture {
             Texels::F32(t) => t.len(),
         };
         if n != Some(got) {
-            return Err(RenderError::Texture(format!(
-                "envmap has {got} elements, expected {h}x{w}x{ch}"
-            )));
+            return Err(RenderError::Texture(format!("envmap has {got} elements, expected {h}x{w}x{ch}")));
         }
         if let Texels::F32(t) = env.texels {
             if t.iter().any(|x| x.is_nan()) {
@@ -164,7 +162,13 @@ impl SphereTexture {
         };
         crate::parallel::for_each_chunk_mut(&mut texels, 32 * stride, fill_rows);
         let half_texel = 0.5 / w.max(h) as f32;
-        Ok(SphereTexture { width: w, height: h, texels: std::sync::Arc::new(texels), filter, inner_radius: 0.5 - half_texel })
+        Ok(SphereTexture {
+            width: w,
+            height: h,
+            texels: std::sync::Arc::new(texels),
+            filter,
+            inner_radius: 0.5 - half_texel,
+        })
     }
 
     /// The same texels, sampled with `filter` (no copy).
@@ -231,12 +235,10 @@ impl SphereTexture {
     #[cold]
     fn nearest_inside(&self, quad: &[[u8; 4]; 4], fu: f32, fv: f32) -> [f32; 3] {
         let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
-        let best = (0..4)
-            .filter(|&k| quad[k][3] != 0)
-            .min_by(|&a, &b| {
-                let d = |k: usize| (corners[k].0 - fu).powi(2) + (corners[k].1 - fv).powi(2);
-                d(a).total_cmp(&d(b))
-            });
+        let best = (0..4).filter(|&k| quad[k][3] != 0).min_by(|&a, &b| {
+            let d = |k: usize| (corners[k].0 - fu).powi(2) + (corners[k].1 - fv).powi(2);
+            d(a).total_cmp(&d(b))
+        });
         let q = match best {
             Some(k) => quad[k],
             None => self.texel(self.width as i32 / 2, self.height as i32 / 2),
@@ -313,7 +315,10 @@ mod avx2 {
                 // column i + 1 is then clamp(i) and clamp(i + 1) (module notes).
                 let i = _mm256_min_epi32(_mm256_max_epi32(i, _mm256_set1_epi32(-1)), max_i);
                 let col = _mm256_add_epi32(i, one_i);
-                let (j0, j1) = (_mm256_mullo_epi32(clamp(j, max_j), row), _mm256_mullo_epi32(clamp(_mm256_add_epi32(j, one_i), max_j), row));
+                let (j0, j1) = (
+                    _mm256_mullo_epi32(clamp(j, max_j), row),
+                    _mm256_mullo_epi32(clamp(_mm256_add_epi32(j, one_i), max_j), row),
+                );
                 let one = _mm256_set1_ps(1.0);
                 let (gu, gv) = (_mm256_sub_ps(one, fu), _mm256_sub_ps(one, fv));
                 // The pairs of lanes 0, 1, 4, 5 and of lanes 2, 3, 6, 7 in

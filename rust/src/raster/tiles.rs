@@ -180,10 +180,7 @@ impl Bins {
         }
         let t = c * self.tris_per_chunk + id as usize;
         let i = [indices[3 * t] as usize, indices[3 * t + 1] as usize, indices[3 * t + 2] as usize];
-        Triangle {
-            v: i.map(|i| verts.proj[i].screen),
-            attrs: i.map(|i| verts.attrs_as::<STRIDE>(i)),
-        }
+        Triangle { v: i.map(|i| verts.proj[i].screen), attrs: i.map(|i| verts.attrs_as::<STRIDE>(i)) }
     }
 }
 

@@ -265,7 +265,15 @@ fn project_chunk(mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usiz
 /// that the CPU has them.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn project_chunk_avx2(_: Avx2, mesh: &Mesh, mode: Mode, mvp: &Mat4, vp: &Viewport, first: usize, rows: &mut [Projected]) {
+fn project_chunk_avx2(
+    _: Avx2,
+    mesh: &Mesh,
+    mode: Mode,
+    mvp: &Mat4,
+    vp: &Viewport,
+    first: usize,
+    rows: &mut [Projected],
+) {
     project_chunk(mesh, mode, mvp, vp, first, rows)
 }
 
@@ -353,7 +361,8 @@ pub fn process(mesh: &Mesh, o: &Options, vp: &Viewport, scratch: Scratch) -> Res
                     let p = &mesh.positions[3 * i..3 * i + 3];
                     for r in 0..3 {
                         let l = xf.linear[r];
-                        a[r] = (l[0] * p[0] as f64 + l[1] * p[1] as f64 + l[2] * p[2] as f64 + xf.translation[r]) as f32;
+                        a[r] =
+                            (l[0] * p[0] as f64 + l[1] * p[1] as f64 + l[2] * p[2] as f64 + xf.translation[r]) as f32;
                     }
                     let n = eye_normal(&xf.normal, &mesh.normals[3 * i..3 * i + 3]);
                     for r in 0..3 {

@@ -65,7 +65,10 @@ impl Levels {
                     )));
                 }
                 if !(1..=MAX_LEVEL).contains(&v.max_level) {
-                    return Err(RefineError::Level(format!("max_level must be in 1..={MAX_LEVEL}, got {}", v.max_level)));
+                    return Err(RefineError::Level(format!(
+                        "max_level must be in 1..={MAX_LEVEL}, got {}",
+                        v.max_level
+                    )));
                 }
                 if v.width == 0 || v.height == 0 || v.width > 1 << 20 || v.height > 1 << 20 {
                     return Err(RefineError::Level(format!("size must be positive, got {}x{}", v.width, v.height)));
@@ -76,7 +79,9 @@ impl Levels {
                     }
                 }
                 if v.modelview[3] != [0.0, 0.0, 0.0, 1.0] {
-                    return Err(RefineError::Level("modelview is not affine: its last row must be (0, 0, 0, 1)".into()));
+                    return Err(RefineError::Level(
+                        "modelview is not affine: its last row must be (0, 0, 0, 1)".into(),
+                    ));
                 }
                 Ok(())
             }
@@ -164,7 +169,14 @@ fn moderate(m: &DMat4) -> bool {
 impl Screen {
     pub fn new(view: View) -> Screen {
         let rows = view.projection.map(DVec4::from_array);
-        let planes = [rows[3] + rows[0], rows[3] - rows[0], rows[3] + rows[1], rows[3] - rows[1], rows[3] + rows[2], rows[3] - rows[2]];
+        let planes = [
+            rows[3] + rows[0],
+            rows[3] - rows[0],
+            rows[3] + rows[1],
+            rows[3] - rows[1],
+            rows[3] + rows[2],
+            rows[3] - rows[2],
+        ];
         let len = |r: &DVec4| r.truncate().length();
         // glam's matrices are column-major; the view's are row-major.
         let modelview = DMat4::from_cols_array_2d(&view.modelview).transpose();
@@ -220,11 +232,8 @@ impl Screen {
     fn see_f64(&self, p: [f32; 3]) -> Seen {
         let m = &self.view.modelview;
         let q = DVec4::new(p[0] as f64, p[1] as f64, p[2] as f64, 1.0);
-        let eye = DVec3::new(
-            DVec4::from_array(m[0]).dot(q),
-            DVec4::from_array(m[1]).dot(q),
-            DVec4::from_array(m[2]).dot(q),
-        );
+        let eye =
+            DVec3::new(DVec4::from_array(m[0]).dot(q), DVec4::from_array(m[1]).dot(q), DVec4::from_array(m[2]).dot(q));
         let e4 = eye.extend(1.0);
         let clip = self.rows.map(|r| r.dot(e4));
         let w = clip[3];
@@ -311,7 +320,11 @@ impl Screen {
             if pieces <= 1.0 {
                 return 1;
             }
-            if pieces.is_finite() && pieces < cap as f64 { pieces as u32 } else { cap }
+            if pieces.is_finite() && pieces < cap as f64 {
+                pieces as u32
+            } else {
+                cap
+            }
         } else {
             cap
         };

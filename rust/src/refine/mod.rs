@@ -35,8 +35,8 @@ use levels::{Levels, Screen, Seen};
 use pattern::{Pattern, Point};
 use pn::{Edge, End, Patch, Scheme};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::hash::{BuildHasherDefault, Hasher};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// The most triangles a refinement may make (about 2.4 GB of output).
 pub const MAX_OUTPUT_TRIANGLES: u64 = 1 << 26;
@@ -133,7 +133,11 @@ fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
         return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: t / 3 * 3 }));
     }
     if t / 3 > crate::raster::MAX_TRIANGLES {
-        return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: 3 * crate::raster::MAX_TRIANGLES }));
+        return Err(RefineError::Mesh(Length {
+            what: "triangles",
+            got: t,
+            expected: 3 * crate::raster::MAX_TRIANGLES,
+        }));
     }
     Ok(p / 3)
 }
@@ -172,7 +176,11 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
                     continue;
                 }
                 *lv = core::array::from_fn(|e| {
-                    if finite(corner(t, e)) && finite(corner(t, (e + 1) % 3)) { *l as u8 } else { 1 }
+                    if finite(corner(t, e)) && finite(corner(t, (e + 1) % 3)) {
+                        *l as u8
+                    } else {
+                        1
+                    }
                 });
             }
             if *l > 1 {
@@ -374,7 +382,11 @@ impl<S: Fn(usize, usize) -> bool + Sync> Input<'_, S> {
             let straight = self.edge_levels[t][e] == 1 || (self.straight)(t, e);
             forward[e] = if straight { canonical_order_by_position(&a, &b) } else { canonical_order(&a, &b) };
             let (lo, hi) = if forward[e] { (a, b) } else { (b, a) };
-            if straight { Edge::straight(lo, hi) } else { Edge::of_scheme(self.scheme, lo, hi) }
+            if straight {
+                Edge::straight(lo, hi)
+            } else {
+                Edge::of_scheme(self.scheme, lo, hi)
+            }
         });
         let oriented: [Edge; 3] = core::array::from_fn(|e| if forward[e] { edges[e] } else { edges[e].reversed() });
         let patch = Patch::new(&oriented);

@@ -79,7 +79,11 @@ impl Pattern {
     /// Number of points strictly inside the triangle.
     pub fn inner_count(&self) -> usize {
         let g = self.grid as usize;
-        if g < 3 { 0 } else { (g - 1) * (g - 2) / 2 }
+        if g < 3 {
+            0
+        } else {
+            (g - 1) * (g - 2) / 2
+        }
     }
 
     /// Index of inner point `(j, k)` among the inner points, row by row.
@@ -156,7 +160,11 @@ mod tests {
                     assert!((total - 0.5).abs() < 1e-12, "levels {l0} {l1} {l2}: area {total}");
                     // Each edge of level l has l segments; l - 2 of them join two edge points.
                     for e in 0..3 {
-                        assert_eq!(boundary[e], p.levels[e].saturating_sub(2) as usize, "levels {l0} {l1} {l2}, edge {e}");
+                        assert_eq!(
+                            boundary[e],
+                            p.levels[e].saturating_sub(2) as usize,
+                            "levels {l0} {l1} {l2}, edge {e}"
+                        );
                     }
                 }
             }

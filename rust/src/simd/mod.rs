@@ -293,10 +293,7 @@ impl Isa {
 
     /// The widest instruction set this CPU supports.
     pub fn best() -> Isa {
-        [Isa::Avx512, Isa::Avx2, Isa::Sse2, Isa::Neon]
-            .into_iter()
-            .find(|isa| isa.supported())
-            .unwrap_or(Isa::Scalar)
+        [Isa::Avx512, Isa::Avx2, Isa::Sse2, Isa::Neon].into_iter().find(|isa| isa.supported()).unwrap_or(Isa::Scalar)
     }
 
     /// The instruction set in use: the best one, or a narrower one named by
@@ -327,9 +324,6 @@ impl Isa {
 
     /// Every instruction set this CPU supports, narrowest first.
     pub fn all_supported() -> Vec<Isa> {
-        [Isa::Scalar, Isa::Neon, Isa::Sse2, Isa::Avx2, Isa::Avx512]
-            .into_iter()
-            .filter(|isa| isa.supported())
-            .collect()
+        [Isa::Scalar, Isa::Neon, Isa::Sse2, Isa::Avx2, Isa::Avx512].into_iter().filter(|isa| isa.supported()).collect()
     }
 }

@@ -337,7 +337,13 @@ mod tests {
         s.store_st(&mut st, x, z);
         assert_eq!(st, [0.0, 2.0, 3.0, 5.0, 6.0, 8.0, 9.0, 11.0]);
         let w = s.widen(s.load(&[1.5, 2.5, 3.5, 1e-40]));
-        s.store(&mut out, s.narrow([s.wmul_add(w[0], s.wsplat(2.0), s.wsplat(1.0)), s.wneg_mul_add(w[1], s.wsplat(2.0), s.wsplat(1.0))]));
+        s.store(
+            &mut out,
+            s.narrow([
+                s.wmul_add(w[0], s.wsplat(2.0), s.wsplat(1.0)),
+                s.wneg_mul_add(w[1], s.wsplat(2.0), s.wsplat(1.0)),
+            ]),
+        );
         assert_eq!(out, [4.0, 6.0, -6.0, (1.0 - 2e-40f64) as f32]);
     }
 }

@@ -176,4 +176,3 @@ macro_rules! scalar_simd {
 
 scalar_simd!(f32);
 scalar_simd!(f64);
-

@@ -42,10 +42,8 @@ pub struct Avx512(());
 
 impl Avx512 {
     pub fn new() -> Option<Self> {
-        (is_x86_feature_detected!("avx512f")
-            && is_x86_feature_detected!("avx2")
-            && is_x86_feature_detected!("fma"))
-        .then_some(Avx512(()))
+        (is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
+            .then_some(Avx512(()))
     }
 }
 
@@ -732,16 +730,8 @@ impl Simd for Avx512 {
         let dst = &mut dst[..32];
         // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F, AVX2 and FMA.
         unsafe {
-            let lo = _mm512_permutex2var_ps(
-                s,
-                idx16!(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23),
-                t,
-            );
-            let hi = _mm512_permutex2var_ps(
-                s,
-                idx16!(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31),
-                t,
-            );
+            let lo = _mm512_permutex2var_ps(s, idx16!(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23), t);
+            let hi = _mm512_permutex2var_ps(s, idx16!(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31), t);
             _mm512_storeu_ps(dst.as_mut_ptr(), lo);
             _mm512_storeu_ps(dst.as_mut_ptr().add(16), hi);
         }
