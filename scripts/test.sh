@@ -6,7 +6,8 @@
 # OpenGL), a virtual environment in .venv with the package built from this
 # tree (editable, so the doctests of the source modules see the extension)
 # and the test tools at the versions pinned in requirements/test-lock.txt,
-# then runs cargo's tests (with the committed Cargo.lock), the same tests
+# then checks the Rust formatting (rustfmt.toml), runs cargo's tests (with
+# the committed Cargo.lock), the same tests
 # for aarch64 under qemu (its cross toolchain from Debian's packages),
 # pytest, the stub checker, the wheel test (scripts/test_wheel.sh) and the
 # aarch64 wheel's accuracy tests under qemu (scripts/test_aarch64.sh).
@@ -47,6 +48,13 @@ PY=${PYTHON:-python3}
 echo "test environment ($VENV, ${SPHEREMAP_DEPS:-locked}):" \
     "$("$VENV/bin/python" -m pip freeze | grep -i -E '^(numpy|pillow|pyopengl|pytest|hypothesis|trimesh|mypy)==' | tr '\n' ' ')"
 
+# The Rust sources as rustfmt leaves them (rustfmt.toml), where the
+# toolchain has rustfmt; rustup's default profile does.
+if cargo fmt --version >/dev/null 2>&1; then
+    cargo fmt --check
+else
+    echo "cargo fmt --check skipped: this toolchain has no rustfmt (rustup component add rustfmt)"
+fi
 cargo test --release --locked --quiet
 # aarch64 (NEON and the portable path): the Rust tests cross-compiled and
 # run under qemu's user-mode emulation (Debian's qemu-user,
