@@ -56,6 +56,8 @@ else
     echo "cargo fmt --check skipped: this toolchain has no rustfmt (rustup component add rustfmt)"
 fi
 cargo test --release --locked --quiet
+# The Criterion benchmarks once each, as tests (benches/rust/criterion.rs).
+cargo test --release --locked --quiet --bench criterion
 # aarch64 (NEON and the portable path): the Rust tests cross-compiled and
 # run under qemu's user-mode emulation (Debian's qemu-user,
 # gcc-aarch64-linux-gnu and the arm64 libc). Optimised without LTO: these

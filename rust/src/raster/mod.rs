@@ -41,7 +41,7 @@
 mod clip;
 // Read by the bindings only (benches/bench_stages.py).
 #[cfg_attr(not(feature = "python"), allow(dead_code))]
-pub(crate) mod profile;
+pub mod profile;
 mod resolve;
 mod setup;
 mod shade;
