@@ -92,18 +92,16 @@ fn kernels(c: &mut Criterion) {
     group.finish();
 }
 
-/// One stage's seconds out of a render's stage clocks.
-fn stage_seconds(s: &Stages, stage: &str) -> f64 {
-    match stage {
-        "check" => s.check,
-        "texture" => s.texture,
-        "vertex" => s.vertex,
-        "bin" => s.bin,
-        "tiles" => s.tiles,
-        "resolve" => s.resolve,
-        _ => s.total,
-    }
-}
+/// The stages timed, each with its seconds out of a render's stage clocks.
+const STAGES: [(&str, fn(&Stages) -> f64); 7] = [
+    ("total", |s| s.total),
+    ("check", |s| s.check),
+    ("texture", |s| s.texture),
+    ("vertex", |s| s.vertex),
+    ("bin", |s| s.bin),
+    ("tiles", |s| s.tiles),
+    ("resolve", |s| s.resolve),
+];
 
 fn raster_stages(c: &mut Criterion) {
     let size = 256;
@@ -127,14 +125,14 @@ fn raster_stages(c: &mut Criterion) {
     profile::set_enabled(true);
     for (name, mesh, o) in &scenes {
         let mut group = c.benchmark_group(format!("render/{name}"));
-        for stage in ["total", "check", "texture", "vertex", "bin", "tiles", "resolve"] {
+        for (stage, seconds_of) in STAGES {
             group.bench_function(stage, |b| {
                 b.iter_custom(|iters| {
                     let mut seconds = 0.0;
                     for _ in 0..iters {
                         let frame = render(mesh, &env, o).expect("a valid render");
                         black_box(&frame.color);
-                        seconds += stage_seconds(&profile::last().expect("the stage clocks are on"), stage);
+                        seconds += seconds_of(&profile::last().expect("the stage clocks are on"));
                     }
                     Duration::from_secs_f64(seconds)
                 })

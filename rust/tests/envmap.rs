@@ -48,7 +48,8 @@ fn the_centre_of_the_map_shows_what_is_behind_the_viewer() {
     let out = sphere_map(&source, size, 2, None).unwrap();
     let centre = ((size / 2) * size + size / 2) * 3;
     assert_eq!(&out[centre..centre + 3], &colours[4]); // +z
-                                                       // Turned half a turn about y, the centre shows world -z.
+
+    // Turned half a turn about y, the centre shows world -z.
     let half_turn = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]];
     let out = sphere_map(&source, size, 2, Some(half_turn)).unwrap();
     assert_eq!(&out[centre..centre + 3], &colours[5]);

@@ -117,9 +117,10 @@ impl Limits for f32 {
     // 2 |r|^2 RIM_MIN) stays a normal float32 number.
     const SQ_MIN: f64 = 1.4210854715202004e-14; // 2^-46
     const SQ_MAX: f64 = 1.152921504606847e18; // 2^60
-                                              // r is formed in float64, so its direction is accurate to a float32
-                                              // rounding however close it is to the singular one: only lanes at (or
-                                              // within underflow of) the singularity leave the fast path.
+
+    // r is formed in float64, so its direction is accurate to a float32
+    // rounding however close it is to the singular one: only lanes at (or
+    // within underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 8.271806125530277e-25; // 2^-80
     const CHECK_NORMAL: bool = false;
     const NARROW_REFLECTION: bool = true;
@@ -128,8 +129,9 @@ impl Limits for f32 {
 impl Limits for f64 {
     const SQ_MIN: f64 = 3.8735877171680485e-121; // 2^-400
     const SQ_MAX: f64 = 2.5822498780869086e+120; // 2^400
-                                                 // float64 has no wider type to fall back to; only lanes at (or within
-                                                 // underflow of) the singularity leave the fast path.
+
+    // float64 has no wider type to fall back to; only lanes at (or within
+    // underflow of) the singularity leave the fast path.
     const RIM_MIN: f64 = 2.4099198651028841e-181; // 2^-600
     const CHECK_NORMAL: bool = true;
     const NARROW_REFLECTION: bool = false;
@@ -257,8 +259,9 @@ fn narrow_reflection<E: Limits, const MODE: u8, const XF: bool, const FRAME: boo
 /// (bit i for lane i) that must be redone by [`block`]: those out of range
 /// or too close to the singular direction for the mode's bound. A vector
 /// with lanes to redo is stored with ordinary stores (on [`Pair`] and
-/// [`Quad`], each of their vectors decides for itself): the redo writes over those lanes
-/// later, and ordinary stores must not race non-temporal ones to a line.
+/// [`Quad`], each of their vectors decides for itself): the redo writes
+/// over those lanes later, and ordinary stores must not race non-temporal
+/// ones to a line.
 #[inline(always)]
 fn block_narrow<S: Simd, const MODE: u8>(
     s: S,
