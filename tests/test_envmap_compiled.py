@@ -456,7 +456,7 @@ def test_compiled_reads_of_directions_are_numpys(name, spacing):
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     got = source.read_many(d, spacing)
     assert got.dtype == np.float32 and got.shape == (d.shape[0], source.channels)
-    np.testing.assert_array_equal(got, source.read(d, spacing))
+    np.testing.assert_array_equal(got, reference.environment_read(SOURCES[name], d, spacing))
 
 
 def test_compiled_reads_refuse_bad_directions_and_spacing():

@@ -12,7 +12,7 @@ import that closes a cycle is the same dependency, only hidden) or under
 import ast
 import sys
 from pathlib import Path
-from typing import Dict, List, Set, Tuple
+from typing import Dict, List, Optional, Set, Tuple
 
 PACKAGE = "spheremap"
 
@@ -20,40 +20,53 @@ PACKAGE = "spheremap"
 EXEMPT: Set[Tuple[str, str]] = set()
 
 
-def module_name(path: Path, package: str = PACKAGE) -> str:
-    return package if path.name == "__init__.py" else f"{package}.{path.stem}"
+def module_name(path: Path, package: str = PACKAGE, folder: Optional[Path] = None) -> str:
+    """The dotted name of the module at ``path`` (``folder`` is the package's, default its parent)."""
+    parts = path.relative_to(folder or path.parent).with_suffix("").parts
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join((package,) + parts)
 
 
 def import_graph(folder: Path, package: str = PACKAGE) -> Dict[str, Set[str]]:
-    """Each module of the package in ``folder`` and the package modules its source imports."""
-    modules = {module_name(p, package): p for p in sorted(folder.glob("*.py"))}
-    graph: Dict[str, Set[str]] = {name: set() for name in modules}
-    # Compiled modules (``_core``) import nothing of the package; their stubs name them.
-    compiled = {module_name(p, package) for p in folder.glob("*.pyi")} - set(modules)
+    """Each module of the package in ``folder`` (subpackages included) and the package modules its source imports.
+
+    Compiled modules (``_core``, named by their ``.pyi`` stubs) are nodes
+    that import nothing. As for any import system, importing ``a.b`` first
+    runs ``a/__init__.py``; that implicit edge to a parent package is not
+    counted (every module would otherwise depend on the package's
+    ``__init__``, which imports them all back).
+    """
+    modules = {module_name(p, package, folder): p for p in sorted(folder.rglob("*.py"))}
+    compiled = {module_name(p, package, folder) for p in folder.rglob("*.pyi")} - set(modules)
+    graph: Dict[str, Set[str]] = {name: set() for name in sorted(set(modules) | compiled)}
+    known = set(graph)
 
     def add(name: str, dotted: str) -> None:
-        if dotted in modules and dotted != name:
+        if dotted in known and dotted != name:
             graph[name].add(dotted)
 
     for name, path in modules.items():
         tree = ast.parse(path.read_text(), filename=str(path))
+        # The package a relative import starts from: the module itself if it is a package's __init__.
+        here = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
                 for alias in node.names:
                     add(name, alias.name)
             elif isinstance(node, ast.ImportFrom):
-                if node.level > 1:
-                    raise AssertionError(f"{path}: the package is flat, yet it imports {'.' * node.level}{node.module}")
-                base = node.module or "" if node.level == 0 else f"{package}.{node.module}" if node.module else package
-                if base != package:
-                    add(name, base)
-                    continue
-                # `from . import x`: x's module when x is one (`fakes`), else the
-                # package's namespace, that is its __init__ (`__version__`).
+                if node.level == 0:
+                    base = node.module or ""
+                else:
+                    if node.level - 1 >= len(here):
+                        raise AssertionError(f"{path}: {'.' * node.level}{node.module or ''} reaches above {package}")
+                    top = here[: len(here) - (node.level - 1)]
+                    base = ".".join(top + ([node.module] if node.module else []))
+                # `from X import y`: the module X.y when y is one (`from . import fakes`),
+                # else X's namespace, that is X itself (`from . import __version__`).
                 for alias in node.names:
-                    dotted = f"{package}.{alias.name}"
-                    if dotted not in compiled:
-                        add(name, dotted if dotted in modules else package)
+                    dotted = f"{base}.{alias.name}"
+                    add(name, dotted if dotted in known else base)
     return graph
 
 

@@ -33,14 +33,15 @@ n_tangential`` grid with both counts chosen so that neighbouring samples are
 radially at the rim, one tangentially). Equal areas in the disk are equal
 solid angles, so every sample weighs the same. A panorama or cube face is
 read at the mip level whose pixels match that sample spacing, trilinearly,
-so a source of any resolution is averaged, not aliased; in this numpy
-path a function is evaluated at every sample.
+so a source of any resolution is averaged, not aliased; a function is
+evaluated at every sample.
 
 **Compiled.** Every conversion runs in ``rust/src/envmap/``: the same
 filter (footprints, sample grids, mip levels, trilinear reads) compiled,
-threaded and in float32 lanes, the mip levels made there too. The numpy code
-below stays as the reference (``spheremap.reference.environment_sphere_map``,
-``environment_equirect`` and ``environment_cube``); from image sources the
+threaded and in float32 lanes, the mip levels made there too. The same
+filter in numpy is the reference (``spheremap.reference.environment_sphere_map``,
+``environment_equirect``, ``environment_cube`` and ``environment_read``,
+which share no code with this module); from image sources the
 two agree to rounding (the tests hold them to 80 dB and 2e-3 everywhere,
 poles, seams, face edges and the disk's rim included; measured 130 dB).
 A function source is evaluated at every sample, as here: the compiled
@@ -75,7 +76,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays
-from .texgen import sphere_directions, sphere_texcoords
 
 __all__ = [
     "Environment",
@@ -91,10 +91,8 @@ __all__ = [
 #: Face order of cube maps, OpenGL's GL_TEXTURE_CUBE_MAP_POSITIVE_X onwards.
 CUBE_FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
-# Samples per lookup batch: about 100 MB of float64 temporaries at most.
+# Directions per call of a function source read by Environment.sample/view.
 _CHUNK = 1 << 19
-# Largest number of radial samples per texel, as a multiple of ``samples``.
-_RIM_FACTOR = 16
 
 DirectionFunction = Callable[[np.ndarray], ArrayLike]
 
@@ -156,62 +154,13 @@ def _samples(samples: object) -> int:
 # Mip pyramids and bilinear reads
 
 
-def _bilinear(
-    values: np.ndarray, weights: Optional[np.ndarray], row: np.ndarray, col: np.ndarray, wrap_x: bool
-) -> np.ndarray:
-    """Bilinear read at continuous pixel coordinates (pixel i's centre at i).
-
-    Rows clamp to the edge; columns wrap (panoramas) or clamp. With
-    ``weights`` (a per-texel coverage in [0, 1]) the four taps are weighted
-    by it as well and renormalised, so texels of weight 0 never contribute.
-    """
-    h, w, _ = values.shape
-    r0f = np.floor(row)
-    c0f = np.floor(col)
-    fr = (row - r0f)[:, None].astype(np.float32)
-    fc = (col - c0f)[:, None].astype(np.float32)
-    r0 = r0f.astype(np.intp)
-    c0 = c0f.astype(np.intp)
-    r1 = np.clip(r0 + 1, 0, h - 1)
-    r0 = np.clip(r0, 0, h - 1)
-    if wrap_x:
-        c1 = (c0 + 1) % w
-        c0 = c0 % w
-    else:
-        c1 = np.clip(c0 + 1, 0, w - 1)
-        c0 = np.clip(c0, 0, w - 1)
-    taps = ((r0, c0, (1 - fr) * (1 - fc)), (r0, c1, (1 - fr) * fc), (r1, c0, fr * (1 - fc)), (r1, c1, fr * fc))
-    if weights is None:
-        out = np.zeros((row.shape[0], values.shape[2]), dtype=np.float32)
-        for r, c, k in taps:
-            out += k * values[r, c]
-        return out
-    acc = np.zeros((row.shape[0], values.shape[2]), dtype=np.float32)
-    total = np.zeros((row.shape[0], 1), dtype=np.float32)
-    for r, c, k in taps:
-        k = k * weights[r, c][:, None]
-        acc += k * values[r, c]
-        total += k
-    empty = total[:, 0] <= 0
-    if empty.any():  # only for reads outside the covered area: take the plain taps
-        acc[empty] = _bilinear(values, None, row[empty], col[empty], wrap_x)
-        total[empty] = 1.0
-    return acc / total
-
-
 class _Pyramid:
-    """Box-filtered mip levels of one image, optionally with per-texel coverage.
-
-    Level ``l + 1`` averages 2x2 texels of level ``l`` (an odd row count is
-    padded with its last row, an odd wrapping column count with its first
-    column). With coverage, averages are weighted by it and the coverage
-    itself is averaged, so a sphere map's outside texels never leak in.
-    """
+    """One image (and a sphere map's per-texel coverage) with the mip levels
+    the compiled resampler makes below it, made on first use and kept."""
 
     def __init__(self, image: np.ndarray, *, wrap_x: bool, coverage: Optional[np.ndarray] = None) -> None:
         self.wrap_x = wrap_x
         self.image, self.coverage = image, coverage
-        self._levels: Optional[List[Tuple[np.ndarray, Optional[np.ndarray]]]] = None
         self._compiled_levels: Optional[List[Tuple[np.ndarray, Optional[np.ndarray]]]] = None
 
     def compiled_levels(self) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
@@ -224,19 +173,6 @@ class _Pyramid:
             self._compiled_levels = _core.envmap_mip_levels((self.image, self.coverage), self.wrap_x)
         return self._compiled_levels
 
-    @property
-    def levels(self) -> List[Tuple[np.ndarray, Optional[np.ndarray]]]:
-        """The levels, finest first, made on first use: the compiled resampler
-        makes its own from the image, so only the numpy path needs these."""
-        if self._levels is None:
-            levels = [(self.image, self.coverage)]
-            values, weights = self.image, self.coverage
-            while min(values.shape[0], values.shape[1]) >= 2:
-                values, weights = self._halve(values, weights)
-                levels.append((values, weights))
-            self._levels = levels
-        return self._levels
-
     def __getstate__(self) -> Dict[str, Any]:
         # The image alone: the coarser levels are remade from it on loading,
         # so a pickled environment is no larger than its source image.
@@ -244,41 +180,6 @@ class _Pyramid:
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
         self.__init__(state["image"], wrap_x=state["wrap_x"], coverage=state["coverage"])  # type: ignore[misc]
-
-    def _halve(self, v: np.ndarray, w: Optional[np.ndarray]) -> Tuple[np.ndarray, Optional[np.ndarray]]:
-        if v.shape[0] % 2:
-            v = np.concatenate([v, v[-1:]], axis=0)
-            w = None if w is None else np.concatenate([w, w[-1:]], axis=0)
-        if v.shape[1] % 2:
-            edge = 0 if self.wrap_x else -1
-            v = np.concatenate([v, v[:, edge:edge + 1 or None]], axis=1)
-            w = None if w is None else np.concatenate([w, w[:, edge:edge + 1 or None]], axis=1)
-        h, wd, c = v.shape
-        if w is None:
-            return v.reshape(h // 2, 2, wd // 2, 2, c).mean(axis=(1, 3), dtype=np.float32), None
-        ww = w.reshape(h // 2, 2, wd // 2, 2)
-        total = ww.sum(axis=(1, 3))
-        summed = (v * w[..., None]).reshape(h // 2, 2, wd // 2, 2, c).sum(axis=(1, 3))
-        plain = v.reshape(h // 2, 2, wd // 2, 2, c).mean(axis=(1, 3))
-        safe = np.where(total > 0, total, 1.0)[..., None]
-        values = np.where(total[..., None] > 0, summed / safe, plain).astype(np.float32)
-        return values, (total / 4.0).astype(np.float32)
-
-    def read(self, u: np.ndarray, v: np.ndarray, level: float) -> np.ndarray:
-        """Trilinear read at normalised coordinates (u right, v down, both 0..1 across the image)."""
-        top = len(self.levels) - 1
-        level = min(max(level, 0.0), float(top))
-        lo = int(math.floor(level))
-        frac = level - lo
-        out = self._read_level(lo, u, v)
-        if frac > 1e-6 and lo < top:
-            out = (1 - frac) * out + frac * self._read_level(lo + 1, u, v)
-        return out
-
-    def _read_level(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        values, weights = self.levels[level]
-        h, w = values.shape[:2]
-        return _bilinear(values, weights, v * h - 0.5, u * w - 0.5, self.wrap_x)
 
 
 # ---------------------------------------------------------------------------
@@ -291,51 +192,23 @@ def _unit_rows(d: np.ndarray) -> np.ndarray:
     return d / np.where(length > 0, length, 1.0)
 
 
-def _cube_face_coords(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(face index, s, t) of unit directions by OpenGL's cube-map table.
-
-    ======  ======  ======  =====
-    face     sc      tc      ma
-    ======  ======  ======  =====
-    +x      -rz     -ry     rx
-    -x      +rz     -ry     rx
-    +y      +rx     +rz     ry
-    -y      +rx     -rz     ry
-    +z      +rx     -ry     rz
-    -z      -rx     -ry     rz
-    ======  ======  ======  =====
-
-    ``s = (sc / |ma| + 1) / 2``, ``t = (tc / |ma| + 1) / 2`` (OpenGL 4.6,
-    section 8.13, table 8.19). Ties between axes go to x, then y.
-    """
-    x, y, z = d[:, 0], d[:, 1], d[:, 2]
-    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
-    major = np.where((ax >= ay) & (ax >= az), 0, np.where(ay >= az, 1, 2))
-    face = 2 * major + np.where(np.choose(major, (x, y, z)) >= 0, 0, 1)
-    sc = np.choose(face, (-z, z, x, x, x, -x))
-    tc = np.choose(face, (-y, -y, z, -z, -y, -y))
-    ma = np.choose(major, (ax, ay, az))
-    ma = np.where(ma > 0, ma, 1.0)
-    return face, (sc / ma + 1.0) / 2.0, (tc / ma + 1.0) / 2.0
-
-
 class _Source:
+    """What an Environment holds: a function, or images with their pyramids.
+
+    The compiled core reads it (:meth:`compiled`); ``spheremap.reference``
+    reads the same arrays in numpy.
+    """
+
     channels: int
-    #: angle between neighbouring texels of the finest level, radians
-    texel_angle: float = 0.0
 
-    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
-
-    def level(self, spacing: float) -> float:
-        if self.texel_angle <= 0 or spacing <= self.texel_angle:
-            return 0.0
-        return math.log2(spacing / self.texel_angle)
+    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:  # pragma: no cover - function sources only
+        raise NotImplementedError("image sources are read by the compiled core (read_many)")
 
     def read_many(self, d: np.ndarray, spacing: float) -> np.ndarray:
-        """:meth:`read` of many unit directions (n, 3): compiled and threaded
-        for image sources (``_core.envmap_read``, the same reads), in
-        chunks of numpy for a function."""
+        """The colours of many unit directions (n, 3) read with a footprint
+        ``spacing`` radians wide: compiled and threaded for image sources
+        (``_core.envmap_read``; ``spheremap.reference.environment_read`` is
+        the numpy read), a function called in chunks."""
         kind, pyramids, rotation = self.compiled()
         if kind is None:
             out = np.empty((d.shape[0], self.channels), dtype=np.float32)
@@ -399,12 +272,7 @@ class _EquirectSource(_Source):
     def __init__(self, panorama: ArrayLike) -> None:
         img = _image("panorama", panorama)
         self.channels = img.shape[2]
-        self.texel_angle = math.pi / img.shape[0]
         self.pyramid = _Pyramid(img, wrap_x=True)
-
-    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
-        u, v = _equirect_uv(d)
-        return self.pyramid.read(u, v, self.level(spacing))
 
 
 class _CubeSource(_Source):
@@ -432,19 +300,7 @@ class _CubeSource(_Source):
                 raise ValueError(f"faces must all have one shape, got {first} and {img.shape} (faces[{k}])")
         self.channels = first[2]
         self.size = first[0]
-        self.texel_angle = 2.0 / first[0]
         self.pyramids = [_Pyramid(img, wrap_x=False) for img in imgs]
-
-    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
-        face, s, t = _cube_face_coords(d)
-        out = np.empty((d.shape[0], self.channels), dtype=np.float32)
-        level = self.level(spacing)
-        for k in range(6):
-            sel = face == k
-            if sel.any():
-                # A face's row 0 is t = 0: the first row GL is given (module notes).
-                out[sel] = self.pyramids[k].read(s[sel], t[sel], level)
-        return out
 
 
 def _disk_coverage(h: int, w: int) -> np.ndarray:
@@ -452,16 +308,6 @@ def _disk_coverage(h: int, w: int) -> np.ndarray:
     x = (np.arange(w) + 0.5) * (2.0 / w) - 1.0
     y = 1.0 - (np.arange(h) + 0.5) * (2.0 / h)
     return ((x[None, :] ** 2 + y[:, None] ** 2) <= 1.0).astype(np.float32)
-
-
-def _sphere_st(d_eye: np.ndarray) -> np.ndarray:
-    """GL_SPHERE_MAP (s, t) of unit eye-space reflection directions.
-
-    A vertex straight ahead, ``u = (0, 0, -1)``, with normal ``d - u``
-    reflects exactly along ``d``, so this is the kernel's own index.
-    """
-    u = np.broadcast_to(np.array([0.0, 0.0, -1.0]), d_eye.shape)
-    return sphere_texcoords(u, d_eye - u)
 
 
 class _SphereMapSource(_Source):
@@ -475,21 +321,7 @@ class _SphereMapSource(_Source):
             raise ValueError(f"sphere_map must be at least 2x2, got shape {img.shape}")
         self.channels = img.shape[2]
         self.rotation = _rotation(eye_from_world)
-        self.texel_angle = 4.0 / math.sqrt(h * w)  # side of a texel's solid angle, 16 / (h w)
         self.pyramid = _Pyramid(img, wrap_x=False, coverage=_disk_coverage(h, w))
-
-    def read(self, d: np.ndarray, spacing: float) -> np.ndarray:
-        if self.rotation is not None:
-            d = d @ self.rotation.T
-        st = _sphere_st(d)
-        return self.pyramid.read(st[:, 0], 1.0 - st[:, 1], self.level(spacing))
-
-
-def _equirect_uv(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Panorama coordinates (u right, v down, 0..1) of unit directions (see equirect_directions)."""
-    lon = np.arctan2(d[:, 0], -d[:, 2])
-    lat = np.arcsin(np.clip(d[:, 1], -1.0, 1.0))
-    return (lon + math.pi) / (2 * math.pi), (math.pi / 2 - lat) / math.pi
 
 
 # ---------------------------------------------------------------------------

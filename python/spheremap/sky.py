@@ -18,21 +18,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays
 from .envmap import Environment, _rotation
+from .reference._sky import SUN_CHORD as _SUN_CHORD
+from .reference._sky import SUN_DIRECTION as _SUN_DIRECTION
 
 __all__ = ["default_sky", "default_sky_environment", "default_environment", "SUN_DIRECTION"]
 
 #: Unit world direction towards the sun of :func:`default_sky`: up, to the
 #: right of and behind a viewer looking along -z, so that it appears in the
-#: reflections of objects in front of that viewer.
-SUN_DIRECTION = tuple(np.array([0.45, 0.55, 0.7]) / np.linalg.norm([0.45, 0.55, 0.7]))
-
-_ZENITH = np.array([0.16, 0.33, 0.72])
-_HORIZON = np.array([0.78, 0.86, 0.95])
-_HAZE = np.array([0.70, 0.74, 0.78])
-_SUN = np.array([1.0, 0.96, 0.86])
-_TILE_LIGHT = np.array([0.86, 0.83, 0.76])
-_TILE_DARK = np.array([0.20, 0.23, 0.27])
-_SUN_RADIUS = math.radians(2.5)
+#: reflections of objects in front of that viewer. Defined, with the rest of
+#: the sky, in :mod:`spheremap.reference`, whose numpy formula the compiled
+#: sky follows.
+SUN_DIRECTION = _SUN_DIRECTION
 
 
 def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
@@ -62,41 +58,6 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     # numpy code): 45 ms of numpy for a 512x512 picture's rays, a few here.
     flat = np.ascontiguousarray(d.reshape(-1, 3))
     return _core.default_sky(flat, SUN_DIRECTION, _SUN_CHORD).reshape(d.shape)
-
-
-#: The sun's disk as a chord of the unit sphere, ``2 sin(radius / 2)``.
-_SUN_CHORD = 2 * math.sin(_SUN_RADIUS / 2)
-
-
-def _numpy_sky(directions: ArrayLike) -> NDArray[np.float64]:
-    """:func:`default_sky` in numpy, the code the compiled sky follows (``reference.default_sky``)."""
-    d = np.asarray(directions, dtype=np.float64)
-    if d.ndim < 1 or d.shape[-1] != 3:
-        raise ValueError(f"directions must have shape (..., 3), got shape {d.shape}")
-    lead = d.shape[:-1]
-    x, y, z = (np.ascontiguousarray(d[..., k], dtype=np.float64).reshape(-1) for k in range(3))
-    length = np.sqrt(x * x + y * y + z * z)
-    length[length == 0] = 1.0
-    x, y, z = x / length, y / length, z / length
-
-    up = np.sqrt(np.maximum(y, 0.0))
-    # Floor at y = -1: a ray going down reaches it at distance 1 / -y.
-    down = np.maximum(-y, 1e-6)
-    hit_x, hit_z = x / down, z / down
-    light = (np.floor(hit_x) + np.floor(hit_z)) % 2 > 0
-    fog = 1.0 - np.exp(-np.sqrt(hit_x * hit_x + hit_z * hit_z + 1.0) / 12.0)
-    # The angle to the sun as the chord 2 sin(angle / 2): within 1% of the
-    # angle out to 30 degrees, past which the glow has faded to nothing.
-    sx, sy, sz = SUN_DIRECTION
-    chord = np.sqrt(np.maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0))
-    glow = np.minimum(0.6 * np.exp(-chord / 0.12) + (chord < _SUN_CHORD), 1.0)
-
-    out = np.empty((x.shape[0], 3))
-    for k in range(3):
-        floor = np.where(light, _TILE_LIGHT[k], _TILE_DARK[k])
-        colour = np.where(y >= 0, _HORIZON[k] + (_ZENITH[k] - _HORIZON[k]) * up, floor + (_HAZE[k] - floor) * fog)
-        out[:, k] = colour + (_SUN[k] - colour) * glow
-    return np.clip(out, 0.0, 1.0).reshape(lead + (3,))
 
 
 _SKY: list = []

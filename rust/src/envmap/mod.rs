@@ -1,7 +1,7 @@
 //! Environments resampled into sphere maps, panoramas and cube maps, each
 //! texel averaged over its footprint.
 //!
-//! The numpy version (`python/spheremap/_numpy_resampler.py`, kept as the
+//! The numpy version (`python/spheremap/reference/_resampler.py`, kept as the
 //! reference; `envmap.py`'s notes explain the filter) is the same
 //! computation; this runs it texel by texel and threaded, without numpy's
 //! temporaries: the texel's footprint on the
@@ -24,7 +24,7 @@
 //! three-channel panoramas, [`gather`], else scalar float32). The
 //! same driver serves the three targets: sphere maps ([`sphere_map`]),
 //! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
-//! layout of `_numpy_resampler.py`'s `sphere_map`, `equirect` and `cube`.
+//! layout of `reference/_resampler.py`'s `sphere_map`, `equirect` and `cube`.
 //!
 //! Measured on a 2048x1024 panorama to a 1024² map (Xeon, AVX-512, two
 //! threads, a loaded machine): the scalar float64 loop with libm's `atan2`
@@ -51,7 +51,7 @@ use std::sync::Arc;
 pub use sources::{Mat3, Source};
 
 /// Largest number of radial samples per texel, as a multiple of `samples`
-/// (`envmap._RIM_FACTOR`).
+/// (`reference._resampler.RIM_FACTOR`).
 pub const RIM_FACTOR: usize = 16;
 
 /// Sample counts along the radius and across it, and the footprint's
@@ -597,7 +597,7 @@ fn disk_to_world_f64(s: f64, t: f64, eye_from_world: Option<&Mat3>) -> [f64; 3] 
 
 /// Gives each texel of a sphere map (`size * size * channels`) whose centre
 /// lies outside the disk the value of the nearest inside texel along its
-/// radius (`_numpy_resampler.fill_outside`, the same steps).
+/// radius (`reference._resampler.fill_outside`, the same steps).
 pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
     if !(1..=16384).contains(&size) || image.len() != size * size * channels {
         return Err(format!(
@@ -671,7 +671,7 @@ fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
 }
 
 /// The environment as an equirectangular panorama, `height * width *
-/// channels` values (`envmap._equirect`'s samples: `samples` steps of equal
+/// channels` values (`reference._resampler.equirect`'s samples: `samples` steps of equal
 /// solid angle in latitude per pixel, fewer in longitude toward the poles).
 pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize) -> Result<Vec<f32>, String> {
     use core::f64::consts::PI;
@@ -728,7 +728,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
 }
 
 /// The environment as the six faces of a cube map, `6 * size * size *
-/// channels` values in OpenGL's face order (`envmap._cube`'s samples:
+/// channels` values in OpenGL's face order (`reference._resampler.cube`'s samples:
 /// `samples^2` per texel, weighted by the solid angle of their patch).
 pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>, String> {
     source.check()?;

@@ -1,11 +1,11 @@
 //! Mip pyramids of an image and their bilinear and trilinear reads.
 //!
-//! The coarser levels are made here ([`mip_levels`]) as `envmap._Pyramid`
+//! The coarser levels are made here ([`mip_levels`]) as `reference._sources.Pyramid`
 //! makes them for the numpy path: box 2x2 averages, weighted by coverage for
 //! sphere maps. Building them in numpy took 0.99 s of a 2048x1024 panorama's
 //! conversion (perf, one thread; numpy's `mean(axis=(1, 3))` over a reshaped
-//! view), here a few milliseconds. The reads follow `envmap._bilinear` and
-//! `_Pyramid.read`, so that the compiled resampler and the numpy one agree
+//! view), here a few milliseconds. The reads follow `reference._sources._bilinear` and
+//! `Pyramid.read`, so that the compiled resampler and the numpy one agree
 //! to rounding; [`Pyramid::read_f32`] is the float32 form the resampler's
 //! sample loop uses (the coordinates' rounding is under 1e-3 texel on a
 //! 16384-texel level).
@@ -59,7 +59,7 @@ impl OwnedLevel {
 }
 
 /// The levels below `base` (finest first, `base` itself excluded), each the
-/// 2x2 box average of the one before until a side is 1 (`_Pyramid._halve`):
+/// 2x2 box average of the one before until a side is 1 (`reference._sources.Pyramid._halve`):
 /// an odd row count is padded with its last row, an odd column count with
 /// its first column (`wrap_x`) or its last. With coverage weights the
 /// averages are weighted by them (plain where all four are 0) and the

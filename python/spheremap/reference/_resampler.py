@@ -8,26 +8,34 @@ matching the sample spacing, averaged (``resolve``). Here a function source
 is evaluated at every sample. ``spheremap.reference`` exposes these as
 ``environment_sphere_map``, ``environment_equirect`` and
 ``environment_cube``; nothing in the package's own paths calls them.
+Sources are read by ``_sources`` (numpy), directions made by the numpy
+``sphere_directions``: nothing here calls compiled code.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
-from . import envmap
-from .envmap import Progress
-from .envmap import _Source as Source
-from .texgen import sphere_directions
+from ._kernels import sphere_directions
+from ._sources import Source
+
+Progress = Optional[Callable[[float], None]]
+
+#: Samples per lookup batch: about 100 MB of float64 temporaries at most.
+CHUNK = 1 << 19
+#: Largest number of radial samples per texel, as a multiple of ``samples``
+#: (the compiled resampler's ``RIM_FACTOR``, ``rust/src/envmap/mod.rs``).
+RIM_FACTOR = 16
 
 
 def resolve(source: Source, d: np.ndarray, weight: np.ndarray, spacing: float) -> np.ndarray:
     """Weighted average over the last sample axis: d (T, S, 3), weight (T, S) -> (T, C)."""
     t, s = weight.shape
     out = np.empty((t, source.channels), dtype=np.float32)
-    step = max(1, envmap._CHUNK // s)
+    step = max(1, CHUNK // s)
     for a in range(0, t, step):
         dd = d[a:a + step].reshape(-1, 3)
         ww = weight[a:a + step]
@@ -59,7 +67,7 @@ def sphere_map(
     extent_radial = 2.0 * (np.arcsin(hi) - np.arcsin(lo))
     extent_tangential = 2.0 * np.sqrt(np.clip(1.0 - r * r, 0.0, 1.0)) * delta
     spacing = 2.0 * delta / samples
-    n_rad = np.clip(np.ceil(extent_radial / spacing - 1e-9), 1, envmap._RIM_FACTOR * samples).astype(int)
+    n_rad = np.clip(np.ceil(extent_radial / spacing - 1e-9), 1, RIM_FACTOR * samples).astype(int)
     n_tan = np.clip(np.ceil(extent_tangential / spacing - 1e-9), 1, samples).astype(int)
     er_x = np.where(r > 0, cx / np.where(r > 0, r, 1.0), 1.0)
     er_y = np.where(r > 0, cy / np.where(r > 0, r, 1.0), 0.0)
@@ -75,7 +83,7 @@ def sphere_map(
         b = ((np.arange(nt) + 0.5) / nt - 0.5) * delta
         aa, bb = (g.reshape(-1) for g in np.meshgrid(a, b, indexing="ij"))
         group_spacing = float(max((extent_radial[group] / nr).max(), (extent_tangential[group] / nt).max(), 1e-12))
-        step = max(1, envmap._CHUNK // aa.size)
+        step = max(1, CHUNK // aa.size)
         for first in range(0, group.size, step):
             sel = group[first:first + step]
             ex, ey = er_x[sel, None], er_y[sel, None]
@@ -150,7 +158,7 @@ def cube(source: Source, size: int, samples: int, progress: Progress = None) -> 
     c = (np.arange(size) + 0.5) * delta - 1.0
     off = ((np.arange(samples) + 0.5) / samples - 0.5) * delta
     out = np.empty((6, size, size, source.channels), dtype=np.float32)
-    rows = max(1, envmap._CHUNK // (size * samples * samples))
+    rows = max(1, CHUNK // (size * samples * samples))
     for first in range(0, size, rows):
         band = c[first:first + rows]
         # (texel row, texel column, sample row, sample column), flattened to (texels, samples)

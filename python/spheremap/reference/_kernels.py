@@ -1,9 +1,4 @@
-"""Pure-numpy reference implementations: the oracle the compiled kernels are held to.
-
-Every function here computes in float64, whatever the input dtype, with the
-same conventions and the same special-case rules as the compiled function of
-the same name, written for clarity rather than speed. The tests compare the
-kernels against these within each precision mode's stated bound.
+"""The kernels' oracle: rsqrt, normalize, reflect, the transforms and the sphere-map index in float64 numpy.
 
 Two forms of the sphere-map index are given:
 
@@ -19,12 +14,7 @@ Two forms of the sphere-map index are given:
 
 from __future__ import annotations
 
-from typing import Any, Optional
-
 import numpy as np
-from numpy.typing import ArrayLike
-
-from . import _numpy_resampler, envmap, sky
 
 __all__ = [
     "rsqrt",
@@ -37,10 +27,6 @@ __all__ = [
     "sphere_texcoords_textbook",
     "sphere_texcoords_object",
     "sphere_directions",
-    "environment_sphere_map",
-    "environment_equirect",
-    "environment_cube",
-    "default_sky",
 ]
 
 
@@ -291,42 +277,3 @@ def sphere_directions(st: object) -> np.ndarray:
     return np.stack([2.0 * z * x, 2.0 * z * y, 1.0 - 2.0 * rho2], axis=-1) * np.where(
         rho2 <= 1.0, 1.0, np.nan
     )[..., None]
-
-
-def environment_sphere_map(
-    environment: Any, size: int = 512, *, eye_from_world: Optional[Any] = None, samples: int = 4
-) -> np.ndarray:
-    """``Environment.sphere_map`` computed by the numpy resampler instead of the compiled one.
-
-    The filter is the one ``spheremap.envmap``'s notes describe; the tests
-    hold the compiled resampler (``rust/src/envmap/``) to this.
-    """
-    if not isinstance(environment, envmap.Environment):
-        raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
-    return _numpy_resampler.sphere_map(
-        environment._source, envmap._size("size", size), envmap._samples(samples), envmap._rotation(eye_from_world)
-    )
-
-
-def environment_equirect(environment: Any, size: Any = 1024, *, samples: int = 3) -> np.ndarray:
-    """``Environment.equirect`` computed by the numpy resampler instead of the compiled one."""
-    if not isinstance(environment, envmap.Environment):
-        raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
-    if isinstance(size, (tuple, list)):
-        width, height = envmap._size("width", size[0]), envmap._size("height", size[1], 1)
-    else:
-        width = envmap._size("size", size)
-        height = width // 2
-    return _numpy_resampler.equirect(environment._source, width, height, envmap._samples(samples))
-
-
-def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> np.ndarray:
-    """``Environment.cube`` computed by the numpy resampler instead of the compiled one."""
-    if not isinstance(environment, envmap.Environment):
-        raise TypeError(f"environment must be a spheremap.Environment, got {type(environment).__name__}")
-    return _numpy_resampler.cube(environment._source, envmap._size("size", size, 1), envmap._samples(samples))
-
-
-def default_sky(directions: ArrayLike) -> np.ndarray:
-    """:func:`spheremap.default_sky` in numpy: the formula the compiled sky follows step by step."""
-    return sky._numpy_sky(directions)
