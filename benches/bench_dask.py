@@ -40,6 +40,7 @@ import numpy as np
 
 import spheremap
 from harness import cpu_model
+import harness  # noqa: E402
 
 CHUNK = 1 << 22
 
@@ -182,5 +183,12 @@ def main() -> None:
         print(f"| {label} | {count:.0e} | {seconds:.1f} s | {count / seconds / 1e6:.0f} | {peak / 2**30:.2f} GiB |")
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('dask', 'Past one machine: spheremap.dask and Python threads', main, isa=_isa))

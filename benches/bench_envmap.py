@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from harness import interleaved, load_average, log, median_ratio, processor, timed
+import harness  # noqa: E402
 
 
 def panorama(width: int) -> np.ndarray:
@@ -150,5 +151,12 @@ def main(argv=None) -> int:
     return 0
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(harness.run_recorded('envmap', "Environment maps: spheremap envmap against FFmpeg's v360", main, isa=_isa))

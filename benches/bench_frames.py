@@ -33,6 +33,8 @@ import subprocess
 import sys
 import time
 
+import harness
+
 
 def child(threads: int, size: int, frames: int, repeat: int) -> None:
     import numpy as np
@@ -93,9 +95,19 @@ def main() -> None:
     for t in [int(x) for x in a.threads.split(",")]:
         cmd = [sys.executable, __file__, "--child", str(t), "--size", str(a.size), "--frames", str(a.frames),
                "--repeat", str(a.repeat)]
-        subprocess.run(cmd, env=dict(os.environ, OPENBLAS_NUM_THREADS="1"), check=True)
+        # The child's row passes through this process's stdout, where the table is kept for the result file.
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+        done = subprocess.run(cmd, env=env, check=True, stdout=subprocess.PIPE, text=True)
+        print(done.stdout, end="", flush=True)
     print(f"\nLoad average at the end: {os.getloadavg()[0]:.2f}.")
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('frames', 'A turntable frame against a render call', main, isa=_isa))

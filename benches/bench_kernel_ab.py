@@ -34,6 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_texcoords as bt  # noqa: E402
 from harness import interleaved_times, median_ratio  # noqa: E402
+import harness  # noqa: E402
 
 import spheremap  # noqa: E402
 from spheremap import _core  # noqa: E402
@@ -102,5 +103,12 @@ def main() -> None:
         print(f"| {key} | {n_vert / min(v) / 1e6:.0f} | {ratio:.2f} |")
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('kernel_ab', 'The texgen kernel alone, interleaved against another build', main, isa=_isa))

@@ -40,6 +40,7 @@ import sys
 import time
 
 from harness import interleaved, load_average, log, timed
+import harness  # noqa: E402
 
 
 def frames_time(argv, sky_function: bool = False) -> float:
@@ -190,5 +191,12 @@ def main(argv=None) -> int:
     return 0
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(harness.run_recorded('orbit', 'Turntable orbits: the per-frame sphere map', main, isa=_isa))

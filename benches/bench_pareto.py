@@ -48,6 +48,7 @@ sys.path.insert(0, str(BENCH_DIR))
 sys.path.insert(0, str(TESTS))
 
 from harness import interleaved_times, log  # noqa: E402
+import harness  # noqa: E402
 
 
 def pareto_front(points, better_x, better_y):
@@ -289,5 +290,12 @@ def main() -> int:
     return 0
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(harness.run_recorded('pareto', 'Speed against error (the picture docs/images/pareto.png)', main, isa=_isa))

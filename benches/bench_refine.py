@@ -38,6 +38,7 @@ import analytic_scenes as an  # noqa: E402
 import spheremap  # noqa: E402
 from spheremap import _core  # noqa: E402
 from spheremap.refinement import AUTO_EDGE_PIXELS  # noqa: E402
+import harness  # noqa: E402
 
 
 def refined_with(case, scheme, target=AUTO_EDGE_PIXELS, size=an.SIZE):
@@ -141,5 +142,12 @@ def main() -> None:
         print()
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('refine', 'Curved refinement: refine="auto" against analytic surfaces', main, isa=_isa))

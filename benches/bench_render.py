@@ -62,6 +62,7 @@ from harness import (
     processor,
     wait_for_idle,
 )
+import harness  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ROOT / "tests"
@@ -262,5 +263,12 @@ def print_table(rows, markdown: bool) -> None:
                       f"llvmpipe {s['mesa']:.2f}x")
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('render', "Rendering: spheremap.render against Mesa's llvmpipe", main, isa=_isa))

@@ -24,6 +24,8 @@ import json
 import subprocess
 import sys
 
+import harness
+
 CHILD = r"""
 import json, sys, time
 import numpy as np
@@ -103,5 +105,12 @@ def main() -> None:
     print(f"\nISA: {isa}")
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('robustness', 'Robustness changes (issue 14): their cost against the build before', main, isa=_isa))

@@ -31,6 +31,7 @@ import numpy as np
 
 import spheremap
 from harness import timed
+import harness  # noqa: E402
 from spheremap import Camera, Scene, knot_mesh, sphere_texcoords
 
 
@@ -96,5 +97,12 @@ def main(argv=None) -> int:
     return 0
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(harness.run_recorded('scene', 'Scenes: what caching texture coordinates between passes saves', main, isa=_isa))

@@ -44,6 +44,7 @@ sys.path.insert(0, str(HERE))
 
 import bench_render  # noqa: E402
 from harness import print_markdown_table, print_text_table  # noqa: E402
+import harness  # noqa: E402
 
 COLUMNS = ["python", "binding", "check", "texture", "vertex", "bin", "tiles", "raster_cpu", "shade_cpu",
            "resolve", "total"]
@@ -124,5 +125,12 @@ def main() -> None:
     else:
         print_text_table(head, body, right=True, rule=False)
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(harness.run_recorded('stages', "Where a render's time goes, stage by stage", main, isa=_isa))

@@ -50,6 +50,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from harness import OtherLoad, interleaved, log, machine_info, print_markdown_table, print_text_table, wait_for_idle
+import harness  # noqa: E402
 
 BENCH_DIR = Path(__file__).resolve().parent
 C_DIR = BENCH_DIR / "c"
@@ -798,5 +799,12 @@ def write_json(path: str, info: dict[str, str], rows: list[Row], contenders: lis
     log(f"wrote {path}")
 
 
+def _isa() -> str:
+    """The instruction set the results ran on, as the result file records it."""
+    import spheremap
+
+    return spheremap.isa()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(harness.run_recorded('texcoords', 'Texture coordinates: sphere_texcoords against the C loops', main, isa=_isa))

@@ -16,12 +16,19 @@ folder on ``sys.path``). Nothing here knows about spheremap.
   (A B C A B C ...), so drift on the machine hits all of them alike
   (:func:`interleaved_times` for plain calls), and :func:`median_ratio`
   compares two contenders repeat by repeat.
-* **Tables.** :func:`print_text_table` and :func:`print_markdown_table`.
+* **Tables.** :func:`print_text_table` and :func:`print_markdown_table`,
+  which also keep each table they print for :func:`write_result`.
+* **Results.** :func:`run_recorded` runs a bench's ``main`` keeping every
+  table it prints, and :func:`write_result` writes them as
+  ``benches/results/<bench>.json`` (and a dated copy), the files
+  ``benches/report.py`` turns into BENCHMARKS.md.
 """
 
 from __future__ import annotations
 
+import datetime
 import functools
+import json
 import math
 import os
 import platform
@@ -30,7 +37,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Dict, Hashable, List, Mapping, Optional, Sequence, Tuple, TypeVar
+from typing import Any, Callable, Dict, Hashable, List, Mapping, Optional, Sequence, Tuple, TypeVar
 
 K = TypeVar("K", bound=Hashable)
 
@@ -229,6 +236,138 @@ def median_ratio(a: Sequence[float], b: Sequence[float]) -> float:
 # Tables
 # --------------------------------------------------------------------------- #
 
+#: The tables printed so far in this process, as :func:`write_result` stores them.
+_TABLES: List[Dict[str, Any]] = []
+
+
+def _cell(value: object) -> object:
+    """A table cell for JSON: a number as a number, and a printed string that
+    is exactly how Python prints a number (``"45"``, ``"0.5"``) as that
+    number; any other text (``"12.30"``, ``"+16.3"``, ``"8,192"``) as it is,
+    so that BENCHMARKS.md shows what the bench printed."""
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, (int, float)):
+        return value if math.isfinite(value) else str(value)
+    text = str(value).strip()
+    for kind in (int, float):
+        try:
+            number = kind(text)
+        except ValueError:
+            continue
+        if math.isfinite(number) and repr(number) == text:
+            return number
+    return text
+
+
+def record_table(
+    header: Sequence[str], body: Sequence[Sequence[object]], *, title: str = "", notes: Sequence[str] = ()
+) -> None:
+    """Keep a table for :func:`write_result` (the print functions call this)."""
+    _TABLES.append({
+        "title": title or f"Table {len(_TABLES) + 1}",
+        "columns": [str(h) for h in header],
+        "rows": [[_cell(v) for v in row] for row in body],
+        "notes": [str(n) for n in notes],
+    })
+
+
+def _markdown_cells(line: str) -> List[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+class _MarkdownTee:
+    """stdout that also keeps every Markdown table printed through it (:func:`recording`).
+
+    A table is a header line, a ``|---|`` rule and rows, all starting with
+    ``|``; its title is the last other line printed before it. Tables that
+    :func:`print_markdown_table` prints are kept by it, with their titles,
+    and skipped here.
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self.stream, self.partial, self.block, self.last_text = stream, "", [], ""
+        self.quiet = False
+
+    def write(self, text: str) -> int:
+        self.stream.write(text)
+        if not self.quiet:
+            self.partial += text
+            *lines, self.partial = self.partial.split("\n")
+            for line in lines:
+                self._line(line)
+        return len(text)
+
+    def _line(self, line: str) -> None:
+        if line.lstrip().startswith("|"):
+            self.block.append(line)
+            return
+        self.close()
+        if line.strip():
+            self.last_text = line.strip()
+
+    def close(self) -> None:
+        block, self.block = self.block, []
+        if len(block) >= 2 and set(block[1].replace("|", "").replace(":", "").strip()) <= {"-", " "}:
+            header = _markdown_cells(block[0])
+            rows = [_markdown_cells(b) for b in block[2:]]
+            rows = [r + [""] * (len(header) - len(r)) if len(r) < len(header) else r[: len(header)] for r in rows]
+            record_table(header, rows, title=self.last_text.rstrip(":")[:300])
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+class recording:
+    """``with harness.recording(bench, title, isa=...):`` around a bench's
+    main work keeps every table it prints to stdout (Markdown tables as they
+    are printed, by any code, and those of the print functions) and, if the
+    block ends without an exception, writes them with :func:`write_result`.
+    A child process's tables count if its output is passed on through
+    ``sys.stdout`` (``print(subprocess.run(..., capture_output=True).stdout)``).
+    """
+
+    def __init__(self, bench: str, title: str, *, enabled: bool = True, **options: Any) -> None:
+        self.bench, self.title, self.options, self.enabled = bench, title, options, enabled
+
+    def __enter__(self) -> "recording":
+        _TABLES.clear()
+        self.saved = sys.stdout
+        self.tee = _MarkdownTee(sys.stdout)
+        sys.stdout = self.tee  # type: ignore[assignment]
+        return self
+
+    def __exit__(self, kind: Any, value: Any, traceback: Any) -> None:
+        if self.tee.partial:
+            self.tee._line(self.tee.partial)
+        self.tee.close()
+        sys.stdout = self.saved
+        if kind is None and _TABLES and self.enabled:
+            options = dict(self.options)
+            if callable(options.get("isa")):
+                options["isa"] = options["isa"]()
+            write_result(self.bench, self.title, **options)
+
+
+def run_recorded(bench: str, title: str, main: Callable[[], Optional[int]], **options: Any) -> int:
+    """Run a bench's ``main`` under :func:`recording` and return its exit status.
+
+    A child process of the bench (``--child`` among its arguments) writes no
+    result, nor does a ``--quick`` run (its figures are not the bench's).
+    ``isa`` may be a callable, asked when the result is written.
+    """
+    if any(a.startswith("--child") for a in sys.argv[1:]):
+        return main() or 0
+    with recording(bench, title, enabled="--quick" not in sys.argv[1:], **options):
+        status = main() or 0
+    return status
+
+
 def print_text_table(
     header: Sequence[str],
     body: Sequence[Sequence[str]],
@@ -236,12 +375,16 @@ def print_text_table(
     right: bool = False,
     rule: bool = True,
     gap_on_first_column: bool = False,
+    title: str = "",
+    notes: Sequence[str] = (),
 ) -> None:
     """Columns padded to their widest cell, left- or ``right``-aligned.
 
     ``rule`` puts a line of dashes under the header; ``gap_on_first_column``
-    a blank line wherever the first column's value changes.
+    a blank line wherever the first column's value changes. The table is
+    kept for :func:`write_result` under ``title`` with ``notes``.
     """
+    record_table(header, body, title=title, notes=notes)
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(header)]
     pad = str.rjust if right else str.ljust
     print("  ".join(pad(h, w) for h, w in zip(header, widths)))
@@ -255,10 +398,98 @@ def print_text_table(
         print("  ".join(pad(v, w) for v, w in zip(b, widths)))
 
 
-def print_markdown_table(header: Sequence[str], body: Sequence[Sequence[str]], align: Optional[str] = None) -> None:
-    """A Markdown table; ``align`` has one letter a column, ``l`` or ``r`` (default: no alignment marks)."""
-    print("| " + " | ".join(header) + " |")
-    marks = ["---"] * len(header) if align is None else ["---:" if a == "r" else "---" for a in align]
-    print("|" + "|".join(marks) + "|")
-    for b in body:
-        print("| " + " | ".join(b) + " |")
+def print_markdown_table(
+    header: Sequence[str],
+    body: Sequence[Sequence[object]],
+    align: Optional[str] = None,
+    *,
+    title: str = "",
+    notes: Sequence[str] = (),
+) -> None:
+    """A Markdown table; ``align`` has one letter a column, ``l`` or ``r`` (default: no alignment marks).
+
+    The table is kept for :func:`write_result` under ``title`` with ``notes``.
+    """
+    record_table(header, body, title=title, notes=notes)
+    body = [[str(v) for v in b] for b in body]
+    tee = sys.stdout if isinstance(sys.stdout, _MarkdownTee) else None
+    if tee is not None:
+        tee.close()
+        tee.quiet = True
+    try:
+        print("| " + " | ".join(header) + " |")
+        marks = ["---"] * len(header) if align is None else ["---:" if a == "r" else "---" for a in align]
+        print("|" + "|".join(marks) + "|")
+        for b in body:
+            print("| " + " | ".join(b) + " |")
+    finally:
+        if tee is not None:
+            tee.quiet = False
+
+
+# --------------------------------------------------------------------------- #
+# Results as JSON
+# --------------------------------------------------------------------------- #
+
+#: Where the results go: ``<bench>.json`` is the newest run of a benchmark,
+#: ``<bench>-YYYYMMDDTHHMM.json`` a dated copy (``benches/report.py``'s docstring
+#: gives the schema).
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def machine_summary(isa: Optional[str] = None) -> Dict[str, Any]:
+    """The machine as a result records it: CPU model, logical cores, the
+    instruction set the code ran on (the caller knows it), Python."""
+    machine: Dict[str, Any] = {"cpu": cpu_model() or processor(), "cores": os.cpu_count() or 1}
+    if isa:
+        machine["isa"] = isa
+    machine["python"] = platform.python_version()
+    return machine
+
+
+def write_result(
+    bench: str,
+    title: str,
+    *,
+    command: Optional[str] = None,
+    tables: Optional[Sequence[Dict[str, Any]]] = None,
+    notes: Sequence[str] = (),
+    isa: Optional[str] = None,
+    machine: Optional[Dict[str, Any]] = None,
+    folder: Optional[Path] = None,
+    dated: bool = True,
+) -> Path:
+    """Write this run as ``<folder>/<bench>.json`` (default ``benches/results``), and a dated copy.
+
+    ``tables`` defaults to every table printed so far (:func:`record_table`);
+    ``command`` to this process's command line; ``machine`` to
+    :func:`machine_summary` with ``isa``. Returns the newest-run file's path.
+    Another load on the machine belongs in a table's notes, with the figure.
+    """
+    now = datetime.datetime.now(datetime.timezone.utc)
+    if command is None:
+        script = Path(sys.argv[0])
+        try:
+            script = script.resolve().relative_to(Path(__file__).resolve().parent.parent)
+        except ValueError:
+            pass
+        command = " ".join(["python", str(script), *sys.argv[1:]])
+    result = {
+        "bench": bench,
+        "title": title,
+        "command": command,
+        "date": now.strftime("%Y-%m-%dT%H:%MZ"),
+        "machine": machine if machine is not None else machine_summary(isa),
+        "tables": [dict(t) for t in (_TABLES if tables is None else tables)],
+    }
+    if notes:
+        result["notes"] = [str(n) for n in notes]
+    folder = RESULTS if folder is None else Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(result, indent=1, ensure_ascii=False) + "\n"
+    path = folder / f"{bench}.json"
+    path.write_text(text)
+    if dated:
+        (folder / f"{bench}-{now.strftime('%Y%m%dT%H%M')}.json").write_text(text)
+    log(f"results written to {path}")
+    return path
