@@ -101,10 +101,11 @@ trait Limits: Elem {
 /// |r|` (`eps = 2^-24`; `13 eps |r|` unfused), which turns the map point
 /// around the centre by up to `11 eps / (4 cos(theta/2))`, `theta` the
 /// angle of r from +z; beyond the threshold `cos(theta/2) >= sqrt(K) / 2`,
-/// so that is at most 3.7e-6 (3.1e-6 unfused), inside the fast mode's 5e-6
-/// with the index's own error (`docs/accuracy.md`, "The float32
-/// reflection"). Halving K from the unfused 2^-6 halved the lanes redone on
-/// the benchmark scene (3.2% to 1.6%; BENCHMARKS.md, "The fast mode on AVX2").
+/// so that is at most 3.7e-6 (3.1e-6 unfused); with the radial part of the
+/// rounding, 3.9e-6 (3.3e-6 unfused), inside the fast mode's 5e-6 with the
+/// index's own error (`docs/accuracy.md`, "The float32 reflection").
+/// Halving K from the unfused 2^-6 halved the lanes redone on the benchmark
+/// scene (3.2% to 1.6%; `docs/accuracy.md`, "The threshold").
 const NARROW_RIM_FAST: f64 = 1.0 / 128.0; // 2^-7
 const NARROW_RIM_FAST_UNFUSED: f64 = 1.0 / 64.0; // 2^-6
 /// The same for the approx mode, whose own error is a hundred times larger:
