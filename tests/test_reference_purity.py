@@ -167,3 +167,11 @@ def test_the_block_catches_an_oracle_that_needs_the_core(tmp_path):
     done = subprocess.run([sys.executable, "-c", BLOCKED_RUN, str(copy)], capture_output=True, text=True, timeout=300)
     assert done.returncode != 0 and "spheremap._core is blocked" in done.stderr, done.stderr[-3000:]
     assert compiled_reach(import_graph(copy), REFERENCE), "the static walk missed the same path"
+
+
+def test_the_oracles_sky_has_the_packages_sun():
+    # Written out twice on purpose (the oracle shares no code), so held equal here.
+    from spheremap import SUN_DIRECTION, reference, sky
+
+    assert reference._sky.SUN_DIRECTION == SUN_DIRECTION
+    assert reference._sky.SUN_CHORD == sky._SUN_CHORD

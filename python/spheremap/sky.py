@@ -18,17 +18,18 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _arrays
 from .envmap import Environment, _rotation
-from .reference._sky import SUN_CHORD as _SUN_CHORD
-from .reference._sky import SUN_DIRECTION as _SUN_DIRECTION
 
 __all__ = ["default_sky", "default_sky_environment", "default_environment", "SUN_DIRECTION"]
 
 #: Unit world direction towards the sun of :func:`default_sky`: up, to the
 #: right of and behind a viewer looking along -z, so that it appears in the
-#: reflections of objects in front of that viewer. Defined, with the rest of
-#: the sky, in :mod:`spheremap.reference`, whose numpy formula the compiled
-#: sky follows.
-SUN_DIRECTION = _SUN_DIRECTION
+#: reflections of objects in front of that viewer.
+SUN_DIRECTION = tuple(np.array([0.45, 0.55, 0.7]) / np.linalg.norm([0.45, 0.55, 0.7]))
+
+# The sun's radius, 2.5 degrees, as a chord of the unit sphere, 2 sin(radius / 2).
+# The sky's colours are the compiled core's (rust/src/envmap/sky.rs); the
+# oracle (spheremap.reference.default_sky) writes the whole sky out again.
+_SUN_CHORD = 2 * math.sin(math.radians(2.5) / 2)
 
 
 def default_sky(directions: ArrayLike) -> NDArray[np.float64]:

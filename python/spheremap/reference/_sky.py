@@ -1,9 +1,9 @@
-"""The built-in sky's definition: its constants and its formula in numpy.
+"""The built-in sky in numpy: its constants and its formula, written out.
 
 :func:`spheremap.default_sky` computes this formula in the compiled core,
-step for step (``rust/src/envmap/sky.rs``); :mod:`spheremap.sky` takes the
-sun's direction and size from here, so the sky is defined once, and the
-tests hold the compiled sky to :func:`default_sky`.
+step for step (``rust/src/envmap/sky.rs``, with the sun's direction and
+size passed from :mod:`spheremap.sky`); the tests hold the compiled sky to
+:func:`default_sky`, so a constant that differs between the two shows.
 """
 
 from __future__ import annotations
