@@ -125,3 +125,18 @@ def test_recording_writes_nothing_when_the_bench_fails(tmp_path):
             print("| a |\n|---|\n| 1 |")
             raise RuntimeError("the bench failed")
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, written", [([], True), (["--quick"], False), (["--child", "2"], False)])
+def test_run_recorded_writes_only_a_full_runs_result(tmp_path, monkeypatch, argv, written):
+    monkeypatch.setattr(sys, "argv", ["benches/bench_fake.py", *argv])
+
+    def main():
+        print("| a | b |\n|---|---|\n| 1 | 2 |")
+        return 0
+
+    assert harness.run_recorded("fake", "A fake bench", main, isa=lambda: "avx2", folder=tmp_path, dated=False) == 0
+    assert (tmp_path / "fake.json").exists() == written
+    if written:
+        result = json.loads((tmp_path / "fake.json").read_text())
+        assert result["machine"]["isa"] == "avx2" and result["command"].startswith("python ") and "bench_fake.py" in result["command"]
