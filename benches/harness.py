@@ -288,7 +288,8 @@ class _MarkdownTee:
     """
 
     def __init__(self, stream: Any) -> None:
-        self.stream, self.partial, self.block, self.last_text = stream, "", [], ""
+        self.stream, self.partial, self.last_text = stream, "", ""
+        self.block: List[str] = []
         self.quiet = False
 
     def write(self, text: str) -> int:
@@ -411,7 +412,7 @@ def print_markdown_table(
     The table is kept for :func:`write_result` under ``title`` with ``notes``.
     """
     record_table(header, body, title=title, notes=notes)
-    body = [[str(v) for v in b] for b in body]
+    text = [[str(v) for v in b] for b in body]
     tee = sys.stdout if isinstance(sys.stdout, _MarkdownTee) else None
     if tee is not None:
         tee.close()
@@ -420,8 +421,8 @@ def print_markdown_table(
         print("| " + " | ".join(header) + " |")
         marks = ["---"] * len(header) if align is None else ["---:" if a == "r" else "---" for a in align]
         print("|" + "|".join(marks) + "|")
-        for b in body:
-            print("| " + " | ".join(b) + " |")
+        for row in text:
+            print("| " + " | ".join(row) + " |")
     finally:
         if tee is not None:
             tee.quiet = False
