@@ -1,0 +1,55 @@
+//! PNG files decoded and encoded.
+
+use super::args::view;
+use crate::pngio;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+/// A PNG file's bytes decoded as `images.load_image` decodes them through
+/// Pillow, or None where the core declines (16-bit samples, an unreadable
+/// file): the caller then asks Pillow, which gives the error message.
+#[pyfunction]
+pub(super) fn png_decode<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'py, PyAny>>> {
+    match py.detach(|| pngio::decode(data)) {
+        pngio::Decoded::Image { width, height, channels, data } => {
+            Ok(Some(PyArray1::from_vec(py, data).reshape([height, width, channels])?.into_any()))
+        }
+        pngio::Decoded::Declined(_) => Ok(None),
+    }
+}
+
+/// The PNG file of an (h, w, 3|4) C-contiguous uint8 or float32 image
+/// (floats quantised as `images.to_uint8` does) at zlib level `level`.
+#[pyfunction]
+pub(super) fn png_encode<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    level: u8,
+) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    let shape_error =
+        |shape: &[usize]| PyValueError::new_err(format!("image must have shape (h, w, 3) or (h, w, 4), got {shape:?}"));
+    let file = if let Ok(a) = image.extract::<PyReadonlyArrayDyn<'py, u8>>() {
+        let shape = a.shape().to_vec();
+        if shape.len() != 3 {
+            return Err(shape_error(&shape));
+        }
+        let bytes = view("image", &a)?;
+        py.detach(|| pngio::encode(shape[1], shape[0], shape[2], bytes, level))
+    } else if let Ok(a) = image.extract::<PyReadonlyArrayDyn<'py, f32>>() {
+        let shape = a.shape().to_vec();
+        if shape.len() != 3 {
+            return Err(shape_error(&shape));
+        }
+        let values = view("image", &a)?;
+        py.detach(|| {
+            let mut bytes = vec![0u8; values.len()];
+            pngio::quantize_into(values, &mut bytes);
+            pngio::encode(shape[1], shape[0], shape[2], &bytes, level)
+        })
+    } else {
+        return Err(PyTypeError::new_err("image must be a uint8 or float32 array"));
+    };
+    let file = file.map_err(PyValueError::new_err)?;
+    Ok(pyo3::types::PyBytes::new(py, &file))
+}

@@ -1,0 +1,67 @@
+//! Curved refinement of a mesh.
+
+use super::args::{f32_array, mat4, view};
+use super::render::render_error;
+use crate::raster::Mesh;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+/// A refined mesh, or None when every edge keeps level 1: (vertices (K, 3)
+/// float32, normals (K, 3) float32, triangles (T, 3) int64).
+#[pyfunction]
+#[pyo3(signature = (vertices, normals, triangles, level=None, max_edge_pixels=None, modelview=None, projection=None, width=0, height=0, max_level=crate::refine::levels::MAX_LEVEL, scheme="pn"))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+pub(super) fn refine<'py>(
+    py: Python<'py>,
+    vertices: &Bound<'py, PyAny>,
+    normals: &Bound<'py, PyAny>,
+    triangles: &Bound<'py, PyAny>,
+    level: Option<u32>,
+    max_edge_pixels: Option<f64>,
+    modelview: Option<&Bound<'py, PyAny>>,
+    projection: Option<&Bound<'py, PyAny>>,
+    width: usize,
+    height: usize,
+    max_level: u32,
+    scheme: &str,
+) -> PyResult<Option<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
+    use crate::refine::{levels, pn::Scheme, RefineError};
+    let scheme = Scheme::from_name(scheme).ok_or_else(|| {
+        PyValueError::new_err(format!("scheme must be one of 'pn', 'pn-published', 'phong', got {scheme:?}"))
+    })?;
+    let levels = match (level, max_edge_pixels, modelview, projection) {
+        (Some(l), None, None, None) => levels::Levels::Uniform(l),
+        (None, Some(target), Some(m), Some(p)) => levels::Levels::Screen(levels::View {
+            modelview: mat4("modelview", m)?,
+            projection: mat4("projection", p)?,
+            width,
+            height,
+            max_edge_pixels: target,
+            max_level,
+        }),
+        _ => {
+            return Err(PyValueError::new_err(
+                "give either level alone, or max_edge_pixels with modelview, projection and size",
+            ))
+        }
+    };
+    let p = f32_array("vertices", vertices)?;
+    let n = f32_array("normals", normals)?;
+    let t = triangles
+        .extract::<PyReadonlyArrayDyn<'_, i64>>()
+        .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
+    let mesh =
+        Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
+    let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(|e| match e {
+        RefineError::Mesh(e) => render_error(e),
+        e => PyValueError::new_err(e.to_string()),
+    })?;
+    let Some(r) = refined else { return Ok(None) };
+    let (k, m) = (r.positions.len() / 3, r.triangles.len() / 3);
+    Ok(Some((
+        PyArray1::from_vec(py, r.positions).reshape([k, 3])?.into_any(),
+        PyArray1::from_vec(py, r.normals).reshape([k, 3])?.into_any(),
+        PyArray1::from_vec(py, r.triangles).reshape([m, 3])?.into_any(),
+    )))
+}
