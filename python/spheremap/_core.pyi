@@ -6,7 +6,9 @@ import numpy as np
 from typing_extensions import final
 
 __all__ = [
+    "Material",
     "PreparedMesh",
+    "RenderOptions",
     "Texture",
     "_profile_render",
     "_render_stages",
@@ -64,23 +66,37 @@ def render(
     normals: Optional[np.ndarray],
     triangles: Optional[np.ndarray],
     envmap: Union[np.ndarray, Texture],
-    modelview: np.ndarray,
-    projection: np.ndarray,
-    width: int,
-    height: int,
-    mode: str,
-    filter: str,
-    background: Tuple[int, int, int],
-    cull: bool,
-    supersample: int,
-    material: Optional[Tuple[float, ...]],
-    return_depth: bool,
-    mapping: str = "sphere",
-    precision_name: str = "exact",
+    options: RenderOptions,
     out: Optional[np.ndarray] = None,
     depth_out: Optional[np.ndarray] = None,
     behind: Optional[np.ndarray] = None,
 ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]: ...
+
+@final
+class Material:
+    def __new__(
+        cls, *, color: Tuple[float, float, float], reflectivity: float, light: Tuple[float, float, float], ambient: float
+    ) -> "Material": ...
+
+@final
+class RenderOptions:
+    def __new__(
+        cls,
+        *,
+        modelview: np.ndarray,
+        projection: np.ndarray,
+        width: int,
+        height: int,
+        mode: str,
+        filter: str,
+        background: Tuple[int, int, int],
+        cull: bool,
+        supersample: int,
+        material: Optional[Material],
+        return_depth: bool,
+        mapping: str,
+        precision: str,
+    ) -> "RenderOptions": ...
 
 @final
 class Texture:

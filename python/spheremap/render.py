@@ -58,15 +58,16 @@ class Material:
     light: Tuple[float, float, float] = (0.0, 0.0, 1.0)
     ambient: float = 0.2
 
-    def _packed(self) -> Tuple[float, ...]:
+    def _struct(self) -> "_core.Material":
+        """The core's struct of the same fields, each checked finite (the ranges are the render's)."""
         color = tuple(float(c) for c in self.color)
         light = tuple(float(c) for c in self.light)
         if len(color) != 3 or len(light) != 3:
             raise ValueError("material color and light must have three components")
-        values = color + (float(self.reflectivity),) + light + (float(self.ambient),)
-        if not all(np.isfinite(values)):
+        reflectivity, ambient = float(self.reflectivity), float(self.ambient)
+        if not all(np.isfinite(color + light + (reflectivity, ambient))):
             raise ValueError("material parameters must be finite")
-        return values
+        return _core.Material(color=color, reflectivity=reflectivity, light=light, ambient=ambient)
 
 
 def _background(b: Any, width: int, height: int) -> Union[str, np.ndarray, Tuple[int, int, int]]:
@@ -341,7 +342,7 @@ def render(
         raise ValueError(f"supersample must be in 1..16, got {k}")
     if material is not None and not isinstance(material, Material):
         raise TypeError(f"material must be a spheremap.Material, got {type(material).__name__}")
-    packed = None if material is None else material._packed()
+    core_material = None if material is None else material._struct()
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
     if precision == "auto":
@@ -369,10 +370,12 @@ def render(
         behind = np.ascontiguousarray(bg)
     # The picture behind is blended in by the rasterizer, where nothing
     # covers a sample: one pass, as drawing over a colour.
-    image, depth = _core.render(
-        v, n, t, env, mv, pr, width, height, mode, filter, colour, bool(cull), k, packed, bool(return_depth),
-        mapping, precision, out=image_out, depth_out=depth_out, behind=behind,
+    options = _core.RenderOptions(
+        modelview=mv, projection=pr, width=width, height=height, mode=mode, filter=filter, background=colour,
+        cull=bool(cull), supersample=k, material=core_material, return_depth=bool(return_depth), mapping=mapping,
+        precision=precision,
     )
+    image, depth = _core.render(v, n, t, env, options, out=image_out, depth_out=depth_out, behind=behind)
     if image_out is not None:
         image = image_out
     if depth_out is not None:

@@ -47,6 +47,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
     m.add_class::<render::PyTexture>()?;
     m.add_class::<render::PyPreparedMesh>()?;
+    m.add_class::<render::PyMaterial>()?;
+    m.add_class::<render::PyRenderOptions>()?;
     m.add_function(wrap_pyfunction!(render::render_coverage, m)?)?;
     m.add_function(wrap_pyfunction!(refine::refine, m)?)?;
     m.add_function(wrap_pyfunction!(render::sample_envmap, m)?)?;

@@ -1,9 +1,10 @@
 //! Rendering: the prepared texture and mesh, the render and coverage
 //! calls, and the texture sampler as the renderer reads it.
 
-use super::args::{check_len, f32_array, mat4, out_view_spans, precision, span, view};
+use super::args::{self, check_len, f32_array, mat4, out_view_spans, span, view};
 use super::detach::{detach_polling, POLL_MIN_ELEMENTS};
 use crate::kernels::fakes::Mapping;
+use crate::kernels::texgen::Precision;
 use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, RenderError, Texels};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyIndexError, PyMemoryError, PyTypeError, PyValueError};
@@ -130,49 +131,97 @@ struct Outputs<'a, 'py> {
     behind: Option<&'a Bound<'py, PyAny>>,
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The material mixed with the reflection ([`Material`]), as the render
+/// options carry it: the Python `Material`'s fields by name.
+#[pyclass(frozen, module = "spheremap._core", name = "Material")]
+pub(super) struct PyMaterial {
+    inner: Material,
+}
+
+#[pymethods]
+impl PyMaterial {
+    /// Every field by keyword, none defaulted: a missing or misspelt one is
+    /// a `TypeError` naming it. (The ranges are checked by the render.)
+    #[new]
+    #[pyo3(signature = (*, color, reflectivity, light, ambient))]
+    fn new(color: [f32; 3], reflectivity: f32, light: [f32; 3], ambient: f32) -> Self {
+        PyMaterial { inner: Material { color, reflectivity, light, ambient } }
+    }
+}
+
+/// Everything about a render besides the mesh, the map and the outputs
+/// ([`raster::Options`]), its names turned into enums and its matrices
+/// checked once, when it is made.
+#[pyclass(frozen, module = "spheremap._core", name = "RenderOptions")]
+pub(super) struct PyRenderOptions {
+    inner: raster::Options,
+}
+
+#[pymethods]
+impl PyRenderOptions {
+    /// Every option by keyword, none defaulted: a missing or misspelt one
+    /// is a `TypeError` naming it, so two options cannot trade places
+    /// unnoticed.
+    #[new]
+    #[pyo3(signature = (*, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping, precision))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        modelview: &Bound<'_, PyAny>,
+        projection: &Bound<'_, PyAny>,
+        width: usize,
+        height: usize,
+        mode: &str,
+        filter: &str,
+        background: [u8; 3],
+        cull: bool,
+        supersample: usize,
+        material: Option<&Bound<'_, PyMaterial>>,
+        return_depth: bool,
+        mapping: &str,
+        precision: &str,
+    ) -> PyResult<Self> {
+        let mode = match Mode::from_name(mode) {
+            Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
+            _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
+        };
+        let mapping = Mapping::from_name(mapping).ok_or_else(|| {
+            PyValueError::new_err(format!("mapping must be one of 'sphere', 'normal', 'matcap', got {mapping:?}"))
+        })?;
+        let filter = filter_arg(filter)?;
+        let inner = raster::Options {
+            modelview: mat4("modelview", modelview)?,
+            projection: mat4("projection", projection)?,
+            width,
+            height,
+            mode,
+            mapping,
+            filter,
+            background,
+            cull_back_faces: cull,
+            supersample,
+            material: material.map(|m| m.get().inner),
+            depth: return_depth,
+            precision: args::precision(precision)?,
+        };
+        Ok(PyRenderOptions { inner })
+    }
+}
+
+fn filter_arg(filter: &str) -> PyResult<Filter> {
+    Filter::from_name(filter)
+        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))
+}
+
 fn render_frame<'py>(
     py: Python<'py>,
     positions: &Bound<'py, PyAny>,
     normals: Option<&Bound<'py, PyAny>>,
     triangles: Option<&Bound<'py, PyAny>>,
     envmap: Option<&Bound<'py, PyAny>>,
-    modelview: &Bound<'py, PyAny>,
-    projection: &Bound<'py, PyAny>,
-    size: (usize, usize),
-    mode: Mode,
-    filter: &str,
-    background: [u8; 3],
-    cull: bool,
-    supersample: usize,
-    material: Option<[f32; 8]>,
-    depth: bool,
-    mapping: Mapping,
-    precision_name: &str,
+    options: &raster::Options,
     outputs: Outputs<'_, 'py>,
 ) -> PyResult<raster::Frame> {
-    let filter = Filter::from_name(filter)
-        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))?;
-    let options = raster::Options {
-        modelview: mat4("modelview", modelview)?,
-        projection: mat4("projection", projection)?,
-        width: size.0,
-        height: size.1,
-        mode,
-        mapping,
-        filter,
-        background,
-        cull_back_faces: cull,
-        supersample,
-        material: material.map(|m| Material {
-            color: [m[0], m[1], m[2]],
-            reflectivity: m[3],
-            light: [m[4], m[5], m[6]],
-            ambient: m[7],
-        }),
-        depth,
-        precision: precision(precision_name)?,
-    };
+    let (mode, size, supersample) = (options.mode, (options.width, options.height), options.supersample);
     // The mesh: prepared, or arrays borrowed for this call.
     let prepared_mesh = positions.cast::<PyPreparedMesh>().ok().map(|m| m.get());
     let (p, n, t) = match prepared_mesh {
@@ -251,7 +300,7 @@ fn render_frame<'py>(
     };
     let samples = size.0.saturating_mul(size.1).saturating_mul(supersample.saturating_mul(supersample));
     let heavy = samples >= 1 << 18 || index_elems >= 3 << 16 || vertex_elems >= POLL_MIN_ELEMENTS;
-    detach_polling(py, heavy, || raster::render_into(mesh_source, map, &options, target))?.map_err(render_error)
+    detach_polling(py, heavy, || raster::render_into(mesh_source, map, options, target))?.map_err(render_error)
 }
 
 fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
@@ -267,7 +316,7 @@ fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
 /// None) and `envmap` a `Texture`. With `out` (and `depth_out`) the image
 /// (and depth) are written there and returned as None.
 #[pyfunction]
-#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere", precision_name="exact", out=None, depth_out=None, behind=None))]
+#[pyo3(signature = (vertices, normals, triangles, envmap, options, out=None, depth_out=None, behind=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub(super) fn render<'py>(
     py: Python<'py>,
@@ -275,57 +324,20 @@ pub(super) fn render<'py>(
     normals: Option<&Bound<'py, PyAny>>,
     triangles: Option<&Bound<'py, PyAny>>,
     envmap: &Bound<'py, PyAny>,
-    modelview: &Bound<'py, PyAny>,
-    projection: &Bound<'py, PyAny>,
-    width: usize,
-    height: usize,
-    mode: &str,
-    filter: &str,
-    background: [u8; 3],
-    cull: bool,
-    supersample: usize,
-    material: Option<[f32; 8]>,
-    return_depth: bool,
-    mapping: &str,
-    precision_name: &str,
+    options: &Bound<'py, PyRenderOptions>,
     out: Option<&Bound<'py, PyAny>>,
     depth_out: Option<&Bound<'py, PyAny>>,
     behind: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Option<Bound<'py, PyAny>>, Option<Bound<'py, PyAny>>)> {
-    let mode = match Mode::from_name(mode) {
-        Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
-        _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
-    };
-    let mapping = Mapping::from_name(mapping).ok_or_else(|| {
-        PyValueError::new_err(format!("mapping must be one of 'sphere', 'normal', 'matcap', got {mapping:?}"))
-    })?;
+    let options = &options.get().inner;
     if normals.is_none() && vertices.cast::<PyPreparedMesh>().is_err() {
         return Err(PyTypeError::new_err("normals are needed with vertex arrays"));
     }
-    if depth_out.is_some() && !return_depth {
+    if depth_out.is_some() && !options.depth {
         return Err(PyValueError::new_err("depth out needs return_depth"));
     }
     let outputs = Outputs { color: out, depth: depth_out, behind };
-    let f = render_frame(
-        py,
-        vertices,
-        normals,
-        triangles,
-        Some(envmap),
-        modelview,
-        projection,
-        (width, height),
-        mode,
-        filter,
-        background,
-        cull,
-        supersample,
-        material,
-        return_depth,
-        mapping,
-        precision_name,
-        outputs,
-    )?;
+    let f = render_frame(py, vertices, normals, triangles, Some(envmap), options, outputs)?;
     let (w, h) = (f.width, f.height);
     let image = match out {
         Some(_) => None,
@@ -353,27 +365,23 @@ pub(super) fn render_coverage<'py>(
     cull: bool,
     supersample: usize,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let outputs = Outputs { color: None, depth: None, behind: None };
-    let f = render_frame(
-        py,
-        vertices,
-        None,
-        Some(triangles),
-        None,
-        modelview,
-        projection,
-        (width, height),
-        Mode::Coverage,
-        "nearest",
-        [0; 3],
-        cull,
+    let options = raster::Options {
+        modelview: mat4("modelview", modelview)?,
+        projection: mat4("projection", projection)?,
+        width,
+        height,
+        mode: Mode::Coverage,
+        mapping: Mapping::Sphere,
+        filter: Filter::Nearest,
+        background: [0; 3],
+        cull_back_faces: cull,
         supersample,
-        None,
-        false,
-        Mapping::Sphere,
-        "exact",
-        outputs,
-    )?;
+        material: None,
+        depth: false,
+        precision: Precision::Exact,
+    };
+    let outputs = Outputs { color: None, depth: None, behind: None };
+    let f = render_frame(py, vertices, None, Some(triangles), None, &options, outputs)?;
     let counts = f.coverage.unwrap_or_default();
     Ok(PyArray1::from_vec(py, counts).reshape([height * supersample, width * supersample])?.into_any())
 }
@@ -387,8 +395,7 @@ pub(super) fn sample_envmap<'py>(
     st: &Bound<'py, PyAny>,
     filter: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let filter = Filter::from_name(filter)
-        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))?;
+    let filter = filter_arg(filter)?;
     let tex = texture_array(envmap)?;
     let st = f32_array("st", st)?;
     let stv = view("st", &st)?;
