@@ -20,6 +20,7 @@ MODULES = [
     "spheremap.sky",
     "spheremap.builtin",
     "spheremap.images",
+    "spheremap.color",
 ]
 
 

@@ -23,6 +23,8 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.sky`: ``default_sky``, ``default_environment``
 * :mod:`spheremap.builtin`: ``sphere_mesh``, ``torus_mesh``, ``knot_mesh``,
   ``default_scene`` (and the sky)
+* :mod:`spheremap.color`: ``tonemap`` (exposure and tone curves to 8-bit sRGB),
+  ``linear_to_srgb``, ``srgb_to_linear``
 * :mod:`spheremap.images`: ``load_image``, ``save_image``, ``save_animation``
 
 The command line, ``spheremap render | envmap | turntable | bench``, is
@@ -57,6 +59,7 @@ from .scene import Scene
 from .sky import SUN_DIRECTION, default_environment, default_sky
 from .builtin import default_scene, knot_mesh, sphere_mesh, torus_mesh
 from .images import load_image, save_animation, save_image
+from .color import linear_to_srgb, srgb_to_linear, tonemap
 
 __version__ = "0.1.0"
 
@@ -111,4 +114,7 @@ __all__ = [
     "load_image",
     "save_image",
     "save_animation",
+    "tonemap",
+    "linear_to_srgb",
+    "srgb_to_linear",
 ]

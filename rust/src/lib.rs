@@ -23,6 +23,8 @@
 //!   maps, panoramas and cube maps, each output texel averaged over its
 //!   footprint (the sources, the mip pyramid, the vector coordinate pass and
 //!   the gathered panorama reads).
+//! * [`color`]: the sRGB transfer function and the tone curves (exposure,
+//!   clip, Reinhard, ACES) that turn linear radiance into 8-bit pictures.
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * [`pngio`]: PNG files read and written (the `png` crate), as the
 //!   Python package's images would be through Pillow.
@@ -40,6 +42,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 #![deny(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
 
+pub mod color;
 pub mod envmap;
 pub mod kernels;
 pub mod parallel;

@@ -20,7 +20,9 @@ kernel cannot flow into the reference meant to catch it.
   :func:`environment_sphere_map`, :func:`environment_equirect`,
   :func:`environment_cube` and the footprint read :func:`environment_read`,
   from an :class:`spheremap.Environment`'s own arrays;
-* the built-in sky (``_sky``): :func:`default_sky`, its definition.
+* the built-in sky (``_sky``): :func:`default_sky`, its definition;
+* colour (``_color``): :func:`tonemap` (the codes before rounding),
+  :func:`linear_to_srgb`, :func:`srgb_to_linear`.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from ._kernels import (
     transform_points,
 )
 from ._sky import default_sky
+from ._color import linear_to_srgb, srgb_to_linear, tonemap
 
 __all__ = [
     "rsqrt",
@@ -62,6 +65,9 @@ __all__ = [
     "environment_cube",
     "environment_read",
     "default_sky",
+    "tonemap",
+    "linear_to_srgb",
+    "srgb_to_linear",
 ]
 
 

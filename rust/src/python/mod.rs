@@ -13,12 +13,14 @@
 //!   matrices, output views that share no byte with an input);
 //! * `detach`: the GIL released around long calls, Ctrl-C polled, progress;
 //! * `info`: module information (instruction sets, threads, stage clocks);
+//! * `color`: the tone kernel and the sRGB transfer function;
 //! * `kernels`, `render`, `refine`, `envmap`, `png`: the bindings of each part
 //!   of the core.
 
 use pyo3::prelude::*;
 
 mod args;
+mod color;
 mod detach;
 mod envmap;
 mod info;
@@ -58,6 +60,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(envmap::envmap_pixel_directions, m)?)?;
     m.add_function(wrap_pyfunction!(envmap::default_sky, m)?)?;
     m.add_function(wrap_pyfunction!(png::png_decode, m)?)?;
+    m.add_function(wrap_pyfunction!(color::tonemap_into, m)?)?;
+    m.add_function(wrap_pyfunction!(color::srgb_transfer_into, m)?)?;
     m.add_function(wrap_pyfunction!(png::png_encode, m)?)?;
     Ok(())
 }
