@@ -5,7 +5,10 @@ the ``png`` crate), which gives the same pixels as Pillow and needs neither
 Pillow's import nor its encoder; it leaves 16-bit PNGs, and any file it
 cannot read, to Pillow, whose message then names the fault. JPEG, BMP,
 TIFF, WebP and the rest go through Pillow; Radiance HDR (``.hdr``, RGBE) is
-read and written here, so HDR panoramas need nothing more; OpenEXR goes through imageio when it has a plugin that can. MP4
+read and written here, so HDR panoramas need nothing more; OpenEXR (``.exr``)
+is read and written through the ASWF's ``openexr`` package, the extra
+``spheremap[exr]`` (``pip install openexr``), half and float channels
+alike. MP4
 animations need imageio with imageio-ffmpeg. Every failure is a built-in
 exception (FileNotFoundError, ValueError, ModuleNotFoundError) whose message
 is one line naming the file and what was wrong.
@@ -28,6 +31,10 @@ PathLike = Union[str, Path]
 # Pillow is a dependency of the package, so this is met by any normal install;
 # it can still be missing from an environment put together by hand.
 _INSTALL_PILLOW = "pip install pillow"
+# The ASWF's OpenEXR bindings: wheels for Linux, macOS and Windows, unlike
+# imageio's EXR routes (FreeImage is downloaded at run time; OpenCV reads EXR
+# only when an environment variable is set before it is imported).
+_INSTALL_OPENEXR = "pip install 'spheremap[exr]' (or: pip install openexr)"
 
 
 def _pillow():
@@ -88,7 +95,8 @@ def load_image(path: PathLike) -> np.ndarray:
     ValueError
         The file is not an image this can read (the message says why).
     ModuleNotFoundError
-        Pillow (or, for ``.exr``, imageio) is not installed.
+        Pillow (or, for ``.exr``, openexr) is not installed; the message
+        names the command that installs it.
     """
     path = Path(path)
     if not path.is_file():
@@ -97,7 +105,7 @@ def load_image(path: PathLike) -> np.ndarray:
     if suffix in (".hdr", ".pic", ".rgbe"):
         return _read_rgbe(path)
     if suffix == ".exr":
-        return _read_imageio(path)
+        return _read_exr(path)
     decoded = _read_png(path)
     if decoded is not None:
         return decoded
@@ -121,7 +129,10 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     """Write an (H, W[, 3|4]) image; the file name's extension picks the format.
 
     uint8 images are written as they are; float ones are clipped to [0, 1]
-    for 8-bit formats and written as stored to ``.hdr``. The folder must
+    for 8-bit formats and written as stored to ``.hdr`` and ``.exr`` (uint8
+    ones there as ``c / 255``). An ``.exr`` gets half channels from a
+    float16 image, float channels otherwise, R, G, B (and A), ZIP-compressed
+    (needs ``openexr``: ``pip install 'spheremap[exr]'``). The folder must
     exist. Returns the path written.
 
     ``png_compression`` is the PNG's compression level, 0 (stored) to 9,
@@ -141,6 +152,9 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     if suffix in (".hdr", ".pic", ".rgbe"):
         values = a.astype(np.float32) / (255.0 if a.dtype == np.uint8 else 1.0)
         _write_rgbe(path, values[..., :3])
+        return path
+    if suffix == ".exr":
+        _write_exr(path, a)
         return path
     if suffix == ".png":
         from . import _core
@@ -248,17 +262,50 @@ def check_mp4_support() -> None:
         raise ModuleNotFoundError("writing MP4 needs imageio and imageio-ffmpeg: pip install imageio imageio-ffmpeg")
 
 
-def _read_imageio(path: Path) -> np.ndarray:
+def _openexr():
     try:
-        import imageio.v3 as iio
+        import OpenEXR  # type: ignore[import-not-found, unused-ignore]
     except ImportError:
-        raise ModuleNotFoundError(f"reading {path.suffix} files needs imageio: pip install imageio") from None
+        raise ModuleNotFoundError(f"reading and writing .exr files needs openexr: {_INSTALL_OPENEXR}") from None
+    return OpenEXR
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    OpenEXR = _openexr()
+    bad = f"cannot read {path} as an image: "
     try:
-        a = np.asarray(iio.imread(path))
+        with OpenEXR.File(str(path), separate_channels=True) as f:
+            channels = {name: np.asarray(c.pixels) for name, c in f.channels().items()}
+    except Exception as exc:  # the bindings raise RuntimeError with the library's text
+        raise ValueError(bad + _reason(exc)) from None
+    if all(k in channels for k in "RGB"):
+        names = ["R", "G", "B"] + (["A"] if "A" in channels else [])
+    elif "Y" in channels:
+        names = ["Y", "Y", "Y"] + (["A"] if "A" in channels else [])
+    else:
+        raise ValueError(bad + f"no R, G, B or Y channels (it has {', '.join(sorted(channels)) or 'none'})")
+    shapes = {channels[n].shape for n in names}
+    if len(shapes) != 1 or len(next(iter(shapes))) != 2:
+        raise ValueError(bad + "its colour channels are subsampled or differ in size, which is not supported")
+    return np.stack([channels[n].astype(np.float32) for n in names], axis=2)
+
+
+def _write_exr(path: Path, image: np.ndarray) -> None:
+    OpenEXR = _openexr()
+    if image.dtype == np.float16:
+        values = image
+    elif image.dtype == np.uint8:
+        values = image.astype(np.float32) / np.float32(255.0)
+    else:
+        values = image.astype(np.float32)
+    names = "RGBA"[: values.shape[2]]
+    channels = {n: np.ascontiguousarray(values[..., k]) for k, n in enumerate(names)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    try:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(path))
     except Exception as exc:
-        raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
-    a = _check_image(a)
-    return a.astype(np.float32) if a.dtype.kind == "f" else a
+        raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
 
 
 # ---------------------------------------------------------------------------
