@@ -16,8 +16,23 @@ given, so HDR values above 1 survive). Results are float32, not clipped:
 one dtype whatever went in, so that conversions can be chained without
 rounding to 8 bits at each step. In a sphere map row 0 is ``t = 1`` and
 column 0 is ``s = 0``; texel centres are at half-integers, as GL samples
-them. Averages are taken on the stored values (no sRGB decoding), as GL's
-own filtering of a non-sRGB texture does.
+them.
+
+**Colour spaces.** Filters average, and averages are right only in linear
+light. ``colorspace="linear"`` (the default) takes the stored values as
+they are, as GL's own filtering of a non-sRGB texture does: right for HDR
+radiance (``.hdr``, ``.exr``, float arrays) and what an 8-bit texture
+uploaded as ``GL_RGB8`` gets. ``colorspace="srgb"`` says the image is
+sRGB-encoded (8-bit PNG and JPEG are): every value is decoded to linear
+light (IEC 61966-2-1, :func:`spheremap.srgb_to_linear`) when the
+environment is made, so every filter, mip level and result is in linear
+light; encode a result once at the end (:func:`spheremap.linear_to_srgb`,
+or :func:`spheremap.tonemap` for 8 bits), as a GPU does with
+``GL_SRGB8_ALPHA8`` textures and ``GL_FRAMEBUFFER_SRGB``. Alpha is never
+decoded. The conversions are coverage-weighted averages of linear values,
+so they keep radiance integrated over solid angle: a sphere map made from
+an HDR panorama holds the panorama's energy within 0.5%, a small bright sun
+included (``tests/test_hdr_energy.py``).
 
 **Filtering.** The sphere map is an equal-area projection: the map from the
 disk ``(x, y) = (2s - 1, 2t - 1)`` to directions has Jacobian 4, so every
@@ -101,7 +116,29 @@ DirectionFunction = Callable[[np.ndarray], ArrayLike]
 # Argument checking
 
 
-def _image(name: str, a: ArrayLike) -> np.ndarray:
+COLORSPACES = ("linear", "srgb")
+
+
+def _colorspace(colorspace: object) -> str:
+    if not isinstance(colorspace, str) or colorspace not in COLORSPACES:
+        raise ValueError(f"colorspace must be 'linear' or 'srgb', got {colorspace!r}")
+    return colorspace
+
+
+def _image(name: str, a: ArrayLike, colorspace: str = "linear") -> np.ndarray:
+    """An (H, W, 3|4) image as float32 values (uint8 and uint16 scaled to [0, 1]),
+    its colour channels decoded from sRGB to linear light for ``colorspace="srgb"``."""
+    image = _stored(name, a)
+    if _colorspace(colorspace) == "srgb":
+        from .color import srgb_to_linear
+
+        arr = np.asarray(a)
+        colour = arr[..., :3] if arr.dtype == np.uint8 else image[..., :3]
+        image[..., :3] = srgb_to_linear(colour)  # uint8 from the codes themselves, to the last bit
+    return image
+
+
+def _stored(name: str, a: ArrayLike) -> np.ndarray:
     """An (H, W, 3|4) image as float32 values (uint8 and uint16 scaled to [0, 1])."""
     _arrays.not_a_path(name, a, "an image array (H, W, 3|4)")
     arr = np.asarray(a)
@@ -269,8 +306,8 @@ class _EquirectSource(_Source):
     def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
         return "equirect", [self.pyramid], None
 
-    def __init__(self, panorama: ArrayLike) -> None:
-        img = _image("panorama", panorama)
+    def __init__(self, panorama: ArrayLike, colorspace: str = "linear") -> None:
+        img = _image("panorama", panorama, colorspace)
         self.channels = img.shape[2]
         self.pyramid = _Pyramid(img, wrap_x=True)
 
@@ -279,7 +316,8 @@ class _CubeSource(_Source):
     def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
         return "cube", list(self.pyramids), None
 
-    def __init__(self, faces: Union[ArrayLike, Sequence[ArrayLike]]) -> None:
+    def __init__(self, faces: Union[ArrayLike, Sequence[ArrayLike]], colorspace: str = "linear") -> None:
+        _colorspace(colorspace)
         if isinstance(faces, np.ndarray):
             if faces.ndim != 4 or faces.shape[0] != 6:
                 raise ValueError(f"faces must be six images (6, N, N, C), got shape {faces.shape}")
@@ -291,7 +329,7 @@ class _CubeSource(_Source):
                 raise TypeError(f"faces must be a sequence of six images, got {type(faces).__name__}") from None
             if len(items) != 6:
                 raise ValueError(f"faces must be six images (+x, -x, +y, -y, +z, -z), got {len(items)}")
-        imgs = [_image(f"faces[{k}] ({CUBE_FACES[k]})", f) for k, f in enumerate(items)]
+        imgs = [_image(f"faces[{k}] ({CUBE_FACES[k]})", f, colorspace) for k, f in enumerate(items)]
         first = imgs[0].shape
         for k, img in enumerate(imgs):
             if img.shape[0] != img.shape[1]:
@@ -314,8 +352,8 @@ class _SphereMapSource(_Source):
     def compiled(self) -> Tuple[Optional[str], List["_Pyramid"], Optional[np.ndarray]]:
         return "sphere", [self.pyramid], self.rotation
 
-    def __init__(self, sphere_map: ArrayLike, eye_from_world: Optional[ArrayLike]) -> None:
-        img = _image("sphere_map", sphere_map)
+    def __init__(self, sphere_map: ArrayLike, eye_from_world: Optional[ArrayLike], colorspace: str = "linear") -> None:
+        img = _image("sphere_map", sphere_map, colorspace)
         h, w = img.shape[:2]
         if h < 2 or w < 2:
             raise ValueError(f"sphere_map must be at least 2x2, got shape {img.shape}")
@@ -525,32 +563,38 @@ class Environment:
         return cls(_FunctionSource(fn), "function")
 
     @classmethod
-    def from_equirect(cls, panorama: ArrayLike) -> "Environment":
+    def from_equirect(cls, panorama: ArrayLike, *, colorspace: str = "linear") -> "Environment":
         """An environment from an equirectangular (latitude-longitude) panorama.
 
         Any (H, W, 3|4) image; the usual aspect is 2:1. Layout: see
-        :func:`equirect_directions`.
+        :func:`equirect_directions`. ``colorspace`` is ``"linear"`` (values as stored, the default) or
+        ``"srgb"`` (decoded to linear light first; module notes).
         """
-        return cls(_EquirectSource(panorama), "equirect")
+        return cls(_EquirectSource(panorama, colorspace), "equirect")
 
     @classmethod
-    def from_cube(cls, faces: Union[ArrayLike, Sequence[ArrayLike]]) -> "Environment":
+    def from_cube(cls, faces: Union[ArrayLike, Sequence[ArrayLike]], *, colorspace: str = "linear") -> "Environment":
         """An environment from the six faces of a cube map.
 
         ``faces`` is an array (6, N, N, C) or a sequence of six (N, N, C)
         images, in OpenGL's order ``+x, -x, +y, -y, +z, -z``, each oriented
         as GL samples it when uploaded row 0 first (:func:`cube_directions`
-        gives the direction of every texel).
+        gives the direction of every texel). ``colorspace`` is ``"linear"`` (values as stored, the default) or
+        ``"srgb"`` (decoded to linear light first; module notes).
         """
-        return cls(_CubeSource(faces), "cube")
+        return cls(_CubeSource(faces, colorspace), "cube")
 
     @classmethod
-    def from_sphere_map(cls, sphere_map: ArrayLike, *, eye_from_world: Optional[ArrayLike] = None) -> "Environment":
+    def from_sphere_map(
+        cls, sphere_map: ArrayLike, *, eye_from_world: Optional[ArrayLike] = None, colorspace: str = "linear"
+    ) -> "Environment":
         """An environment from a sphere map made for the eye frame ``eye_from_world``.
 
         Only texels whose centres lie inside the map's disk are read.
+        ``colorspace`` is ``"linear"`` (values as stored, the default) or
+        ``"srgb"`` (decoded to linear light first; module notes).
         """
-        return cls(_SphereMapSource(sphere_map, eye_from_world), "sphere map")
+        return cls(_SphereMapSource(sphere_map, eye_from_world, colorspace), "sphere map")
 
     def sample(self, directions: ArrayLike) -> NDArray[np.float32]:
         """Colours of world directions (..., 3), read at the source's finest level.
@@ -750,6 +794,7 @@ def sphere_map_from_equirect(
     *,
     eye_from_world: Optional[ArrayLike] = None,
     samples: int = 4,
+    colorspace: str = "linear",
 ) -> NDArray[np.float32]:
     """A sphere map from an equirectangular (latitude-longitude) panorama.
 
@@ -761,6 +806,10 @@ def sphere_map_from_equirect(
     size, eye_from_world, samples
         As for :func:`sphere_map_from_function`. Each sample reads the
         panorama's mip level whose pixels match the sample spacing.
+    colorspace : {"linear", "srgb"}
+        How to read the input: values as stored (the default), or
+        sRGB-encoded, decoded to linear light before filtering; the result
+        is then linear light (module notes).
 
     Returns
     -------
@@ -775,7 +824,7 @@ def sphere_map_from_equirect(
     >>> m[2, 16].round(2), m[29, 16].round(2)  # top of the map: up; bottom: down
     (array([1., 1., 1.], dtype=float32), array([0., 0., 0.], dtype=float32))
     """
-    return Environment.from_equirect(panorama).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+    return Environment.from_equirect(panorama, colorspace=colorspace).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
 
 
 def sphere_map_from_cube(
@@ -784,6 +833,7 @@ def sphere_map_from_cube(
     *,
     eye_from_world: Optional[ArrayLike] = None,
     samples: int = 4,
+    colorspace: str = "linear",
 ) -> NDArray[np.float32]:
     """A sphere map from the six faces of a cube map.
 
@@ -795,6 +845,10 @@ def sphere_map_from_cube(
         at row 0; see :func:`cube_directions` for every texel's direction.
     size, eye_from_world, samples
         As for :func:`sphere_map_from_function`.
+    colorspace : {"linear", "srgb"}
+        How to read the input: values as stored (the default), or
+        sRGB-encoded, decoded to linear light before filtering; the result
+        is then linear light (module notes).
 
     Returns
     -------
@@ -809,7 +863,7 @@ def sphere_map_from_cube(
     >>> sphere_map_from_cube(faces, size=16)[8, 8]
     array([0., 0., 1.], dtype=float32)
     """
-    return Environment.from_cube(faces).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+    return Environment.from_cube(faces, colorspace=colorspace).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
 
 
 def equirect_from_sphere_map(
@@ -818,6 +872,7 @@ def equirect_from_sphere_map(
     *,
     eye_from_world: Optional[ArrayLike] = None,
     samples: int = 3,
+    colorspace: str = "linear",
 ) -> NDArray[np.float32]:
     """An equirectangular panorama of a sphere map, for viewing it.
 
@@ -833,6 +888,10 @@ def equirect_from_sphere_map(
         The eye frame the sphere map was made for; default identity.
     samples : int, 1..16
         Samples per output pixel side.
+    colorspace : {"linear", "srgb"}
+        How to read the input: values as stored (the default), or
+        sRGB-encoded, decoded to linear light before filtering; the result
+        is then linear light (module notes).
 
     Returns
     -------
@@ -850,4 +909,4 @@ def equirect_from_sphere_map(
     >>> pano.shape, round(float(pano[0, :, 1].min()), 2)  # the top row looks up: green 1
     ((16, 32, 3), 0.99)
     """
-    return Environment.from_sphere_map(sphere_map, eye_from_world=eye_from_world).equirect(size, samples=samples)
+    return Environment.from_sphere_map(sphere_map, eye_from_world=eye_from_world, colorspace=colorspace).equirect(size, samples=samples)
