@@ -494,28 +494,73 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+_FLOAT_OUTPUTS = (".hdr", ".exr")
+
+
+def _tone_option(text: str) -> str:
+    from .color import TONE_CURVES
+
+    name = text.strip().lower()
+    if name != "auto" and name not in TONE_CURVES:
+        raise argparse.ArgumentTypeError(f"expected auto, {', '.join(TONE_CURVES)}, got {text!r}")
+    return name
+
+
+def _exposure_option(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected stops (a number), got {text!r}") from None
+    if not (np.isfinite(value) and abs(value) <= 64):
+        raise argparse.ArgumentTypeError(f"must be finite and within ±64 stops, got {text!r}")
+    return value
+
+
+def _add_tone_options(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--exposure", type=_exposure_option, default=0.0, metavar="STOPS",
+                   help=f"for PNG/JPEG output: multiply {what} by 2^STOPS before the tone curve (default: 0)")
+    p.add_argument("--tone", type=_tone_option, default="auto", metavar="CURVE",
+                   help="for PNG/JPEG output: the tone curve, aces (Narkowicz's ACES filmic fit), reinhard "
+                        "(x/(1+x)) or clip; auto: aces for HDR input (.hdr, .exr), clip for 8-bit input, whose "
+                        "flat areas then keep their values (default: auto)")
+
+
+def _read_map(name: str):
+    """A map file and whether it is HDR (float, linear radiance) rather than 8-bit sRGB."""
+    from . import images
+
+    image = images.load_image(name)
+    return image, image.dtype.kind == "f"
+
+
 def _cmd_envmap(args: argparse.Namespace) -> int:
     from . import images
+    from .color import tonemap
     from .envmap import Environment
 
-    out = _check_output(args.output, (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".hdr"))
+    out = _check_output(args.output, (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp") + _FLOAT_OUTPUTS)
     files = _split_files(args.input)
     _not_the_input(out, files)
     kind = args.source
+    # 8-bit files are sRGB-encoded: decoded to linear light before filtering, so
+    # that every average is of light; HDR files (float) are linear radiance.
     if len(files) == 6:
         if kind not in ("auto", "cube"):
             raise UsageError(f"six input files make a cube map, not --from {kind}")
         kind = "cube"
-        env = Environment.from_cube([images.load_image(f) for f in files])
+        read = [_read_map(f) for f in files]
+        hdr = any(h for _, h in read)
+        env = Environment.from_cube([im for im, _ in read], colorspace="linear" if hdr else "srgb")
     elif len(files) == 1:
-        image = images.load_image(files[0])
+        image, hdr = _read_map(files[0])
+        colorspace = "linear" if hdr else "srgb"
         kind = _map_kind(image, files[0], kind, "--from")
         if kind == "equirect":
-            env = Environment.from_equirect(image)
+            env = Environment.from_equirect(image, colorspace=colorspace)
         elif kind == "cube":
-            env = Environment.from_cube(_split_strip(image, files[0]))
+            env = Environment.from_cube(_split_strip(image, files[0]), colorspace=colorspace)
         else:
-            env = Environment.from_sphere_map(image)
+            env = Environment.from_sphere_map(image, colorspace=colorspace)
     else:
         raise UsageError(f"give one input file or six (a cube map), got {len(files)}")
     target = args.to or ("equirect" if kind == "sphere" else "sphere")
@@ -533,7 +578,11 @@ def _cmd_envmap(args: argparse.Namespace) -> int:
             result = np.concatenate(list(faces), axis=1)  # a 6:1 strip, +x,-x,+y,-y,+z,-z
     finally:
         progress.close()
-    images.save_image(out, result)
+    if out.suffix.lower() in _FLOAT_OUTPUTS:
+        images.save_image(out, result)  # linear radiance, no tone curve
+    else:
+        tone = args.tone if args.tone != "auto" else ("aces" if hdr else "clip")
+        images.save_image(out, tonemap(result, exposure=args.exposure, tone=tone))
     h, w = result.shape[:2]
     print(f"wrote {out}: {kind} -> {target}, {w}x{h} ({time.perf_counter() - start:.2f} s)")
     return 0
@@ -722,7 +771,9 @@ def _parser() -> argparse.ArgumentParser:
                        description="Convert an environment map: equirectangular panorama, cube map (six files "
                                    "+x,-x,+y,-y,+z,-z, or one 6:1 strip) or sphere map, to another kind. Filtered.")
     p.add_argument("input", metavar="INPUT", help="the map, or six comma-separated cube faces")
-    p.add_argument("output", metavar="OUTPUT", help="the file to write (.png, .hdr, ...); a cube map is a 6:1 strip")
+    p.add_argument("output", metavar="OUTPUT",
+                   help="the file to write: .hdr or .exr get the linear radiance, .png, .jpg and the rest "
+                        "the picture through --exposure and --tone; a cube map is a 6:1 strip")
     p.add_argument("--from", dest="source", choices=_ENV_KINDS, default="auto",
                    help="what INPUT is (default: auto, from its aspect ratio)")
     p.add_argument("--to", choices=("sphere", "equirect", "cube"),
@@ -731,6 +782,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="output size: sphere-map side (512), panorama width (1024), cube face (256)")
     p.add_argument("--samples", type=_int_range(1, 16), default=4, metavar="K",
                    help="samples per output texel side (default: 4)")
+    _add_tone_options(p, "the map's radiance")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_cmd_envmap)
 
