@@ -53,7 +53,8 @@ Conventions
   top (glReadPixels' rows are flipped).
 
 Public API: ``available()``, ``context()``, ``sphere_map_texcoords()``,
-``render_sphere_mapped()``, and the numpy references ``reference_sphere_map()``
+``render_sphere_mapped()`` (bilinear, trilinear, anisotropic),
+``max_anisotropy_limit()``, and the numpy references ``reference_sphere_map()``
 and ``reflection_vectors()``.
 """
 
@@ -75,12 +76,17 @@ __all__ = [
     "context",
     "sphere_map_texcoords",
     "render_sphere_mapped",
+    "max_anisotropy_limit",
     "reference_sphere_map",
     "reflection_vectors",
 ]
 
 # EGL_MESA_platform_surfaceless; PyOpenGL 3.1.10 does not name it.
 EGL_PLATFORM_SURFACELESS_MESA = 0x31DD
+
+# GL 4.6 / EXT_texture_filter_anisotropic (PyOpenGL names them only in some versions).
+GL_TEXTURE_MAX_ANISOTROPY = 0x84FE
+GL_MAX_TEXTURE_MAX_ANISOTROPY = 0x84FF
 
 # Floats per feedback record with GL_4D_COLOR_TEXTURE: token, xyzw, rgba, strq.
 _RECORD = 13
@@ -526,6 +532,8 @@ def render_sphere_mapped(
     *,
     envmap_origin: str = "top",
     background=(0, 0, 0),
+    filter: str = "bilinear",
+    max_anisotropy: float = 1.0,
 ) -> np.ndarray:
     """Render a sphere-mapped triangle mesh with Mesa into an FBO; (H, W, 3) uint8, row 0 on top.
 
@@ -537,11 +545,23 @@ def render_sphere_mapped(
     * ``modelview``, ``projection``: 4x4, numpy column-vector convention.
     * ``size``: (width, height) or one int for a square image.
 
+    * ``filter``: ``"bilinear"`` (GL_LINEAR min and mag filters, no
+      mipmaps) or ``"trilinear"`` (``glGenerateMipmap`` after
+      ``glTexImage2D``, GL_LINEAR_MIPMAP_LINEAR min filter, GL_LINEAR mag).
+    * ``max_anisotropy``: GL_TEXTURE_MAX_ANISOTROPY (0x84FE, core in GL 4.6,
+      EXT_texture_filter_anisotropic before), 1 (off) to
+      ``max_anisotropy_limit()`` (16 on llvmpipe).
+
     State: per-vertex GL_SPHERE_MAP texgen with GL_NORMALIZE, GL_REPLACE,
-    GL_LINEAR min and mag filters (no mipmaps), GL_CLAMP_TO_EDGE, depth test
-    GL_LESS (cleared to 1), no culling, no lighting, no blending, no
-    multisampling, background cleared to ``background``.
+    the filters above, GL_CLAMP_TO_EDGE, depth test GL_LESS (cleared to 1),
+    no culling, no lighting, no blending, no multisampling, background
+    cleared to ``background``.
     """
+    if filter not in ("bilinear", "trilinear"):
+        raise ValueError(f"filter must be 'bilinear' or 'trilinear', got {filter!r}")
+    max_anisotropy = float(max_anisotropy)
+    if not max_anisotropy >= 1.0:
+        raise ValueError(f"max_anisotropy must be at least 1, got {max_anisotropy}")
     width, height = (size, size) if np.isscalar(size) else (int(size[0]), int(size[1]))
     v = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
     n = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
@@ -577,8 +597,15 @@ def render_sphere_mapped(
                 GL.GL_TEXTURE_2D, 0, GL.GL_RGB8, env.shape[1], env.shape[0], 0,
                 GL.GL_RGB, GL.GL_UNSIGNED_BYTE, env,
             )
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
+            if filter == "trilinear":
+                GL.glGenerateMipmap(GL.GL_TEXTURE_2D)
+                GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_LINEAR)
+            else:
+                GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
             GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_LINEAR)
+            if max_anisotropy > 1.0:
+                GL.glTexParameterf(GL.GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY, max_anisotropy)
+            ctx.check_error("texture filter state")
             GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_S, GL.GL_CLAMP_TO_EDGE)
             GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_T, GL.GL_CLAMP_TO_EDGE)
             GL.glTexEnvi(GL.GL_TEXTURE_ENV, GL.GL_TEXTURE_ENV_MODE, GL.GL_REPLACE)
@@ -622,6 +649,13 @@ def render_sphere_mapped(
             GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
             GL.glDeleteTextures([tex])
     return pixels[::-1].copy()
+
+
+def max_anisotropy_limit() -> float:
+    """GL_MAX_TEXTURE_MAX_ANISOTROPY of the context (the largest ``max_anisotropy`` it takes)."""
+    ctx = context()
+    with ctx.current() as GL:
+        return float(GL.glGetFloatv(GL_MAX_TEXTURE_MAX_ANISOTROPY))
 
 
 if __name__ == "__main__":  # quick look: python tests/mesa_gl.py
