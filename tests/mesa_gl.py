@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import hashlib
 import os
 import sys
 import threading
@@ -174,6 +175,7 @@ class MesaContext:
             raise MesaUnavailable(f"creating the GL context failed: {exc!r}") from exc
         self._fbo = None
         self._fbo_size = None
+        self._kept_textures: dict = {}
         atexit.register(self.close)
 
     # -- EGL plumbing --------------------------------------------------------
@@ -521,6 +523,26 @@ def sphere_map_texcoords(positions, normals, modelview=None, *, return_strq=Fals
     return out if return_strq else out[..., :2]
 
 
+def _upload_texture(ctx, GL, env, filter, max_anisotropy) -> None:
+    """Fill the bound texture with ``env`` and set its filters (``render_sphere_mapped``'s)."""
+    GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
+    GL.glTexImage2D(
+        GL.GL_TEXTURE_2D, 0, GL.GL_RGB8, env.shape[1], env.shape[0], 0,
+        GL.GL_RGB, GL.GL_UNSIGNED_BYTE, env,
+    )
+    if filter == "trilinear":
+        GL.glGenerateMipmap(GL.GL_TEXTURE_2D)
+        GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_LINEAR)
+    else:
+        GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_LINEAR)
+    if max_anisotropy > 1.0:
+        GL.glTexParameterf(GL.GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY, max_anisotropy)
+    ctx.check_error("texture filter state")
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_S, GL.GL_CLAMP_TO_EDGE)
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_T, GL.GL_CLAMP_TO_EDGE)
+
+
 def render_sphere_mapped(
     vertices,
     normals,
@@ -534,6 +556,7 @@ def render_sphere_mapped(
     background=(0, 0, 0),
     filter: str = "bilinear",
     max_anisotropy: float = 1.0,
+    keep_texture: bool = False,
 ) -> np.ndarray:
     """Render a sphere-mapped triangle mesh with Mesa into an FBO; (H, W, 3) uint8, row 0 on top.
 
@@ -551,6 +574,10 @@ def render_sphere_mapped(
     * ``max_anisotropy``: GL_TEXTURE_MAX_ANISOTROPY (0x84FE, core in GL 4.6,
       EXT_texture_filter_anisotropic before), 1 (off) to
       ``max_anisotropy_limit()`` (16 on llvmpipe).
+    * ``keep_texture``: keep the texture object (with its mip levels) in the
+      context, keyed by the map's bytes and the filter, and reuse it on the
+      next call with the same map, as a GL program that uploads once does
+      (the last eight are kept). Default: upload, and delete it afterwards.
 
     State: per-vertex GL_SPHERE_MAP texgen with GL_NORMALIZE, GL_REPLACE,
     the filters above, GL_CLAMP_TO_EDGE, depth test GL_LESS (cleared to 1),
@@ -589,25 +616,19 @@ def render_sphere_mapped(
 
         ctx.bind_framebuffer(width, height)
         ctx.reset_fixed_function_state()
-        tex = GL.glGenTextures(1)
+        key = None
+        if keep_texture:
+            key = (hashlib.blake2b(env.tobytes(), digest_size=16).digest(), env.shape, filter, max_anisotropy)
+        kept = ctx._kept_textures.get(key) if key is not None else None
+        tex = GL.glGenTextures(1) if kept is None else kept
         try:
             GL.glBindTexture(GL.GL_TEXTURE_2D, tex)
-            GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
-            GL.glTexImage2D(
-                GL.GL_TEXTURE_2D, 0, GL.GL_RGB8, env.shape[1], env.shape[0], 0,
-                GL.GL_RGB, GL.GL_UNSIGNED_BYTE, env,
-            )
-            if filter == "trilinear":
-                GL.glGenerateMipmap(GL.GL_TEXTURE_2D)
-                GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_LINEAR)
-            else:
-                GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_LINEAR)
-            if max_anisotropy > 1.0:
-                GL.glTexParameterf(GL.GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY, max_anisotropy)
-            ctx.check_error("texture filter state")
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_S, GL.GL_CLAMP_TO_EDGE)
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_T, GL.GL_CLAMP_TO_EDGE)
+            if kept is None:
+                _upload_texture(ctx, GL, env, filter, max_anisotropy)
+                if key is not None:
+                    while len(ctx._kept_textures) >= 8:
+                        GL.glDeleteTextures([ctx._kept_textures.pop(next(iter(ctx._kept_textures)))])
+                    ctx._kept_textures[key] = tex
             GL.glTexEnvi(GL.GL_TEXTURE_ENV, GL.GL_TEXTURE_ENV_MODE, GL.GL_REPLACE)
             GL.glEnable(GL.GL_TEXTURE_2D)
             ctx.enable_sphere_map()
@@ -647,7 +668,8 @@ def render_sphere_mapped(
             GL.glDisable(GL.GL_TEXTURE_2D)
             GL.glDisable(GL.GL_DEPTH_TEST)
             GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
-            GL.glDeleteTextures([tex])
+            if ctx._kept_textures.get(key) != tex:  # not kept (or its upload failed)
+                GL.glDeleteTextures([tex])
     return pixels[::-1].copy()
 
 

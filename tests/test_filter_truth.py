@@ -200,3 +200,55 @@ def test_the_truth_sees_aliasing():
         one = an.psnr_against(draw(scene, mode="pixel"), want, full)
         many = an.psnr_against(draw(scene, mode="pixel", supersample=4), want, full)
         assert many >= one + 6, (scene, one, many)
+
+
+# ---------------------------------------------------------------------------
+# Mesa's mipmapped and anisotropic contenders
+
+
+@pytest.fixture(scope="module")
+def mesa():
+    import os
+
+    import mesa_gl
+
+    ok, why = mesa_gl.available()
+    if not ok:
+        if os.environ.get("CI", "").strip().lower() in ("1", "true", "yes"):
+            pytest.fail(f"Mesa OpenGL is unavailable: {why} (CI is set)", pytrace=False)
+        pytest.skip(f"Mesa OpenGL is unavailable: {why}")
+    return mesa_gl
+
+
+def test_mesa_honours_mipmaps_and_anisotropy(mesa):
+    """llvmpipe's trilinear and 16x anisotropic pictures differ from its bilinear one and are nearer the truth.
+
+    Sphere at 64², measured: 26.1 dB bilinear, 31.9 trilinear, 28.0
+    trilinear + 16x (on a sphere llvmpipe's anisotropy loses to its
+    trilinear). A kept texture draws the same pictures.
+    """
+    case = CASES["sphere"]
+    v, n, t = case.mesh()
+    want, full, _ = truth("sphere")
+
+    def draw_mesa(**options):
+        return mesa.render_sphere_mapped(v, n, t, env(), case.modelview, case.projection(SIZE), SIZE, **options)
+
+    bilinear = draw_mesa()
+    trilinear = draw_mesa(filter="trilinear")
+    aniso = draw_mesa(filter="trilinear", max_anisotropy=16)
+    assert mesa.max_anisotropy_limit() >= 16
+    assert np.mean(np.any(bilinear != trilinear, -1)[full]) > 0.2
+    assert np.mean(np.any(aniso != trilinear, -1)[full]) > 0.1
+    psnr = {name: an.psnr_against(image, want, full)
+            for name, image in (("bilinear", bilinear), ("trilinear", trilinear), ("aniso", aniso))}
+    assert psnr["trilinear"] > psnr["bilinear"] + 3, psnr
+    assert psnr["aniso"] > psnr["bilinear"] + 1, psnr
+    for options, image in ((dict(filter="trilinear"), trilinear), (dict(filter="trilinear", max_anisotropy=16), aniso)):
+        first = draw_mesa(keep_texture=True, **options)
+        assert np.array_equal(first, image)
+        assert np.array_equal(draw_mesa(keep_texture=True, **options), image)
+    with pytest.raises(ValueError, match="filter"):
+        draw_mesa(filter="anisotropic")
+    with pytest.raises(ValueError, match="max_anisotropy"):
+        draw_mesa(max_anisotropy=0.5)
