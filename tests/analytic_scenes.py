@@ -8,7 +8,12 @@ same sphere map the renderer uses (``_core.sample_envmap``). PSNR is taken
 over the pixels the true surface covers; a pixel the mesh misses there
 counts with the renderer's black background.
 
-Shared by ``test_refine.py``, ``benches/bench_refine.py`` and
+``box_truth`` is the same ray casting at k x k samples per pixel, averaged:
+the box-filtered truth that judges texture filters (issue 22), with its own
+numpy GL_LINEAR (``sample_bilinear``) so that it leans on nothing it judges.
+
+Shared by ``test_refine.py``, ``test_filter_truth.py``,
+``benches/bench_refine.py``, ``benches/filter_truth.py`` and
 ``docs/make_images.py``.
 """
 

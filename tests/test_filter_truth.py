@@ -252,3 +252,35 @@ def test_mesa_honours_mipmaps_and_anisotropy(mesa):
         draw_mesa(filter="anisotropic")
     with pytest.raises(ValueError, match="max_anisotropy"):
         draw_mesa(max_anisotropy=0.5)
+
+
+# ---------------------------------------------------------------------------
+# The knot's tube (benches/filter_truth.py), which judges turntable flicker
+
+
+def test_knot_tube_is_the_built_in_knot():
+    """The tube caster's curve is knot_mesh's (every vertex ``tube`` from it), and at 3x3 rays a pixel its
+    picture matches a fine knot mesh drawn per pixel with 3x3 supersampling (the same sample positions):
+    the same pixels covered, and 45 dB or better where wholly covered (measured 55.7 dB at 96²)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benches"))
+    import filter_truth as ft
+
+    knot = spheremap.knot_mesh(segments=96, sides=8)
+    ts = np.linspace(0, 2 * np.pi, 8192, endpoint=False)
+    curve, _, _ = ft.knot_curve(ts)
+    v = knot.vertices.astype(np.float64)
+    dist = np.min(np.linalg.norm(v[:, None, :] - curve[None, :, :], axis=-1), axis=1)
+    assert np.allclose(dist, 0.14, atol=2e-4)
+
+    tt = ft.Turntable(size=48, frames=4, k=3, segments=1024, sides=96)
+    (mv, pr), env_map = tt.views()[1], tt.sphere_map()
+    image, full, anyhit = an.box_truth(ft.knot_cast(), mv, pr, tt.size, env_map, tt.k)
+    fine = tt.mesh()
+    drawn = spheremap.render(*fine, env_map, modelview=mv, projection=pr, size=tt.size, mode="pixel", supersample=3)
+    covered = drawn.any(axis=-1)
+    assert full.sum() > 300
+    assert not np.any(full & ~covered) and not np.any(covered & ~anyhit)
+    assert an.psnr_against(drawn, image, full) >= 45
