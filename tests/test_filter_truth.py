@@ -284,3 +284,22 @@ def test_knot_tube_is_the_built_in_knot():
     assert full.sum() > 300
     assert not np.any(full & ~covered) and not np.any(covered & ~anyhit)
     assert an.psnr_against(drawn, image, full) >= 45
+
+
+def test_flicker_is_the_change_of_the_error_between_frames():
+    """bench_filter's flicker: 0 for an error that stays, its size for one that comes and goes, masks obeyed."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benches"))
+    import filter_truth as ft
+
+    truths = np.full((4, 8, 8, 3), 100.0)
+    masks = np.ones((4, 8, 8), bool)
+    steady = [np.full((8, 8, 3), 110, np.uint8)] * 4
+    assert ft.flicker(steady, truths, masks) == 0.0
+    blinking = [np.full((8, 8, 3), 100 + 10 * (f % 2), np.uint8) for f in range(4)]
+    assert ft.flicker(blinking, truths, masks) == 10.0
+    masks[:, :, 4:] = False
+    blinking[1][:, 4:] = 0  # outside the masks: not counted
+    assert ft.flicker(blinking, truths, masks) == 10.0
