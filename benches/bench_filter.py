@@ -31,16 +31,15 @@ the frame-to-frame flicker of the error, mean |(render - truth)[f+1] -
 (render - truth)[f]| over the pixels both frames cover wholly (0..255
 units), per filter and mode, and as a multiple of bilinear's.
 
-Writes ``benches/results/filter.json`` (``--out``) and prints the tables.
+Writes ``benches/results/filter.json`` and a dated copy (``--out DIR``: there
+instead), with ``harness.write_result``, and prints the tables.
 """
 
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -55,7 +54,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import numpy as np  # noqa: E402
 
 import filter_truth as ft  # noqa: E402
-from harness import OtherLoad, interleaved_times, log, print_markdown_table  # noqa: E402
+from harness import OtherLoad, interleaved_times, log, print_markdown_table, write_result  # noqa: E402
 
 #: Names ``filter=`` may take; those ``render`` refuses today are left out.
 KNOWN_FILTERS = ("nearest", "bilinear", "trilinear", "anisotropic")
@@ -209,13 +208,6 @@ def knot(quick: bool, threads: int) -> dict:
 # ---------------------------------------------------------------------------
 
 
-def machine(isa: str) -> dict:
-    from harness import cpu_model
-
-    return {"cpu": cpu_model() or platform.processor(), "cores": os.cpu_count(), "isa": isa,
-            "python": platform.python_version()}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, few repeats (a test run)")
@@ -223,8 +215,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default=",".join(list(ft.SCENES) + ["knot"]))
     ap.add_argument("--repeat", type=int, default=None, help="interleaved repeats (default 7, quick 3)")
     ap.add_argument("--k", type=int, default=None, help=f"truth samples per pixel side (default {ft.K}, quick 5)")
-    ap.add_argument("--out", default=None, help="JSON path (default benches/results/filter.json; "
-                                                "quick runs write nothing unless given)")
+    ap.add_argument("--out", default=None, help="a folder for filter.json instead of benches/results "
+                                                "(quick runs write nothing unless given)")
     ap.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--worker-out", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -303,20 +295,16 @@ def main(argv=None) -> int:
                 "pixel, exact normals (filter_truth.knot_cast); the CLI's turntable cameras and the world-fixed sky.",
                 f"Rendered: {knot_doc['mesh']}, black background; about {knot_doc['pixels']} pixels a frame measured.",
             ]))
-    cmd = "python benches/bench_filter.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    doc = {"bench": "filter", "title": "Texture filters: PSNR against a box-filtered truth, time and flicker",
-           "command": cmd.strip(), "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%MZ"),
-           "machine": machine(first.get("isa", spheremap.isa())), "tables": tables}
     for table in tables:
         print(f"\n### {table['title']}\n")
-        print_markdown_table(table["columns"], [["" if c is None else str(c) for c in row] for row in table["rows"]])
+        print_markdown_table(table["columns"], table["rows"], title=table["title"], notes=table["notes"])
         for note in table["notes"]:
             print(f"- {note}")
-    out = args.out or (None if args.quick else str(BENCH_DIR / "results" / "filter.json"))
-    if out:
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
-        Path(out).write_text(json.dumps(doc, indent=1) + "\n")
-        log(f"wrote {out}")
+    if tables and (args.out or not args.quick):
+        folder = Path(args.out) if args.out else None
+        path = write_result("filter", "Texture filters: PSNR against a box-filtered truth, time and flicker",
+                            isa=first.get("isa", spheremap.isa()), folder=folder, dated=args.out is None)
+        log(f"wrote {path}")
     return 0
 
 
