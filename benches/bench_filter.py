@@ -146,7 +146,8 @@ def worker(threads: int, names: list, quick: bool, repeat: int, k: int, out_path
                 runs[label] = lambda o=options: spheremap.render(mesh, texture, **kw, **o)
             elif ok:
                 runs[label] = lambda o=options: mesa_gl.render_sphere_mapped(
-                    v, n, t, env, scene.modelview, scene.projection, scene.size, keep_texture=True, **o)
+                    v, n, t, env, scene.modelview, scene.projection, scene.size, keep_texture=True,
+                    texture_key="sky", **o)
             else:
                 continue
             meta[label] = (renderer, mode, filt)

@@ -7,7 +7,9 @@ odd, at the centres of a regular grid of strata) cast in float64 into a
 closed-form surface, each reflected with GL_SPHERE_MAP's formula at the
 exact normal, looked up with GL_LINEAR in the same 8-bit sphere map every
 contender gets (a numpy sampler with the renderer's in-disk rule), and
-averaged unrounded. PSNR is taken over the pixels all of whose samples hit
+averaged unrounded. The closed-form scenes' map is the built-in sky at
+2048² (``MAP_SIZE``), whose checker floor a pixel then minifies several
+texels to one; the knot's is the built-in scene's own (512², world-fixed). PSNR is taken over the pixels all of whose samples hit
 (and, for the knot, none of whose samples grazed a tube too closely to be
 sure, see below). Meshes are fine enough that geometry is not the error.
 
@@ -60,8 +62,9 @@ if str(ROOT / "tests") not in sys.path:
 
 import analytic_scenes as an  # noqa: E402
 
-#: Side of every scene's sphere map (the Scene default).
-MAP_SIZE = 512
+#: Side of the closed-form scenes' sphere map: four texels a pixel across the 512² sphere, so that one
+#: bilinear tap aliases as in the issue (with a 512² map the sphere is barely minified: 42.6 dB).
+MAP_SIZE = 2048
 #: Samples per pixel side of the truths (odd).
 K = 7
 CACHE = ROOT / ".cache" / "filter_truth"

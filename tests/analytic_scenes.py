@@ -289,12 +289,23 @@ def sample_bilinear(env: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray
     to half a texel inside the rim. ``test_filter_truth`` holds it to
     ``_core.sample_envmap`` (float32 there, so within float32 rounding).
     """
+    return _sample_texels(_texels(env), s, t)
+
+
+def _texels(env: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """``env`` in GL's row order (row 0 is t = 0) as float32 with the outside texels zeroed, and the inside mask."""
     h, w = env.shape[:2]
-    gl = np.ascontiguousarray(env[::-1, :, :3], dtype=np.float64)  # GL row order: row 0 is t = 0
+    gl = np.ascontiguousarray(env[::-1, :, :3], dtype=np.float32)
     ys = (2 * np.arange(h) + 1) / h - 1
     xs = (2 * np.arange(w) + 1) / w - 1
-    inside = (xs[None, :] ** 2 + ys[:, None] ** 2 <= 1.0).astype(np.float64)
+    inside = (xs[None, :] ** 2 + ys[:, None] ** 2 <= 1.0).astype(np.float32)
     gl *= inside[..., None]
+    return gl, inside
+
+
+def _sample_texels(texels: Tuple[np.ndarray, np.ndarray], s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    gl, inside = texels
+    h, w = inside.shape
     s = np.where(np.isnan(s), 0.5, s)
     t = np.where(np.isnan(t), 0.5, t)
     ds, dt = s - 0.5, t - 0.5
@@ -377,6 +388,7 @@ def box_truth(
     inv_mv = np.linalg.inv(mv)
     normal_matrix = np.linalg.inv(mv[:3, :3])  # rows: n_eye = n @ inv(M3) is inv(M3).T @ n
     offsets = sample_offsets(k)
+    texels = _texels(env)
     if pixels is None:
         wanted = np.arange(height) if rows is None else np.asarray(rows, np.int64)
         cols, rws = np.meshgrid(np.arange(width), wanted)
@@ -407,7 +419,7 @@ def box_truth(
         with np.errstate(invalid="ignore", divide="ignore"):
             n_eye /= np.linalg.norm(n_eye, axis=-1, keepdims=True)
         s, t = sphere_map_st(p_eye, n_eye)
-        colour = sample_bilinear(env, np.where(hit, s, 0.5), np.where(hit, t, 0.5))
+        colour = _sample_texels(texels, np.where(hit, s, 0.5), np.where(hit, t, 0.5))
         total[start : start + per] = np.sum(np.where(hit[..., None], colour, 0.0), axis=1)
         hits[start : start + per] = hit.sum(axis=1)
     mean = total / np.maximum(hits, 1)[:, None]

@@ -557,6 +557,7 @@ def render_sphere_mapped(
     filter: str = "bilinear",
     max_anisotropy: float = 1.0,
     keep_texture: bool = False,
+    texture_key=None,
 ) -> np.ndarray:
     """Render a sphere-mapped triangle mesh with Mesa into an FBO; (H, W, 3) uint8, row 0 on top.
 
@@ -578,6 +579,9 @@ def render_sphere_mapped(
       context, keyed by the map's bytes and the filter, and reuse it on the
       next call with the same map, as a GL program that uploads once does
       (the last eight are kept). Default: upload, and delete it afterwards.
+      ``texture_key``, if given, names the map's contents instead of a hash
+      of its bytes (hashing a 2048² map takes longer than drawing with it);
+      the caller promises that the same key means the same map.
 
     State: per-vertex GL_SPHERE_MAP texgen with GL_NORMALIZE, GL_REPLACE,
     the filters above, GL_CLAMP_TO_EDGE, depth test GL_LESS (cleared to 1),
@@ -618,7 +622,8 @@ def render_sphere_mapped(
         ctx.reset_fixed_function_state()
         key = None
         if keep_texture:
-            key = (hashlib.blake2b(env.tobytes(), digest_size=16).digest(), env.shape, filter, max_anisotropy)
+            name = hashlib.blake2b(env.tobytes(), digest_size=16).digest() if texture_key is None else texture_key
+            key = (name, env.shape, filter, max_anisotropy)
         kept = ctx._kept_textures.get(key) if key is not None else None
         tex = GL.glGenTextures(1) if kept is None else kept
         try:
