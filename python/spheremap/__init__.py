@@ -24,6 +24,7 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.builtin`: ``sphere_mesh``, ``torus_mesh``, ``knot_mesh``,
   ``default_scene`` (and the sky)
 * :mod:`spheremap.images`: ``load_image``, ``save_image``, ``save_animation``
+* :mod:`spheremap.display`: ``show`` (a picture in a notebook), ``Picture``
 
 The command line, ``spheremap render | envmap | turntable | bench``, is
 :mod:`spheremap.cli`.
@@ -57,8 +58,17 @@ from .scene import Scene
 from .sky import SUN_DIRECTION, default_environment, default_sky
 from .builtin import default_scene, knot_mesh, sphere_mesh, torus_mesh
 from .images import load_image, save_animation, save_image
+from .display import Picture, show
 
-__version__ = "0.1.0"
+# The version is defined once, in Cargo.toml: maturin writes it into the
+# package's metadata (pyproject.toml lists it as dynamic), read here.
+try:
+    from importlib.metadata import PackageNotFoundError as _NotFound, version as _version
+
+    __version__ = _version("spheremap")
+except _NotFound:  # pragma: no cover - the extension imported without its metadata
+    __version__ = "unknown"
+del _NotFound, _version
 
 from .threads import _check_environment
 
@@ -111,4 +121,6 @@ __all__ = [
     "load_image",
     "save_image",
     "save_animation",
+    "show",
+    "Picture",
 ]

@@ -674,6 +674,15 @@ class Environment:
     def __repr__(self) -> str:
         return f"<Environment from {self.kind}, {self.channels} channels>"
 
+    def _repr_png_(self) -> bytes:
+        """The notebook preview: the 128x128 sphere map (eye along world -z, 2 samples), as PNG bytes.
+
+        Values above 1 (HDR) are clipped, as an 8-bit PNG of them would be.
+        """
+        from .display import preview
+
+        return preview(self)
+
     @property
     def channels(self) -> int:
         """Colour channels: 3, or 4 when the source has alpha."""

@@ -177,6 +177,12 @@ class Scene:
         self._texture_cache = None
         self._background_cache = None
 
+    def _repr_png_(self) -> bytes:
+        """The notebook preview: the scene rendered at 128x128 (no supersampling), as PNG bytes."""
+        from .display import preview
+
+        return preview(self)
+
     def modelview(self) -> NDArray[np.float64]:
         """Object-to-eye matrix: the camera's view matrix times the model matrix."""
         return self.camera.view_matrix() @ self.transform.matrix
