@@ -8,6 +8,7 @@ examples is fine; one with examples must pass them all.
 import doctest
 import importlib
 import pkgutil
+from pathlib import Path
 
 import pytest
 
@@ -46,4 +47,20 @@ def test_docstring_examples(name):
         pytest.skip(f"{name} has no examples")
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted == count
+    assert result.failed == 0
+
+
+PAGES = sorted(p.name for p in (Path(__file__).resolve().parent.parent / "docs").glob("*.md") if ">>>" in p.read_text())
+
+
+def test_a_page_has_examples():
+    assert "getting-started.md" in PAGES
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_documentation_page_examples(page):
+    # The ">>>" examples of the documentation's own pages run too.
+    path = Path(__file__).resolve().parent.parent / "docs" / page
+    result = doctest.testfile(str(path), module_relative=False, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0
     assert result.failed == 0
