@@ -31,7 +31,9 @@ moved by       lookups changed by >= 1/2    lookups changed by >= 1
 units commonly filter with, and the first of these at which a worst-case
 error is invisible in an 8-bit image (a level changes for one lookup in
 5000, by rounding). So "auto" allows 1/256 texel: a 512-texel map gets
-fast, a 1024-texel map exact, a 32-texel one approx. The bounds are worst
+fast, a 1024-texel map exact, an 8-texel one approx (a 32-texel one gets
+approx only on AVX-512 and NEON, whose estimates are finer, and fast on SSE2 and
+AVX2: 4.2e-4 is 0.013 of its texels). The bounds are worst
 cases: on the built-in scene, fast and approx render images within one
 level of exact in under 1 % of the pixels even where "auto" would not pick
 them. A caller who accepts more asks for a larger ``tolerance_texels``.
