@@ -31,8 +31,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 LOCK = ROOT / "requirements" / "test-lock.txt"
-# The extras whose tools the tests, the benches and the wheel build install.
-EXTRAS = ("scene", "video", "dask", "test", "bench")
+# The extras whose tools the tests, the benches, the docs and the wheel build install.
+EXTRAS = ("scene", "video", "dask", "test", "bench", "docs")
 
 
 def requirements() -> list[str]:

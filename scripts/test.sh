@@ -9,8 +9,9 @@
 # then checks the Rust formatting (rustfmt.toml), runs cargo's tests (with
 # the committed Cargo.lock), the same tests
 # for aarch64 under qemu (its cross toolchain from Debian's packages),
-# pytest, the stub checker, the wheel test (scripts/test_wheel.sh) and the
-# aarch64 wheel's accuracy tests under qemu (scripts/test_aarch64.sh).
+# pytest, the stub checker, the wheel test (scripts/test_wheel.sh), the
+# aarch64 wheel's accuracy tests under qemu (scripts/test_aarch64.sh) and the
+# documentation site's build and checks (scripts/docs.sh).
 #
 #   bash scripts/test.sh                        the pinned environment (CI)
 #   SPHEREMAP_DEPS=newest bash scripts/test.sh  the newest releases, in .venv-newest
@@ -78,5 +79,8 @@ RUST_MIN_STACK=16777216 cargo test --locked --quiet --test raster
 bash scripts/test_wheel.sh
 bash scripts/test_aarch64.sh
 "$VENV/bin/python" -m mypy.stubtest spheremap
+# The documentation site: built with warnings as errors (the gallery's
+# examples run), its links checked, and looked at in headless Chromium.
+bash scripts/docs.sh
 # pytest last, so that its summary line is the run's closing line.
 "$VENV/bin/python" -m pytest -q "$@"
