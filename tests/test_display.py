@@ -69,10 +69,3 @@ def test_environment_preview_is_its_sphere_map():
     # Centre of the map looks straight back at the eye (+z): blue high.
     centre = shown[PREVIEW_SIZE // 2, PREVIEW_SIZE // 2]
     assert centre[2] > 240 and 100 < centre[0] < 160
-
-
-def test_other_values_have_no_preview():
-    from spheremap.display import preview
-
-    with pytest.raises(TypeError, match="no preview for int"):
-        preview(3)

@@ -13,8 +13,6 @@ compiled core, as :func:`spheremap.save_image` writes them.
 from __future__ import annotations
 
 import base64
-from typing import Any
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -92,15 +90,3 @@ def show(image: ArrayLike) -> Picture:
     b'\\x89PNG\\r\\n\\x1a\\n'
     """
     return Picture(image)
-
-
-def preview(value: Any) -> bytes:
-    """The PNG preview of a Scene or an Environment (their ``_repr_png_``)."""
-    from .envmap import Environment
-    from .scene import Scene
-
-    if isinstance(value, Scene):
-        return png_bytes(value.render(PREVIEW_SIZE, supersample=1))
-    if isinstance(value, Environment):
-        return png_bytes(value.sphere_map(PREVIEW_SIZE, samples=2))
-    raise TypeError(f"no preview for {type(value).__name__}")

@@ -511,9 +511,9 @@ class Environment:
 
         Values above 1 (HDR) are clipped, as an 8-bit PNG of them would be.
         """
-        from .display import preview
+        from .display import PREVIEW_SIZE, png_bytes
 
-        return preview(self)
+        return png_bytes(self.sphere_map(PREVIEW_SIZE, samples=2))
 
     @property
     def channels(self) -> int:

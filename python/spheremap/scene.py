@@ -179,9 +179,9 @@ class Scene:
 
     def _repr_png_(self) -> bytes:
         """The notebook preview: the scene rendered at 128x128 (no supersampling), as PNG bytes."""
-        from .display import preview
+        from .display import PREVIEW_SIZE, png_bytes
 
-        return preview(self)
+        return png_bytes(self.render(PREVIEW_SIZE, supersample=1))
 
     def modelview(self) -> NDArray[np.float64]:
         """Object-to-eye matrix: the camera's view matrix times the model matrix."""
