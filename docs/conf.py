@@ -64,7 +64,7 @@ sphinx_gallery_conf = {
     "abort_on_example_error": True,
     "only_warn_on_example_error": False,
     "min_reported_time": 1000,
-    "capture_repr": ("_repr_html_", "__repr__"),
+    "capture_repr": ("_repr_html_",),  # not the reprs of matplotlib calls
     "promote_jupyter_magic": False,
     # The timing table's page loads jQuery and DataTables from a CDN.
     "write_computation_times": False,
@@ -88,7 +88,9 @@ html_theme_options = {
 html_show_sourcelink = False
 html_copy_source = False
 html_last_updated_fmt = None
-html_sidebars = {"changelog": [], "getting-started": []}
+# Pages outside a section have no section navigation to show.
+html_sidebars = {page: [] for page in ("index", "getting-started", "accuracy", "rendering", "refinement", "speed",
+                                        "changelog")}
 
 # Offline: the build reaches no intersphinx inventory.
 intersphinx_mapping: dict[str, tuple[str, None]] = {}

@@ -6,7 +6,7 @@ An :class:`~spheremap.Environment` is a colour for every direction. It can
 be made from an equirectangular panorama, a sphere map, a cube map or a
 function, and turned into any of them, filtered. Here a panorama is
 painted from a formula, turned into the sphere map a camera would use,
-and that sphere map into the six faces of a cube.
+and that sphere map into the six faces of a cube map.
 """
 
 import matplotlib.pyplot as plt
@@ -30,19 +30,14 @@ environment = spheremap.Environment.from_equirect(panorama)
 sphere_map = environment.sphere_map(256)  # seen by a camera looking along -z
 cube = spheremap.Environment.from_sphere_map(sphere_map).cube(64)  # (6, 64, 64, 3)
 
-fig = plt.figure(figsize=(10, 5.6), layout="constrained")
-top = fig.add_subplot(2, 2, 1)
-top.imshow(panorama)
-top.set(title="panorama (input)", xticks=[], yticks=[])
-mid = fig.add_subplot(2, 2, 2)
-mid.imshow(np.clip(sphere_map, 0, 1))
-mid.set(title="sphere map from the panorama", xticks=[], yticks=[])
-# The cube as an unfolded cross: +y on top, -x +z +x -z across, -y below.
-cross = np.ones((64 * 3, 64 * 4, 3), np.float32)
-place = {"+y": (0, 1), "-x": (1, 0), "-z": (1, 1), "+x": (1, 2), "+z": (1, 3), "-y": (2, 1)}
+fig, ax = plt.subplot_mosaic([["panorama"] * 3 + ["sphere map"] * 3, list(spheremap.CUBE_FACES)],
+                              figsize=(10, 5.2), layout="constrained", height_ratios=[2.2, 1])
+ax["panorama"].imshow(panorama)
+ax["panorama"].set(title="panorama (input)", xticks=[], yticks=[])
+ax["sphere map"].imshow(np.clip(sphere_map, 0, 1))
+ax["sphere map"].set(title="sphere map from the panorama", xticks=[], yticks=[])
+# The cube's faces in OpenGL's order, each as GL stores it (row 0 first):
+# seen from inside the cube, GL's faces are mirror images.
 for face, name in zip(cube, spheremap.CUBE_FACES):
-    row, col = place[name]
-    cross[row * 64:(row + 1) * 64, col * 64:(col + 1) * 64] = np.clip(face, 0, 1)
-bottom = fig.add_subplot(2, 1, 2)
-bottom.imshow(cross)
-bottom.set(title="the cube's six faces from the sphere map, unfolded", xticks=[], yticks=[])
+    ax[name].imshow(np.clip(face, 0, 1))
+    ax[name].set(title=f"cube face {name}", xticks=[], yticks=[])
