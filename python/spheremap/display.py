@@ -5,9 +5,14 @@ Render results are plain numpy arrays, which Jupyter prints as numbers.
 machinery shows as the picture (``_repr_png_``, and ``_repr_html_`` for
 front ends that prefer HTML). :class:`~spheremap.Scene` and
 :class:`~spheremap.Environment` show themselves too: a scene as a
-128x128 render, an environment as its 128x128 sphere map (a few
-milliseconds each, cheap enough for every display). PNGs are encoded by the
-compiled core, as :func:`spheremap.save_image` writes them.
+128x128 render (no supersampling), an environment as its 128x128 sphere
+map (2x2 samples a texel). Measured on a loaded 2-core AMD EPYC (Zen 3,
+AVX2, two threads): a scene's preview takes 3-14 ms once the scene has its
+sphere map; the first one makes that map (the built-in scene's 512x512 sky
+map: about 1 s), which its later renders use too. An environment's
+preview took 20-30 ms from a function, 2-40 ms from a 2048x1024 panorama.
+PNGs are encoded by the compiled core, as :func:`spheremap.save_image`
+writes them.
 """
 
 from __future__ import annotations
