@@ -26,6 +26,7 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.color`: ``tonemap`` (exposure and tone curves to 8-bit sRGB),
   ``linear_to_srgb``, ``srgb_to_linear``
 * :mod:`spheremap.images`: ``load_image``, ``save_image``, ``save_animation``
+* :mod:`spheremap.display`: ``show`` (a picture in a notebook), ``Picture``
 
 The command line, ``spheremap render | envmap | turntable | bench``, is
 :mod:`spheremap.cli`.
@@ -60,8 +61,17 @@ from .sky import SUN_DIRECTION, default_environment, default_sky
 from .builtin import default_scene, knot_mesh, sphere_mesh, torus_mesh
 from .images import load_image, save_animation, save_image
 from .color import linear_to_srgb, srgb_to_linear, tonemap
+from .display import Picture, show
 
-__version__ = "0.1.0"
+# The version is defined once, in Cargo.toml: maturin writes it into the
+# package's metadata (pyproject.toml lists it as dynamic), read here.
+try:
+    from importlib.metadata import PackageNotFoundError as _NotFound, version as _version
+
+    __version__ = _version("spheremap")
+except _NotFound:  # pragma: no cover - the extension imported without its metadata
+    __version__ = "unknown"
+del _NotFound, _version
 
 from .threads import _check_environment
 
@@ -117,4 +127,6 @@ __all__ = [
     "tonemap",
     "linear_to_srgb",
     "srgb_to_linear",
+    "show",
+    "Picture",
 ]
