@@ -236,13 +236,14 @@ def test_the_compiled_sky_is_numpys():
     d[6000:8000] = np.stack([hits[:, 0], -np.ones(2000), hits[:, 1]], axis=1)  # on tile edges
     got, want = default_sky(d), reference.default_sky(d)
     assert got.shape == want.shape == d.shape and got.dtype == np.float64
-    assert np.abs(got - want).max() <= 4.5e-16
+    # Relative to the value where it is above 1 (the sun, up to 10^4).
+    assert (np.abs(got - want) <= 4.5e-16 * np.maximum(1.0, np.abs(want))).all()
     # The tile and sun decisions take no exp: exactly numpy's.
     light = got[6000:8000, 0] > 0.5
     np.testing.assert_array_equal(light, want[6000:8000, 0] > 0.5)
     # Any leading shape, NaN kept.
     grid = d[:24].reshape(2, 3, 4, 3)
-    np.testing.assert_allclose(default_sky(grid), reference.default_sky(grid), atol=4.5e-16, rtol=0)
+    np.testing.assert_allclose(default_sky(grid), reference.default_sky(grid), atol=4.5e-16, rtol=4.5e-16)
     bad = [[np.nan, 1.0, 0.0], [0.0, np.inf, 0.0]]
     np.testing.assert_array_equal(np.isnan(default_sky(bad)), np.isnan(reference.default_sky(bad)))
     with pytest.raises(ValueError, match="shape"):

@@ -151,6 +151,8 @@ def test_equirect_sphere_equirect_round_trip():
     for name, fn in [("smooth", smooth), ("sky", spheremap.default_sky)]:
         pano = Environment.from_function(fn).equirect(512)
         back = spheremap.equirect_from_sphere_map(spheremap.sphere_map_from_equirect(pano, 512), 512)
+        # Errors of the [0, 1] picture (the sky's HDR sun clipped, as an 8-bit map holds it).
+        pano, back = np.clip(pano, 0.0, 1.0), np.clip(back, 0.0, 1.0)
         for lo, hi in [(0, 10), (10, 30), (30, 180)]:
             sel = (from_rim >= lo) & (from_rim < hi)
             mse = float(((back - pano)[sel] ** 2).mean())

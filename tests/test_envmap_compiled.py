@@ -148,7 +148,8 @@ def test_function_sources_agree_with_numpy(target, fn):
     else:
         got, want = env.cube(24), reference.environment_cube(env, 24)
     assert got.shape == want.shape and got.dtype == np.float32
-    assert np.abs(got - want).max() <= 1e-6
+    # 1e-6 of the value where it is above 1 (the built-in sky's HDR sun).
+    assert (np.abs(got - want) <= 1e-6 * np.maximum(1.0, np.abs(want))).all()
 
 
 def test_the_sky_map_at_the_command_lines_size_agrees_with_numpy():
@@ -157,7 +158,7 @@ def test_the_sky_map_at_the_command_lines_size_agrees_with_numpy():
     env = Environment.from_function(spheremap.default_sky)
     got = env.sphere_map(512, samples=3)
     want = reference.environment_sphere_map(env, 512, samples=3)
-    assert np.abs(got - want).max() <= 1e-6
+    assert (np.abs(got - want) <= 1e-6 * np.maximum(1.0, np.abs(want))).all()
 
 
 def test_the_built_in_skys_maps_bake_it_once(monkeypatch):
@@ -179,11 +180,12 @@ def test_the_built_in_skys_maps_bake_it_once(monkeypatch):
     made = len(calls)
     got = sky.default_environment(64, eye_from_world=second)
     assert len(calls) == made  # a second view resamples the baked panorama
-    np.testing.assert_array_equal(got, sky._BAKED[0][1].sphere_map(64, eye_from_world=second, samples=3))
+    baked = sky._BAKED[0][1].sphere_map(64, eye_from_world=second, samples=3)
+    np.testing.assert_array_equal(got, np.clip(baked, 0.0, 1.0))  # clipped as an 8-bit texture holds it
     # The bake is a filter of its own: against the sky at every sample it
     # agrees to 31.2 dB here, 39.2 dB at 512 (the sun's edge, the far tiles).
     exact = Environment.from_function(spheremap.default_sky).sphere_map(64, eye_from_world=second, samples=3)
-    assert psnr(got, exact, disk(64)) >= 27
+    assert psnr(got, np.clip(exact, 0.0, 1.0), disk(64)) >= 27
 
 
 def test_a_function_is_called_with_the_directions_inside_the_disk_only():

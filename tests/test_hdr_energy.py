@@ -116,3 +116,35 @@ def test_srgb_inputs_are_filtered_in_linear_light():
         np.testing.assert_allclose(m[..., 3], 128 / 255, rtol=1e-6)
     with pytest.raises(ValueError, match="colorspace must be 'linear' or 'srgb', got 'sRGB8'"):
         Environment.from_equirect(pano, colorspace="sRGB8")
+
+
+def _sky_without_sun(monkeypatch):
+    from spheremap.reference import _sky
+
+    monkeypatch.setattr(_sky, "SUN_RADIANCE", 0.0)
+    return spheremap.reference.default_sky
+
+
+def test_the_built_in_suns_energy_is_kept_by_the_512_maps(monkeypatch):
+    # The sun: a Gaussian of sigma (as a chord) at peak 10^4 holds 2 pi sigma^2 10^4
+    # (times its colour). The maps of the command line's size keep it within 1%
+    # (measured: panorama 1e-6, baked 512 map 0.22%, function-source 512 map 0.33%);
+    # smaller maps, whose texels are larger than the sun, do not (256: 5%).
+    from spheremap.reference import _sky
+
+    want = 2 * math.pi * _sky.SUN_SIGMA**2 * _sky.SUN_RADIANCE * np.array([1.0, 0.96, 0.86])
+    assert spheremap.default_sky([spheremap.SUN_DIRECTION]).max() > 9000  # far above the sky's [0, 1]
+    with_sun = Environment.from_function(spheremap.default_sky)
+    from spheremap import sky
+
+    baked = sky._baked_sky(512).sphere_map(512, samples=3)  # default_environment(512) before its clip
+    pano = with_sun.equirect((2048, 1024), samples=1)
+    function_map = with_sun.sphere_map(512, samples=3)
+    without = Environment.from_function(_sky_without_sun(monkeypatch))
+    height = sky._BAKED[0][0]  # the panorama default_environment(512) is resampled from
+    baked_without = Environment.from_equirect(without.equirect((2 * height, height), samples=1)).sphere_map(512, samples=3)
+    np.testing.assert_allclose(panorama_energy(pano) - panorama_energy(without.equirect((2048, 1024), samples=1)),
+                               want, rtol=1e-3)
+    np.testing.assert_allclose(sphere_map_energy(baked) - sphere_map_energy(baked_without), want, rtol=1e-2)
+    np.testing.assert_allclose(sphere_map_energy(function_map) - sphere_map_energy(without.sphere_map(512, samples=3)),
+                               want, rtol=1e-2)

@@ -174,4 +174,4 @@ def test_the_oracles_sky_has_the_packages_sun():
     from spheremap import SUN_DIRECTION, reference, sky
 
     assert reference._sky.SUN_DIRECTION == SUN_DIRECTION
-    assert reference._sky.SUN_CHORD == sky._SUN_CHORD
+    assert reference._sky.SUN_SIGMA == sky._SUN_SIGMA

@@ -26,19 +26,31 @@ __all__ = ["default_sky", "default_sky_environment", "default_environment", "SUN
 #: reflections of objects in front of that viewer.
 SUN_DIRECTION = tuple(np.array([0.45, 0.55, 0.7]) / np.linalg.norm([0.45, 0.55, 0.7]))
 
-# The sun's radius, 2.5 degrees, as a chord of the unit sphere, 2 sin(radius / 2).
-# The sky's colours are the compiled core's (rust/src/envmap/sky.rs); the
-# oracle (spheremap.reference.default_sky) writes the whole sky out again.
-_SUN_CHORD = 2 * math.sin(math.radians(2.5) / 2)
+# The sun's width: the standard deviation of its Gaussian profile (full width
+# at half maximum 0.53 degrees, the real sun's diameter) as a chord of the unit
+# sphere, 2 sin(sigma / 2). The sky's colours are the compiled core's
+# (rust/src/envmap/sky.rs, with the sun's peak radiance, 10^4); the oracle
+# (spheremap.reference.default_sky) writes the whole sky out again.
+_SUN_SIGMA_DEGREES = 0.53 / (2 * math.sqrt(2 * math.log(2)))
+_SUN_SIGMA = 2 * math.sin(math.radians(_SUN_SIGMA_DEGREES) / 2)
 
 
 def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
-    """Colour of the built-in environment in world directions (..., 3), in [0, 1].
+    """Linear radiance of the built-in environment in world directions (..., 3).
 
     A sky fading from deep blue at the zenith to pale at the horizon, a
-    small sun (:data:`SUN_DIRECTION`, 2.5 degrees across in radius) with a
-    glow, and below the horizon a checkered floor of unit tiles one unit
-    under the viewer, fading into haze with distance. ``+y`` is up.
+    glow around the sun, and below the horizon a checkered floor of unit
+    tiles one unit under the viewer, fading into haze with distance, all in
+    [0, 1]; and an HDR sun (:data:`SUN_DIRECTION`): a Gaussian of 0.53
+    degrees full width at half maximum (the real sun's size) and peak
+    radiance 10^4, about 10^4 times the sky, holding
+    ``2 pi sigma^2 10^4`` (0.97, radiance times steradians), a sixth of the
+    sky's. ``+y`` is up. Filters keep the sun's energy wherever their samples are
+    at most about sigma (0.23 degrees) apart (a 512 sphere map at 3 samples
+    a side, the command line's; ``tests/test_hdr_energy.py``). Shown on an
+    8-bit picture the sun is clipped to white (as the command line does
+    until the rasterizer reads float texels) or tone-mapped
+    (:func:`spheremap.tonemap`).
     Computed in the compiled core, step for step as the numpy code of
     :func:`spheremap.reference.default_sky` (equal to it to the bit, or
     within an ulp of ``exp`` where numpy has its own SIMD ``exp``).
@@ -46,9 +58,9 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     Examples
     --------
     >>> from spheremap import default_sky, SUN_DIRECTION
-    >>> default_sky([[0.0, 1.0, 0.0], SUN_DIRECTION]).round(2)  # zenith, sun
-    array([[0.16, 0.33, 0.72],
-           [1.  , 0.96, 0.86]])
+    >>> zenith, sun = default_sky([[0.0, 1.0, 0.0], SUN_DIRECTION])
+    >>> zenith.round(2), sun.round(-2)
+    (array([0.16, 0.33, 0.72]), array([10000.,  9600.,  8600.]))
     """
     d = np.asarray(directions, dtype=np.float64)
     if d.ndim < 1 or d.shape[-1] != 3:
@@ -58,7 +70,7 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     # Compiled, numpy's steps in numpy's order (reference.default_sky is the
     # numpy code): 45 ms of numpy for a 512x512 picture's rays, a few here.
     flat = np.ascontiguousarray(d.reshape(-1, 3))
-    return _core.default_sky(flat, SUN_DIRECTION, _SUN_CHORD).reshape(d.shape)
+    return _core.default_sky(flat, SUN_DIRECTION, _SUN_SIGMA).reshape(d.shape)
 
 
 _SKY: list = []
@@ -107,7 +119,9 @@ def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> 
         _MAPS.move_to_end(key)
         return _MAPS[key]
     eye_from_world = None if rotation is None else np.frombuffer(rotation).reshape(3, 3)
-    image = _baked_sky(size).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
+    # Clipped to [0, 1]: the map as an 8-bit texture holds it, which is what
+    # the renderer reads until it reads float texels (the sun becomes white).
+    image = np.clip(_baked_sky(size).sphere_map(size, eye_from_world=eye_from_world, samples=samples), 0.0, 1.0)
     image.flags.writeable = False
     _MAPS[key] = image
     while len(_MAPS) > _KEEP:
@@ -118,7 +132,12 @@ def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> 
 def default_environment(
     size: int = 512, *, eye_from_world: Optional[ArrayLike] = None, samples: int = 3
 ) -> NDArray[np.float32]:
-    """The built-in environment as a sphere map, computed once per size and view.
+    """The built-in environment as a sphere map ready to render, computed once per size and view.
+
+    Its values are clipped to [0, 1], as an 8-bit texture holds them (the
+    renderer reads 8-bit texels for now): the HDR sun becomes a white spot.
+    For the sky's radiance, sun included, convert
+    :func:`default_sky_environment` (or ``sky._baked_sky(size)``) yourself.
 
     The map is resampled from the sky baked once into a panorama whose
     pixels are half a central texel apart (at most 4096x2048), so that the

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["default_sky", "SUN_DIRECTION", "SUN_CHORD"]
+__all__ = ["default_sky", "SUN_DIRECTION", "SUN_SIGMA", "SUN_RADIANCE"]
 
 #: Unit world direction towards the sun: up, to the right of and behind a
 #: viewer looking along -z, so that it appears in the reflections of objects
@@ -26,19 +26,30 @@ _HAZE = np.array([0.70, 0.74, 0.78])
 _SUN = np.array([1.0, 0.96, 0.86])
 _TILE_LIGHT = np.array([0.86, 0.83, 0.76])
 _TILE_DARK = np.array([0.20, 0.23, 0.27])
-_SUN_RADIUS = math.radians(2.5)
+#: The sun's peak radiance, in the sky's units (its horizon is about 0.9):
+#: about 10^4 times the sky, as the real sun's is 10^4 to 10^5 times the
+#: clear sky's.
+SUN_RADIANCE = 1.0e4
 
-#: The sun's disk as a chord of the unit sphere, ``2 sin(radius / 2)``.
-SUN_CHORD = 2 * math.sin(_SUN_RADIUS / 2)
+#: The sun's profile is a Gaussian of the angle to its centre with a full
+#: width at half maximum of 0.53 degrees (the real sun's diameter); its
+#: standard deviation, 0.53 / (2 sqrt(2 ln 2)) degrees, as a chord of the unit
+#: sphere ``2 sin(sigma / 2)``. A Gaussian rather than a hard disk: sampled
+#: at spacings up to about sigma its integral comes out right (the trapezoid
+#: rule is spectrally accurate on it), so filters keep the sun's energy,
+#: ``2 pi SUN_SIGMA^2 SUN_RADIANCE`` (exactly, up to exp(-2 / SUN_SIGMA^2)).
+SUN_SIGMA = 2 * math.sin(math.radians(0.53 / (2 * math.sqrt(2 * math.log(2)))) / 2)
 
 
 def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     """:func:`spheremap.default_sky` in numpy: the formula the compiled sky follows step by step.
 
-    Colour in [0, 1] of world directions (..., 3), ``+y`` up: a sky fading
-    from the zenith to the horizon, a sun (:data:`SUN_DIRECTION`, 2.5
-    degrees in radius) with a glow, and below the horizon a checkered floor
-    of unit tiles one unit under the viewer fading into haze.
+    Linear radiance of world directions (..., 3), ``+y`` up: a sky fading
+    from the zenith to the horizon with a glow around the sun, and below
+    the horizon a checkered floor of unit tiles one unit under the viewer
+    fading into haze, all in [0, 1]; plus the sun (:data:`SUN_DIRECTION`), a
+    Gaussian of 0.53 degrees full width at half maximum and peak
+    :data:`SUN_RADIANCE`.
     """
     d = np.asarray(directions, dtype=np.float64)
     if d.ndim < 1 or d.shape[-1] != 3:
@@ -58,12 +69,14 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     # The angle to the sun as the chord 2 sin(angle / 2): within 1% of the
     # angle out to 30 degrees, past which the glow has faded to nothing.
     sx, sy, sz = SUN_DIRECTION
-    chord = np.sqrt(np.maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0))
-    glow = np.minimum(0.6 * np.exp(-chord / 0.12) + (chord < SUN_CHORD), 1.0)
+    chord_sq = np.maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0)
+    chord = np.sqrt(chord_sq)
+    glow = 0.6 * np.exp(-chord / 0.12)
+    disk = SUN_RADIANCE * np.exp(-chord_sq / (2.0 * (SUN_SIGMA * SUN_SIGMA)))
 
     out = np.empty((x.shape[0], 3))
     for k in range(3):
         floor = np.where(light, _TILE_LIGHT[k], _TILE_DARK[k])
         colour = np.where(y >= 0, _HORIZON[k] + (_ZENITH[k] - _HORIZON[k]) * up, floor + (_HAZE[k] - floor) * fog)
-        out[:, k] = colour + (_SUN[k] - colour) * glow
-    return np.clip(out, 0.0, 1.0).reshape(lead + (3,))
+        out[:, k] = np.clip(colour + (_SUN[k] - colour) * glow, 0.0, 1.0) + _SUN[k] * disk
+    return out.reshape(lead + (3,))

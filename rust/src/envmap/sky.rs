@@ -16,13 +16,21 @@
 use super::pyramid::floor;
 
 /// The sky's constants, as `sky.py` has them (the sun's direction and
-/// radius are passed in: numpy normalised the one and `math` took the sine
+/// width are passed in: numpy normalised the one and `math` took the sine
 /// of the other).
 pub struct Sky {
     pub sun: [f64; 3],
-    /// `2 sin(radius / 2)`: the sun's disk as a chord.
-    pub sun_chord: f64,
+    /// `2 sin(sigma / 2)`: the standard deviation of the sun's Gaussian
+    /// profile as a chord of the unit sphere.
+    pub sun_sigma: f64,
 }
+
+/// The sun's peak radiance, in the sky's units (its horizon is about 0.9):
+/// about 10^4 times the sky, as the real sun's is 10^4 to 10^5 times the
+/// clear sky's. With the profile's width (a full width at half maximum of
+/// 0.53 degrees, the real sun's diameter) the sun holds `2 pi sigma^2 10^4`,
+/// about 1 unit of radiance times steradians, a seventh of the sky's.
+const SUN_RADIANCE: f64 = 1.0e4;
 
 const ZENITH: [f64; 3] = [0.16, 0.33, 0.72];
 const HORIZON: [f64; 3] = [0.78, 0.86, 0.95];
@@ -36,16 +44,6 @@ const TILE_DARK: [f64; 3] = [0.20, 0.23, 0.27];
 #[inline(always)]
 fn np_maximum(a: f64, b: f64) -> f64 {
     if a >= b || a.is_nan() {
-        a
-    } else {
-        b
-    }
-}
-
-/// numpy's `minimum`.
-#[inline(always)]
-fn np_minimum(a: f64, b: f64) -> f64 {
-    if a <= b || a.is_nan() {
         a
     } else {
         b
@@ -68,8 +66,9 @@ fn np_clip01(a: f64) -> f64 {
 }
 
 impl Sky {
-    /// The colour in world direction `d` (any length; zero is taken as
-    /// length one), each channel in [0, 1] (NaN for a NaN direction).
+    /// The radiance in world direction `d` (any length; zero is taken as
+    /// length one): the sky and its glow in [0, 1], plus the sun, up to
+    /// [`SUN_RADIANCE`] (NaN for a NaN direction).
     #[must_use]
     pub fn colour(&self, d: [f64; 3]) -> [f64; 3] {
         let [x, y, z] = d;
@@ -91,13 +90,15 @@ impl Sky {
         let light = tiles - 2.0 * floor(tiles / 2.0) > 0.0;
         let fog = 1.0 - (-(hit_x * hit_x + hit_z * hit_z + 1.0).sqrt() / 12.0).exp();
         let [sx, sy, sz] = self.sun;
-        let chord = np_maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0).sqrt();
-        let glow = np_minimum(0.6 * (-chord / 0.12).exp() + f64::from(u8::from(chord < self.sun_chord)), 1.0);
+        let chord_sq = np_maximum(2.0 - 2.0 * (x * sx + y * sy + z * sz), 0.0);
+        let chord = chord_sq.sqrt();
+        let glow = 0.6 * (-chord / 0.12).exp();
+        let disk = SUN_RADIANCE * (-chord_sq / (2.0 * (self.sun_sigma * self.sun_sigma))).exp();
         core::array::from_fn(|k| {
             let floor = if light { TILE_LIGHT[k] } else { TILE_DARK[k] };
             let colour =
                 if y >= 0.0 { HORIZON[k] + (ZENITH[k] - HORIZON[k]) * up } else { floor + (HAZE[k] - floor) * fog };
-            np_clip01(colour + (SUN[k] - colour) * glow)
+            np_clip01(colour + (SUN[k] - colour) * glow) + SUN[k] * disk
         })
     }
 

@@ -170,20 +170,21 @@ pub(super) fn envmap_resample<'py>(
 
 /// The built-in sky's colours (`envmap::sky`) of `directions`, (n, 3)
 /// float64 (any length), as (n, 3) float64; `sun` its unit direction and
-/// `sun_chord` `2 sin(radius / 2)`, for `spheremap.default_sky`.
+/// `sun_sigma` its Gaussian profile's width as a chord, `2 sin(sigma / 2)`,
+/// for `spheremap.default_sky`.
 #[pyfunction]
 pub(super) fn default_sky<'py>(
     py: Python<'py>,
     directions: PyReadonlyArrayDyn<'py, f64>,
     sun: [f64; 3],
-    sun_chord: f64,
+    sun_sigma: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let shape = directions.shape().to_vec();
     if shape.len() != 2 || shape[1] != 3 {
         return Err(PyValueError::new_err(format!("directions must have shape (n, 3), got {shape:?}")));
     }
     let d = view("directions", &directions)?;
-    let sky = envmap::sky::Sky { sun, sun_chord };
+    let sky = envmap::sky::Sky { sun, sun_sigma };
     let out = py.detach(|| {
         let mut out = Vec::new();
         out.try_reserve_exact(d.len()).ok()?;
