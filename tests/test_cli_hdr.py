@@ -64,3 +64,23 @@ def test_bad_tone_options_are_one_line_errors(tmp_path, capsys, args, words):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert all(w in err for w in words), err
+
+
+def test_render_tone_maps_an_hdr_map_before_filtering(tmp_path):
+    path, pano = _pano(tmp_path)
+    out = {}
+    for name, args in [("aces", []), ("clip", ["--tone", "clip"]), ("dark", ["--exposure", "-8", "--tone", "clip"])]:
+        assert cli.main(["render", "--env", str(path), "--size", "32", "--envmap-size", "32", "-q",
+                         "-o", str(tmp_path / f"{name}.png"), *args]) == 0
+        out[name] = spheremap.load_image(tmp_path / f"{name}.png").astype(int)
+    assert (out["aces"] != out["clip"]).any()
+    assert out["dark"].mean() < out["clip"].mean() / 4  # 8 stops down: the sky nearly black, the patch dim
+    # The map the rasterizer is given is tonemap's picture of the radiance.
+    args = cli._parser().parse_args(["render", "--exposure", "1.5", "--tone", "reinhard"])
+    np.testing.assert_array_equal(cli._displayed(pano, args), spheremap.tonemap(pano, exposure=1.5, tone="reinhard"))
+    # An 8-bit map at 0 stops is passed on untouched; exposure decodes, scales and encodes it.
+    codes = (np.arange(48, dtype=np.uint8).reshape(4, 4, 3) * 5)
+    plain = cli._parser().parse_args(["render"])
+    assert cli._displayed(codes, plain) is codes
+    brighter = cli._displayed(codes, cli._parser().parse_args(["render", "--exposure", "1"]))
+    np.testing.assert_array_equal(brighter, spheremap.tonemap(2 * spheremap.srgb_to_linear(codes), tone="clip"))

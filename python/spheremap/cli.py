@@ -169,6 +169,7 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
                    help="what --env is; auto: 2:1 panorama, 1:1 sphere map, 6:1 or six files cube (default: auto)")
     g.add_argument("--envmap-size", type=_int_range(8, 4096), default=512, metavar="N",
                    help="side of the sphere map made from a panorama or cube map (default: 512)")
+    _add_tone_options(g, "the --env map's radiance (not the built-in sky's, which is clipped)")
     c = p.add_argument_group("camera", "Positions are in the mesh's own units and coordinates.")
     c.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
                    help="frame the mesh's bounds: aim at their centre and stand back until they fill the view "
@@ -233,18 +234,39 @@ def _load_env(args: argparse.Namespace):
     if len(files) == 6:
         if kind not in ("auto", "cube"):
             raise UsageError(f"six --env files make a cube map, not --env-kind {kind}")
-        return Environment.from_cube([images.load_image(f) for f in files])
+        return Environment.from_cube([_displayed(images.load_image(f), args) for f in files])
     if len(files) != 1:
         raise UsageError(f"--env takes one file or six (a cube map), got {len(files)}")
-    image = images.load_image(files[0])
+    image = _displayed(images.load_image(files[0]), args)
     kind = _map_kind(image, files[0], kind, "--env-kind")
     if kind == "equirect":
         return Environment.from_equirect(image)
     if kind == "cube":
         return Environment.from_cube(_split_strip(image, files[0]))
-    if image.dtype.kind == "f":  # an HDR sphere map: GL clamps it on upload to an 8-bit texture
-        image = np.clip(image, 0.0, 1.0)
     return image
+
+
+def _displayed(image: np.ndarray, args: argparse.Namespace) -> np.ndarray:
+    """A map as the 8-bit texture the rasterizer reads, through --exposure and --tone.
+
+    Until the rasterizer reads float texels, the map is tone-mapped before it
+    is filtered (an HDR file's radiance through the curve, aces by default,
+    into 8-bit sRGB), rather than clipped: a lamp keeps its shape instead of
+    becoming a flat white area. An 8-bit map is decoded, exposed and clipped
+    (unchanged at the default 0 stops); both are then filtered as 8-bit maps
+    are today (encoded values, GL_RGB8).
+    """
+    from .color import srgb_to_linear, tonemap
+
+    hdr = image.dtype.kind == "f"
+    tone = args.tone if args.tone != "auto" else ("aces" if hdr else "clip")
+    if not hdr and tone == "clip" and args.exposure == 0.0:
+        return image
+    if hdr:
+        radiance = image
+    else:
+        radiance = np.concatenate([srgb_to_linear(image[..., :3]), image[..., 3:] / np.float32(255)], axis=2)
+    return tonemap(radiance, exposure=args.exposure, tone=tone)
 
 
 def _map_kind(image: np.ndarray, name: str, kind: str, option: str) -> str:
