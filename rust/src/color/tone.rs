@@ -204,3 +204,51 @@ pub fn tonemap(tone: Tone, exposure_scale: f32, channels: usize, x: &[f32], out:
         None => Ok(()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every instruction set gives the portable path's codes, and each code
+    /// is within the module's bound of the float64 formula.
+    #[test]
+    fn every_isa_agrees_and_stays_within_half_an_lsb() {
+        let mut x: Vec<f32> = (0..30_000).map(|i| (i as f32 * 0.37).sin().abs() * (i % 97) as f32 * 0.11).collect();
+        x.extend([0.0, -0.0, f32::INFINITY, 1.0, 7.24, 1e30, f32::MAX, f32::MIN_POSITIVE]);
+        x.truncate(x.len() / 4 * 4);
+        for tone in [Tone::Clip, Tone::Reinhard, Tone::Aces] {
+            for channels in [3usize, 4] {
+                let n = x.len() / 12 * 12;
+                let mut want = vec![0u8; n];
+                tonemap_on(Isa::Scalar, tone, 1.5, channels, &x[..n], &mut want).unwrap();
+                for isa in Isa::all_supported() {
+                    let mut got = vec![0u8; n];
+                    tonemap_on(isa, tone, 1.5, channels, &x[..n], &mut got).unwrap();
+                    assert_eq!(got, want, "{isa:?} {tone:?} {channels}");
+                }
+                for (i, (&v, &c)) in x[..n].iter().zip(&want).enumerate() {
+                    let exact = if channels == 4 && i % 4 == 3 {
+                        255.0 * f64::from(v).clamp(0.0, 1.0)
+                    } else {
+                        255.0 * super::super::srgb::encode_unit(tone.apply_f64(1.5 * f64::from(v)))
+                    };
+                    assert!((f64::from(c) - exact).abs() <= 0.5 + 1e-3, "{tone:?} {v}: {c} vs {exact}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn nan_and_negative_values_are_refused_where_they_are() {
+        let mut x = vec![0.5f32; 4 * 1000];
+        let mut out = vec![0u8; x.len()];
+        x[2001] = -1.0;
+        assert_eq!(tonemap(Tone::Aces, 1.0, 4, &x, &mut out), Err(BadValue { index: 2001, value: -1.0 }));
+        x[2001] = 0.5;
+        x[3] = -1.0; // an alpha: clipped, not refused
+        assert_eq!(tonemap(Tone::Aces, 1.0, 4, &x, &mut out), Ok(()));
+        assert_eq!(out[3], 0);
+        x[7] = f32::NAN; // a NaN alpha is refused
+        assert!(tonemap(Tone::Aces, 1.0, 4, &x, &mut out).is_err());
+    }
+}
