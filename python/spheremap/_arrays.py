@@ -14,6 +14,7 @@ import operator
 from typing import Any, Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 PRECISIONS = ("exact", "fast", "approx")
 
@@ -140,18 +141,34 @@ def matrix(name: str, m: object, shapes: Tuple[Tuple[int, int], ...] = ((4, 4),)
 
 
 def index(name: str, n: Any) -> int:
+    """An integer argument as int: Python and numpy integers, never a bool (``True`` is not a count)."""
+    if isinstance(n, (bool, np.bool_)):
+        raise TypeError(f"{name} must be an integer, got the bool {n!r}")
     try:
         return operator.index(n)
     except TypeError:
         raise TypeError(f"{name} must be an integer, got {type(n).__name__}") from None
 
 
+def number(name: str, value: object) -> float:
+    """A real number argument as float: ints, floats and numpy scalars (or 0-d arrays) of them.
+
+    Strings (``"1"``), bools and anything else ``float()`` would coerce are
+    refused with a TypeError naming the argument: a number given as text is
+    a mistake to report, not to guess at.
+    """
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a number, got the bool {value!r}")
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    return float(value)
+
+
 def positive(name: str, value: object) -> float:
     """A positive, finite number as float, or TypeError/ValueError naming it."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+    x = number(name, value)
     if not (math.isfinite(x) and x > 0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
     return x
@@ -166,6 +183,21 @@ def not_a_path(name: str, value: object, expected: str) -> None:
         )
 
 
+LOOKS_LIKE_255 = "looks like 0..255: divide by 255 (or pass uint8)"
+
+
+def looks_like_255(image: np.ndarray) -> bool:
+    """True for a finite float image whose values look like 8-bit ones scaled 0..255, not [0, 1] or HDR."""
+    if image.size == 0:
+        return False
+    low, high = float(image.min()), float(image.max())
+    if not (high > 1.0 and low >= 0.0 and high <= 255.0 and float(np.median(image)) > 1.0):
+        return False
+    # An HDR picture's values sit above 1 too (a bright sky); 8-bit ones scaled reach past 16, where a
+    # tone-mapped picture's whites seldom go, or are whole numbers.
+    return high > 16.0 or bool(np.all(image == np.round(image)))
+
+
 def unit_range(name: str, image: np.ndarray) -> None:
     """ValueError when a float image is not in [0, 1], saying what it looks like and the fix."""
     if image.size == 0:
@@ -175,8 +207,8 @@ def unit_range(name: str, image: np.ndarray) -> None:
     low, high = float(image.min()), float(image.max())
     if low >= 0.0 and high <= 1.0:
         return
-    if high > 1.0 and low >= 0.0 and high <= 255.0 and np.median(image) > 1.0:
-        hint = "looks like 0..255: divide by 255 (or pass uint8)"
+    if looks_like_255(image):
+        hint = LOOKS_LIKE_255
     elif high > 1.0:
         hint = "HDR values: tone-map or clip them to [0, 1] first"
     else:
@@ -208,14 +240,73 @@ def unit_rows(v: np.ndarray, fallback: Any = 0.0) -> np.ndarray:
     a zero vector raises no warning and makes no NaN. A vector whose length
     is NaN compares false with zero and takes ``fallback`` too.
     """
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.where(length > 0, v / np.where(length > 0, length, 1.0), fallback)
+    v = np.asarray(v)
+    if v.dtype.kind != "f":
+        v = v.astype(np.float64)
+    w = _rescaled(v)
+    with np.errstate(invalid="ignore", over="ignore"):  # an infinite component: NaN, as before, not a warning
+        length = np.linalg.norm(w, axis=-1, keepdims=True)
+        return np.where(length > 0, w / np.where(length > 0, length, 1.0), fallback)
+
+
+def _rescaled(v: np.ndarray) -> np.ndarray:
+    """Each finite, non-zero vector along the last axis scaled by a power of two to a largest magnitude in [0.5, 1).
+
+    Normalising ``[1e200, 1e200, 0]`` directly squares 1e200 to infinity
+    (and ``[1e-200, 1e-200, 0]`` to zero), so the direction is lost; the
+    kernels rescale first, and so does every numpy normalisation here. A
+    power of two scales exactly, so a vector of ordinary size normalises to
+    the same bits as before. Other vectors (zero, NaN, inf) are returned as
+    they are.
+    """
+    if v.size == 0:
+        return v
+    scale = np.max(np.abs(v), axis=-1, keepdims=True)
+    good = np.isfinite(scale) & (scale > 0)
+    _, exponent = np.frexp(np.where(good, scale, 1.0))
+    return np.ldexp(v, np.where(good, -exponent, 0).astype(np.int32))
+
+
+def rescaled_rows(v: ArrayLike) -> np.ndarray:
+    """float64 rows of ``v`` (..., 3) scaled exactly by powers of two so that squaring them neither
+    overflows nor underflows: what a normalisation on user input calls first (the sky's, say)."""
+    return _rescaled(np.asarray(v, dtype=np.float64))
+
+
+def length(v: np.ndarray) -> float:
+    """The length of one vector, without overflow or underflow on the way (inf only if it is that long)."""
+    v = np.asarray(v, dtype=np.float64)
+    scale = float(np.max(np.abs(v))) if v.size else 0.0
+    if not (math.isfinite(scale) and scale > 0):
+        return scale
+    return scale * float(np.linalg.norm(v / scale))
+
+
+def unit_vector(name: str, v: np.ndarray) -> np.ndarray:
+    """A finite, non-zero float64 vector divided by its length, or ValueError '``name`` must not be zero'.
+
+    The length is taken after rescaling (:func:`unit_rows`), so a vector of
+    1e300s or of 1e-300s keeps its direction.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    if not np.isfinite(v).all():
+        raise ValueError(f"{name} is too large: its components overflow to infinity")
+    unit = unit_rows(v)
+    if not np.any(unit):
+        raise ValueError(f"{name} must not be zero")
+    return unit
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
-    """``a`` itself, made read-only (the arrays a versioned object holds change only by assignment)."""
-    a.flags.writeable = False
-    return a
+    """A copy of ``a`` that no one can make writeable: its memory is a ``bytes`` object.
+
+    ``a.flags.writeable = False`` alone is undone by ``flags.writeable =
+    True`` on an array that owns its data; the arrays an object holds (a
+    Mesh's, a Texture's map, a Scene's caches) change only by assignment,
+    which gives the object a new version, so nothing may write into them.
+    """
+    a = np.ascontiguousarray(a)
+    return np.frombuffer(a.tobytes(), dtype=a.dtype).reshape(a.shape)
 
 
 def loaded(a: Any, dtype: Any) -> np.ndarray:

@@ -36,6 +36,10 @@ def _vector3(name: str, a: ArrayLike) -> np.ndarray:
     return arr
 
 
+#: The farthest a camera's far plane may be: its square (a projection entry times a distance) stays finite.
+MAX_FAR = 1e150
+
+
 def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> NDArray[np.float64]:
     """gluLookAt's view matrix (numpy convention: ``eye_coords = V @ [x, y, z, 1]``).
 
@@ -46,12 +50,17 @@ def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) 
     array([ 0.,  0., -5.,  1.])
     """
     e, t, u = _vector3("eye", eye), _vector3("target", target), _vector3("up", up)
-    f = t - e
-    if not np.linalg.norm(f) > 0:
+    with np.errstate(over="ignore"):
+        f = t - e
+    if not np.isfinite(f).all():
+        raise ValueError("eye and target are too far apart: target - eye overflows float64")
+    if not np.any(f):
         raise ValueError("eye and target must differ")
-    f = f / np.linalg.norm(f)
-    s = np.cross(f, u)
-    if not np.linalg.norm(s) > 1e-12 * max(1.0, float(np.linalg.norm(u))):
+    f = _arrays.unit_vector("target - eye", f)
+    if not np.any(u):
+        raise ValueError("up must not be zero")
+    s = np.cross(f, _arrays.unit_vector("up", u))
+    if not np.linalg.norm(s) > 1e-12:
         raise ValueError("up must not be parallel to the viewing direction (target - eye)")
     s = s / np.linalg.norm(s)
     v = np.cross(s, f)
@@ -168,6 +177,11 @@ class Camera:
     def _check_depth(near: float, far: float) -> None:
         if not near < far:
             raise ValueError(f"near must be below far, got near={near}, far={far}")
+        # The projection's entries grow as far (glFrustum's 2 far near / (far - near)), and a point there is
+        # that far from the eye: their product must stay below float64's 1.8e308, or clip space is inf.
+        if not far <= MAX_FAR:
+            raise ValueError(f"far must be at most {MAX_FAR:g}, got {far:g}: the eye is too far from what it looks "
+                             "at for a float64 projection")
 
     @staticmethod
     def _check_bool(value: object) -> bool:
@@ -322,10 +336,7 @@ class Camera:
             raise ValueError(f"points must have shape (N, 3) with N >= 1, got shape {p.shape}")
         if not np.isfinite(p).all():
             raise ValueError("points has a NaN or infinite value")
-        d = _vector3("direction", direction)
-        if not np.linalg.norm(d) > 0:
-            raise ValueError("direction must not be zero")
-        d = d / np.linalg.norm(d)
+        d = _arrays.unit_vector("direction", _vector3("direction", direction))
         aspect = _arrays.positive("aspect", aspect)
         fovy = cls._check_fovy(fovy)
         margin = _arrays.positive("margin", margin)
@@ -348,12 +359,13 @@ class Camera:
         the sphere sees everything from that distance on.
         """
         c = _vector3("centre", centre)
-        r = float(radius)
+        r = _arrays.number("radius", radius)
         if not (math.isfinite(r) and r >= 0):
             raise ValueError(f"radius must be a non-negative number, got {radius!r}")
-        distance = float(np.linalg.norm(self._eye - c))
+        distance = _arrays.length(self._eye - c)
         far = (distance + r) * 1.01 + 1e-9
         near = max((distance - r) * 0.99, far * 1e-5)
+        self._check_depth(near, far)
         self._near, self._far = near, far
         self._changed()
 
@@ -437,11 +449,7 @@ class Transform:
     @classmethod
     def rotation(cls, degrees: float, axis: ArrayLike) -> "Transform":
         """Rotation by ``degrees`` counter-clockwise about ``axis`` (right hand), as glRotate."""
-        a = _vector3("axis", axis)
-        length = np.linalg.norm(a)
-        if not length > 0:
-            raise ValueError("axis must not be zero")
-        x, y, z = a / length
+        x, y, z = _arrays.unit_vector("axis", _vector3("axis", axis))
         c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
         m = np.eye(4)
         m[:3, :3] = [

@@ -286,9 +286,8 @@ class _Pyramid:
 
 
 def _unit_rows(d: np.ndarray) -> np.ndarray:
-    d = np.asarray(d, dtype=np.float64)
-    length = np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
-    return d / np.where(length > 0, length, 1.0)
+    """Unit directions (rescaled first: a huge or tiny vector keeps its direction); zero stays zero."""
+    return _arrays.unit_rows(np.asarray(d, dtype=np.float64))
 
 
 def _cube_face_coords(d: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -470,9 +469,10 @@ class _SphereMapSource(_Source):
 
     def __init__(self, sphere_map: ArrayLike, eye_from_world: Optional[ArrayLike]) -> None:
         img = _image("sphere_map", sphere_map)
+        # A map one texel high or wide reads the same as that texel row (or column) doubled, under
+        # GL's clamp to edge, nearest or linear: doubled, it is what render draws from the same map.
+        img = np.repeat(np.repeat(img, 2 if img.shape[0] < 2 else 1, axis=0), 2 if img.shape[1] < 2 else 1, axis=1)
         h, w = img.shape[:2]
-        if h < 2 or w < 2:
-            raise ValueError(f"sphere_map must be at least 2x2, got shape {img.shape}")
         self.channels = img.shape[2]
         self.rotation = _rotation(eye_from_world)
         self.texel_angle = 4.0 / math.sqrt(h * w)  # side of a texel's solid angle, 16 / (h w)

@@ -14,12 +14,16 @@ is one line naming the file and what was wrong.
 from __future__ import annotations
 
 import importlib.util
+import os
 import re
+import tempfile
 from pathlib import Path
 from typing import Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays
 
 __all__ = ["load_image", "save_image", "save_animation", "gif_frame_rate", "check_mp4_support", "to_uint8"]
 
@@ -63,12 +67,28 @@ def to_uint8(image: ArrayLike) -> NDArray[np.uint8]:
         return np.round(np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def _check_image(image: ArrayLike) -> np.ndarray:
+def _check_image(image: ArrayLike, *, hdr: bool = False) -> np.ndarray:
+    """The image to write as (H, W, 3|4), or the error render and Texture give for the same values.
+
+    A float image may not hold NaN or infinity, nor look like 8-bit values
+    scaled 0..255 (the mistake ``env * 255`` makes, which would be written
+    all white); for an 8-bit format it may hold HDR values above 1, which
+    are clipped, as documented. ``hdr``: the format stores floats as they are.
+    """
+    _arrays.not_a_path("image", image, "an image array")
     a = np.asarray(image)
+    if a.dtype.kind not in "uif" or a.dtype == np.bool_:
+        raise TypeError(f"image must be uint8, uint16 or float, got dtype {a.dtype}")
     if a.ndim == 2:
         a = a[..., None]
     if a.ndim != 3 or a.shape[2] not in (1, 3, 4) or a.shape[0] == 0 or a.shape[1] == 0:
         raise ValueError(f"image must have shape (H, W), (H, W, 3) or (H, W, 4), got shape {np.shape(image)}")
+    if a.dtype.kind == "f":
+        if not np.isfinite(a).all():
+            raise ValueError("image has a NaN or infinite value")
+        if not hdr and _arrays.looks_like_255(a):
+            raise ValueError(f"image as a float image must be in [0, 1] (HDR values above 1 are clipped), got "
+                             f"values {float(a.min()):g}..{float(a.max()):g}: {_arrays.LOOKS_LIKE_255}")
     if a.shape[2] == 1:
         a = np.repeat(a, 3, axis=2)
     return a
@@ -117,6 +137,30 @@ def load_image(path: PathLike) -> np.ndarray:
         raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
 
 
+def check_writable(path: PathLike) -> Path:
+    """``path`` if a file can be written there, else the error writing it would give, raised now.
+
+    The folder must exist and be writable, and ``path`` must not be a
+    folder or a file this user cannot overwrite. Commands call it before any
+    work starts, so that a long render does not fail at its last step.
+    """
+    path = Path(path)
+    folder = path.parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: no such folder {folder}")
+    if path.is_dir():
+        raise IsADirectoryError(f"cannot write {path}: it is a folder; give a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise PermissionError(f"cannot write {path}: the file is read-only")
+    try:  # the one test that holds for every reason (permissions, a read-only mount, quotas): try it
+        handle, probe = tempfile.mkstemp(prefix=".spheremap-probe-", dir=folder)
+    except OSError as exc:
+        raise PermissionError(f"cannot write {path}: the folder {folder} is not writable ({_reason(exc)})") from None
+    os.close(handle)
+    os.unlink(probe)
+    return path
+
+
 def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) -> Path:
     """Write an (H, W[, 3|4]) image; the file name's extension picks the format.
 
@@ -134,10 +178,9 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     path = Path(path)
     if isinstance(png_compression, bool) or not isinstance(png_compression, (int, np.integer)) or not 0 <= png_compression <= 9:
         raise ValueError(f"png_compression must be an integer in 0..9, got {png_compression!r}")
-    a = _check_image(image)
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"cannot write {path}: no such folder {path.parent}")
     suffix = path.suffix.lower()
+    a = _check_image(image, hdr=suffix in (".hdr", ".pic", ".rgbe"))
+    check_writable(path)
     if suffix in (".hdr", ".pic", ".rgbe"):
         values = a.astype(np.float32) / (255.0 if a.dtype == np.uint8 else 1.0)
         _write_rgbe(path, values[..., :3])
@@ -197,8 +240,7 @@ def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ValueError(f"cannot write {path}: an animation must be .gif or .mp4")
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"cannot write {path}: no such folder {path.parent}")
+    check_writable(path)
     if not frames:
         raise ValueError("no frames to write")
     if suffix == ".mp4":
@@ -223,7 +265,7 @@ def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.
 
 
 def _gif_centiseconds(fps: float) -> int:
-    rate = float(fps)
+    rate = _arrays.number("fps", fps)
     if not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"fps must be positive and finite, got {fps!r}")
     # GIF stores frame delays in 1/100 s; browsers show delays under 2/100 s as 10/100 s.

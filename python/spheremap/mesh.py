@@ -24,6 +24,9 @@ from .transforms import transform_normals, transform_points
 
 __all__ = ["Mesh", "vertex_normals", "crease_normals"]
 
+# A file's axes into the scene's (y up): Blender's Z-up front (-y) faces the default camera (+z).
+UP_AXES = {"y": np.eye(3), "z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
+
 
 def _vertices(name: str, a: ArrayLike) -> np.ndarray:
     """(N, 3) finite positions or normals, float32, an array of the mesh's own."""
@@ -107,10 +110,7 @@ def crease_normals(
     """
     v = _vertices("vertices", vertices).astype(np.float64)
     t = _triangles(triangles, v.shape[0])
-    try:
-        angle = float(crease_angle)
-    except (TypeError, ValueError):
-        raise TypeError(f"crease_angle must be a number of degrees, got {type(crease_angle).__name__}") from None
+    angle = _arrays.number("crease_angle", crease_angle)
     if not 0.0 <= angle <= 180.0:
         raise ValueError(f"crease_angle must be in 0..180 degrees, got {crease_angle!r}")
     m = t.shape[0]
@@ -174,6 +174,29 @@ def crease_normals(
     return out_v.astype(np.float32), out_n.astype(np.float32), corner_vertex.reshape(m, 3).astype(np.int64)
 
 
+def _crease_in_place(
+    vertices: np.ndarray, triangles: np.ndarray, crease_angle: float
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`crease_normals`, keeping every vertex at its index (a vertex no triangle uses too, with a
+    zero normal); the copies a hard edge needs are appended after them."""
+    out_v, out_n, out_t = crease_normals(vertices, triangles, crease_angle)
+    count = len(vertices)
+    source = np.zeros(len(out_v), dtype=np.int64)  # the vertex each output vertex was split from
+    source[out_t.reshape(-1)] = triangles.reshape(-1)
+    order = np.argsort(source, kind="stable")
+    primary = np.zeros(len(out_v), dtype=bool)
+    if len(out_v):
+        primary[order[np.r_[True, source[order][1:] != source[order][:-1]]]] = True
+    extra = np.flatnonzero(~primary)
+    index = np.empty(len(out_v), dtype=np.int64)
+    index[primary] = source[primary]
+    index[extra] = count + np.arange(extra.size)
+    normals = np.zeros((count + extra.size, 3), dtype=np.float32)
+    normals[index] = out_n
+    v = np.concatenate([np.asarray(vertices, dtype=np.float32), out_v[extra]])
+    return v, normals, index[out_t]
+
+
 class Mesh:
     """A triangle mesh: vertex positions, unit vertex normals and triangles.
 
@@ -184,11 +207,19 @@ class Mesh:
         read).
     normals : array_like, shape (N, 3), or None
         Vertex normals, normalised on the way in (zero normals stay zero).
-        ``None`` computes area-weighted normals (:func:`vertex_normals`).
+        ``None`` computes them as :meth:`Mesh.load` and the ``spheremap``
+        command do for a file without normals (:func:`crease_normals`):
+        smooth across edges flatter than ``crease_angle`` degrees, hard at
+        sharper ones, so a box keeps its flat faces. A vertex on a hard edge
+        is split into one per side, so the mesh can then have more vertices
+        than ``vertices`` (``crease_angle=180`` smooths every edge and
+        splits none).
     triangles : array_like of int, shape (M, 3)
         Vertex indices, counter-clockwise seen from the outside (GL's front
         face).
     name : str, optional
+    crease_angle : float, default 45
+        Degrees, 0..180; used only when ``normals`` is None.
 
     Notes
     -----
@@ -211,10 +242,14 @@ class Mesh:
         triangles: ArrayLike,
         *,
         name: Optional[str] = None,
+        crease_angle: float = 45.0,
     ) -> None:
         v = _vertices("vertices", vertices)
         t = _triangles(triangles, v.shape[0])
-        n = vertex_normals(v, t) if normals is None else self._unit(normals, v.shape)
+        if normals is None:  # the one default, shared with Mesh.load and the command line
+            v, n, t = _crease_in_place(v, t, crease_angle)
+        else:
+            n = self._unit(normals, v.shape)
         self._vertices, self._normals, self._triangles = _arrays.readonly(v), _arrays.readonly(n), _arrays.readonly(t)
         self.name = name
         self.version = new_version()
@@ -274,7 +309,14 @@ class Mesh:
 
     @normals.setter
     def normals(self, value: Optional[ArrayLike]) -> None:
-        n = vertex_normals(self._vertices, self._triangles) if value is None else self._unit(value, self._vertices.shape)
+        """New normals; ``None``: crease normals as the constructor makes them, where no vertex has to be split."""
+        if value is None:
+            v, n, _ = _crease_in_place(self._vertices, self._triangles, 45.0)
+            if len(v) != len(self._vertices):
+                raise ValueError(f"crease normals split {len(v) - len(self._vertices)} of this mesh's vertices, which "
+                                 "a setter cannot do: make a new Mesh(vertices, None, triangles) instead")
+        else:
+            n = self._unit(value, self._vertices.shape)
         self._normals = _arrays.readonly(n)
         self.version = new_version()
 
@@ -295,7 +337,9 @@ class Mesh:
         return centre, float(np.sqrt(((v - centre) ** 2).sum(axis=1).max()))
 
     @classmethod
-    def load(cls, path: Union[str, Path], *, merge: bool = True, crease_angle: float = 45.0) -> "Mesh":
+    def load(
+        cls, path: Union[str, Path], *, merge: bool = True, crease_angle: float = 45.0, up_axis: str = "y"
+    ) -> "Mesh":
         """Load a mesh file (OBJ, PLY, STL, glTF/GLB, OFF, ...) with trimesh.
 
         Every mesh in the file is placed by its scene-graph transform and
@@ -308,6 +352,12 @@ class Mesh:
         sharper than ``crease_angle`` degrees, so a box keeps its flat
         faces and a curved surface comes out smooth.
 
+        ``up_axis`` is the file's up axis: ``"y"`` (glTF, OBJ from most
+        tools) keeps the coordinates; ``"z"`` (Blender, CAD, many STL files)
+        turns them into y-up ones, as the command's ``--up-axis z`` does, so
+        that z becomes y and the file's front (-y) faces +z, the default
+        camera.
+
         Raises
         ------
         FileNotFoundError
@@ -319,6 +369,8 @@ class Mesh:
             clone of the repository, ``pip install 'spheremap[scene]'`` from
             an index, or ``pip install trimesh``.
         """
+        if up_axis not in UP_AXES:
+            raise ValueError(f"up_axis must be one of 'y', 'z', got {up_axis!r}")
         path = Path(path)
         if path.is_dir():
             raise IsADirectoryError(f"{path} is a folder, not a mesh file")
@@ -350,6 +402,9 @@ class Mesh:
             parts.append((v, n, np.asarray(geometry.faces, dtype=np.int64)))
         if not parts:
             raise ValueError(f"cannot read {path} as a mesh: it holds no triangles")
+        if up_axis != "y":
+            axes = UP_AXES[up_axis]  # a rotation: normals turn with the positions
+            parts = [(v @ axes.T, None if n is None else n @ axes.T, t) for v, n, t in parts]
         has_normals = all(n is not None for _, n, _ in parts)
         offsets = np.cumsum([0] + [len(v) for v, _, _ in parts])
         vertices = np.concatenate([v for v, _, _ in parts])
@@ -369,31 +424,111 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
+_KINDS = {".obj": "OBJ", ".ply": "PLY", ".stl": "STL", ".glb": "glTF binary (GLB)", ".gltf": "glTF", ".off": "OFF",
+          ".dae": "COLLADA", ".3mf": "3MF"}
+
+
+def _kind(path: Path) -> str:
+    """The file's kind as its extension names it, for messages: 'an OBJ file'."""
+    kind = _KINDS.get(path.suffix.lower())
+    if kind is None:
+        return f"a {path.suffix or 'mesh'} file"
+    return f"{'an' if kind[0] in 'AEFIOSU' else 'a'} {kind} file"
+
+
 def _load_failure(path: Path, exc: BaseException) -> str:
-    """Why trimesh could not read ``path``, in the file's terms rather than trimesh's internals."""
+    """Why trimesh could not read ``path``, in the file's terms rather than trimesh's internals.
+
+    The text formats (OBJ, OFF) are checked line by line for the first line
+    that cannot be what it says, so the message can name it; otherwise the
+    message names the file's kind and trimesh's reason.
+    """
     suffix = path.suffix.lower()
-    if suffix == ".obj" and isinstance(exc, IndexError):
-        bad = _bad_obj_face(path)
+    where = {".obj": _bad_obj_line, ".off": _bad_off_line}.get(suffix)
+    if where is not None:
+        bad = where(path)
         if bad:
-            return bad
+            return f"{_kind(path)}, {bad}"
     if isinstance(exc, ImportError):
         # trimesh falls back on optional modules (text-encoding detection, ...) when a file is
         # not what its name says; the missing module is not the user's problem.
         what = {".stl": "a binary STL's length does not match its triangle count, and it is not ASCII STL either"}
         return what.get(suffix, f"it is truncated or not a {suffix or 'mesh'} file")
     if isinstance(exc, (IndexError, KeyError)):
-        return f"it is truncated or malformed ({_reason(exc)})"
-    return _reason(exc)
+        return f"{_kind(path)}, truncated or malformed ({_reason(exc)})"
+    return f"{_kind(path)}: {_reason(exc)}"
 
 
-def _bad_obj_face(path: Path) -> Optional[str]:
-    """The first OBJ face line naming a vertex that does not exist, counted from 1 as OBJ counts."""
+def _numbers(words: list) -> bool:
     try:
-        lines = path.read_text(errors="replace").splitlines()
+        [float(w) for w in words]
+    except ValueError:
+        return False
+    return True
+
+
+def _text_lines(path: Path) -> Optional[list]:
+    try:
+        with open(path, "rb") as f:
+            data = f.read(64 << 20)  # a text mesh too large to scan is reported by trimesh's words alone
     except OSError:
+        return None
+    if b"\0" in data:
+        return None  # not text
+    return data.decode("utf-8", errors="replace").splitlines()
+
+
+def _bad_off_line(path: Path) -> Optional[str]:
+    """The first line of an OFF file that is not what the format puts there, counted from 1."""
+    lines = _text_lines(path)
+    if lines is None:
+        return None
+    body = [(k, line.split("#")[0].split()) for k, line in enumerate(lines, 1)]
+    body = [(k, w) for k, w in body if w]
+    if not body:
+        return "the file is empty"
+    k, words = body[0]
+    if not words[0].upper().endswith("OFF"):
+        return f"line {k}: the first line must be 'OFF', got {lines[k - 1].strip()[:40]!r}"
+    rest = words[1:] if len(words) > 1 else None
+    body = body[1:]
+    if rest is None:
+        if not body:
+            return "no counts line after 'OFF'"
+        k, rest = body[0]
+        body = body[1:]
+    if len(rest) < 2 or not all(w.isdigit() for w in rest[:3]):
+        return f"line {k}: expected the counts 'vertices faces edges', got {' '.join(rest)[:40]!r}"
+    nv, nf = int(rest[0]), int(rest[1])
+    for j, (k, words) in enumerate(body[:nv]):
+        if len(words) < 3 or not _numbers(words[:3]):
+            return f"line {k}: vertex {j} must be three numbers, got {' '.join(words)[:40]!r}"
+    if len(body) < nv:
+        return f"the header declares {nv} vertices, the file has {len(body)}"
+    for j, (k, words) in enumerate(body[nv:nv + nf]):
+        if not words[0].isdigit() or len(words) < 1 + int(words[0]) or not all(w.isdigit() for w in words[1:1 + int(words[0])]):
+            return f"line {k}: face {j} must be a count and that many vertex numbers, got {' '.join(words)[:40]!r}"
+        if any(int(w) >= nv for w in words[1:1 + int(words[0])]):
+            return f"line {k}: face {j} names a vertex beyond the {nv} the file has (0..{nv - 1})"
+    if len(body) < nv + nf:
+        return f"the header declares {nf} faces, the file has {len(body) - nv}"
+    return None
+
+
+def _bad_obj_line(path: Path) -> Optional[str]:
+    """The first OBJ line that cannot be read: a vertex that is not numbers, or a face naming a vertex that
+    does not exist (counted from 1, as OBJ counts)."""
+    lines = _text_lines(path)
+    if lines is None:
         return None
     count = sum(1 for line in lines if line.startswith("v "))
     for number, line in enumerate(lines, 1):
+        words = line.split()
+        if words and words[0] in ("v", "vn", "vt"):
+            want = 2 if words[0] == "vt" else 3
+            if len(words) < 1 + want or not _numbers(words[1:]):
+                return f"line {number}: {line.strip()[:40]!r} must be {words[0]} and {want} or more numbers"
+            continue
         if not line.startswith("f "):
             continue
         for item in line.split()[1:]:

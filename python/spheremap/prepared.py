@@ -62,8 +62,7 @@ class Texture:
         if isinstance(envmap, Texture):
             image = envmap.image
         else:
-            image = np.array(_arrays.sphere_map("envmap", envmap), copy=True, order="C")
-            image.flags.writeable = False
+            image = _arrays.readonly(_arrays.sphere_map("envmap", envmap))  # the texels the renders read
         object.__setattr__(self, "_image", image)
         object.__setattr__(self, "_core", envmap._core if isinstance(envmap, Texture) else _core.Texture(image))
 
@@ -75,7 +74,8 @@ class Texture:
 
     @property
     def image(self) -> np.ndarray:
-        """The map as given (uint8 or float32), read-only."""
+        """The map as given (uint8 or float32), read-only: a view of memory nobody can write, so a pickled
+        copy and ``background="environment"`` read the texels the renders read."""
         return self._image
 
     @property

@@ -188,7 +188,12 @@ def render(
         (``GL_NORMALIZE``).
     projection : array_like, shape (4, 4)
         Eye to clip space, as ``glFrustum``/``gluPerspective`` (or
-        ``glOrtho``) build it, same convention. Clip coordinates are
+        ``glOrtho``) build it, same convention: make it with
+        :func:`spheremap.camera.frustum` or :func:`spheremap.camera.ortho`,
+        or from a :class:`spheremap.Camera` as
+        ``camera.projection_matrix(width / height)`` (with
+        ``camera.view_matrix()``, or :func:`spheremap.camera.look_at`, as the
+        modelview's view part). Clip coordinates are
         homogeneous, so a projection times a positive factor, however small
         or large, draws the same image (exactly the same for a power of two:
         the matrix is brought to entries near 1 by one before use).
@@ -298,10 +303,9 @@ def render(
     >>> norms = np.tile(np.float32([0, 0, 1]), (4, 1))
     >>> tris = np.array([[0, 1, 2], [0, 2, 3]])
     >>> env = np.zeros((8, 8, 3), np.uint8); env[...] = (200, 100, 50)
-    >>> mv = np.eye(4); mv[2, 3] = -3.0
-    >>> n, f = 1.0, 10.0  # glFrustum(-1, 1, -1, 1, n, f)
-    >>> proj = np.array([[n, 0, 0, 0], [0, n, 0, 0],
-    ...                  [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)], [0, 0, -1, 0]])
+    >>> from spheremap.camera import frustum, look_at
+    >>> mv = look_at(eye=[0, 0, 3], target=[0, 0, 0])  # gluLookAt: the quad 3 units ahead
+    >>> proj = frustum(-1, 1, -1, 1, 1.0, 10.0)  # glFrustum; or Camera(...).projection_matrix(aspect)
     >>> image, depth = render(verts, norms, tris, env, modelview=mv, projection=proj,
     ...                       size=(16, 16), return_depth=True)
     >>> image.shape, image.dtype

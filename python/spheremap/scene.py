@@ -206,7 +206,8 @@ class Scene:
             fn = normal_texcoords if mapping == "normal" else matcap_texcoords
             st = fn(self.mesh.vertices, self.mesh.normals, mv)
         self.stats["texcoords"] += 1
-        self._texcoord_cache[(mapping, precision)] = (key, _arrays.readonly(st))
+        st = _arrays.readonly(st)
+        self._texcoord_cache[(mapping, precision)] = (key, st)
         return st
 
     def sphere_map(self) -> np.ndarray:
@@ -279,7 +280,8 @@ class Scene:
             image = env.image if isinstance(env, Texture) else np.asarray(env)
             picture = Environment.from_sphere_map(image).view(projection, (width, height))
         if isinstance(env, (Environment, Texture)):
-            self._background_cache = (key, _arrays.readonly(picture))
+            picture = _arrays.readonly(picture)
+            self._background_cache = (key, picture)
         return picture
 
     def in_view(self, size: Union[int, Sequence[int]] = 512) -> bool:

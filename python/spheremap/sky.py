@@ -60,7 +60,7 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
 
     # Compiled, numpy's steps in numpy's order (reference.default_sky is the
     # numpy code): 45 ms of numpy for a 512x512 picture's rays, a few here.
-    flat = np.ascontiguousarray(d.reshape(-1, 3))
+    flat = np.ascontiguousarray(_arrays.rescaled_rows(d.reshape(-1, 3)))  # as the numpy code does
     return _core.default_sky(flat, SUN_DIRECTION, _SUN_CHORD).reshape(d.shape)
 
 
@@ -74,6 +74,7 @@ def _numpy_sky(directions: ArrayLike) -> NDArray[np.float64]:
     if d.ndim < 1 or d.shape[-1] != 3:
         raise ValueError(f"directions must have shape (..., 3), got shape {d.shape}")
     lead = d.shape[:-1]
+    d = _arrays.rescaled_rows(d)  # exactly, by powers of two: 1e200s do not square to inf, 1e-200s to zero
     x, y, z = (np.ascontiguousarray(d[..., k], dtype=np.float64).reshape(-1) for k in range(3))
     length = np.sqrt(x * x + y * y + z * z)
     length[length == 0] = 1.0
@@ -146,7 +147,7 @@ def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> 
         return _MAPS[key]
     eye_from_world = None if rotation is None else np.frombuffer(rotation).reshape(3, 3)
     image = _baked_sky(size).sphere_map(size, eye_from_world=eye_from_world, samples=samples)
-    image.flags.writeable = False
+    image = _arrays.readonly(image)  # shared by every caller: nobody may write into it
     _MAPS[key] = image
     while len(_MAPS) > _KEEP:
         _MAPS.popitem(last=False)
