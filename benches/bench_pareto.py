@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Speed against error, in one picture: the precision ladder and the renderers.
 
-    python benches/bench_pareto.py [--out docs/images/pareto] [--quick]
+    python benches/bench_pareto.py [--out pareto] [--quick]
+    python benches/bench_pareto.py --out docs/images/pareto   # the repository's picture
 
 Left panel, texture coordinates (log-log): throughput at 1e6 float32 vertices,
 1 and 2 threads, against the worst error in (s, t) over the hard cases
@@ -159,44 +160,82 @@ def render_points(quick: bool, threads: int) -> dict:
 # The picture
 # --------------------------------------------------------------------------- #
 
-def place_labels(ax, items, fontsize: float = 7) -> dict:
-    """Annotates each (x, y, text) of ``items`` beside its point, moving a
-    label up or down (in steps of a line) until its box, estimated from the
-    text's length, clears the labels placed before it; crowded points keep
-    the offset that overlaps least. Call once the axes' scales are set.
-    Returns each text's vertical offset in points."""
-    ax.autoscale_view()
-    to_px = ax.figure.dpi / 72.0
-    height = (fontsize + 1) * to_px
+def place_labels(ax, items, fontsize: float = 7, obstacles=()) -> dict:
+    """Annotates each (x, y, text) of ``items`` beside its point, where its box (measured by the
+    renderer) overlaps no label placed before it, no point's marker and none of the ``obstacles``
+    (display-space boxes: a legend), and stays inside the axes: to the right of the point first,
+    then to its left, each stepped up and down a line at a time; crowded points keep the place that
+    overlaps least. Call once the figure's layout and the axes' scales are final (``tight_layout``
+    first: it moves the axes, and the labels with their points only in points of offset).
+    Returns each text's (horizontal side, vertical offset in points)."""
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    to_px = fig.dpi / 72.0
+    frame = ax.get_window_extent(renderer)
+    marker = 5 * to_px  # half the side of a point's marker box
+    markers = [(px - marker, py - marker, px + marker, py + marker)
+               for px, py in (ax.transData.transform((x, y)) for x, y, _ in items)]
+    blocked = [tuple(b) for b in obstacles]
     placed: list = []
     offsets: dict = {}
-    steps = [3, -11, 13, -21, 23, -31, 33, -41, 43]
+    steps = [3, -11, 13, -21, 23, -31, 33, -41, 43, -51, 53]
 
     def overlap(a, b) -> float:
         w = min(a[2], b[2]) - max(a[0], b[0])
         h = min(a[3], b[3]) - max(a[1], b[1])
         return max(w, 0.0) * max(h, 0.0)
 
+    def outside(box) -> float:
+        inner = (max(box[0], frame.x0), max(box[1], frame.y0), min(box[2], frame.x1), min(box[3], frame.y1))
+        area = (box[2] - box[0]) * (box[3] - box[1])
+        return area - max(inner[2] - inner[0], 0.0) * max(inner[3] - inner[1], 0.0)
+
     for x, y, text in sorted(items, key=lambda it: (it[0], it[1])):
         px, py = ax.transData.transform((x, y))
-        width = 0.58 * fontsize * len(text) * to_px
+        note = ax.annotate(text, (x, y), fontsize=fontsize, xytext=(4, 3), textcoords="offset points")
+        extent = note.get_window_extent(renderer)
+        width, height = extent.width, extent.height
         best = None
         for dy in steps:
-            x0, y0 = px + 4 * to_px, py + dy * to_px
-            box = (x0, y0, x0 + width, y0 + height)
-            cost = sum(overlap(box, other) for other in placed)
-            if best is None or cost < best[0]:
-                best = (cost, dy, box)
-            if cost == 0:
+            for side in (1, -1):
+                x0 = px + 4 * to_px if side > 0 else px - 4 * to_px - width
+                y0 = py + dy * to_px
+                box = (x0, y0, x0 + width, y0 + height)
+                cost = (sum(overlap(box, other) for other in placed + blocked + markers)
+                        + 4 * outside(box))
+                if best is None or cost < best[0] - 1e-9:
+                    best = (cost, side, dy, box)
+            if best[0] == 0:
                 break
-        placed.append(best[2])
-        offsets[text] = best[1]
-        ax.annotate(text, (x, y), fontsize=fontsize, xytext=(4, best[1]), textcoords="offset points",
-                    arrowprops=None if abs(best[1]) < 10 else dict(arrowstyle="-", lw=0.4, color="0.5"))
+        _, side, dy, box = best
+        placed.append(box)
+        offsets[text] = (side, dy)
+        note.remove()  # measured; drawn again where it goes, with a leader line when moved off its point
+        ax.annotate(text, (x, y), fontsize=fontsize, xytext=(4 * side, dy), textcoords="offset points",
+                    ha="left" if side > 0 else "right",
+                    arrowprops=None if abs(dy) < 10 else dict(arrowstyle="-", lw=0.4, color="0.5"))
     return offsets
 
 
-def draw(doc: dict, out: Path) -> None:
+def label_boxes(ax) -> list:
+    """The display-space boxes of the annotations on ``ax``, as drawn (for checking the placement)."""
+    import matplotlib.text
+
+    renderer = ax.figure.canvas.get_renderer()
+    return [t.get_window_extent(renderer) for t in ax.texts if isinstance(t, matplotlib.text.Annotation)]
+
+
+def _log_ticks(axis) -> None:
+    """Ticks at 1, 2 and 5 of each decade, labelled as plain numbers, and no minor labels: matplotlib's
+    own minor labels (3x10^0 4x10^0 ...) run into each other on an axis spanning a decade or so."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def draw(doc: dict, out: Path):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -223,7 +262,6 @@ def draw(doc: dict, out: Path) -> None:
     ax1.set_xscale("log")
     ax1.set_yscale("log")
     ax1.set_ylim(top=max(q[1] for q in xy) * 30)  # room for the labels stacked above the top row
-    place_labels(ax1, labels1)
     ax1.set_xlabel("throughput, Mvert/s (1e6 float32 vertices; o 1 thread, s 2 threads, D single-threaded)")
     ax1.set_ylabel("worst error in (s, t) over the hard cases")
     ax1.set_title("texture coordinates: speed against error")
@@ -244,7 +282,9 @@ def draw(doc: dict, out: Path) -> None:
         f2 = sorted((xy2[i] for i in front2))
         ax2.plot([q[0] for q in f2], [q[1] for q in f2], "--", color=colour, lw=0.8, label=f"{scene}: Pareto front")
     ax2.set_xscale("log")
-    place_labels(ax2, labels2)
+    _log_ticks(ax2.xaxis)
+    if max(q[0] for q in xy) / min(q[0] for q in xy) < 1e3:  # few decades: the same plain ticks
+        _log_ticks(ax1.xaxis)
     ax2.set_xlabel(f"ms per 512x512 frame ({doc['render']['threads']} threads; llvmpipe LP_NUM_THREADS the same)")
     ax2.set_ylabel("PSNR against the analytic surface, dB (covered pixels)")
     ax2.set_title("rendering: time against fidelity to the true surface")
@@ -257,15 +297,24 @@ def draw(doc: dict, out: Path) -> None:
                f"{m.get('gcc', '')}; Mesa: {doc['render'].get('mesa', '?')}; {doc['date']}")
     fig.text(0.01, 0.005, caption, fontsize=7, wrap=True)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
+    for ax in (ax1, ax2):  # the layout is final: the axes' data-to-pixel maps hold from here
+        ax.autoscale_view()
+        ax.set_xlim(ax.get_xlim())
+        ax.set_ylim(ax.get_ylim())
+    renderer = fig.canvas.get_renderer()
+    place_labels(ax1, labels1, obstacles=[ax1.get_legend().get_window_extent(renderer).extents])
+    place_labels(ax2, labels2, obstacles=[ax2.get_legend().get_window_extent(renderer).extents])
     fig.savefig(out.with_suffix(".png"), dpi=110)
     fig.savefig(out.with_suffix(".svg"))
     log(f"wrote {out.with_suffix('.png')} and {out.with_suffix('.svg')}")
+    return fig
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default=str(ROOT / "docs" / "images" / "pareto"),
-                    help="path without suffix for OUT.png, OUT.svg and OUT.json (default docs/images/pareto)")
+    ap.add_argument("--out", default="pareto",
+                    help="path without suffix for OUT.png, OUT.svg and OUT.json (default: pareto, in the current "
+                         "folder; --out docs/images/pareto refreshes the repository's own picture)")
     ap.add_argument("--quick", action="store_true", help="fewer repeats (rough figures)")
     ap.add_argument("--threads", default="1,2", help="thread counts for the kernels (default 1,2)")
     ap.add_argument("--render-threads", type=int, default=2, help="threads for both renderers (default 2)")

@@ -60,6 +60,7 @@ from harness import (
     print_markdown_table,
     print_text_table,
     processor,
+    skip,
     wait_for_idle,
 )
 
@@ -184,6 +185,7 @@ def main() -> None:
                     help="before each thread count, wait up to this many seconds for an idle machine")
     ap.add_argument("--quick", action="store_true", help="a small run, for a quick look")
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.quick:
         a.threads, a.scenes, a.repeat, a.wait_idle = "1", "sphere-8k-512,sphere-8k-256", 3, 0.0
@@ -191,9 +193,20 @@ def main() -> None:
     unknown = [m for m in names if m not in SCENES]
     if unknown:
         ap.error(f"unknown scenes {unknown}; known: {', '.join(SCENES)}")
+    if a.probe:
+        sys.path.insert(0, str(TESTS))
+        import mesa_gl
+
+        ok, why = mesa_gl.available()
+        print((why.strip().splitlines() or [""])[0])
+        raise SystemExit(0 if ok else 1)
     if a.child is not None:
         child(a.child, names, a.repeat)
         return
+    gl_env = dict(os.environ, PYOPENGL_PLATFORM="egl", EGL_PLATFORM="surfaceless", LIBGL_ALWAYS_SOFTWARE="1")
+    probe = subprocess.run([sys.executable, __file__, "--probe"], env=gl_env, capture_output=True, text=True)
+    if probe.returncode != 0:
+        skip(f"needs a Mesa OpenGL context: {probe.stdout.strip() or probe.stderr.strip()[-200:]}")
     rows = []
     for t in [int(x) for x in a.threads.split(",")]:
         env = dict(os.environ, LP_NUM_THREADS=str(t), OPENBLAS_NUM_THREADS="1",

@@ -495,6 +495,13 @@ def run_group(n: int, threads: int, contenders: list[Contender], pos: np.ndarray
 # Reporting
 # --------------------------------------------------------------------------- #
 
+#: Cores other processes may take while a group runs before its figures are marked not clean in their rows.
+NOT_CLEAN_LOAD = 0.25
+#: A row's share of the stream loop's speed above this (10% for timing noise) means the roofline's own run
+#: was disturbed: no "% roofline" is printed for it.
+ROOFLINE_SLACK = 1.1
+
+
 def fmt_n(n: int) -> str:
     k = round(math.log10(n)) if n > 0 else 0
     return f"1e{k}" if n == 10**k else str(n)
@@ -519,6 +526,16 @@ def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
         roof = next((r.median for r in group if r.contender.key == "stream"), None)
         for r in group:
             med = r.median
+            clean = r.other_load <= NOT_CLEAN_LOAD
+            # Nothing outruns the memory roofline on data that misses the cache: a share above it means
+            # the stream loop's own run was disturbed (or N fits in cache), so there is no figure to give.
+            share = 100 * med / roof if roof else None
+            if share is None:
+                roof_cell = "-"
+            elif share > 100 * ROOFLINE_SLACK:
+                roof_cell = "n/a: roofline run disturbed"
+            else:
+                roof_cell = f"{share:.0f}%" + ("" if clean else " (not clean)")
             body.append([
                 fmt_n(r.n),
                 str(r.threads) if r.threads is not None else "1*",
@@ -529,11 +546,11 @@ def table_rows(rows: list[Row]) -> tuple[list[str], list[list[str]]]:
                 f"{med * BYTES_PER_VERTEX / 1e3:.1f}",
                 f"{med / c_loop:.2f}" if c_loop else "-",
                 f"{med / unit_loop:.2f}" if unit_loop else "-",
-                f"{100 * med / roof:.0f}%" if roof else "-",
+                roof_cell,
                 fmt_err(r.err),
                 fmt_err(max(r.contender.hard_errors.values(), default=None))
                 if r.contender.computes and r.contender.hard_errors else "-",
-                f"{r.other_load:.2f}",
+                f"{r.other_load:.2f}" + ("" if clean else " NOT CLEAN"),
             ])
     return header, body
 
@@ -695,7 +712,7 @@ def report(args, info: dict[str, str], rows: list[Row], contenders: list[Contend
         "max err: against the float64 reference on the benchmark data; hard max err: worst hard-case category.",
         "other load: cores busy with other processes (and hypervisor steal) while that N/threads group ran.",
     ]
-    busy = sorted({(fmt_n(r.n), r.group_threads) for r in rows if r.other_load > 0.25})
+    busy = sorted({(fmt_n(r.n), r.group_threads) for r in rows if r.other_load > NOT_CLEAN_LOAD})
     if busy:
         notes = notes + ["other processes took > 0.25 core during " + ", ".join(f"N={n}/{t} thr" for n, t in busy)
                          + ": those figures are not clean (2-thread ones suffer most); "

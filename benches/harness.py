@@ -30,9 +30,20 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Dict, Hashable, List, Mapping, Optional, Sequence, Tuple, TypeVar
+from typing import Callable, Dict, Hashable, List, Mapping, NoReturn, Optional, Sequence, Tuple, TypeVar
 
 K = TypeVar("K", bound=Hashable)
+
+
+#: The exit status of a bench script that cannot run here for want of a peer (Mesa, a compiler), after one
+#: line "skipped: why" on stdout; ``spheremap bench`` reports it as a skipped table (EX_TEMPFAIL).
+SKIPPED = 75
+
+
+def skip(why: str) -> "NoReturn":
+    """Stop the script: it cannot run here. ``why`` is one line naming what is missing."""
+    print(f"skipped: {why}", flush=True)
+    raise SystemExit(SKIPPED)
 
 
 def log(msg: str) -> None:

@@ -238,20 +238,54 @@ def test_bench_runs_the_scripts_of_a_checkout(tmp_path):
     assert done.returncode == 1 and "exited with status 3" in done.stderr
 
 
-def test_bench_pareto_runs_the_picture_script_alone(tmp_path):
-    (tmp_path / "benches").mkdir()
-    (tmp_path / "benches" / "bench_pareto.py").write_text("import sys; print('| pareto |', sys.argv[1:])")
-    (tmp_path / "benches" / "bench_texcoords.py").write_text("print('| kernel table |')")
-    done = run("bench", "--repo", tmp_path, "--pareto", "--quick")
-    assert done.returncode == 0, done.stderr
-    assert "kernel table" not in done.stdout
+PARETO_STUB = """
+import sys
+from pathlib import Path
+print('| pareto |', sys.argv[1:])
+out = Path(sys.argv[sys.argv.index('--out') + 1])
+for suffix in ('.png', '.svg', '.json'):
+    out.with_suffix(suffix).write_text('x')
+"""
+
+
+def test_bench_pareto_runs_the_picture_script_alone_and_writes_where_asked(tmp_path):
+    repo = tmp_path / "clone"
+    (repo / "benches").mkdir(parents=True)
+    (repo / "docs" / "images").mkdir(parents=True)
+    (repo / "benches" / "bench_pareto.py").write_text(PARETO_STUB)
+    (repo / "benches" / "bench_texcoords.py").write_text("print('| kernel table |')")
+    work = tmp_path / "work"
+    work.mkdir()
+    done = run("bench", "--repo", repo, "--pareto", "--quick", cwd=work)
     import importlib.util
 
     if importlib.util.find_spec("matplotlib") is None:  # the bench extra is not installed here
-        assert "(pareto benchmark skipped: needs matplotlib" in done.stdout, done.stdout
-    else:
-        assert "| pareto | ['--quick']" in done.stdout, done.stdout
-    one_line_error(run("bench", "--repo", tmp_path, "--pareto", "--only", "kernel"), "--pareto", "--only", status=2)
+        one_line_error(done, "pareto benchmark cannot run", "needs matplotlib", status=1)
+        return
+    assert done.returncode == 0, done.stderr
+    assert "kernel table" not in done.stdout
+    assert f"| pareto | ['--quick', '--out', '{work.resolve() / 'pareto'}']" in done.stdout, done.stdout
+    assert f"wrote {work / 'pareto.png'}, {work / 'pareto.svg'}, {work / 'pareto.json'}" in done.stdout
+    assert list((repo / "docs" / "images").iterdir()) == []  # the repository's picture is left alone
+    out = tmp_path / "elsewhere"
+    out.mkdir()
+    done = run("bench", "--repo", repo, "--pareto", "-o", out, cwd=work)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["pareto.json", "pareto.png", "pareto.svg"]
+    assert f"wrote {out / 'pareto.png'}" in done.stdout
+    one_line_error(run("bench", "--repo", repo, "--pareto", "-o", tmp_path / "none"), "--out", "not a folder",
+                   status=1)
+    one_line_error(run("bench", "--repo", repo, "--pareto", "--only", "kernel"), "--pareto", "--only", status=2)
+    one_line_error(run("bench", "--repo", repo, "--out", out), "--out", "--pareto", status=2)
+    (repo / "benches" / "bench_pareto.py").write_text("print('drew nothing')")
+    one_line_error(run("bench", "--repo", repo, "--pareto", "-o", tmp_path / "work"), "wrote no pareto.png",
+                   status=1)
+
+
+def test_bench_pareto_outside_a_clone_fails_in_one_line(tmp_path):
+    done = run("bench", "--pareto", cwd=tmp_path)
+    one_line_error(done, "pareto benchmark cannot run", "--repo", status=1)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_console_script_is_installed():
@@ -515,10 +549,30 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_bench_without_pyopengl_skips_the_render_table_in_one_line(tmp_path):
+def test_bench_without_pyopengl_fails_the_render_table_asked_for_in_one_line(tmp_path):
     done = subprocess.run([sys.executable, "-c", WITHOUT_OPENGL, "bench", "--repo", REPO, "--only", "render"],
                           capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stderr
+    assert done.stdout == ""
+    assert done.stderr.strip().splitlines() == [
+        "spheremap bench: error: the render benchmark cannot run: needs PyOpenGL and Mesa's EGL (pip install "
+        "PyOpenGL; apt-get install libegl-mesa0 libgl1-mesa-dri)"]
+
+
+SKIPPING_SCRIPT = """
+import sys
+sys.path.insert(0, {benches!r})
+import harness
+harness.skip("needs a Mesa OpenGL context: no EGL device")
+"""
+
+
+def test_a_bench_script_that_cannot_run_here_is_skipped_in_the_default_set(tmp_path):
+    (tmp_path / "benches").mkdir()
+    (tmp_path / "benches" / "bench_texcoords.py").write_text("print('| kernel table |')")
+    (tmp_path / "benches" / "bench_render.py").write_text(SKIPPING_SCRIPT.format(benches=str(REPO / "benches")))
+    done = run("bench", "--repo", tmp_path, "--quick")
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip().splitlines() == [
-        "(render benchmark skipped: needs PyOpenGL and Mesa's EGL (pip install PyOpenGL; "
-        "apt-get install libegl-mesa0 libgl1-mesa-dri))"]
+    assert "(render benchmark skipped: needs a Mesa OpenGL context: no EGL device)" in done.stdout, done.stdout
+    one_line_error(run("bench", "--repo", tmp_path, "--only", "render"),
+                   "render benchmark cannot run: needs a Mesa OpenGL context", status=1)

@@ -38,8 +38,34 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+    _argv: Sequence[str] = ()
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        _Parser._argv = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {message}{_dash_hint(message, _Parser._argv)} (see {self.prog} --help)\n")
+
+
+def _dash_hint(message: str, argv: Sequence[str]) -> str:
+    """For 'argument --size: expected one argument' when the value given starts with '-' (argparse took it
+    for an option): how to write it."""
+    import re
+
+    match = re.match(r"argument (--[\w-]+)(?:/-\w)?: expected one argument", message) or re.match(
+        r"argument -\w/(--[\w-]+): expected one argument", message)
+    if not match:
+        return ""
+    option = match.group(1)
+    for k, word in enumerate(argv[:-1]):
+        if word == option and argv[k + 1].startswith("-"):
+            value = argv[k + 1]
+            hint = f"; a value that starts with '-' is written {option}={value}"
+            if option == "--size":
+                hint += " (and a size must be positive)"
+            return hint
+    return ""
 
 
 # ---------------------------------------------------------------------------
@@ -73,6 +99,8 @@ def _size(text: str) -> Tuple[int, int]:
         values = []
     if len(values) == 1:
         values = values * 2
+    if len(values) == 2 and min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"size must be positive: N or WxH with each in 1..{_MAX_SIDE}, got {text!r}")
     if len(values) != 2 or not all(1 <= v <= _MAX_SIDE for v in values):
         raise argparse.ArgumentTypeError(f"size must be N or WxH with each in 1..{_MAX_SIDE}, got {text!r}")
     if values[0] * values[1] > _MAX_SAMPLES:
@@ -128,7 +156,22 @@ def _colour(text: str) -> Tuple[int, int, int]:
     values = _floats(text, 3, "background") if not text.startswith("#") else ()
     if len(values) != 3 or not all(0 <= v <= 255 for v in values):
         raise argparse.ArgumentTypeError(f"background must be R,G,B in 0..255 or #rrggbb, got {text!r}")
-    return tuple(int(round(v)) for v in values)  # type: ignore[return-value]
+    # Written with a decimal point or exponent, a number is a float, as in the API: there 0.5,0.5,0.5 is
+    # refused as a colour in [0, 1] (which would round to black), and so it is here, with the same hint.
+    parts = text.replace(",", " ").split()
+    typed = [v if any(c in p.lower() for c in ".en") else int(v) for p, v in zip(parts, values)]
+    from ._arrays import colour255
+
+    try:
+        return colour255("--background", typed)
+    except ValueError:  # the API's rule; the hint in the command's own syntax
+        scaled = ",".join(str(int(round(v * 255))) for v in values)
+        raise _ColourError(f"--background {text} looks like a colour in [0, 1]; colours are 0..255 "
+                           f"(or #rrggbb): give --background {scaled}") from None
+
+
+class _ColourError(argparse.ArgumentTypeError):
+    """A colour that parses but is refused, with a message of its own to keep."""
 
 
 # ---------------------------------------------------------------------------
@@ -144,13 +187,16 @@ def _background_option(text: str):
         return "environment"
     try:
         return _colour(text)
+    except _ColourError:
+        raise
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"background must be {_BACKGROUNDS}, got {text!r}") from None
 
 
 def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> None:
+    p.add_argument("mesh_file", nargs="?", metavar="MESH", help="the mesh, as --mesh (give one or the other)")
     g = p.add_argument_group("scene")
-    g.add_argument("--mesh", default="knot", metavar="FILE|knot|sphere|torus",
+    g.add_argument("--mesh", default=None, metavar="FILE|knot|sphere|torus",
                    help="a mesh file (OBJ, PLY, STL, glTF/GLB, OFF) or a built-in mesh (default: knot). "
                         "A file is used in its own units, not rescaled")
     g.add_argument("--up-axis", choices=("y", "z"), default="y",
@@ -216,9 +262,14 @@ def _split_files(text: str) -> List[str]:
 
 
 def _not_the_input(out: Path, inputs: Sequence[str]) -> None:
+    # samefile compares device and inode: a symlink, a hard link or another spelling of the path all match
     for name in inputs:
-        if Path(name).exists() and out.exists() and out.resolve() == Path(name).resolve():
-            raise UsageError(f"the output {out} is the input {name}: give another output file")
+        try:
+            same = out.exists() and Path(name).exists() and os.path.samefile(out, name)
+        except OSError:
+            same = False
+        if same:
+            raise UsageError(f"the output {out} is the input {name} (the same file): give another output file")
 
 
 def _load_env(args: argparse.Namespace):
@@ -275,8 +326,10 @@ def _split_strip(image: np.ndarray, name: str) -> List[np.ndarray]:
     raise UsageError(f"a cube map in one file must be a 6:1 or 1:6 strip of faces +x,-x,+y,-y,+z,-z, {name} is {w}x{h}")
 
 
-# The file's axes into the scene's (y up): Blender's Z-up front (-y) faces the default camera (+z).
-_UP_AXES = {"y": np.eye(3), "z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
+def _up_axes():
+    from .mesh import UP_AXES  # the one table, shared with Mesh.load(up_axis=...)
+
+    return UP_AXES
 
 
 def _scene(args: argparse.Namespace, progress=None):
@@ -306,7 +359,7 @@ def _scene(args: argparse.Namespace, progress=None):
         progress("mesh loaded")
     # file coordinates -> scene coordinates (y up); the camera options are turned the same way
     axes = np.eye(4)
-    axes[:3, :3] = _UP_AXES[args.up_axis]
+    axes[:3, :3] = _up_axes()[args.up_axis]
     to_scene = Transform(axes)
     model = placed
     if args.rotate is not None:
@@ -364,7 +417,7 @@ def _nothing_in_view(prog: str, args: argparse.Namespace, scene) -> None:
     """A warning on stderr when no triangle can reach the picture."""
     if scene.in_view(args.size):
         return
-    axes = _UP_AXES[args.up_axis]
+    axes = _up_axes()[args.up_axis]
     in_file = _points_through(scene.transform.matrix, scene.mesh.vertices) @ axes  # scene -> file: R.T
     lo, hi = in_file.min(axis=0), in_file.max(axis=0)
 
@@ -405,9 +458,23 @@ def _check_output(path: str, suffixes: Sequence[str]) -> Path:
     out = Path(path)
     if out.suffix.lower() not in suffixes:
         raise UsageError(f"output {path} must end in {' or '.join(suffixes)}")
-    if not out.parent.is_dir():
-        raise FileNotFoundError(f"cannot write {path}: no such folder {out.parent}")
-    return out
+    from .images import check_writable
+
+    return check_writable(out)  # before any work: a long render must not fail at its last step
+
+
+def _check_folder(path: str, option: str) -> Path:
+    """A folder to write into, made later if missing: it is not a file, and the nearest existing one is writable."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{option} {path} is a file, not a folder")
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    from ._frames import probe_folder
+
+    probe_folder(existing)
+    return folder
 
 
 # ---------------------------------------------------------------------------
@@ -567,6 +634,8 @@ def _cmd_turntable(args: argparse.Namespace) -> int:
     _not_the_input(out, ([args.mesh] if args.mesh not in _MESHES else []) + _split_files(args.env or ""))
     if out.suffix.lower() == ".mp4":
         images.check_mp4_support()
+    if args.frames_dir is not None:
+        _check_folder(args.frames_dir, "--frames-dir")
     if args.frames_dir is None:
         for flag, given in (("--workers", args.workers is not None), ("--scheduler", args.scheduler is not None),
                             ("--resume", args.resume)):
@@ -613,64 +682,72 @@ def _cmd_turntable(args: argparse.Namespace) -> int:
     return 0
 
 
-def _repository(path: Optional[str]) -> Optional[Path]:
-    """The checkout whose benches/ to run: --repo (which must be one), else the package's or the current folder's."""
-    if path:
-        if not (Path(path) / "benches" / "bench_texcoords.py").is_file():
-            raise FileNotFoundError(f"--repo {path} is not a checkout of the spheremap repository (no benches/ there)")
-        return Path(path)
-    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
-        if (root / "benches" / "bench_texcoords.py").is_file():
-            return root
-    return None
+def _checkout(path: str) -> Path:
+    """The checkout named by --repo: a folder with benches/ (its scripts are run by path, as its own)."""
+    root = Path(path)
+    if not (root / "benches" / "bench_texcoords.py").is_file():
+        raise FileNotFoundError(f"--repo {path} is not a checkout of the spheremap repository (no benches/ there)")
+    return root
 
 
-# What each table needs besides the package: a script of a checkout, and peers it cannot do without.
+# What each table needs besides the package: a script of a checkout (None: it ships with the package).
 _BENCHES = {"package": None, "kernel": "bench_texcoords.py", "render": "bench_render.py", "scene": "bench_scene.py",
             "envmap": "bench_envmap.py"}
 # Not part of the default set (it reruns the kernel table): `spheremap bench --pareto`.
 _PARETO = {"pareto": "bench_pareto.py"}
-
-_MESA_PROBE = """
-import sys
-sys.path.insert(0, sys.argv[1])
-try:
-    import mesa_gl
-    ok, why = mesa_gl.available()
-except Exception as exc:
-    ok, why = False, f"{type(exc).__name__}: {exc}"
-print(why.strip().splitlines()[0] if why.strip() else "")
-sys.exit(0 if ok else 3)
-"""
+# The exit status of a checkout's bench script that cannot run here for want of a peer (Mesa, say), after one
+# line "skipped: why" on stdout: benches/harness.py's SKIPPED (EX_TEMPFAIL). The script finds that out itself;
+# the package never imports the checkout's code.
+_SKIPPED = 75
 
 
-def _missing_peer(name: str, root: Path) -> Optional[str]:
-    """Why a table cannot run here (one line), or None."""
+def _missing_module(name: str) -> Optional[str]:
+    """Why a table cannot run in this interpreter (one line), or None: a Python module it needs is absent."""
     import importlib.util
 
     if name == "pareto" and importlib.util.find_spec("matplotlib") is None:
         return "needs matplotlib (pip install matplotlib, or '.[bench]' from the clone)"
-    if name == "render":
-        if importlib.util.find_spec("OpenGL") is None:
-            return "needs PyOpenGL and Mesa's EGL (pip install PyOpenGL; apt-get install libegl-mesa0 libgl1-mesa-dri)"
-        probe = subprocess.run([sys.executable, "-c", _MESA_PROBE, str(root / "tests")],
-                               capture_output=True, text=True, timeout=120)
-        if probe.returncode != 0:
-            return f"needs a Mesa OpenGL context: {probe.stdout.strip() or probe.stderr.strip()[-200:]}"
+    if name == "render" and importlib.util.find_spec("OpenGL") is None:
+        return "needs PyOpenGL and Mesa's EGL (pip install PyOpenGL; apt-get install libegl-mesa0 libgl1-mesa-dri)"
     return None
 
 
+def _bench_out(args: argparse.Namespace) -> Path:
+    """The folder --pareto writes pareto.png, .svg and .json into, checked before the run."""
+    folder = Path(args.out) if args.out is not None else Path.cwd()
+    if not folder.is_dir():
+        raise FileNotFoundError(f"--out {folder} is not a folder (make it first)")
+    from ._frames import probe_folder
+
+    probe_folder(folder)
+    return folder
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
-    root = _repository(args.repo)
+    root = _checkout(args.repo) if args.repo else None
     if args.pareto and args.only:
         raise UsageError("--pareto draws one picture of its own; it does not combine with --only")
+    if args.out is not None and not args.pareto:
+        raise UsageError("--out is where --pareto writes its picture; the tables go to stdout")
+    asked = bool(args.only or args.pareto)  # a table asked for by name that cannot run is an error
     wanted = [w.strip() for w in (args.only or ",".join(_BENCHES)).split(",") if w.strip()]
     for name in wanted:
         if name not in _BENCHES:
             raise UsageError(f"--only takes a comma list of {', '.join(_BENCHES)}, got {name!r}")
+    out_dir = None
     if args.pareto:
         wanted = list(_PARETO)
+        out_dir = _bench_out(args)
     status = 0
+
+    def cannot(name: str, why: str) -> None:
+        nonlocal status
+        if asked:
+            print(f"spheremap bench: error: the {name} benchmark cannot run: {why}", file=sys.stderr)
+            status = 1
+        else:
+            print(f"({name} benchmark skipped: {why})", flush=True)
+
     for number, name in enumerate(wanted, 1):
         script_name = {**_BENCHES, **_PARETO}[name]
         if script_name is None:  # ships with the package
@@ -678,28 +755,47 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             where: Optional[Path] = None
         else:
             if root is None:
-                print(f"({name} benchmark skipped: it needs a checkout of the spheremap repository "
-                      f"(benches/{script_name}); run from a clone or give --repo)", flush=True)
+                cannot(name, f"it needs a checkout of the repository (benches/{script_name}): "
+                             "give --repo DIR, a clone")
                 continue
             script = root / "benches" / script_name
             if not script.is_file():
-                print(f"({name} benchmark skipped: benches/{script_name} is not in this checkout)", flush=True)
+                cannot(name, f"benches/{script_name} is not in this checkout")
                 continue
-            why = _missing_peer(name, root)
+            why = _missing_module(name)
             if why:
-                print(f"({name} benchmark skipped: {why})", flush=True)
+                cannot(name, why)
                 continue
-            command = [sys.executable, str(script)] + (["--quick"] if args.quick else [])
+            command = [sys.executable, str(script.resolve())] + (["--quick"] if args.quick else [])
+            if out_dir is not None:
+                command += ["--out", str((out_dir / "pareto").resolve())]
             where = root
         shown = " ".join([Path(command[0]).name] + command[1:])
         print(f"== {name} ({number}/{len(wanted)}): {shown}", flush=True)
         quiet = args.quiet or not sys.stderr.isatty()
-        done = subprocess.run(command, cwd=where, stderr=subprocess.PIPE if quiet else None, text=True)
+        started = time.time()  # a file older than this was not written by this run
+        done = subprocess.run(command, cwd=where, stdout=subprocess.PIPE, stderr=subprocess.PIPE if quiet else None,
+                              text=True)
+        if done.returncode == _SKIPPED:
+            lines = [line for line in done.stdout.splitlines() if line.strip()]
+            cannot(name, (lines[-1] if lines else "a peer it needs is missing").removeprefix("skipped: "))
+            continue
+        sys.stdout.write(done.stdout)
+        sys.stdout.flush()
         if done.returncode != 0:
             if quiet and done.stderr:
                 sys.stderr.write("\n".join(done.stderr.rstrip().splitlines()[-5:]) + "\n")
             print(f"spheremap bench: error: the {name} benchmark exited with status {done.returncode}", file=sys.stderr)
             status = 1
+        elif out_dir is not None:
+            files = [out_dir / f"pareto{suffix}" for suffix in (".png", ".svg", ".json")]
+            missing = [f.name for f in files if not (f.is_file() and f.stat().st_mtime >= started - 1.0)]
+            if missing:
+                print(f"spheremap bench: error: the {name} benchmark wrote no {', '.join(missing)} in {out_dir}",
+                      file=sys.stderr)
+                status = 1
+            else:
+                print(f"wrote {', '.join(str(f) for f in files)}")
     return status
 
 
@@ -756,18 +852,24 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_cmd_turntable)
 
     p = sub.add_parser("bench", help="run the benchmarks and print their tables",
-                       description="Run the package's own benchmark (python -m spheremap) and, from a checkout, "
-                                   "the kernel (benches/bench_texcoords.py), rasterizer against Mesa "
+                       description="Run the package's own benchmark (python -m spheremap) and, with --repo "
+                                   "CLONE, the kernel (benches/bench_texcoords.py), rasterizer against Mesa "
                                    "(bench_render.py), scene-cache (bench_scene.py) and environment-map "
                                    "against FFmpeg (bench_envmap.py) benchmarks. A table "
-                                   "that needs a checkout or a missing peer (Mesa, numba, gcc) is skipped with "
-                                   "one line saying why.")
+                                   "of the default set that needs a checkout or a missing peer (Mesa, numba, gcc) "
+                                   "is skipped with one line saying why; one asked for by --only or --pareto "
+                                   "that cannot run is an error (exit status 1).")
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats, for a quick look")
     p.add_argument("--only", metavar="LIST", help=f"comma list of {', '.join(_BENCHES)} (default: all)")
     p.add_argument("--pareto", action="store_true",
-                   help="instead: the speed-against-error picture (benches/bench_pareto.py: PNG, SVG and JSON "
-                        "in docs/images/pareto.*; needs matplotlib)")
-    p.add_argument("--repo", metavar="DIR", help="the repository checkout (default: found from the package)")
+                   help="instead: the speed-against-error picture (benches/bench_pareto.py, so it needs --repo, "
+                        "and matplotlib): pareto.png, pareto.svg and pareto.json in --out")
+    p.add_argument("-o", "--out", metavar="DIR",
+                   help="the folder --pareto writes into (default: the current folder; the repository's own "
+                        "picture is refreshed only when asked: --out docs/images)")
+    p.add_argument("--repo", metavar="DIR",
+                   help="a clone of the repository: its benches/ scripts are run too, by path (without it, "
+                        "only the package's own table)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="keep the benchmarks' progress lines off stderr (shown if one fails)")
     p.set_defaults(run=_cmd_bench)
@@ -787,6 +889,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         parser.print_help()
         return 2
     prog = f"spheremap {args.command}"
+    if hasattr(args, "mesh_file"):  # the mesh as a positional argument or --mesh, not both
+        if args.mesh_file is not None and args.mesh is not None:
+            parser.exit(2, f"{prog}: error: give the mesh once: {args.mesh_file} or --mesh {args.mesh}\n")
+        args.mesh = args.mesh_file or args.mesh or "knot"
     try:
         return int(args.run(args))
     except UsageError as exc:
