@@ -7,8 +7,11 @@ is valid the result keeps the documented properties: a vertex's result is
 the same computed alone or in a batch, NaN stays in its own vertex, finite
 inputs give (s, t) in [0, 1].
 
-CI runs a modest number of examples per test; for a longer run:
+CI runs a modest number of examples per test (derandomized under
+``HYPOTHESIS_PROFILE=ci``); for a longer run, the nightly profile (1e6
+cases over the fuzz tests; ``tests/conftest.py``), or a count of your own:
 
+    HYPOTHESIS_PROFILE=long .venv/bin/python -m pytest -q tests/test_fuzz_api.py tests/test_render_fuzz.py
     SPHEREMAP_FUZZ_EXAMPLES=5000 .venv/bin/python -m pytest -q tests/test_fuzz_api.py
 
 BENCHMARKS.md records the runs made so far.
@@ -25,9 +28,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+import fuzzing
 import spheremap
 
-EXAMPLES = int(os.environ.get("SPHEREMAP_FUZZ_EXAMPLES", "150"))
+EXAMPLES = fuzzing.examples(150)
 fuzz = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 SPECIAL = [0.0, -0.0, 1e-45, -1e-45, 1e-310, 1e-38, 3e38, -3e38, 1e300, np.inf, -np.inf, np.nan]

@@ -12,6 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+import fuzzing
+
 spheremap = pytest.importorskip("spheremap")
 from spheremap import _core  # noqa: E402
 
@@ -58,7 +60,7 @@ def scenes(draw):
     return v, nr, tri, env, mv, pr, size, options
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=fuzzing.examples(300), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes())
 def test_render_never_crashes(scene):
     v, n, tri, env, mv, pr, size, options = scene
@@ -80,7 +82,7 @@ def test_render_never_crashes(scene):
     assert img.shape == (size[1], size[0], 3) and img.dtype == np.uint8
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=fuzzing.examples(200), deadline=None)
 @given(
     st.integers(3, 12),
     hnp.arrays(np.float64, (2,), elements=st.floats(4, 44)),
