@@ -468,7 +468,7 @@ def test_gif_fps_reported_is_what_the_file_holds(tmp_path):
 # Progress bars: on a terminal only, and not with --quiet
 
 
-def run_on_terminal(*args):
+def run_on_terminal(*args, rows=24, columns=100):
     """Run the command with stderr on a pseudo-terminal; (status, stdout, what the terminal showed)."""
     import fcntl
     import pty
@@ -476,7 +476,7 @@ def run_on_terminal(*args):
     import termios
 
     master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # rows, columns
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
     env = {k: v for k, v in os.environ.items() if k != "SPHEREMAP_DEBUG"}
     proc = subprocess.Popen([sys.executable, "-m", "spheremap.cli", *[str(a) for a in args]],
                             stdout=subprocess.PIPE, stderr=slave, text=True, env=env)
@@ -506,6 +506,16 @@ def test_conversion_shows_progress_on_a_terminal(files, tmp_path):
     assert any(0 < p < 100 for p in shares), shares
     status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "512", "--quiet")
     assert status == 0 and shown == ""
+
+
+def test_a_terminal_that_reports_no_size_gets_an_80_column_bar(files, tmp_path):
+    # `script -qec ...` gives the command a pseudo-terminal of 0x0; tqdm drew nothing there.
+    status, out, shown = run_on_terminal("envmap", files / "pano.png", tmp_path / "s.png", "--size", "2048",
+                                         rows=0, columns=0)
+    assert status == 0 and "wrote" in out
+    bars = [line for line in re.split(r"[\r\n]", shown) if "%|" in line]
+    assert bars, shown
+    assert all(len(line) <= 80 for line in bars) and max(len(line) for line in bars) >= 70, bars
 
 
 def test_turntable_shows_frames_on_a_terminal(tmp_path):

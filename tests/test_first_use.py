@@ -448,3 +448,60 @@ def test_the_sky_of_huge_and_tiny_directions_is_the_sky_of_their_direction():
             warnings.simplefilter("error")
             np.testing.assert_allclose(spheremap.default_sky(d), want, atol=1e-6)
             np.testing.assert_allclose(reference.default_sky(d), want, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------
+# 13: a photograph or a matcap as --env: a plain background, said in a note
+
+
+@pytest.fixture(scope="module")
+def maps(tmp_path_factory):
+    d = tmp_path_factory.mktemp("maps")
+    rng = np.random.default_rng(27)
+    spheremap.save_image(d / "photo.png", rng.integers(0, 256, (128, 128, 3), dtype=np.uint8))
+    g = np.linspace(0, 1, 128)
+    a, b = np.meshgrid(g, g)
+    spheremap.save_image(d / "gradient.png", np.stack([a, b, a * b], -1))
+    spheremap.save_image(d / "sky.png", spheremap.default_environment(1024))
+    x, y = np.meshgrid(np.linspace(-1, 1, 128), np.linspace(1, -1, 128))
+    lit = np.clip(0.2 + 0.8 * np.sqrt(np.clip(1 - x ** 2 - y ** 2, 0, 1)) * (0.6 + 0.4 * y), 0, 1)
+    matcap = np.where((x ** 2 + y ** 2 <= 1)[..., None], lit[..., None] * [0.9, 0.6, 0.4], 0.1)
+    spheremap.save_image(d / "matcap.png", matcap)
+    return d
+
+
+@pytest.mark.parametrize("name, why", [
+    ("photo.png", "not a mirror-ball image"),
+    ("gradient.png", "not a mirror-ball image"),
+    ("matcap.png", "stretched over"),
+    ("sky.png", "stretched over"),  # 1024 texels across: its outer 11 behind a 512 picture
+])
+def test_a_sphere_map_that_cannot_show_its_world_gets_a_plain_background(maps, tmp_path, name, why):
+    out = tmp_path / "o.png"
+    size = "512" if name == "sky.png" else "96"
+    done = cli("render", "--env", maps / name, "--size", size, "-o", out)
+    assert done.returncode == 0, done.stderr
+    note = done.stderr.strip().splitlines()
+    assert len(note) == 1 and note[0].startswith("spheremap render: note: ") and why in note[0], done.stderr
+    colour = tuple(int(c) for c in re.search(r"mean colour \((\d+),(\d+),(\d+)\)", note[0]).groups())
+    image = spheremap.load_image(out)
+    assert tuple(image[0, 0]) == colour and tuple(image[-1, -1]) == colour
+    done = cli("render", "--env", maps / name, "--size", size, "--background", "environment", "-o", out)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
+def test_a_wide_view_of_a_large_mirror_ball_map_keeps_the_environment_behind(maps, tmp_path):
+    done = cli("render", "--env", maps / "sky.png", "--size", "128", "--fov", "150", "-o", tmp_path / "o.png")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    image = spheremap.load_image(tmp_path / "o.png")
+    assert len(np.unique(image[:8, :8].reshape(-1, 3), axis=0)) > 1  # the sky, not one colour
+
+
+def test_the_background_rule_on_maps_made_by_spheremap():
+    from spheremap.cli import _plain_background_reason
+
+    camera = spheremap.Camera(fovy=35)
+    ball = spheremap.Environment.from_function(lambda d: 0.5 + 0.5 * d).sphere_map(512)
+    assert "stretched over" in _plain_background_reason(ball, camera, (512, 512))
+    assert _plain_background_reason(ball, spheremap.Camera(fovy=150), (256, 256)) is None
+    assert "orthographic" in _plain_background_reason(ball, spheremap.Camera(orthographic=True), (64, 64))

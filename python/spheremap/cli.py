@@ -15,6 +15,7 @@ for everything else; never a traceback (set ``SPHEREMAP_DEBUG=1`` to get one).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -238,9 +239,10 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
     r.add_argument("--supersample", type=_int_range(1, 16), metavar="K",
                    help="K x K samples per pixel (default: 2, or 1 where 2 would exceed the "
                         f"rasterizer's {_MAX_SIDE} samples a side or {_MAX_SAMPLES} in all)")
-    r.add_argument("--background", type=_background_option, default="environment", metavar="COLOUR",
+    r.add_argument("--background", type=_background_option, default=None, metavar="COLOUR",
                    help=f"what shows where no surface is: {_BACKGROUNDS} (default: environment, the world "
-                        "the model reflects, as a viewer draws it)")
+                        "the model reflects, as a viewer draws it; for a sphere-map --env that cannot show it, "
+                        "the map's mean colour, with a note saying why)")
     r.add_argument("--refine", type=_refine_option, default=None, metavar="auto|N",
                    help="draw the mesh's curved refinement (PN triangles): 'auto' cuts edges to a few pixels "
                         "on screen, N cuts every edge into N pieces (1..64); default: the mesh as it is")
@@ -451,7 +453,84 @@ def _supersample(args: argparse.Namespace) -> int:
 
 def _render_options(args: argparse.Namespace) -> dict:
     return dict(mode=args.mode, mapping=args.mapping, filter=args.filter,
-                background=args.background, supersample=_supersample(args), refine=args.refine)
+                background=args.background or "environment", supersample=_supersample(args), refine=args.refine)
+
+
+# A picture behind the model whose texels are stretched over more pixels than this, radially, shows streaks.
+_MAX_BACKGROUND_STRETCH = 8.0
+# The corners outside a mirror-ball image's circle hold no world: constant along each ray from the centre (one
+# flat colour, or the rim carried outwards), the median change within this (of 0..1). Measured: 0 for spheremap's
+# own maps and a flat fill, 0.06 for a smooth 2-D gradient, 0.58 for noise.
+_FLAT_CORNERS = 0.02
+
+
+def _plain_background_reason(image: np.ndarray, camera, size: Tuple[int, int]) -> Optional[str]:
+    """Why an eye-fixed sphere map cannot be drawn behind the model, or None when it can.
+
+    The rule (README, "spheremap render"):
+
+    - a mirror-ball image holds its world inside the inscribed circle; its
+      corners, outside it, are one flat colour or the rim carried outwards
+      (as spheremap makes them); a photograph or a cropped picture has
+      other things there, and is not a sphere map of a world;
+    - the picture behind the model is read from the map's rim: a view
+      direction ``a`` from straight ahead reads the map at radius
+      ``cos(a / 2)``, so a 35-degree view of a 512 map reads its outer 6
+      texels, each stretched radially over some 60 pixels, in streaks. Over
+      :data:`_MAX_BACKGROUND_STRETCH` pixels a texel, the rim holds no usable
+      world for this view (a wide field of view on a large map can pass).
+    """
+    h, w = image.shape[:2]
+    values = image[..., :3].astype(np.float32) / (255.0 if image.dtype == np.uint8 else 1.0)
+    x = (np.arange(w) + 0.5) * (2.0 / w) - 1.0
+    y = 1.0 - (np.arange(h) + 0.5) * (2.0 / h)
+    r2 = x[None, :] ** 2 + y[:, None] ** 2
+    # Corner texels against the texels 15% farther out on the same ray from the centre: equal (a flat colour,
+    # or the rim carried outwards) in all but a few, or the picture is not a mirror ball's.
+    near = (r2 > 1.05 ** 2) & (r2 < 1.2 ** 2)
+    yy, xx = np.nonzero(near)
+    far_x = ((x[xx] * 1.15 + 1) / 2 * w).astype(int)
+    far_y = ((1 - y[yy] * 1.15) / 2 * h).astype(int)
+    inside = (far_x >= 0) & (far_x < w) & (far_y >= 0) & (far_y < h)
+    if inside.any():
+        change = np.abs(values[yy[inside], xx[inside]] - values[far_y[inside], far_x[inside]]).max(axis=1)
+        if float(np.median(change)) > _FLAT_CORNERS:
+            return ("it is not a mirror-ball image (its corners, outside the ball, are neither one flat colour "
+                    "nor its rim carried outwards)")
+    width, height = size
+    if camera.orthographic:
+        return "an orthographic view reads one texel of its rim for the whole picture"
+    half = math.radians(camera.fovy) / 2
+    widest = math.atan(math.tan(half) * math.hypot(1.0, width / height))  # a corner of the view
+    ring = min(h, w) / 2 * (1.0 - math.cos(widest / 2))  # texels of the rim the view reads, radially
+    stretch = math.hypot(width, height) / 2 / max(ring, 1e-9)
+    if stretch > _MAX_BACKGROUND_STRETCH:
+        return (f"the picture behind the model would be read from its outer {ring:.1f} texels, each stretched "
+                f"over {stretch:.0f} pixels")
+    return None
+
+
+def _choose_background(prog: str, args: argparse.Namespace, scene) -> None:
+    """--background left to its default with a sphere-map --env that cannot be drawn behind: a plain colour."""
+    if args.background is not None or not isinstance(scene.envmap, np.ndarray):
+        return
+    why = _plain_background_reason(scene.envmap, scene.camera, args.size)
+    if why is None:
+        return
+    image = scene.envmap
+    inside = image[..., :3].reshape(-1, 3)[_disk_mask(image).reshape(-1)]
+    mean = inside.astype(np.float64).mean(axis=0) / (255.0 if image.dtype == np.uint8 else 1.0)
+    args.background = tuple(int(round(c * 255)) for c in np.clip(mean, 0.0, 1.0))
+    colour = ",".join(str(c) for c in args.background)
+    print(f"{prog}: note: --env {args.env} is drawn as a sphere map, but {why}: the background is plain, "
+          f"the map's mean colour ({colour}); give --background environment to draw it anyway", file=sys.stderr)
+
+
+def _disk_mask(image: np.ndarray) -> np.ndarray:
+    h, w = image.shape[:2]
+    x = (np.arange(w) + 0.5) * (2.0 / w) - 1.0
+    y = 1.0 - (np.arange(h) + 0.5) * (2.0 / h)
+    return (x[None, :] ** 2 + y[:, None] ** 2) <= 1.0
 
 
 def _check_output(path: str, suffixes: Sequence[str]) -> Path:
@@ -498,11 +577,14 @@ class _Progress:
         except ImportError:  # a broken install: the command still works, without a bar
             return
         try:
-            width = os.get_terminal_size(sys.stderr.fileno()).columns
+            width, height = os.get_terminal_size(sys.stderr.fileno())
         except (OSError, ValueError):
-            width = 0
-        # A terminal that reports no width (a bare pseudo-terminal) gets 80 columns.
-        sizing = dict(dynamic_ncols=True) if width > 0 else dict(ncols=80)
+            width = height = 0
+        # A terminal that reports no size (a bare pseudo-terminal, as `script -qec` makes, says 0x0) gets
+        # 80 columns and 24 rows. Both must be given: tqdm takes the 0 rows for -1 and then draws nothing.
+        sizing: Dict[str, object] = dict(dynamic_ncols=True) if width > 0 else dict(ncols=80)
+        if height <= 0:
+            sizing["nrows"] = 24
         self.bar = tqdm(total=total, desc=label, unit=unit, delay=0.5, leave=False, file=sys.stderr,
                         **sizing, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
                         "[{elapsed}<{remaining}]{postfix}")
@@ -543,6 +625,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
         scene = _scene(args)  # reads and checks the input files first
         progress.update()
         _nothing_in_view("spheremap render", args, scene)
+        _choose_background("spheremap render", args, scene)
+        options = _render_options(args)
         start = time.perf_counter()
         progress.stage("the sphere map")
         scene.sphere_map()
@@ -650,6 +734,8 @@ def _cmd_turntable(args: argparse.Namespace) -> int:
     options = _render_options(args)
     scene = _scene(args)
     _nothing_in_view("spheremap turntable", args, scene)
+    _choose_background("spheremap turntable", args, scene)
+    options = _render_options(args)
     cameras, transforms = _turntable_views(args, scene)
     progress = _Progress(args.frames, "turntable", args, unit="frame")
     try:
