@@ -505,3 +505,31 @@ def test_the_background_rule_on_maps_made_by_spheremap():
     assert "stretched over" in _plain_background_reason(ball, camera, (512, 512))
     assert _plain_background_reason(ball, spheremap.Camera(fovy=150), (256, 256)) is None
     assert "orthographic" in _plain_background_reason(ball, spheremap.Camera(orthographic=True), (64, 64))
+
+
+# ---------------------------------------------------------------------------
+# 5: Ctrl-C during a dask turntable: one line, status 130, and --resume goes on
+
+
+def test_ctrl_c_during_a_dask_turntable_is_one_line_and_resume_finishes(tmp_path):
+    pytest.importorskip("distributed")
+    import signal
+    import time
+
+    frames = tmp_path / "fd"
+    command = [sys.executable, "-m", "spheremap.cli", "turntable", "--frames", "40", "--size", "96",
+               "--frames-dir", str(frames), "--workers", "2", "-o", str(tmp_path / "spin.gif")]
+    env = {k: v for k, v in os.environ.items() if k != "SPHEREMAP_DEBUG"}
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None and not list(frames.glob("frame-*.png")):
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C reaches the whole foreground group
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["spheremap turntable: interrupted"], err
+    done = subprocess.run(command + ["--resume"], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert len(list(frames.glob("frame-*.png"))) == 40 and (tmp_path / "spin.gif").stat().st_size > 0

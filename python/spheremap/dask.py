@@ -43,8 +43,11 @@ renders only the others.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
+import signal
 import threading
 import uuid
 from collections import OrderedDict
@@ -356,13 +359,40 @@ def _connect(client: Any, workers: Optional[int], tasks: int) -> Tuple[Any, List
         raise TypeError(f"client must be None, a scheduler address or a distributed.Client, got {type(client).__name__}")
     count = workers if workers is not None else min(os.cpu_count() or 1, tasks)
     # One single-threaded worker process per core, each kernel pool of one
-    # thread: a frame per core, no thread over-subscription.
-    cluster = LocalCluster(
-        n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
-        env={"SPHEREMAP_NUM_THREADS": "1"},
-    )
+    # thread: a frame per core, no thread over-subscription. Its processes are
+    # this call's business: their logs are silenced (a frame's failure comes
+    # back through its future), and they are started with SIGINT ignored, so
+    # that a Ctrl-C, which a terminal sends to the whole process group, reaches
+    # this process alone, which cancels the frames and closes the cluster; the
+    # workers would otherwise each print a KeyboardInterrupt traceback.
+    with _sigint_ignored():
+        cluster = LocalCluster(
+            n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+            env={"SPHEREMAP_NUM_THREADS": "1"}, silence_logs=logging.CRITICAL,
+        )
     made = Client(cluster)
     return made, [made, cluster]
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while child processes start (they inherit it: a Python child started with SIGINT
+    ignored keeps it ignored), then this process's handler back; on other threads, a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _quiet_distributed() -> None:
+    """distributed's loggers in this process silenced below CRITICAL (they log every worker and task closed)."""
+    for name in ("distributed", "distributed.scheduler", "distributed.client", "distributed.nanny",
+                 "distributed.worker", "distributed.core", "distributed.batched", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def render_frames(
@@ -494,7 +524,11 @@ def render_frames(
                 done += 1
                 if progress is not None:
                     progress(done, total)
-        except BaseException:
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                # Shutting down on purpose: the scheduler's and the client's complaints about the workers and
+                # tasks going away are not news.
+                _quiet_distributed()
             active.cancel(futures)
             raise
         finally:
