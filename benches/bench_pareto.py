@@ -168,17 +168,18 @@ def place_labels(ax, items, fontsize: float = 7, obstacles=()) -> dict:
     overlaps least. Call once the figure's layout and the axes' scales are final (``tight_layout``
     first: it moves the axes, and the labels with their points only in points of offset).
     Returns each text's (horizontal side, vertical offset in points)."""
+    ax.autoscale_view()
     fig = ax.figure
     renderer = fig.canvas.get_renderer()
     to_px = fig.dpi / 72.0
     frame = ax.get_window_extent(renderer)
-    marker = 5 * to_px  # half the side of a point's marker box
+    marker = 4 * to_px  # half the side of a point's marker box (60 points squared, the larger, is 7.7 points a side)
     markers = [(px - marker, py - marker, px + marker, py + marker)
                for px, py in (ax.transData.transform((x, y)) for x, y, _ in items)]
     blocked = [tuple(b) for b in obstacles]
     placed: list = []
     offsets: dict = {}
-    steps = [3, -11, 13, -21, 23, -31, 33, -41, 43, -51, 53]
+    steps = [5, -13, 15, -23, 25, -33, 35, -43, 45, -53, 55]  # points; the first clear the marker
 
     def overlap(a, b) -> float:
         w = min(a[2], b[2]) - max(a[0], b[0])
@@ -222,7 +223,9 @@ def label_boxes(ax) -> list:
     import matplotlib.text
 
     renderer = ax.figure.canvas.get_renderer()
-    return [t.get_window_extent(renderer) for t in ax.texts if isinstance(t, matplotlib.text.Annotation)]
+    # Text's own extent: an Annotation's includes its leader line
+    return [matplotlib.text.Text.get_window_extent(t, renderer) for t in ax.texts
+            if isinstance(t, matplotlib.text.Annotation)]
 
 
 def _log_ticks(axis) -> None:
