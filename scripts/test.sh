@@ -40,6 +40,8 @@ case "${SPHEREMAP_DEPS:-locked}" in
         exit 2 ;;
 esac
 export SPHEREMAP_TEST_VENV=$VENV
+# The suite's hypothesis examples are the same every run (tests/conftest.py); HYPOTHESIS_PROFILE=dev or long overrides.
+export HYPOTHESIS_PROFILE=${HYPOTHESIS_PROFILE:-ci}
 
 PY=${PYTHON:-python3}
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"

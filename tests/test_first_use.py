@@ -533,3 +533,37 @@ def test_ctrl_c_during_a_dask_turntable_is_one_line_and_resume_finishes(tmp_path
     done = subprocess.run(command + ["--resume"], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr
     assert len(list(frames.glob("frame-*.png"))) == 40 and (tmp_path / "spin.gif").stat().st_size > 0
+
+
+# ---------------------------------------------------------------------------
+# Fuzzing: the profiles, and the nightly run's 1e6 cases
+
+
+def test_the_hypothesis_profiles_are_registered_as_documented():
+    from hypothesis import settings
+
+    import fuzzing
+
+    ci = settings.get_profile("ci")
+    assert ci.derandomize and ci.database is None and ci.max_examples == fuzzing.CI_EXAMPLES
+    long = settings.get_profile("long")
+    assert not long.derandomize and long.max_examples == fuzzing.LONG_EXAMPLES
+    import test_fuzz_api
+    import test_render_fuzz
+
+    fuzz = [name for module in (test_fuzz_api, test_render_fuzz) for name, f in vars(module).items()
+            if name.startswith("test_") and hasattr(f, "hypothesis")]
+    assert len(fuzz) == fuzzing.FUZZ_TESTS, fuzz
+    assert fuzzing.FUZZ_TESTS * fuzzing.LONG_EXAMPLES >= 1_000_000
+
+
+def test_the_long_profile_gives_each_fuzz_test_its_share_of_1e6(monkeypatch):
+    import fuzzing
+
+    monkeypatch.delenv("SPHEREMAP_FUZZ_EXAMPLES", raising=False)
+    monkeypatch.setenv("HYPOTHESIS_PROFILE", "long")
+    assert fuzzing.examples(150) == fuzzing.LONG_EXAMPLES == 111_112
+    monkeypatch.setenv("HYPOTHESIS_PROFILE", "ci")
+    assert fuzzing.examples(150) == 150
+    monkeypatch.setenv("SPHEREMAP_FUZZ_EXAMPLES", "7")
+    assert fuzzing.examples(150) == 7
