@@ -211,7 +211,7 @@ def test_check_writable_names_the_reason(tmp_path):
     assert list(tmp_path.iterdir()) == []  # the probe is gone
     with pytest.raises(FileNotFoundError, match="no such folder"):
         check_writable(tmp_path / "missing" / "x.png")
-    with pytest.raises(IsADirectoryError):
+    with pytest.raises(ValueError, match="it is a folder"):
         check_writable(tmp_path)
 
 

@@ -159,7 +159,12 @@ def test_written_pngs_read_back_by_pillow_as_written(tmp_path, channels, level):
 def test_float_images_are_quantised_as_to_uint8(tmp_path):
     rng = np.random.default_rng(11)
     values = rng.uniform(-0.2, 1.2, size=(31, 33, 3)).astype(np.float32)
-    values[0, :8, 0] = [np.nan, np.inf, -np.inf, 0.5, 1.0, 0.0, 127.5 / 255, 0.5 / 255]
+    values[0, :8, 0] = [0.25, 2.0, -1.0, 0.5, 1.0, 0.0, 127.5 / 255, 0.5 / 255]
+    for bad in (np.nan, np.inf, -np.inf):  # refused, as render and Texture refuse them (issue #27)
+        spoilt = values.copy()
+        spoilt[0, 0, 0] = bad
+        with pytest.raises(ValueError, match="NaN or infinite"):
+            spheremap.save_image(tmp_path / "bad.png", spoilt)
     grid = (np.arange(256 * 8, dtype=np.float32) / (255.0 * 8)).reshape(8, 256)
     values[1:9, :33, 1] = grid[:, :33]
     for dtype in (np.float32, np.float64, np.float16):

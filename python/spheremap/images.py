@@ -140,8 +140,9 @@ def load_image(path: PathLike) -> np.ndarray:
 def check_writable(path: PathLike) -> Path:
     """``path`` if a file can be written there, else the error writing it would give, raised now.
 
-    The folder must exist and be writable, and ``path`` must not be a
-    folder or a file this user cannot overwrite. Commands call it before any
+    The folder must exist (else FileNotFoundError) and be writable, and
+    ``path`` must not be a folder or a file this user cannot overwrite (else
+    ValueError, as for any other failure to write). Commands call it before any
     work starts, so that a long render does not fail at its last step.
     """
     path = Path(path)
@@ -149,13 +150,13 @@ def check_writable(path: PathLike) -> Path:
     if not folder.is_dir():
         raise FileNotFoundError(f"cannot write {path}: no such folder {folder}")
     if path.is_dir():
-        raise IsADirectoryError(f"cannot write {path}: it is a folder; give a file name")
+        raise ValueError(f"cannot write {path}: it is a folder; give a file name")
     if path.exists() and not os.access(path, os.W_OK):
-        raise PermissionError(f"cannot write {path}: the file is read-only")
+        raise ValueError(f"cannot write {path}: the file is read-only")
     try:  # the one test that holds for every reason (permissions, a read-only mount, quotas): try it
         handle, probe = tempfile.mkstemp(prefix=".spheremap-probe-", dir=folder)
     except OSError as exc:
-        raise PermissionError(f"cannot write {path}: the folder {folder} is not writable ({_reason(exc)})") from None
+        raise ValueError(f"cannot write {path}: the folder {folder} is not writable ({_reason(exc)})") from None
     os.close(handle)
     os.unlink(probe)
     return path
