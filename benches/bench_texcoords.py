@@ -579,6 +579,10 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--wait-idle", type=float, default=0.0, metavar="SECONDS",
                     help="before each size/threads group, wait up to this long for other "
                     "processes to leave the cores (default 0: do not wait)")
+    ap.add_argument("--reruns", type=int, default=1, metavar="K",
+                    help="run a size/threads group again, up to K times, while other processes took more than "
+                    f"{NOT_CLEAN_LOAD} core meanwhile, keeping the calmest run; its rows still say NOT CLEAN "
+                    "if it stays so (default 1)")
     ap.add_argument("--json", metavar="FILE", help="also write every figure, the machine and the notes as JSON")
     ap.add_argument("--seed", type=int, default=20240613)
     args = ap.parse_args()
@@ -788,7 +792,15 @@ def main() -> int:
                      if (c.threaded or i == 0) and (c.sizes is None or c.sizes(n))]
             if args.wait_idle > 0:
                 wait_for_idle(args.wait_idle)
-            rows += run_group(n, threads, group, pos, nrm, ref, args.repeat, args.min_time, notes)
+            got = run_group(n, threads, group, pos, nrm, ref, args.repeat, args.min_time, notes)
+            for _ in range(args.reruns):  # a disturbed group is run again; the calmer run is kept
+                if not got or got[0].other_load <= NOT_CLEAN_LOAD:
+                    break
+                log(f"  N={fmt_n(n)} threads={threads}: other load {got[0].other_load:.2f} cores, run again")
+                again = run_group(n, threads, group, pos, nrm, ref, args.repeat, args.min_time, notes)
+                if again and again[0].other_load < got[0].other_load:
+                    got = again
+            rows += got
     info["run"] = (f"sizes {','.join(fmt_n(s) for s in args.sizes)}; threads {','.join(map(str, args.threads))}; "
                    f"{args.repeat} interleaved measurements of >= {args.min_time:g} s per contender; "
                    f"timing took {time.perf_counter() - t_start:.0f} s")
