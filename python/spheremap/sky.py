@@ -69,7 +69,7 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
 
     # Compiled, numpy's steps in numpy's order (reference.default_sky is the
     # numpy code): 45 ms of numpy for a 512x512 picture's rays, a few here.
-    flat = np.ascontiguousarray(d.reshape(-1, 3))
+    flat = np.ascontiguousarray(_arrays.rescaled_rows(d.reshape(-1, 3)))  # as the numpy code does
     return _core.default_sky(flat, SUN_DIRECTION, _SUN_SIGMA).reshape(d.shape)
 
 
@@ -122,7 +122,7 @@ def _default_environment(size: int, rotation: Optional[bytes], samples: int) -> 
     # Clipped to [0, 1]: the map as an 8-bit texture holds it, which is what
     # the renderer reads until it reads float texels (the sun becomes white).
     image = np.clip(_baked_sky(size).sphere_map(size, eye_from_world=eye_from_world, samples=samples), 0.0, 1.0)
-    image.flags.writeable = False
+    image = _arrays.readonly(image)  # shared by every caller: nobody may write into it
     _MAPS[key] = image
     while len(_MAPS) > _KEEP:
         _MAPS.popitem(last=False)
