@@ -31,8 +31,12 @@ or :func:`spheremap.tonemap` for 8 bits), as a GPU does with
 ``GL_SRGB8_ALPHA8`` textures and ``GL_FRAMEBUFFER_SRGB``. Alpha is never
 decoded. The conversions are coverage-weighted averages of linear values,
 so they keep radiance integrated over solid angle: a sphere map made from
-an HDR panorama holds the panorama's energy within 0.5%, a small bright sun
-included (``tests/test_hdr_energy.py``).
+an HDR panorama holds a smooth sky's energy within 0.05% (measured 5e-5),
+and a sun of 0.53 degrees at 10^4 times the sky within 0.5% (1% at the
+map's rim) where the map's texels resolve it (512 and up).
+A source smaller than the map's texels is not integrated but point-sampled
+by the trilinear reads: at 256 its energy is off by up to 5%, at 64 by up
+to 25% (``tests/test_hdr_energy.py``).
 
 **Filtering.** The sphere map is an equal-area projection: the map from the
 disk ``(x, y) = (2s - 1, 2t - 1)`` to directions has Jacobian 4, so every
