@@ -28,7 +28,9 @@ MODES = ("vertex", "pixel")
 AUTO_EDGE_PIXELS = 4.0
 #: The most pieces refinement cuts an edge into.
 MAX_REFINE_LEVEL = 64
-FILTERS = ("nearest", "bilinear")
+FILTERS = ("nearest", "bilinear", "trilinear", "anisotropic")
+#: The largest ``max_anisotropy`` (taps along a footprint) ``render`` takes.
+MAX_ANISOTROPY = 64
 
 
 @dataclass(frozen=True)
@@ -148,6 +150,7 @@ def render(
     precision: str = "auto",
     refine: Union[None, str, int] = None,
     out: Union[None, NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]] = None,
+    max_anisotropy: int = 16,
 ) -> Union[NDArray[np.uint8], Tuple[NDArray[np.uint8], NDArray[np.float32]]]:
     """Render a sphere-mapped triangle mesh into an RGB image.
 
@@ -200,8 +203,18 @@ def render(
         every pixel from the interpolated eye-space position and normal
         (the unit vertex normals, interpolated perspective-correctly), which
         removes the smearing of per-vertex interpolation at silhouettes.
-    filter : {"bilinear", "nearest"}
-        ``GL_LINEAR`` or ``GL_NEAREST`` sampling, with GL's texel centres.
+    filter : {"bilinear", "nearest", "trilinear", "anisotropic"}
+        ``GL_LINEAR`` or ``GL_NEAREST`` sampling, with GL's texel centres;
+        or the map's mip pyramid (made once per :class:`Texture` and kept):
+        ``"trilinear"`` is ``GL_LINEAR_MIPMAP_LINEAR`` with each pixel's
+        level of detail from its footprint on the map, ``"anisotropic"``
+        up to ``max_anisotropy`` trilinear taps along the footprint's long
+        axis, its level from the short one. Footprints come from the
+        screen-space derivatives of the interpolated (s, t) in mode
+        vertex and from ray differentials in mode pixel
+        (docs/rendering.md, which states each filter's measured bound
+        against a box-filtered truth). Mode pixel's fake mappings are
+        sampled bilinearly whatever the filter.
     background : (r, g, b) in 0..255, "environment", or an image
         What pixels no triangle covers show: a colour; ``"environment"``,
         the world the sphere map holds, in the direction of each pixel's
@@ -247,6 +260,11 @@ def render(
         depth (float32, (height, width)) instead of new arrays: C-contiguous,
         aligned, writeable, sharing no memory with an input (``ValueError``
         otherwise, naming the rule). They are returned.
+
+    max_anisotropy : int in 1..64
+        With ``filter="anisotropic"``: the most trilinear taps one pixel
+        takes along its footprint (GL's ``GL_TEXTURE_MAX_ANISOTROPY``);
+        1 is trilinear.
 
     Returns
     -------
@@ -314,7 +332,12 @@ def render(
     if not isinstance(mode, str) or mode not in MODES:
         raise ValueError(f"mode must be one of 'vertex', 'pixel', got {mode!r}")
     if not isinstance(filter, str) or filter not in FILTERS:
-        raise ValueError(f"filter must be one of 'nearest', 'bilinear', got {filter!r}")
+        raise ValueError(f"filter must be one of {', '.join(map(repr, FILTERS))}, got {filter!r}")
+    if isinstance(max_anisotropy, (bool, np.bool_)):
+        raise TypeError("max_anisotropy must be an integer in 1..64, got a bool")
+    aniso = _arrays.index("max_anisotropy", max_anisotropy)
+    if not 1 <= aniso <= MAX_ANISOTROPY:
+        raise ValueError(f"max_anisotropy must be in 1..{MAX_ANISOTROPY}, got {aniso}")
     width, height = _arrays.image_size(size)
     prepared: Optional[PreparedMesh] = None
     if isinstance(vertices, PreparedMesh):
@@ -371,7 +394,7 @@ def render(
     # covers a sample: one pass, as drawing over a colour.
     image, depth = _core.render(
         v, n, t, env, mv, pr, width, height, mode, filter, colour, bool(cull), k, packed, bool(return_depth),
-        mapping, precision, out=image_out, depth_out=depth_out, behind=behind,
+        mapping, precision, out=image_out, depth_out=depth_out, behind=behind, max_anisotropy=aniso,
     )
     if image_out is not None:
         image = image_out

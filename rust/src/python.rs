@@ -862,7 +862,7 @@ fn render_frame<'py>(
     projection: &Bound<'py, PyAny>,
     size: (usize, usize),
     mode: Mode,
-    filter: &str,
+    filter: Filter,
     background: [u8; 3],
     cull: bool,
     supersample: usize,
@@ -872,8 +872,6 @@ fn render_frame<'py>(
     precision_name: &str,
     outputs: Outputs<'_, 'py>,
 ) -> PyResult<raster::Frame> {
-    let filter = Filter::from_name(filter)
-        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))?;
     let options = raster::Options {
         modelview: mat4("modelview", modelview)?,
         projection: mat4("projection", projection)?,
@@ -982,13 +980,27 @@ fn texture_shape(shape: &[usize]) -> PyResult<(usize, usize, usize)> {
     }
 }
 
+/// The filter called `name`, anisotropic with at most `max_anisotropy` taps (1..=64).
+fn filter_named(name: &str, max_anisotropy: usize) -> PyResult<Filter> {
+    let names = raster::FILTER_NAMES.map(|n| format!("'{n}'")).join(", ");
+    let filter = Filter::from_name(name)
+        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of {names}, got {name:?}")))?;
+    if !(1..=64).contains(&max_anisotropy) {
+        return Err(PyValueError::new_err(format!("max_anisotropy must be in 1..=64, got {max_anisotropy}")));
+    }
+    Ok(match filter {
+        Filter::Anisotropic { .. } => Filter::Anisotropic { max: max_anisotropy as u8 },
+        f => f,
+    })
+}
+
 /// Renders; returns (image (h, w, 3) uint8, depth (h, w) float32 or None).
 ///
 /// `vertices` may be a `PreparedMesh` (then `normals` and `triangles` are
 /// None) and `envmap` a `Texture`. With `out` (and `depth_out`) the image
 /// (and depth) are written there and returned as None.
 #[pyfunction]
-#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere", precision_name="exact", out=None, depth_out=None, behind=None))]
+#[pyo3(signature = (vertices, normals, triangles, envmap, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping="sphere", precision_name="exact", out=None, depth_out=None, behind=None, max_anisotropy=raster::DEFAULT_MAX_ANISOTROPY as usize))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn render<'py>(
     py: Python<'py>,
@@ -1012,7 +1024,9 @@ fn render<'py>(
     out: Option<&Bound<'py, PyAny>>,
     depth_out: Option<&Bound<'py, PyAny>>,
     behind: Option<&Bound<'py, PyAny>>,
+    max_anisotropy: usize,
 ) -> PyResult<(Option<Bound<'py, PyAny>>, Option<Bound<'py, PyAny>>)> {
+    let filter = filter_named(filter, max_anisotropy)?;
     let mode = match Mode::from_name(mode) {
         Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
         _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
@@ -1144,7 +1158,7 @@ fn render_coverage<'py>(
         projection,
         (width, height),
         Mode::Coverage,
-        "nearest",
+        Filter::Nearest,
         [0; 3],
         cull,
         supersample,
@@ -1167,8 +1181,12 @@ fn sample_envmap<'py>(
     st: &Bound<'py, PyAny>,
     filter: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let filter = Filter::from_name(filter)
-        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))?;
+    let filter = match filter_named(filter, 1)? {
+        f @ (Filter::Nearest | Filter::Bilinear) => f,
+        _ => {
+            return Err(PyValueError::new_err("sample_envmap takes 'nearest' or 'bilinear' (a point has no footprint)"))
+        }
+    };
     let tex = texture_array(envmap)?;
     let st = f32_array("st", st)?;
     let stv = view("st", &st)?;

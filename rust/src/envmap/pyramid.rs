@@ -66,9 +66,33 @@ impl OwnedLevel {
 /// weights themselves averaged.
 ///
 /// `base` must have been checked ([`Pyramid::check`] of a one-level pyramid).
+///
+/// # Panics
+/// If memory for the levels runs out ([`try_mip_levels`] returns that as an error).
 #[must_use]
 pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedLevel> {
+    try_mip_levels(base, channels, wrap_x).unwrap_or_else(|e| panic!("mip levels: {e}"))
+}
+
+/// `n` zeros, or the allocation's failure.
+fn try_zeros(n: usize) -> Result<Vec<f32>, std::collections::TryReserveError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n)?;
+    v.resize(n, 0.0);
+    Ok(v)
+}
+
+/// [`mip_levels`], with a failed allocation returned instead of aborting.
+///
+/// # Errors
+/// When memory for a level cannot be allocated.
+pub fn try_mip_levels(
+    base: &Level<'_>,
+    channels: usize,
+    wrap_x: bool,
+) -> Result<Vec<OwnedLevel>, std::collections::TryReserveError> {
     let mut out: Vec<OwnedLevel> = Vec::new();
+    out.try_reserve(64)?;
     let (mut h, mut w) = (base.height, base.width);
     while h.min(w) >= 2 {
         let (values, weights) = match out.last() {
@@ -86,8 +110,11 @@ pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedL
             }
         };
         let row = |i: usize| i.min(h - 1);
-        let mut next = vec![0.0f32; h2 * w2 * channels];
-        let mut next_weights = weights.map(|_| vec![0.0f32; h2 * w2]);
+        let mut next = try_zeros(h2 * w2 * channels)?;
+        let mut next_weights = match weights {
+            Some(_) => Some(try_zeros(h2 * w2)?),
+            None => None,
+        };
         for i in 0..h2 {
             let (ra, rb) = (row(2 * i), row(2 * i + 1));
             for j in 0..w2 {
@@ -120,7 +147,7 @@ pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedL
         out.push(OwnedLevel { values: next, weights: next_weights, width: w2, height: h2 });
         (h, w) = (h2, w2);
     }
-    out
+    Ok(out)
 }
 
 /// `floor(x)` of a float32 as an integer, for |x| below 2^31 (saturating

@@ -159,15 +159,36 @@ pub enum Filter {
     /// GL_LINEAR: the four texels around the point, weighted by distance
     /// from their centres.
     Bilinear,
+    /// GL_LINEAR_MIPMAP_LINEAR: bilinear in the two mip levels around the
+    /// pixel's level of detail, blended ([`texture`]'s notes on footprints).
+    Trilinear,
+    /// Trilinear taps spread along the footprint's major axis, the level
+    /// from its minor axis: up to `max` taps (GL's max anisotropy).
+    Anisotropic { max: u8 },
 }
 
+/// GL's usual largest anisotropy, the default of `filter="anisotropic"`.
+pub const DEFAULT_MAX_ANISOTROPY: u8 = 16;
+
+/// Every filter name [`Filter::from_name`] accepts, in the order the
+/// messages list them.
+pub const FILTER_NAMES: [&str; 4] = ["nearest", "bilinear", "trilinear", "anisotropic"];
+
 impl Filter {
+    /// The filter called `name` (anisotropic with [`DEFAULT_MAX_ANISOTROPY`]).
     pub fn from_name(name: &str) -> Option<Filter> {
         match name {
             "nearest" => Some(Filter::Nearest),
             "bilinear" => Some(Filter::Bilinear),
+            "trilinear" => Some(Filter::Trilinear),
+            "anisotropic" => Some(Filter::Anisotropic { max: DEFAULT_MAX_ANISOTROPY }),
             _ => None,
         }
+    }
+
+    /// Whether the filter reads the mip pyramid (and needs footprints).
+    pub fn mipmapped(self) -> bool {
+        matches!(self, Filter::Trilinear | Filter::Anisotropic { .. })
     }
 }
 

@@ -41,7 +41,7 @@
 
 use super::resolve::{store_row, RowTarget};
 use super::setup::{setup, Setup};
-use super::texture::SphereTexture;
+use super::texture::{Footprints, SphereTexture};
 use super::tiles::{Bins, Tiling, TILE};
 use super::vertex::{diffuse, unit_light, Vertices};
 use super::{try_resize, Mode, Options, RenderError};
@@ -78,7 +78,19 @@ struct Buffers {
     pos: Vec<f32>,
     nrm: Vec<f32>,
     st: Vec<f32>,
+    /// Mipmapped filters: which of the tile's triangles ([`Buffers::grads`])
+    /// each pixel's fragment came from.
+    ids: Vec<u32>,
+    /// Per triangle set up in the tile: the x and y derivatives of its 1/w
+    /// plane, then of each attribute/w plane.
+    grads: Vec<Grads>,
+    /// The footprint kernel's input and output planes ([`Footprints`]).
+    fp_in: Vec<f32>,
+    fp_out: Vec<f32>,
 }
+
+/// A triangle's plane derivatives: `[d/dx, d/dy]` of 1/w, then of each attribute/w.
+type Grads = [[f32; 2]; 1 + super::vertex::MAX_ATTRS];
 
 /// -1 (all bits set) where all three edge functions are >= 0, else 0.
 ///
@@ -127,8 +139,11 @@ fn row_bounds(s: &Setup, r: [i32; 3], n: usize) -> Option<(usize, usize)> {
 /// [`LANES`]: the exact edge tests (32-bit, [`super::setup::Edge`]), the
 /// depth test and the stores, branch-free. Lanes outside the box are
 /// masked off.
+///
+/// With `id` (mipmapped filters), each passing fragment also writes it as
+/// its pixel's triangle ([`Buffers::ids`]).
 #[inline(always)]
-fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers, id: Option<u32>) {
     let stride = STRIDE;
     let n = (s.x1 - s.x0 + 1) as usize;
     let ox = (s.x0 - tx) as f32;
@@ -198,6 +213,12 @@ fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
                     out[l] = if pass[l] != 0 { v } else { out[l] };
                 }
             }
+            if let Some(id) = id {
+                let ids: &mut [u32; LANES] = (&mut b.ids[p..p + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    ids[l] = if pass[l] != 0 { id } else { ids[l] };
+                }
+            }
         }
     }
 }
@@ -213,7 +234,7 @@ fn raster<const STRIDE: usize>(s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
 /// The token is the proof that the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mut Buffers) {
+fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mut Buffers, id: Option<u32>) {
     use core::arch::x86_64::*;
     let n = (s.x1 - s.x0 + 1) as usize;
     let ox = (s.x0 - tx) as f32;
@@ -297,6 +318,10 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
                     for k in 0..STRIDE {
                         _mm256_storeu_ps(b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr(), value(k));
                     }
+                    if let Some(id) = id {
+                        let dst = b.ids[p..p + LANES].as_mut_ptr() as *mut __m256i;
+                        _mm256_storeu_si256(dst, _mm256_set1_epi32(id as i32));
+                    }
                 }
                 continue;
             }
@@ -321,6 +346,11 @@ fn raster_avx2<const STRIDE: usize>(_: Avx2, s: &Setup, tx: i64, ty: i64, b: &mu
                 for k in 0..STRIDE {
                     let ap = b.attrs[k * AREA + p..k * AREA + p + LANES].as_mut_ptr();
                     _mm256_storeu_ps(ap, _mm256_blendv_ps(opaque_load(ap), value(k), pass));
+                }
+                if let Some(id) = id {
+                    let ip = b.ids[p..p + LANES].as_mut_ptr() as *mut f32;
+                    let idv = _mm256_castsi256_ps(_mm256_set1_epi32(id as i32));
+                    _mm256_storeu_ps(ip, _mm256_blendv_ps(opaque_load(ip), idv, pass));
                 }
             }
         }
@@ -393,7 +423,9 @@ fn tile_body<const STRIDE: usize>(
     let (x0, y0, tw, th) = job.tiling.rect(t);
     let stride = STRIDE;
     let clock = super::profile::tile_start();
-    let mut b = take_buffers(stride, o.mode == Mode::Coverage)?;
+    let mipmapped = footprinted(o);
+    let mut b = take_buffers(stride, o.mode == Mode::Coverage, mipmapped)?;
+    b.grads.clear();
     let (tx, ty) = (x0 as i64, y0 as i64);
     let rect = (tx, ty, tw as i64, th as i64);
     let (col, row) = (x0 / TILE, y0 / TILE);
@@ -404,14 +436,30 @@ fn tile_body<const STRIDE: usize>(
             if o.mode == Mode::Coverage {
                 count(&s, tx, ty, &mut b);
             } else {
+                let id = if mipmapped {
+                    let mut g: Grads = [[0.0; 2]; 1 + super::vertex::MAX_ATTRS];
+                    g[0] = [s.inv_w.dx, s.inv_w.dy];
+                    for k in 0..STRIDE.min(super::vertex::MAX_ATTRS) {
+                        g[1 + k] = [s.attrs[k].dx, s.attrs[k].dy];
+                    }
+                    if b.grads.len() == b.grads.capacity() {
+                        b.grads.try_reserve(b.grads.len().max(64)).map_err(|_| {
+                            super::out_of_memory(2 * b.grads.len() * core::mem::size_of::<Grads>(), "a tile's buffers")
+                        })?;
+                    }
+                    b.grads.push(g);
+                    Some((b.grads.len() - 1) as u32)
+                } else {
+                    None
+                };
                 #[cfg(target_arch = "x86_64")]
                 if let Some(avx2) = avx2 {
                     // SAFETY: the token proves the CPU has AVX2 and FMA,
                     // the features `raster_avx2` is compiled for.
-                    unsafe { raster_avx2::<STRIDE>(avx2, &s, tx, ty, &mut b) };
+                    unsafe { raster_avx2::<STRIDE>(avx2, &s, tx, ty, &mut b, id) };
                     continue;
                 }
-                raster::<STRIDE>(&s, tx, ty, &mut b);
+                raster::<STRIDE>(&s, tx, ty, &mut b, id);
             }
         }
     }
@@ -431,6 +479,21 @@ fn tile_body<const STRIDE: usize>(
     done
 }
 
+/// Planes of footprint inputs at most (mode pixel's ray differentials).
+const FP_INPUTS: usize = 18;
+
+/// Whether a render's pixels need footprints: a mipmapped filter, and
+/// (mode pixel) the sphere map, whose Jacobian `Footprints` knows; the
+/// fakes of mode pixel are sampled bilinearly.
+fn footprinted(o: &super::Options) -> bool {
+    o.filter.mipmapped()
+        && match o.mode {
+            Mode::Vertex => true,
+            Mode::Pixel => o.mapping == Mapping::Sphere,
+            Mode::Coverage => false,
+        }
+}
+
 thread_local! {
     /// Each thread's tile buffers, kept from tile to tile (allocating and
     /// clearing 80 KB per tile was 6% of a render).
@@ -442,7 +505,7 @@ thread_local! {
 /// 1/w and the attributes keep whatever the last tile left: they are only
 /// used where a fragment of this tile has written them (uncovered lanes of
 /// the vector passes compute with stale values and are masked off).
-fn take_buffers(stride: usize, coverage: bool) -> Result<Buffers, RenderError> {
+fn take_buffers(stride: usize, coverage: bool, mipmapped: bool) -> Result<Buffers, RenderError> {
     let mut b = BUFFERS.with(|c| c.borrow_mut().take()).unwrap_or(Buffers {
         depth: Vec::new(),
         inv_w: Vec::new(),
@@ -451,6 +514,10 @@ fn take_buffers(stride: usize, coverage: bool) -> Result<Buffers, RenderError> {
         pos: Vec::new(),
         nrm: Vec::new(),
         st: Vec::new(),
+        ids: Vec::new(),
+        grads: Vec::new(),
+        fp_in: Vec::new(),
+        fp_out: Vec::new(),
     });
     let what = "a tile's buffers";
     b.depth.clear();
@@ -462,6 +529,17 @@ fn take_buffers(stride: usize, coverage: bool) -> Result<Buffers, RenderError> {
     b.count.clear();
     if coverage {
         try_resize(&mut b.count, AREA, 0, what)?;
+    }
+    if mipmapped {
+        if b.ids.len() < AREA + LANES {
+            try_resize(&mut b.ids, AREA + LANES, 0, what)?;
+        }
+        if b.fp_in.len() < FP_INPUTS * AREA {
+            try_resize(&mut b.fp_in, FP_INPUTS * AREA, 0.0, what)?;
+        }
+        if b.fp_out.len() < 4 * AREA {
+            try_resize(&mut b.fp_out, 4 * AREA, 0.0, what)?;
+        }
     }
     Ok(b)
 }
@@ -595,6 +673,9 @@ fn shade(
             }
         }
     }
+    if footprinted(o) {
+        return shade_footprints(o, tex, b, tw, th, avx2, rows);
+    }
     let s = &b.attrs[..AREA];
     let t = &b.attrs[AREA..2 * AREA];
     let d = o.material.is_some().then(|| &b.attrs[2 * AREA..3 * AREA]);
@@ -613,6 +694,106 @@ fn shade(
             if b.depth[p] < 1.0 {
                 let c = mix(o, tex.sample(s[p], t[p]), d.map_or(1.0, |d| d[p]));
                 line[x] = pack(c.map(to_u8));
+            }
+        }
+        store_row(&line[..tw], &b.depth[y * TILE..], row, avx2);
+    }
+    Ok(())
+}
+
+/// The shading of a mipmapped filter: each covered pixel's derivatives
+/// from its triangle's planes, its footprint ([`Footprints`]), then the
+/// sampler's taps ([`SphereTexture::sample_footprint`]).
+///
+/// The derivative of an interpolated attribute `a = (a/w) / (1/w)` along x
+/// is `(d(a/w)/dx - a d(1/w)/dx) w`, exact at the pixel centre for the
+/// triangle's planes (GL lets an implementation take differences over 2x2
+/// quads instead, as llvmpipe does; this is the value those differences
+/// approximate, and it needs no neighbour on the same triangle).
+#[inline(always)]
+fn shade_footprints(
+    o: &Options,
+    tex: &SphereTexture,
+    b: &mut Buffers,
+    tw: usize,
+    th: usize,
+    avx2: Option<Avx2>,
+    rows: &mut [RowTarget],
+) -> Result<(), RenderError> {
+    let mips = tex.mips()?;
+    let rays = o.mode == Mode::Pixel;
+    let input = &mut b.fp_in[..FP_INPUTS * AREA];
+    for p in 0..AREA {
+        let covered = b.depth[p] < 1.0;
+        let g = if covered { b.grads.get(b.ids[p] as usize) } else { None };
+        let Some(g) = g else {
+            if rays {
+                for k in 0..FP_INPUTS {
+                    input[k * AREA + p] = if k == 2 {
+                        -1.0
+                    } else if k == 5 {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                }
+            } else {
+                for k in 0..4 {
+                    input[k * AREA + p] = 0.0;
+                }
+            }
+            continue;
+        };
+        let w = 1.0 / b.inv_w[p];
+        // d(a)/d(axis) from a's value, its plane's derivative and 1/w's.
+        let der = |value: f32, k: usize, axis: usize| (g[1 + k][axis] - value * g[0][axis]) * w;
+        if rays {
+            for c in 0..3 {
+                let (pc, nc) = (b.pos[3 * p + c], b.nrm[3 * p + c]);
+                input[c * AREA + p] = pc;
+                input[(3 + c) * AREA + p] = nc;
+                input[(6 + c) * AREA + p] = der(pc, c, 0);
+                input[(9 + c) * AREA + p] = der(pc, c, 1);
+                input[(12 + c) * AREA + p] = der(nc, 3 + c, 0);
+                input[(15 + c) * AREA + p] = der(nc, 3 + c, 1);
+            }
+        } else {
+            let (s, t) = (b.attrs[p], b.attrs[AREA + p]);
+            input[p] = der(s, 0, 0);
+            input[AREA + p] = der(t, 1, 0);
+            input[2 * AREA + p] = der(s, 0, 1);
+            input[3 * AREA + p] = der(t, 1, 1);
+        }
+    }
+    let (w, h) = tex.size();
+    let max_taps = match o.filter {
+        super::Filter::Anisotropic { max } => max as u32,
+        _ => 1,
+    };
+    crate::simd::dispatch(
+        Isa::active(),
+        Footprints {
+            rays,
+            anisotropic: max_taps > 1,
+            size: (w as f32, h as f32),
+            area: AREA,
+            inputs: &b.fp_in[..FP_INPUTS * AREA],
+            out: &mut b.fp_out[..4 * AREA],
+        },
+    );
+    let fp = &b.fp_out[..4 * AREA];
+    let background = pack(o.background);
+    let s = &b.attrs[..AREA];
+    let t = &b.attrs[AREA..2 * AREA];
+    let d = o.material.is_some().then(|| &b.attrs[2 * AREA..3 * AREA]);
+    for (y, row) in rows.iter_mut().enumerate().take(th) {
+        let mut line = [background; TILE];
+        for x in 0..tw {
+            let p = y * TILE + x;
+            if b.depth[p] < 1.0 {
+                let f = [fp[p], fp[AREA + p], fp[2 * AREA + p], fp[3 * AREA + p]];
+                let c = tex.sample_footprint(mips, s[p], t[p], f, max_taps);
+                line[x] = pack(mix(o, c, d.map_or(1.0, |d| d[p])).map(to_u8));
             }
         }
         store_row(&line[..tw], &b.depth[y * TILE..], row, avx2);

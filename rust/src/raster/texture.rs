@@ -60,6 +60,9 @@ pub struct SphereTexture {
     filter: Filter,
     /// Half a texel, in the units of (s - 1/2, t - 1/2) squared-radius tests.
     inner_radius: f32,
+    /// The mip pyramid, made when a mipmapped filter first needs it and
+    /// shared by every copy (a prepared texture keeps it across frames).
+    mips: std::sync::Arc<std::sync::OnceLock<Mips>>,
 }
 
 /// `floor(x)` as an integer, saturating (NaN gives 0). Not `f32::floor`,
@@ -168,6 +171,7 @@ impl SphereTexture {
             texels: std::sync::Arc::new(texels),
             filter,
             inner_radius: 0.5 - half_texel,
+            mips: std::sync::Arc::new(std::sync::OnceLock::new()),
         })
     }
 
@@ -391,6 +395,343 @@ mod avx2 {
                 }
             }
             out
+        }
+    }
+}
+
+/// The mip pyramid of a sphere map: its levels below level 0 (which is the
+/// texture's own texels), made once per texture, when a mipmapped filter
+/// first asks ([`SphereTexture::mips`]), and shared by its copies.
+///
+/// # No texel outside the disk, at any level
+///
+/// The levels are [`crate::envmap::pyramid::try_mip_levels`]' coverage-weighted
+/// 2x2 box averages of level 0, with the disk mask as the coverage: a coarse
+/// texel holds the mean of the inside texels it covers, and the share of
+/// them as its coverage. It is stored premultiplied, colour times coverage
+/// with the coverage in the fourth byte, as level 0 is (colour and mask 0
+/// outside, mask 255 inside), so that every level's lookups are the same
+/// renormalised bilinear sum: outside texels weigh nothing at any level.
+/// Deep inside the disk the coverage is 1 and a level is GL's
+/// `glGenerateMipmap` box average.
+#[derive(Debug)]
+pub struct Mips {
+    /// Levels 1.. one after another, each in level 0's layout (rows of
+    /// `width + 2` texels, the first and last repeated).
+    texels: Vec<[u8; 4]>,
+    /// Per level from 1: where it starts in `texels`, its width and height.
+    levels: Vec<(usize, usize, usize)>,
+}
+
+/// The texels of one level: rows of `width + 2`, and its width and height.
+#[derive(Clone, Copy)]
+struct LevelTexels<'a> {
+    texels: &'a [[u8; 4]],
+    width: usize,
+    height: usize,
+}
+
+/// `log2(x)` for positive normal `x`, to about 1e-4 (the exponent's bits and
+/// a cubic in the mantissa, exact at 1 and 2); 0 and below (and NaN) give
+/// -64, infinity 128.
+#[inline(always)]
+pub(super) fn log2_approx(x: f32) -> f32 {
+    if !(x >= f32::MIN_POSITIVE) {
+        return -64.0;
+    }
+    let b = x.to_bits();
+    let e = ((b >> 23) & 0xff) as i32 - 127;
+    let m = f32::from_bits((b & 0x007f_ffff) | 0x3f80_0000) - 1.0;
+    // Least-squares cubic of log2(1 + m) on [0, 1] with its ends pinned.
+    e as f32 + m * (1.415_653 + m * (-0.588_519 + m * 0.172_866))
+}
+
+impl SphereTexture {
+    /// The mip pyramid, made on the first call and kept (module notes of [`Mips`]).
+    ///
+    /// # Errors
+    /// [`RenderError::OutOfMemory`] when the levels cannot be allocated.
+    pub fn mips(&self) -> Result<&Mips, RenderError> {
+        if let Some(m) = self.mips.get() {
+            return Ok(m);
+        }
+        let built = self.build_mips()?;
+        // Another thread may have won the race: either copy is the same.
+        let _ = self.mips.set(built);
+        Ok(self.mips.get().expect("the pyramid was just set"))
+    }
+
+    fn build_mips(&self) -> Result<Mips, RenderError> {
+        use crate::envmap::pyramid::{try_mip_levels, Level};
+        let (w, h) = (self.width, self.height);
+        let stride = w + 2;
+        let mut values = super::try_filled(3 * w * h, 0.0f32, "the mip pyramid")?;
+        let mut weights = super::try_filled(w * h, 0.0f32, "the mip pyramid")?;
+        for j in 0..h {
+            for i in 0..w {
+                let q = self.texels[j * stride + i + 1];
+                let at = j * w + i;
+                weights[at] = (q[3] != 0) as u8 as f32;
+                for c in 0..3 {
+                    values[3 * at + c] = q[c] as f32;
+                }
+            }
+        }
+        let base = Level { values: &values, weights: Some(&weights), width: w, height: h };
+        let owned =
+            try_mip_levels(&base, 3, false).map_err(|_| super::out_of_memory(4 * 4 * w * h / 3, "the mip pyramid"))?;
+        drop((values, weights));
+        let total: usize = owned.iter().map(|l| (l.width + 2) * l.height).sum();
+        let mut texels = super::try_filled(total, [0u8; 4], "the mip pyramid")?;
+        let mut levels = Vec::new();
+        levels.try_reserve_exact(owned.len()).map_err(|_| super::out_of_memory(owned.len() * 24, "the mip pyramid"))?;
+        let mut offset = 0;
+        for l in &owned {
+            let (lw, lh) = (l.width, l.height);
+            let cover = l.weights.as_deref().unwrap_or(&[]);
+            for j in 0..lh {
+                let row = &mut texels[offset + j * (lw + 2)..offset + (j + 1) * (lw + 2)];
+                for i in 0..lw {
+                    let a = cover.get(j * lw + i).copied().unwrap_or(1.0);
+                    let at = 3 * (j * lw + i);
+                    let byte = |x: f32| (x.clamp(0.0, 255.0) + 0.5) as u8;
+                    row[i + 1] = [
+                        byte(l.values[at] * a),
+                        byte(l.values[at + 1] * a),
+                        byte(l.values[at + 2] * a),
+                        byte(a * 255.0),
+                    ];
+                }
+                (row[0], row[lw + 1]) = (row[1], row[lw]);
+            }
+            levels.push((offset, lw, lh));
+            offset += (lw + 2) * lh;
+        }
+        Ok(Mips { texels, levels })
+    }
+
+    /// Level `k` (0 is the texture's own texels); `k` must be in range.
+    #[inline(always)]
+    fn level<'a>(&'a self, m: &'a Mips, k: usize) -> LevelTexels<'a> {
+        if k == 0 {
+            return LevelTexels { texels: &self.texels, width: self.width, height: self.height };
+        }
+        let (offset, width, height) = m.levels[k - 1];
+        LevelTexels { texels: &m.texels[offset..offset + (width + 2) * height], width, height }
+    }
+
+    /// The bilinear sum of level `l`'s premultiplied texels around (s, t)
+    /// and the coverage they carry (the fourth value, 255 for full).
+    #[inline(always)]
+    fn bilinear_sum(l: LevelTexels<'_>, s: f32, t: f32) -> [f32; 4] {
+        let u = s * l.width as f32 - 0.5;
+        let v = t * l.height as f32 - 0.5;
+        let (i, j) = (floor(u), floor(v));
+        let (fu, fv) = (u - i as f32, v - j as f32);
+        let stride = l.width + 2;
+        // Column i clamped to -1..=width - 1: stored columns i + 1 and i + 2
+        // are clamp(i) and clamp(i + 1) (the module notes).
+        let col = (i.clamp(-1, l.width as i32 - 1) + 1) as usize;
+        let row = |j: i32| j.clamp(0, l.height as i32 - 1) as usize * stride + col;
+        let (r0, r1) = (row(j), row(j + 1));
+        let at = |k: usize| l.texels.get(k).copied().unwrap_or_default();
+        let quad = [at(r0), at(r0 + 1), at(r1), at(r1 + 1)];
+        blend(&quad, [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv])
+    }
+
+    /// The trilinear sum at level of detail `lod` (log2 of the footprint in
+    /// level-0 texels): levels floor(lod) and the next, blended.
+    #[inline(always)]
+    fn trilinear_sum(&self, m: &Mips, lod: f32, s: f32, t: f32) -> [f32; 4] {
+        let top = m.levels.len();
+        if !(lod > 0.0) {
+            return Self::bilinear_sum(self.level(m, 0), s, t);
+        }
+        if lod >= top as f32 {
+            return Self::bilinear_sum(self.level(m, top), s, t);
+        }
+        let lo = lod as usize;
+        let frac = lod - lo as f32;
+        let a = Self::bilinear_sum(self.level(m, lo), s, t);
+        if frac <= 0.0 {
+            return a;
+        }
+        let b = Self::bilinear_sum(self.level(m, lo + 1), s, t);
+        core::array::from_fn(|c| a[c] + frac * (b[c] - a[c]))
+    }
+
+    /// The colour of a pixel whose footprint is centred at (s, t) with
+    /// `fp = [major, minor, axis_u, axis_v]` from [`Footprints`]: its axes'
+    /// lengths in level-0 texels and the major axis' unit direction in
+    /// texels. Trilinear reads one tap at `log2(major)` (GL's rho, which
+    /// `Footprints` gives as the major length for it); anisotropic reads
+    /// `n = min(ceil(major / minor), max_taps)` trilinear taps at
+    /// `log2(max(minor, major / n))`, spaced evenly over the major axis, and
+    /// averages them. Each channel in 0..=255 (not rounded).
+    #[inline(always)]
+    pub fn sample_footprint(&self, m: &Mips, s: f32, t: f32, fp: [f32; 4], max_taps: u32) -> [f32; 3] {
+        let (mut s, mut t) = (if s.is_nan() { 0.5 } else { s }, if t.is_nan() { 0.5 } else { t });
+        let (ds, dt) = (s - 0.5, t - 0.5);
+        let r2 = ds * ds + dt * dt;
+        if r2 > 0.25 {
+            let k = self.inner_radius / r2.sqrt();
+            s = 0.5 + ds * k;
+            t = 0.5 + dt * k;
+        }
+        let [major, minor, au, av] = fp;
+        let mut acc;
+        let ratio = major / minor;
+        if max_taps <= 1 || !(ratio > 1.0) {
+            acc = self.trilinear_sum(m, log2_approx(major), s, t);
+        } else {
+            // Rounded, not GL's ceil: a footprint 1.3 times longer than wide
+            // takes one tap (ceil would double the cost of nearly round ones).
+            let n = if ratio < max_taps as f32 { ((ratio + 0.5) as u32).max(1) } else { max_taps };
+            let lod = log2_approx(minor.max(major / n as f32));
+            // Tap k at ((k + 1/2) / n - 1/2) of the major axis, in (s, t).
+            let (step_s, step_t) =
+                (major * au / (n as f32 * self.width as f32), major * av / (n as f32 * self.height as f32));
+            let first = -0.5 * (n - 1) as f32;
+            acc = [0.0; 4];
+            for k in 0..n {
+                let x = first + k as f32;
+                let c = self.trilinear_sum(m, lod, s + x * step_s, t + x * step_t);
+                for ch in 0..4 {
+                    acc[ch] += c[ch];
+                }
+            }
+        }
+        if acc[3] > 0.0 {
+            let k = 255.0 / acc[3];
+            [acc[0] * k, acc[1] * k, acc[2] * k]
+        } else {
+            self.with_filter(Filter::Bilinear).sample(s, t)
+        }
+    }
+}
+
+/// The footprint of each pixel on the map, from its derivatives: the
+/// sampler's inputs (see [`SphereTexture::sample_footprint`]), written once
+/// for every instruction set ([`crate::simd::dispatch`]).
+///
+/// `inputs` holds planes of `area` floats each (pixel `p` of plane `k` at
+/// `k * area + p`):
+///
+/// * `rays == false` (mode vertex): ds/dx, dt/dx, ds/dy, dt/dy;
+/// * `rays == true` (mode pixel, ray differentials): the eye-space position
+///   P (3 planes) and normal N (3, any length), then dP/dx, dP/dy, dN/dx,
+///   dN/dy (3 each). The reflection r = u - 2 n (n . u), u = P/|P|,
+///   n = N/|N|, is differentiated (Igehy 1999) and mapped through the
+///   sphere map's Jacobian: with v = (rx, ry, rz + 1) and m = |v|,
+///   s = rx / 2m + 1/2, so ds = (drx - rx (v . dr) / m^2) / 2m, and
+///   likewise dt.
+///
+/// `out` receives four planes: the footprint's major and minor axis
+/// lengths in level-0 texels and the major axis' unit direction (u, v).
+/// With `anisotropic == false` both lengths are GL's rho, the longer of
+/// the two screen axes' images (GL 4.6, 8.14.1).
+pub struct Footprints<'a> {
+    pub rays: bool,
+    pub anisotropic: bool,
+    /// The map's width and height in texels.
+    pub size: (f32, f32),
+    pub area: usize,
+    pub inputs: &'a [f32],
+    pub out: &'a mut [f32],
+}
+
+impl crate::simd::WithSimd for Footprints<'_> {
+    type Elem = f32;
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: crate::simd::Simd<E = f32>>(self, s: S) {
+        let area = self.area;
+        let planes = if self.rays { 18 } else { 4 };
+        assert!(area % S::LANES == 0 && self.inputs.len() >= planes * area && self.out.len() >= 4 * area);
+        let (w, h) = (s.splat(self.size.0), s.splat(self.size.1));
+        let dot = |a: [S::V; 3], b: [S::V; 3]| s.mul_add(a[0], b[0], s.mul_add(a[1], b[1], s.mul(a[2], b[2])));
+        let sub3 = |a: [S::V; 3], b: [S::V; 3]| [s.sub(a[0], b[0]), s.sub(a[1], b[1]), s.sub(a[2], b[2])];
+        let scale3 = |a: [S::V; 3], k: S::V| [s.mul(a[0], k), s.mul(a[1], k), s.mul(a[2], k)];
+        let (zero, one, half, two) = (s.splat(0.0), s.splat(1.0), s.splat(0.5), s.splat(2.0));
+        for p in (0..area).step_by(S::LANES) {
+            let at = |k: usize| s.load(&self.inputs[k * area + p..]);
+            let vec3 = |k: usize| [at(k), at(k + 1), at(k + 2)];
+            // [ds/dx, dt/dx, ds/dy, dt/dy] in texels.
+            let d = if self.rays {
+                let (pos, nrm) = (vec3(0), vec3(3));
+                let inv_lp = s.div(one, s.sqrt(dot(pos, pos)));
+                let inv_ln = s.div(one, s.sqrt(dot(nrm, nrm)));
+                let u = scale3(pos, inv_lp);
+                let n = scale3(nrm, inv_ln);
+                let nu = dot(n, u);
+                let two_nu = s.mul(two, nu);
+                let r = sub3(u, scale3(n, two_nu));
+                let v = [r[0], r[1], s.add(r[2], one)];
+                let m2 = s.max(dot(v, v), s.splat(1e-30));
+                let inv_m = s.div(one, s.sqrt(m2));
+                let inv_m2 = s.mul(inv_m, inv_m);
+                let st_of = |dp: [S::V; 3], dn: [S::V; 3]| {
+                    let du = scale3(sub3(dp, scale3(u, dot(u, dp))), inv_lp);
+                    let dnn = scale3(sub3(dn, scale3(n, dot(n, dn))), inv_ln);
+                    // dr = du - 2 (dn (n.u) + n (dn.u + n.du))
+                    let k = s.add(dot(dnn, u), dot(n, du));
+                    let dr = sub3(
+                        du,
+                        scale3(
+                            [
+                                s.mul_add(dnn[0], nu, s.mul(n[0], k)),
+                                s.mul_add(dnn[1], nu, s.mul(n[1], k)),
+                                s.mul_add(dnn[2], nu, s.mul(n[2], k)),
+                            ],
+                            two,
+                        ),
+                    );
+                    let vd = s.mul(dot(v, dr), inv_m2);
+                    let h_m = s.mul(half, inv_m);
+                    (s.mul(s.neg_mul_add(r[0], vd, dr[0]), h_m), s.mul(s.neg_mul_add(r[1], vd, dr[1]), h_m))
+                };
+                let (sx, tx) = st_of(vec3(6), vec3(12));
+                let (sy, ty) = st_of(vec3(9), vec3(15));
+                [sx, tx, sy, ty]
+            } else {
+                [at(0), at(1), at(2), at(3)]
+            };
+            let (ux, vx, uy, vy) = (s.mul(d[0], w), s.mul(d[1], h), s.mul(d[2], w), s.mul(d[3], h));
+            let lx = s.mul_add(ux, ux, s.mul(vx, vx));
+            let ly = s.mul_add(uy, uy, s.mul(vy, vy));
+            let out = |k: usize, x: S::V, o: &mut [f32]| s.store(&mut o[k * area + p..], x);
+            if !self.anisotropic {
+                let rho = s.sqrt(s.max(lx, ly));
+                out(0, rho, self.out);
+                out(1, rho, self.out);
+                out(2, one, self.out);
+                out(3, zero, self.out);
+                continue;
+            }
+            // The image of the pixel square, J J^T = [[a, b], [b, c]]: its
+            // eigenvalues are the squared axis lengths.
+            let a = s.mul_add(ux, ux, s.mul(uy, uy));
+            let b = s.mul_add(ux, vx, s.mul(uy, vy));
+            let c = s.mul_add(vx, vx, s.mul(vy, vy));
+            let mean = s.mul(half, s.add(a, c));
+            let diff = s.mul(half, s.sub(a, c));
+            let root = s.sqrt(s.mul_add(diff, diff, s.mul(b, b)));
+            let l1 = s.add(mean, root);
+            let l2 = s.max(s.sub(mean, root), zero);
+            // The major eigenvector: (b, l1 - a) or (l1 - c, b), the longer.
+            let (e1u, e1v) = (b, s.sub(l1, a));
+            let (e2u, e2v) = (s.sub(l1, c), b);
+            let n1 = s.mul_add(e1u, e1u, s.mul(e1v, e1v));
+            let n2 = s.mul_add(e2u, e2u, s.mul(e2v, e2v));
+            let first = s.ge(n1, n2);
+            let (eu, ev, nn) = (s.select(first, e1u, e2u), s.select(first, e1v, e2v), s.select(first, n1, n2));
+            let tiny = s.gt(nn, s.splat(1e-30));
+            let inv = s.div(one, s.sqrt(s.max(nn, s.splat(1e-30))));
+            out(0, s.sqrt(l1), self.out);
+            out(1, s.sqrt(l2), self.out);
+            out(2, s.select(tiny, s.mul(eu, inv), one), self.out);
+            out(3, s.select(tiny, s.mul(ev, inv), zero), self.out);
         }
     }
 }
