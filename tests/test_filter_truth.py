@@ -170,6 +170,18 @@ BOUNDS = {
     ("torus", "pixel", "bilinear", 4): 38.8,  # 39.86
     ("sphere", "vertex", "nearest", 1): 24.3,  # 25.33
     ("torus", "pixel", "nearest", 1): 22.0,  # 23.09
+    ("sphere", "vertex", "trilinear", 1): 30.9,  # 31.92
+    ("sphere", "pixel", "trilinear", 1): 30.8,  # 31.88
+    ("torus", "vertex", "trilinear", 1): 25.6,  # 26.67
+    ("torus", "pixel", "trilinear", 1): 25.6,  # 26.67
+    ("sphere", "vertex", "anisotropic", 1): 40.2,  # 41.23
+    ("sphere", "pixel", "anisotropic", 1): 40.1,  # 41.10
+    ("torus", "vertex", "anisotropic", 1): 39.3,  # 40.37
+    ("torus", "pixel", "anisotropic", 1): 39.1,  # 40.14
+    ("sphere", "pixel", "trilinear", 2): 39.3,  # 40.33
+    ("torus", "pixel", "trilinear", 2): 30.9,  # 31.94
+    ("sphere", "pixel", "anisotropic", 2): 46.6,  # 47.69
+    ("torus", "pixel", "anisotropic", 2): 47.2,  # 48.21
 }
 #: RMS (0..255) of 9x9 against a brute 15x15 at the 40 hardest pixels: measured 0.59.
 BRUTE_RMS_BOUND = 1.0

@@ -104,3 +104,52 @@ def test_fill_rule_matches_mesa_on_pixel_centres(mesa):
             theirs = mesa_gl.render_sphere_mapped(v, n, order, env, np.eye(4), ortho, (w, h))
             ours = spheremap.render(v, n, order, env, modelview=np.eye(4), projection=ortho, size=(w, h))
             assert np.array_equal(ours[..., 0] > 0, theirs[..., 0] > 0), (tri, order)
+
+
+#: filter="trilinear" against Mesa's glGenerateMipmap + GL_LINEAR_MIPMAP_LINEAR, per
+#: scene and map: the least PSNR over covered pixels, about 1 dB under the value
+#: measured (avx2, 2026-12-21; llvmpipe computes its level of detail from quad
+#: differences, the renderer from the planes' exact derivatives).
+#:
+#: Where the scene reaches the map's coarse levels (silhouettes reflecting the
+#: map's rim: the knot, the torus), Mesa's levels average the texels outside the
+#: disk in and the renderer's by design do not, so the two pictures differ
+#: there. With the renderer's pyramid built as Mesa's is (a measurement only,
+#: not an option), every scene here agreed at 40.6 dB or more: the level of
+#: detail itself matches.
+TRILINEAR_MIN_PSNR_DB = {
+    ("dense_knot", "smooth"): 33.5,  # 34.7
+    ("dense_knot", "stripes"): 33.5,  # 34.8
+    ("inside_sphere", "smooth"): 54.0,  # 55.3
+    ("inside_sphere", "stripes"): 54.0,  # 55.3
+    ("near_plane", "smooth"): 38.5,  # 39.7
+    ("near_plane", "stripes"): 42.0,  # 43.0
+    ("sphere", "smooth"): 52.5,  # 53.8
+    ("sphere", "stripes"): 40.0,  # 41.2
+    ("torus_nonuniform", "smooth"): 36.0,  # 37.1
+    ("torus_nonuniform", "stripes"): 37.0,  # 38.3
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+@pytest.mark.parametrize("texture", ["smooth", "stripes"])
+def test_trilinear_matches_mesa_mipmaps(mesa, name, texture):
+    """Mode vertex, filter="trilinear": Mesa's mipmapped picture to ``TRILINEAR_MIN_PSNR_DB``,
+    and not farther from it than our bilinear picture is, less 1 dB (bilinear is 11-29 dB
+    from it where the scene minifies the map: the level of detail is really used)."""
+    s = SCENES[name]
+    env = s.envmap if texture == "smooth" else stripes()
+    bg = render_scenes.BACKGROUND
+    theirs = mesa_gl.render_sphere_mapped(
+        s.vertices, s.normals, s.triangles, env, s.modelview, s.projection, s.size, background=bg,
+        filter="trilinear",
+    )
+    ours = spheremap.render(s.vertices, s.normals, s.triangles, env, background=bg, filter="trilinear", **s.kwargs())
+    bilinear = spheremap.render(s.vertices, s.normals, s.triangles, env, background=bg, filter="bilinear",
+                                **s.kwargs())
+    agreement, psnr = compare(ours, theirs, bg)
+    _, psnr_bilinear = compare(bilinear, theirs, bg)
+    print(f"\n{name} ({texture}): trilinear against Mesa's mipmaps {psnr:.1f} dB (bilinear {psnr_bilinear:.1f} dB)")
+    assert agreement >= MIN_COVERAGE
+    assert psnr >= TRILINEAR_MIN_PSNR_DB[(name, texture)]
+    assert psnr >= psnr_bilinear - 1.0

@@ -41,7 +41,7 @@
 
 use super::resolve::{store_row, RowTarget};
 use super::setup::{setup, Setup};
-use super::texture::{Footprints, SphereTexture};
+use super::texture::{fp_index, Footprints, SphereTexture};
 use super::tiles::{Bins, Tiling, TILE};
 use super::vertex::{diffuse, unit_light, Vertices};
 use super::{try_resize, Mode, Options, RenderError};
@@ -722,25 +722,20 @@ fn shade_footprints(
 ) -> Result<(), RenderError> {
     let mips = tex.mips()?;
     let rays = o.mode == Mode::Pixel;
-    let input = &mut b.fp_in[..FP_INPUTS * AREA];
+    let planes = if rays { FP_INPUTS } else { 4 };
+    let input = &mut b.fp_in[..planes * AREA];
     for p in 0..AREA {
         let covered = b.depth[p] < 1.0;
         let g = if covered { b.grads.get(b.ids[p] as usize) } else { None };
+        let at = |k: usize| fp_index(planes, k, p);
         let Some(g) = g else {
-            if rays {
-                for k in 0..FP_INPUTS {
-                    input[k * AREA + p] = if k == 2 {
-                        -1.0
-                    } else if k == 5 {
-                        1.0
-                    } else {
-                        0.0
-                    };
-                }
-            } else {
-                for k in 0..4 {
-                    input[k * AREA + p] = 0.0;
-                }
+            // A benign pixel: the eye looking down -z at a normal facing it.
+            for k in 0..planes {
+                input[at(k)] = match (rays, k) {
+                    (true, 2) => -1.0,
+                    (true, 5) => 1.0,
+                    _ => 0.0,
+                };
             }
             continue;
         };
@@ -750,19 +745,19 @@ fn shade_footprints(
         if rays {
             for c in 0..3 {
                 let (pc, nc) = (b.pos[3 * p + c], b.nrm[3 * p + c]);
-                input[c * AREA + p] = pc;
-                input[(3 + c) * AREA + p] = nc;
-                input[(6 + c) * AREA + p] = der(pc, c, 0);
-                input[(9 + c) * AREA + p] = der(pc, c, 1);
-                input[(12 + c) * AREA + p] = der(nc, 3 + c, 0);
-                input[(15 + c) * AREA + p] = der(nc, 3 + c, 1);
+                input[at(c)] = pc;
+                input[at(3 + c)] = nc;
+                input[at(6 + c)] = der(pc, c, 0);
+                input[at(9 + c)] = der(pc, c, 1);
+                input[at(12 + c)] = der(nc, 3 + c, 0);
+                input[at(15 + c)] = der(nc, 3 + c, 1);
             }
         } else {
             let (s, t) = (b.attrs[p], b.attrs[AREA + p]);
-            input[p] = der(s, 0, 0);
-            input[AREA + p] = der(t, 1, 0);
-            input[2 * AREA + p] = der(s, 0, 1);
-            input[3 * AREA + p] = der(t, 1, 1);
+            input[at(0)] = der(s, 0, 0);
+            input[at(1)] = der(t, 1, 0);
+            input[at(2)] = der(s, 0, 1);
+            input[at(3)] = der(t, 1, 1);
         }
     }
     let (w, h) = tex.size();
@@ -777,7 +772,7 @@ fn shade_footprints(
             anisotropic: max_taps > 1,
             size: (w as f32, h as f32),
             area: AREA,
-            inputs: &b.fp_in[..FP_INPUTS * AREA],
+            inputs: &b.fp_in[..planes * AREA],
             out: &mut b.fp_out[..4 * AREA],
         },
     );
@@ -791,7 +786,7 @@ fn shade_footprints(
         for x in 0..tw {
             let p = y * TILE + x;
             if b.depth[p] < 1.0 {
-                let f = [fp[p], fp[AREA + p], fp[2 * AREA + p], fp[3 * AREA + p]];
+                let f = [fp[fp_index(4, 0, p)], fp[fp_index(4, 1, p)], fp[fp_index(4, 2, p)], fp[fp_index(4, 3, p)]];
                 let c = tex.sample_footprint(mips, s[p], t[p], f, max_taps);
                 line[x] = pack(mix(o, c, d.map_or(1.0, |d| d[p])).map(to_u8));
             }

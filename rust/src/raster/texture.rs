@@ -45,6 +45,7 @@
 //! onto the disk, half a texel inside the rim.
 
 use super::{EnvMap, Filter, RenderError, Texels};
+use crate::simd::Simd;
 
 /// Most texels a map may have: texel indices stay within `i32` (the AVX2
 /// gathers), and a map this size is already 1 GiB.
@@ -446,6 +447,22 @@ pub(super) fn log2_approx(x: f32) -> f32 {
     e as f32 + m * (1.415_653 + m * (-0.588_519 + m * 0.172_866))
 }
 
+/// The anisotropic filter's level-of-detail bias, in levels.
+///
+/// A trilinear tap at level log2(w) averages a box of `w` texels and then
+/// blends bilinearly across neighbours `w` apart: its kernel is about
+/// twice as wide as the pixel's box. Against the box-filtered truth
+/// (tests/test_filter_truth.py's 64² sphere and torus, 9x9 rays a pixel)
+/// a bias of -0.75 measured best among 0, -0.25, -0.5, -0.6, -0.75, -0.9,
+/// -1 and -1.25 (41.1 and 40.1 dB, against 31.7 and 35.8 at 0).
+/// `filter="trilinear"` keeps GL's level (no bias), which Mesa is held to.
+pub const ANISOTROPIC_LOD_BIAS: f32 = -0.75;
+
+/// Taps along the major axis are `floor(major / minor + this)`: 0.75 measured
+/// best of 0.25, 0.5, 0.75 and 0.999 (GL's ceil) on the same scenes, and a
+/// footprint under 1.25 times longer than wide takes one tap.
+pub const TAP_ROUNDING: f32 = 0.75;
+
 impl SphereTexture {
     /// The mip pyramid, made on the first call and kept (module notes of [`Mips`]).
     ///
@@ -565,9 +582,10 @@ impl SphereTexture {
     /// lengths in level-0 texels and the major axis' unit direction in
     /// texels. Trilinear reads one tap at `log2(major)` (GL's rho, which
     /// `Footprints` gives as the major length for it); anisotropic reads
-    /// `n = min(ceil(major / minor), max_taps)` trilinear taps at
-    /// `log2(max(minor, major / n))`, spaced evenly over the major axis, and
-    /// averages them. Each channel in 0..=255 (not rounded).
+    /// `n = min(floor(major / minor + TAP_ROUNDING), max_taps)` trilinear
+    /// taps at `log2(max(minor, major / n)) + ANISOTROPIC_LOD_BIAS`, spaced
+    /// evenly over the major axis, and averages them. Each channel in
+    /// 0..=255 (not rounded).
     #[inline(always)]
     pub fn sample_footprint(&self, m: &Mips, s: f32, t: f32, fp: [f32; 4], max_taps: u32) -> [f32; 3] {
         let (mut s, mut t) = (if s.is_nan() { 0.5 } else { s }, if t.is_nan() { 0.5 } else { t });
@@ -581,13 +599,13 @@ impl SphereTexture {
         let [major, minor, au, av] = fp;
         let mut acc;
         let ratio = major / minor;
-        if max_taps <= 1 || !(ratio > 1.0) {
+        if max_taps <= 1 {
             acc = self.trilinear_sum(m, log2_approx(major), s, t);
+        } else if !(ratio >= 2.0 - TAP_ROUNDING) {
+            acc = self.trilinear_sum(m, log2_approx(major) + ANISOTROPIC_LOD_BIAS, s, t);
         } else {
-            // Rounded, not GL's ceil: a footprint 1.3 times longer than wide
-            // takes one tap (ceil would double the cost of nearly round ones).
-            let n = if ratio < max_taps as f32 { ((ratio + 0.5) as u32).max(1) } else { max_taps };
-            let lod = log2_approx(minor.max(major / n as f32));
+            let n = if ratio < max_taps as f32 { ((ratio + TAP_ROUNDING) as u32).max(1) } else { max_taps };
+            let lod = log2_approx(minor.max(major / n as f32)) + ANISOTROPIC_LOD_BIAS;
             // Tap k at ((k + 1/2) / n - 1/2) of the major axis, in (s, t).
             let (step_s, step_t) =
                 (major * au / (n as f32 * self.width as f32), major * av / (n as f32 * self.height as f32));
@@ -614,8 +632,11 @@ impl SphereTexture {
 /// sampler's inputs (see [`SphereTexture::sample_footprint`]), written once
 /// for every instruction set ([`crate::simd::dispatch`]).
 ///
-/// `inputs` holds planes of `area` floats each (pixel `p` of plane `k` at
-/// `k * area + p`):
+/// `inputs` holds planes of values per pixel, in blocks of [`FP_BLOCK`]
+/// pixels ([`fp_index`]: the planes of one block side by side, so that the
+/// writes of one pixel's values stay in a few cache lines; planes `area`
+/// floats apart put every value of a pixel in the same cache set, and
+/// those conflicts were most of the filter's cost):
 ///
 /// * `rays == false` (mode vertex): ds/dx, dt/dx, ds/dy, dt/dy;
 /// * `rays == true` (mode pixel, ray differentials): the eye-space position
@@ -626,7 +647,7 @@ impl SphereTexture {
 ///   s = rx / 2m + 1/2, so ds = (drx - rx (v . dr) / m^2) / 2m, and
 ///   likewise dt.
 ///
-/// `out` receives four planes: the footprint's major and minor axis
+/// `out` receives four planes (the same layout): the footprint's major and minor axis
 /// lengths in level-0 texels and the major axis' unit direction (u, v).
 /// With `anisotropic == false` both lengths are GL's rho, the longer of
 /// the two screen axes' images (GL 4.6, 8.14.1).
@@ -640,73 +661,122 @@ pub struct Footprints<'a> {
     pub out: &'a mut [f32],
 }
 
+#[inline(always)]
+fn dot<S: Simd>(s: S, a: [S::V; 3], b: [S::V; 3]) -> S::V {
+    s.mul_add(a[0], b[0], s.mul_add(a[1], b[1], s.mul(a[2], b[2])))
+}
+
+#[inline(always)]
+fn sub3<S: Simd>(s: S, a: [S::V; 3], b: [S::V; 3]) -> [S::V; 3] {
+    [s.sub(a[0], b[0]), s.sub(a[1], b[1]), s.sub(a[2], b[2])]
+}
+
+#[inline(always)]
+fn scale3<S: Simd>(s: S, a: [S::V; 3], k: S::V) -> [S::V; 3] {
+    [s.mul(a[0], k), s.mul(a[1], k), s.mul(a[2], k)]
+}
+
+/// Pixels per block of the footprint planes: the widest vector's lanes.
+pub const FP_BLOCK: usize = crate::simd::MAX_LANES;
+
+/// Where pixel `p`'s value of plane `k` is, with `planes` planes.
+#[inline(always)]
+pub fn fp_index(planes: usize, k: usize, p: usize) -> usize {
+    (p / FP_BLOCK) * planes * FP_BLOCK + k * FP_BLOCK + p % FP_BLOCK
+}
+
+/// Lanes `p..` of plane `k` of `planes`.
+#[inline(always)]
+fn plane<S: Simd<E = f32>>(s: S, inputs: &[f32], planes: usize, k: usize, p: usize) -> S::V {
+    s.load(&inputs[fp_index(planes, k, p)..])
+}
+
+#[inline(always)]
+fn plane3<S: Simd<E = f32>>(s: S, inputs: &[f32], planes: usize, k: usize, p: usize) -> [S::V; 3] {
+    [plane(s, inputs, planes, k, p), plane(s, inputs, planes, k + 1, p), plane(s, inputs, planes, k + 2, p)]
+}
+
+/// The reflection's unit vectors and the terms its differential needs.
+struct Ray<S: Simd> {
+    u: [S::V; 3],
+    n: [S::V; 3],
+    inv_lp: S::V,
+    inv_ln: S::V,
+    nu: S::V,
+    r: [S::V; 3],
+    v: [S::V; 3],
+    inv_m: S::V,
+}
+
+/// (ds, dt) of a ray differential: dP and dN along one screen axis.
+#[inline(always)]
+fn st_differential<S: Simd>(s: S, ray: &Ray<S>, dp: [S::V; 3], dn: [S::V; 3]) -> (S::V, S::V) {
+    let du = scale3(s, sub3(s, dp, scale3(s, ray.u, dot(s, ray.u, dp))), ray.inv_lp);
+    let dnn = scale3(s, sub3(s, dn, scale3(s, ray.n, dot(s, ray.n, dn))), ray.inv_ln);
+    // dr = du - 2 (dn (n . u) + n (dn . u + n . du))
+    let k = s.add(dot(s, dnn, ray.u), dot(s, ray.n, du));
+    let two = s.splat_f64(2.0);
+    // (Written out, not a closure: a closure's operations may stay calls,
+    // outside the `#[target_feature]` entry; `simd::dispatch`'s notes.)
+    let dr = [
+        s.neg_mul_add(two, s.mul_add(dnn[0], ray.nu, s.mul(ray.n[0], k)), du[0]),
+        s.neg_mul_add(two, s.mul_add(dnn[1], ray.nu, s.mul(ray.n[1], k)), du[1]),
+        s.neg_mul_add(two, s.mul_add(dnn[2], ray.nu, s.mul(ray.n[2], k)), du[2]),
+    ];
+    let vd = s.mul(dot(s, ray.v, dr), s.mul(ray.inv_m, ray.inv_m));
+    let h_m = s.mul(s.splat_f64(0.5), ray.inv_m);
+    (s.mul(s.neg_mul_add(ray.r[0], vd, dr[0]), h_m), s.mul(s.neg_mul_add(ray.r[1], vd, dr[1]), h_m))
+}
+
 impl crate::simd::WithSimd for Footprints<'_> {
     type Elem = f32;
     type Output = ();
 
     #[inline(always)]
-    fn with_simd<S: crate::simd::Simd<E = f32>>(self, s: S) {
+    fn with_simd<S: Simd<E = f32>>(self, s: S) {
         let area = self.area;
         let planes = if self.rays { 18 } else { 4 };
-        assert!(area % S::LANES == 0 && self.inputs.len() >= planes * area && self.out.len() >= 4 * area);
+        assert!(area % FP_BLOCK == 0 && FP_BLOCK % S::LANES == 0);
+        assert!(self.inputs.len() >= planes * area && self.out.len() >= 4 * area);
+        let inputs = self.inputs;
         let (w, h) = (s.splat(self.size.0), s.splat(self.size.1));
-        let dot = |a: [S::V; 3], b: [S::V; 3]| s.mul_add(a[0], b[0], s.mul_add(a[1], b[1], s.mul(a[2], b[2])));
-        let sub3 = |a: [S::V; 3], b: [S::V; 3]| [s.sub(a[0], b[0]), s.sub(a[1], b[1]), s.sub(a[2], b[2])];
-        let scale3 = |a: [S::V; 3], k: S::V| [s.mul(a[0], k), s.mul(a[1], k), s.mul(a[2], k)];
-        let (zero, one, half, two) = (s.splat(0.0), s.splat(1.0), s.splat(0.5), s.splat(2.0));
+        let (zero, one, half) = (s.splat(0.0), s.splat(1.0), s.splat(0.5));
         for p in (0..area).step_by(S::LANES) {
-            let at = |k: usize| s.load(&self.inputs[k * area + p..]);
-            let vec3 = |k: usize| [at(k), at(k + 1), at(k + 2)];
-            // [ds/dx, dt/dx, ds/dy, dt/dy] in texels.
+            // [ds/dx, dt/dx, ds/dy, dt/dy].
             let d = if self.rays {
-                let (pos, nrm) = (vec3(0), vec3(3));
-                let inv_lp = s.div(one, s.sqrt(dot(pos, pos)));
-                let inv_ln = s.div(one, s.sqrt(dot(nrm, nrm)));
-                let u = scale3(pos, inv_lp);
-                let n = scale3(nrm, inv_ln);
-                let nu = dot(n, u);
-                let two_nu = s.mul(two, nu);
-                let r = sub3(u, scale3(n, two_nu));
+                let (pos, nrm) = (plane3(s, inputs, planes, 0, p), plane3(s, inputs, planes, 3, p));
+                let inv_lp = s.div(one, s.sqrt(dot(s, pos, pos)));
+                let inv_ln = s.div(one, s.sqrt(dot(s, nrm, nrm)));
+                let u = scale3(s, pos, inv_lp);
+                let n = scale3(s, nrm, inv_ln);
+                let nu = dot(s, n, u);
+                let r = sub3(s, u, scale3(s, n, s.add(nu, nu)));
                 let v = [r[0], r[1], s.add(r[2], one)];
-                let m2 = s.max(dot(v, v), s.splat(1e-30));
-                let inv_m = s.div(one, s.sqrt(m2));
-                let inv_m2 = s.mul(inv_m, inv_m);
-                let st_of = |dp: [S::V; 3], dn: [S::V; 3]| {
-                    let du = scale3(sub3(dp, scale3(u, dot(u, dp))), inv_lp);
-                    let dnn = scale3(sub3(dn, scale3(n, dot(n, dn))), inv_ln);
-                    // dr = du - 2 (dn (n.u) + n (dn.u + n.du))
-                    let k = s.add(dot(dnn, u), dot(n, du));
-                    let dr = sub3(
-                        du,
-                        scale3(
-                            [
-                                s.mul_add(dnn[0], nu, s.mul(n[0], k)),
-                                s.mul_add(dnn[1], nu, s.mul(n[1], k)),
-                                s.mul_add(dnn[2], nu, s.mul(n[2], k)),
-                            ],
-                            two,
-                        ),
-                    );
-                    let vd = s.mul(dot(v, dr), inv_m2);
-                    let h_m = s.mul(half, inv_m);
-                    (s.mul(s.neg_mul_add(r[0], vd, dr[0]), h_m), s.mul(s.neg_mul_add(r[1], vd, dr[1]), h_m))
-                };
-                let (sx, tx) = st_of(vec3(6), vec3(12));
-                let (sy, ty) = st_of(vec3(9), vec3(15));
+                let inv_m = s.div(one, s.sqrt(s.max(dot(s, v, v), s.splat(1e-30))));
+                let ray = Ray { u, n, inv_lp, inv_ln, nu, r, v, inv_m };
+                let (sx, tx) =
+                    st_differential(s, &ray, plane3(s, inputs, planes, 6, p), plane3(s, inputs, planes, 12, p));
+                let (sy, ty) =
+                    st_differential(s, &ray, plane3(s, inputs, planes, 9, p), plane3(s, inputs, planes, 15, p));
                 [sx, tx, sy, ty]
             } else {
-                [at(0), at(1), at(2), at(3)]
+                [
+                    plane(s, inputs, planes, 0, p),
+                    plane(s, inputs, planes, 1, p),
+                    plane(s, inputs, planes, 2, p),
+                    plane(s, inputs, planes, 3, p),
+                ]
             };
             let (ux, vx, uy, vy) = (s.mul(d[0], w), s.mul(d[1], h), s.mul(d[2], w), s.mul(d[3], h));
-            let lx = s.mul_add(ux, ux, s.mul(vx, vx));
-            let ly = s.mul_add(uy, uy, s.mul(vy, vy));
-            let out = |k: usize, x: S::V, o: &mut [f32]| s.store(&mut o[k * area + p..], x);
+            let out = &mut *self.out;
             if !self.anisotropic {
+                let lx = s.mul_add(ux, ux, s.mul(vx, vx));
+                let ly = s.mul_add(uy, uy, s.mul(vy, vy));
                 let rho = s.sqrt(s.max(lx, ly));
-                out(0, rho, self.out);
-                out(1, rho, self.out);
-                out(2, one, self.out);
-                out(3, zero, self.out);
+                s.store(&mut out[fp_index(4, 0, p)..], rho);
+                s.store(&mut out[fp_index(4, 1, p)..], rho);
+                s.store(&mut out[fp_index(4, 2, p)..], one);
+                s.store(&mut out[fp_index(4, 3, p)..], zero);
                 continue;
             }
             // The image of the pixel square, J J^T = [[a, b], [b, c]]: its
@@ -726,12 +796,12 @@ impl crate::simd::WithSimd for Footprints<'_> {
             let n2 = s.mul_add(e2u, e2u, s.mul(e2v, e2v));
             let first = s.ge(n1, n2);
             let (eu, ev, nn) = (s.select(first, e1u, e2u), s.select(first, e1v, e2v), s.select(first, n1, n2));
-            let tiny = s.gt(nn, s.splat(1e-30));
+            let some = s.gt(nn, s.splat(1e-30));
             let inv = s.div(one, s.sqrt(s.max(nn, s.splat(1e-30))));
-            out(0, s.sqrt(l1), self.out);
-            out(1, s.sqrt(l2), self.out);
-            out(2, s.select(tiny, s.mul(eu, inv), one), self.out);
-            out(3, s.select(tiny, s.mul(ev, inv), zero), self.out);
+            s.store(&mut out[fp_index(4, 0, p)..], s.sqrt(l1));
+            s.store(&mut out[fp_index(4, 1, p)..], s.sqrt(l2));
+            s.store(&mut out[fp_index(4, 2, p)..], s.select(some, s.mul(eu, inv), one));
+            s.store(&mut out[fp_index(4, 3, p)..], s.select(some, s.mul(ev, inv), zero));
         }
     }
 }
