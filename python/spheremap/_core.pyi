@@ -80,6 +80,7 @@ def render(
     out: Optional[np.ndarray] = None,
     depth_out: Optional[np.ndarray] = None,
     behind: Optional[np.ndarray] = None,
+    max_anisotropy: int = 16,
 ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]: ...
 
 @final

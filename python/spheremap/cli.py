@@ -188,7 +188,8 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
                    help="texture coordinates per vertex, as GL, or reflections per pixel (default: vertex)")
     r.add_argument("--mapping", choices=("sphere", "normal", "matcap"), default="sphere",
                    help="GL_SPHERE_MAP, or a cheaper fake: normal-only or matcap (default: sphere)")
-    r.add_argument("--filter", choices=("bilinear", "nearest"), default="bilinear", help="texture filter (default: bilinear)")
+    r.add_argument("--filter", choices=("bilinear", "nearest", "trilinear", "anisotropic"), default="bilinear",
+                   help="texture filter (default: bilinear; docs/rendering.md compares them)")
     r.add_argument("--supersample", type=_int_range(1, 16), metavar="K",
                    help="K x K samples per pixel (default: 2, or 1 where 2 would exceed the "
                         f"rasterizer's {_MAX_SIDE} samples a side or {_MAX_SAMPLES} in all)")
