@@ -212,3 +212,106 @@ def test_the_truth_sees_aliasing():
         one = an.psnr_against(draw(scene, mode="pixel"), want, full)
         many = an.psnr_against(draw(scene, mode="pixel", supersample=4), want, full)
         assert many >= one + 6, (scene, one, many)
+
+
+# ---------------------------------------------------------------------------
+# Mesa's mipmapped and anisotropic contenders
+
+
+@pytest.fixture(scope="module")
+def mesa():
+    import os
+
+    import mesa_gl
+
+    ok, why = mesa_gl.available()
+    if not ok:
+        if os.environ.get("CI", "").strip().lower() in ("1", "true", "yes"):
+            pytest.fail(f"Mesa OpenGL is unavailable: {why} (CI is set)", pytrace=False)
+        pytest.skip(f"Mesa OpenGL is unavailable: {why}")
+    return mesa_gl
+
+
+def test_mesa_honours_mipmaps_and_anisotropy(mesa):
+    """llvmpipe's trilinear and 16x anisotropic pictures differ from its bilinear one and are nearer the truth.
+
+    Sphere at 64², measured: 26.1 dB bilinear, 31.9 trilinear, 28.0
+    trilinear + 16x (on a sphere llvmpipe's anisotropy loses to its
+    trilinear). A kept texture draws the same pictures.
+    """
+    case = CASES["sphere"]
+    v, n, t = case.mesh()
+    want, full, _ = truth("sphere")
+
+    def draw_mesa(**options):
+        return mesa.render_sphere_mapped(v, n, t, env(), case.modelview, case.projection(SIZE), SIZE, **options)
+
+    bilinear = draw_mesa()
+    trilinear = draw_mesa(filter="trilinear")
+    aniso = draw_mesa(filter="trilinear", max_anisotropy=16)
+    assert mesa.max_anisotropy_limit() >= 16
+    assert np.mean(np.any(bilinear != trilinear, -1)[full]) > 0.2
+    assert np.mean(np.any(aniso != trilinear, -1)[full]) > 0.1
+    psnr = {name: an.psnr_against(image, want, full)
+            for name, image in (("bilinear", bilinear), ("trilinear", trilinear), ("aniso", aniso))}
+    assert psnr["trilinear"] > psnr["bilinear"] + 3, psnr
+    assert psnr["aniso"] > psnr["bilinear"] + 1, psnr
+    for options, image in ((dict(filter="trilinear"), trilinear), (dict(filter="trilinear", max_anisotropy=16), aniso)):
+        first = draw_mesa(keep_texture=True, **options)
+        assert np.array_equal(first, image)
+        assert np.array_equal(draw_mesa(keep_texture=True, **options), image)
+    with pytest.raises(ValueError, match="filter"):
+        draw_mesa(filter="anisotropic")
+    with pytest.raises(ValueError, match="max_anisotropy"):
+        draw_mesa(max_anisotropy=0.5)
+
+
+# ---------------------------------------------------------------------------
+# The knot's tube (benches/filter_truth.py), which judges turntable flicker
+
+
+def test_knot_tube_is_the_built_in_knot():
+    """The tube caster's curve is knot_mesh's (every vertex ``tube`` from it), and at 3x3 rays a pixel its
+    picture matches a fine knot mesh drawn per pixel with 3x3 supersampling (the same sample positions):
+    the same pixels covered, and 45 dB or better where wholly covered (measured 55.7 dB at 96²)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benches"))
+    import filter_truth as ft
+
+    knot = spheremap.knot_mesh(segments=96, sides=8)
+    ts = np.linspace(0, 2 * np.pi, 8192, endpoint=False)
+    curve, _, _ = ft.knot_curve(ts)
+    v = knot.vertices.astype(np.float64)
+    dist = np.min(np.linalg.norm(v[:, None, :] - curve[None, :, :], axis=-1), axis=1)
+    assert np.allclose(dist, 0.14, atol=2e-4)
+
+    tt = ft.Turntable(size=48, frames=4, k=3, segments=1024, sides=96)
+    (mv, pr), env_map = tt.views()[1], tt.sphere_map()
+    image, full, anyhit = an.box_truth(ft.knot_cast(), mv, pr, tt.size, env_map, tt.k)
+    fine = tt.mesh()
+    drawn = spheremap.render(*fine, env_map, modelview=mv, projection=pr, size=tt.size, mode="pixel", supersample=3)
+    covered = drawn.any(axis=-1)
+    assert full.sum() > 300
+    assert not np.any(full & ~covered) and not np.any(covered & ~anyhit)
+    assert an.psnr_against(drawn, image, full) >= 45
+
+
+def test_flicker_is_the_change_of_the_error_between_frames():
+    """bench_filter's flicker: 0 for an error that stays, its size for one that comes and goes, masks obeyed."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benches"))
+    import filter_truth as ft
+
+    truths = np.full((4, 8, 8, 3), 100.0)
+    masks = np.ones((4, 8, 8), bool)
+    steady = [np.full((8, 8, 3), 110, np.uint8)] * 4
+    assert ft.flicker(steady, truths, masks) == 0.0
+    blinking = [np.full((8, 8, 3), 100 + 10 * (f % 2), np.uint8) for f in range(4)]
+    assert ft.flicker(blinking, truths, masks) == 10.0
+    masks[:, :, 4:] = False
+    blinking[1][:, 4:] = 0  # outside the masks: not counted
+    assert ft.flicker(blinking, truths, masks) == 10.0
