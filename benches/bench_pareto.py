@@ -14,11 +14,14 @@ fair time here (its feedback-mode read-back is not a texgen kernel), so it
 is an error-only line. Lower right is better.
 
 Right panel, rendering: milliseconds per 512x512 frame against PSNR to an
-analytic ground truth (``tests/analytic_scenes.py``: a ray-cast sphere and
-torus, float64, exact normals, GL_LINEAR lookups in the same map), for
-spheremap per vertex, per pixel, supersampled, with curved refinement, the
-two fakes, and Mesa's llvmpipe at the same thread count. Lower right is
-better (less time, more dB).
+analytic box-filtered truth (``tests/analytic_scenes.box_truth``: a ray-cast
+sphere and torus, float64, exact normals, GL_LINEAR lookups in the same
+map, ``TRUTH_K`` x ``TRUTH_K`` rays a pixel averaged: what a pixel should
+show; cached as ``benches/filter_truth`` caches its truths), for spheremap
+per vertex, per pixel, with each texture filter (bilinear, trilinear,
+anisotropic), supersampled, with curved refinement, the two fakes, and
+Mesa's llvmpipe at the same thread count. Lower right is better (less
+time, more dB).
 
 Each panel marks its Pareto front: the points no other point beats on both
 axes. The machine, instruction set, thread counts and versions are printed
@@ -116,6 +119,28 @@ def mesa_texgen_error() -> dict:
 # Rendering
 # --------------------------------------------------------------------------- #
 
+#: Rays per pixel side of the render panel's box-filtered truth (odd, so that
+#: no supersampled contender's samples coincide with the truth's).
+TRUTH_K = 7
+
+
+def box_truth(A, name: str, env: np.ndarray, k: int):
+    """The box-filtered truth of ``A.CASES[name]`` at ``A.SIZE``: (image, full), cached."""
+    import hashlib
+
+    import filter_truth as ft
+
+    case = A.CASES[name]
+    key = ft._digest("pareto", name, A.SIZE, k, hashlib.sha256(env.tobytes()).hexdigest())
+
+    def make():
+        image, full, _ = A.box_truth(case.surface, case.modelview, case.projection(A.SIZE), A.SIZE, env, k)
+        return {"image": image, "mask": full}
+
+    got = ft._cached(key, make)
+    return got["image"], got["mask"]
+
+
 def render_points(quick: bool, threads: int) -> dict:
     os.environ["LP_NUM_THREADS"] = str(threads)  # before the Mesa context exists
     import analytic_scenes as A
@@ -130,6 +155,10 @@ def render_points(quick: bool, threads: int) -> dict:
     contenders = {
         "spheremap vertex": dict(mode="vertex"),
         "spheremap pixel": dict(mode="pixel"),
+        "spheremap vertex, trilinear": dict(mode="vertex", filter="trilinear"),
+        "spheremap pixel, trilinear": dict(mode="pixel", filter="trilinear"),
+        "spheremap vertex, anisotropic": dict(mode="vertex", filter="anisotropic"),
+        "spheremap pixel, anisotropic": dict(mode="pixel", filter="anisotropic"),
         "spheremap vertex, 2x2 supersampled": dict(mode="vertex", supersample=2),
         "spheremap pixel, 2x2 supersampled": dict(mode="pixel", supersample=2),
         "spheremap vertex, refine=auto": dict(mode="vertex", refine="auto"),
@@ -149,9 +178,10 @@ def render_points(quick: bool, threads: int) -> dict:
                 v, n, t, env, case.modelview, case.projection(A.SIZE), (A.SIZE, A.SIZE))
         images = {label: f() for label, f in runs.items()}  # warm-up, and the picture to score
         times = interleaved_times(runs, repeat)  # interleaved, so drift hits every contender alike
+        want, full = box_truth(A, name, env, 3 if quick else TRUTH_K)
         for label in runs:
             results.append(dict(scene=name, label=label, ms=1e3 * statistics.median(times[label]),
-                                psnr_db=A.psnr(images[label], name)))
+                                psnr_db=A.psnr_against(images[label], want, full)))
             log(f"render {name}: {label}: {results[-1]['ms']:.1f} ms, {results[-1]['psnr_db']:.1f} dB")
     return dict(threads=threads, points=results, mesa=(mesa_gl.context().describe() if ok else why))
 

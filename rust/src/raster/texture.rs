@@ -556,6 +556,67 @@ impl SphereTexture {
         blend(&quad, [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv])
     }
 
+    /// Level 0's bilinear interpolant averaged over the box of half widths
+    /// `half_u`, `half_v` (at most one texel each) around (s, t), the
+    /// premultiplied sum and its coverage as [`Self::bilinear_sum`] gives them.
+    ///
+    /// Where a footprint is at most two texels wide, one bilinear tap (the
+    /// interpolant at the pixel's centre) is sharper than the pixel's mean
+    /// over its footprint along the map's edges, and a coarser level is
+    /// blurrier: that was most of a 512² sphere's error against the
+    /// box-filtered truth. The mean is exact and separable: in each axis the
+    /// window `[x - a, x + a]` (a <= 1) meets the tents of four texels
+    /// `j..j + 3`, `j = floor(x - a)`, each weighted by the tent's integral
+    /// over the window, `(T(x + a - k) - T(x - a - k)) / 2a` with `T` the
+    /// tent's cumulative integral: sixteen texels.
+    #[inline(always)]
+    fn box_bilinear_sum(&self, s: f32, t: f32, half_u: f32, half_v: f32) -> [f32; 4] {
+        // The tent's integral from -inf to y.
+        #[inline(always)]
+        fn cumulative(y: f32) -> f32 {
+            if y <= -1.0 {
+                0.0
+            } else if y <= 0.0 {
+                0.5 * (y + 1.0) * (y + 1.0)
+            } else if y <= 1.0 {
+                1.0 - 0.5 * (1.0 - y) * (1.0 - y)
+            } else {
+                1.0
+            }
+        }
+        #[inline(always)]
+        fn weights(x: f32, a: f32) -> (i32, [f32; 4]) {
+            let a = a.max(1e-3);
+            let j = floor(x - a);
+            let w = core::array::from_fn(|k| {
+                let c = (j + k as i32) as f32;
+                (cumulative(x + a - c) - cumulative(x - a - c)) / (2.0 * a)
+            });
+            (j, w)
+        }
+        let l = LevelTexels { texels: &self.texels, width: self.width, height: self.height };
+        let (i, wu) = weights(s * l.width as f32 - 0.5, half_u);
+        let (j, wv) = weights(t * l.height as f32 - 0.5, half_v);
+        let stride = l.width + 2;
+        let col = |k: i32| ((i + k).clamp(0, l.width as i32 - 1) + 1) as usize;
+        let row = |k: i32| (j + k).clamp(0, l.height as i32 - 1) as usize * stride;
+        let at = |r: usize, c: usize| l.texels.get(r + c).copied().unwrap_or_default();
+        let cols = [col(0), col(1), col(2), col(3)];
+        let mut acc = [0.0f32; 4];
+        for (k, &wr) in wv.iter().enumerate() {
+            if wr == 0.0 {
+                continue;
+            }
+            let r = row(k as i32);
+            let q = cols.map(|c| at(r, c));
+            let b = blend(&q, wu.map(|w| w * wr));
+            for c in 0..4 {
+                acc[c] += b[c];
+            }
+        }
+        acc
+    }
+
     /// The trilinear sum at level of detail `lod` (log2 of the footprint in
     /// level-0 texels): levels floor(lod) and the next, blended.
     #[inline(always)]
@@ -599,8 +660,14 @@ impl SphereTexture {
         let [major, minor, au, av] = fp;
         let mut acc;
         let ratio = major / minor;
+        // The footprint's box in texels (a rectangle major x minor along the
+        // axes), half widths.
+        let half_u = 0.5 * (major * au.abs() + minor * av.abs());
+        let half_v = 0.5 * (major * av.abs() + minor * au.abs());
         if max_taps <= 1 {
             acc = self.trilinear_sum(m, log2_approx(major), s, t);
+        } else if half_u <= 1.0 && half_v <= 1.0 {
+            acc = self.box_bilinear_sum(s, t, half_u, half_v);
         } else if !(ratio >= 2.0 - TAP_ROUNDING) {
             acc = self.trilinear_sum(m, log2_approx(major) + ANISOTROPIC_LOD_BIAS, s, t);
         } else {
@@ -802,6 +869,153 @@ impl crate::simd::WithSimd for Footprints<'_> {
             s.store(&mut out[fp_index(4, 1, p)..], s.sqrt(l2));
             s.store(&mut out[fp_index(4, 2, p)..], s.select(some, s.mul(eu, inv), one));
             s.store(&mut out[fp_index(4, 3, p)..], s.select(some, s.mul(ev, inv), zero));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simd::{dispatch, Isa};
+
+    fn map(w: usize, h: usize) -> SphereTexture {
+        let texels: Vec<u8> = (0..w * h * 3).map(|i| (i * 37 % 251) as u8).collect();
+        let env = EnvMap { width: w, height: h, channels: 3, texels: Texels::U8(&texels) };
+        SphereTexture::new(&env, Filter::Trilinear).unwrap()
+    }
+
+    #[test]
+    fn log2_approx_is_within_its_bound() {
+        let mut x = 1e-30f32;
+        while x < 1e30 {
+            let err = (log2_approx(x) - x.log2()).abs();
+            assert!(err < 2e-3, "{x}: {err}");
+            x *= 1.013;
+        }
+        assert_eq!(log2_approx(0.0), -64.0);
+        assert_eq!(log2_approx(f32::NAN), -64.0);
+        assert!(log2_approx(f32::INFINITY) >= 128.0);
+    }
+
+    #[test]
+    fn pyramid_is_made_once_and_shared_by_copies() {
+        let t = map(64, 48);
+        let copy = t.with_filter(Filter::Bilinear);
+        let a = t.mips().unwrap() as *const Mips;
+        let b = copy.mips().unwrap() as *const Mips;
+        assert_eq!(a, b);
+        // Down to a side of 1: 32x24, 16x12, 8x6, 4x3, 2x2, 1x1.
+        let sizes: Vec<_> = t.mips().unwrap().levels.iter().map(|l| (l.1, l.2)).collect();
+        assert_eq!(sizes, [(32, 24), (16, 12), (8, 6), (4, 3), (2, 2), (1, 1)]);
+    }
+
+    #[test]
+    fn coarse_texels_outside_the_disk_are_empty_and_inside_full() {
+        let t = map(64, 64);
+        let m = t.mips().unwrap();
+        for k in 1..=m.levels.len() {
+            let l = t.level(m, k);
+            for j in 0..l.height {
+                for i in 0..l.width {
+                    let q = l.texels[j * (l.width + 2) + i + 1];
+                    // Every level-0 texel the coarse one covers, inside or out:
+                    let (x, y) =
+                        ((2 * i + 1) as f64 / l.width as f64 - 1.0, (2 * j + 1) as f64 / l.height as f64 - 1.0);
+                    let half = 1.0 / l.width as f64;
+                    let corner_far = (x.abs() + half).hypot(y.abs() + half);
+                    let corner_near = (x.abs() - half).max(0.0).hypot((y.abs() - half).max(0.0));
+                    if corner_near > 1.0 {
+                        assert_eq!(q, [0; 4], "level {k} texel ({i}, {j}) lies outside the disk");
+                    }
+                    if corner_far < 1.0 - 2.0 / 64.0 {
+                        assert_eq!(q[3], 255, "level {k} texel ({i}, {j}) lies inside the disk");
+                    }
+                    assert!(q[..3].iter().all(|&c| c <= q[3]), "premultiplied: {q:?}");
+                }
+            }
+        }
+    }
+
+    /// Footprints on every instruction set against float64 finite differences.
+    #[test]
+    fn footprints_match_finite_differences_on_every_isa() {
+        const AREA: usize = 64;
+        let st = |p: [f64; 3], n: [f64; 3]| -> [f64; 2] {
+            let lp = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            let ln = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            let u = p.map(|x| x / lp);
+            let nn = n.map(|x| x / ln);
+            let d = u[0] * nn[0] + u[1] * nn[1] + u[2] * nn[2];
+            let r: [f64; 3] = core::array::from_fn(|c| u[c] - 2.0 * d * nn[c]);
+            let m = (r[0] * r[0] + r[1] * r[1] + (r[2] + 1.0).powi(2)).sqrt();
+            [r[0] / (2.0 * m) + 0.5, r[1] / (2.0 * m) + 0.5]
+        };
+        let mut inputs = vec![0.0f32; 18 * AREA];
+        let mut want = vec![[0.0f64; 4]; AREA];
+        for p in 0..AREA {
+            let a = p as f64 * 0.37;
+            let pos = [a.sin() * 0.8, (a * 1.3).cos() * 0.6, -3.0 - a.cos()];
+            let nrm = [(a * 0.7).cos() * 0.5, (a * 0.9).sin() * 0.5, 0.6 + 0.3 * a.sin()];
+            let dirs = [[0.01, 0.002, 0.001], [-0.003, 0.011, 0.0], [0.02, -0.01, 0.005], [0.0, 0.015, -0.01]];
+            let vals = [pos, nrm, dirs[0], dirs[1], dirs[2], dirs[3]];
+            for (g, v) in vals.iter().enumerate() {
+                for c in 0..3 {
+                    inputs[fp_index(18, 3 * g + c, p)] = v[c] as f32;
+                }
+            }
+            let h = 1e-6;
+            let moved = |dp: [f64; 3], dn: [f64; 3]| {
+                let a = st(core::array::from_fn(|c| pos[c] + h * dp[c]), core::array::from_fn(|c| nrm[c] + h * dn[c]));
+                let b = st(core::array::from_fn(|c| pos[c] - h * dp[c]), core::array::from_fn(|c| nrm[c] - h * dn[c]));
+                [(a[0] - b[0]) / (2.0 * h), (a[1] - b[1]) / (2.0 * h)]
+            };
+            let dx = moved(dirs[0], dirs[2]);
+            let dy = moved(dirs[1], dirs[3]);
+            let size = 512.0;
+            let (lx, ly) = ((dx[0] * dx[0] + dx[1] * dx[1]).sqrt(), (dy[0] * dy[0] + dy[1] * dy[1]).sqrt());
+            want[p] = [lx.max(ly) * size, 0.0, 0.0, 0.0];
+        }
+        for isa in Isa::all_supported() {
+            let mut out = vec![0.0f32; 4 * AREA];
+            dispatch(
+                isa,
+                Footprints {
+                    rays: true,
+                    anisotropic: false,
+                    size: (512.0, 512.0),
+                    area: AREA,
+                    inputs: &inputs,
+                    out: &mut out,
+                },
+            );
+            for p in 0..AREA {
+                let rho = out[fp_index(4, 0, p)] as f64;
+                assert!(
+                    (rho - want[p][0]).abs() <= 1e-3 * want[p][0] + 1e-4,
+                    "{isa:?} pixel {p}: {rho} vs {}",
+                    want[p][0]
+                );
+            }
+            // Anisotropic: the axes' product is the Jacobian's |det|, the major at least rho.
+            let mut an = vec![0.0f32; 4 * AREA];
+            dispatch(
+                isa,
+                Footprints {
+                    rays: true,
+                    anisotropic: true,
+                    size: (512.0, 512.0),
+                    area: AREA,
+                    inputs: &inputs,
+                    out: &mut an,
+                },
+            );
+            for p in 0..AREA {
+                let (major, minor) = (an[fp_index(4, 0, p)], an[fp_index(4, 1, p)]);
+                let (au, av) = (an[fp_index(4, 2, p)], an[fp_index(4, 3, p)]);
+                assert!(major >= minor && minor >= 0.0);
+                assert!(major >= out[fp_index(4, 0, p)] * 0.999, "{isa:?} {p}");
+                assert!((au * au + av * av - 1.0).abs() < 1e-4);
+            }
         }
     }
 }
