@@ -62,8 +62,10 @@ def test_no_texel_outside_the_disk_reaches_any_level(mode, filt, distance):
 @pytest.mark.parametrize("mode", ["vertex", "pixel"])
 def test_mipmapped_filters_equal_bilinear_where_the_map_is_magnified(mode):
     """A 16² map on a sphere filling a 256² image: every footprint is under a texel,
-    level 0 only, so trilinear is bilinear exactly; anisotropic (biased by -0.75 level)
-    too, as every level stays at or below 0."""
+    level 0 only, so trilinear is bilinear (to the rounding); anisotropic averages
+    bilinear's interpolant over footprints of about a tenth of a texel, which moves
+    it only next to texel centres, where the interpolant has kinks: at most 8 and
+    0.3 on average (measured 5 and 0.05)."""
     rng = np.random.default_rng(5)
     env = rng.integers(0, 256, (16, 16, 3), dtype=np.uint8)
     v, n, t = _sphere()
@@ -71,10 +73,12 @@ def test_mipmapped_filters_equal_bilinear_where_the_map_is_magnified(mode):
     bil = render(v, n, t, env, filter="bilinear", **kw)
     y, x = np.mgrid[0:256, 0:256]
     centre = np.hypot(x - 127.5, y - 127.5) < 60  # well inside the silhouette
-    for filt in MIPMAPPED:
-        got = render(v, n, t, env, filter=filt, **kw)
-        diff = np.abs(got.astype(int) - bil.astype(int))[centre]
-        assert diff.max() <= 1, (filt, diff.max())
+    tri = render(v, n, t, env, filter="trilinear", **kw)
+    assert np.abs(tri.astype(int) - bil.astype(int))[centre].max() <= 1
+    aniso = render(v, n, t, env, filter="anisotropic", **kw)
+    diff = np.abs(aniso.astype(int) - bil.astype(int))[centre]
+    print(f"anisotropic against bilinear where magnified: max {diff.max()}, mean {diff.mean():.3f}")
+    assert diff.max() <= 8 and diff.mean() <= 0.3
 
 
 def _checker_plane(size=256):

@@ -372,7 +372,7 @@ def test_bad_vertices_and_options():
     with pytest.raises(ValueError, match="mode"):
         call(mode="phong")
     with pytest.raises(ValueError, match="filter"):
-        call(filter="trilinear")
+        call(filter="mipmap")
     with pytest.raises(ValueError, match="background"):
         call(background=(0, 0, 300))
     with pytest.raises(ValueError, match="material"):
