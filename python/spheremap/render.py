@@ -60,15 +60,16 @@ class Material:
     light: Tuple[float, float, float] = (0.0, 0.0, 1.0)
     ambient: float = 0.2
 
-    def _packed(self) -> Tuple[float, ...]:
+    def _struct(self) -> "_core.Material":
+        """The core's struct of the same fields, each checked finite (the ranges are the render's)."""
         color = tuple(float(c) for c in self.color)
         light = tuple(float(c) for c in self.light)
         if len(color) != 3 or len(light) != 3:
             raise ValueError("material color and light must have three components")
-        values = color + (float(self.reflectivity),) + light + (float(self.ambient),)
-        if not all(np.isfinite(values)):
+        reflectivity, ambient = float(self.reflectivity), float(self.ambient)
+        if not all(np.isfinite(color + light + (reflectivity, ambient))):
             raise ValueError("material parameters must be finite")
-        return values
+        return _core.Material(color=color, reflectivity=reflectivity, light=light, ambient=ambient)
 
 
 def _background(b: Any, width: int, height: int) -> Union[str, np.ndarray, Tuple[int, int, int]]:
@@ -191,7 +192,12 @@ def render(
         (``GL_NORMALIZE``).
     projection : array_like, shape (4, 4)
         Eye to clip space, as ``glFrustum``/``gluPerspective`` (or
-        ``glOrtho``) build it, same convention. Clip coordinates are
+        ``glOrtho``) build it, same convention: make it with
+        :func:`spheremap.camera.frustum` or :func:`spheremap.camera.ortho`,
+        or from a :class:`spheremap.Camera` as
+        ``camera.projection_matrix(width / height)`` (with
+        ``camera.view_matrix()``, or :func:`spheremap.camera.look_at`, as the
+        modelview's view part). Clip coordinates are
         homogeneous, so a projection times a positive factor, however small
         or large, draws the same image (exactly the same for a power of two:
         the matrix is brought to entries near 1 by one before use).
@@ -316,10 +322,9 @@ def render(
     >>> norms = np.tile(np.float32([0, 0, 1]), (4, 1))
     >>> tris = np.array([[0, 1, 2], [0, 2, 3]])
     >>> env = np.zeros((8, 8, 3), np.uint8); env[...] = (200, 100, 50)
-    >>> mv = np.eye(4); mv[2, 3] = -3.0
-    >>> n, f = 1.0, 10.0  # glFrustum(-1, 1, -1, 1, n, f)
-    >>> proj = np.array([[n, 0, 0, 0], [0, n, 0, 0],
-    ...                  [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)], [0, 0, -1, 0]])
+    >>> from spheremap.camera import frustum, look_at
+    >>> mv = look_at(eye=[0, 0, 3], target=[0, 0, 0])  # gluLookAt: the quad 3 units ahead
+    >>> proj = frustum(-1, 1, -1, 1, 1.0, 10.0)  # glFrustum; or Camera(...).projection_matrix(aspect)
     >>> image, depth = render(verts, norms, tris, env, modelview=mv, projection=proj,
     ...                       size=(16, 16), return_depth=True)
     >>> image.shape, image.dtype
@@ -364,7 +369,7 @@ def render(
         raise ValueError(f"supersample must be in 1..16, got {k}")
     if material is not None and not isinstance(material, Material):
         raise TypeError(f"material must be a spheremap.Material, got {type(material).__name__}")
-    packed = None if material is None else material._packed()
+    core_material = None if material is None else material._struct()
     if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
     if precision == "auto":
@@ -392,10 +397,12 @@ def render(
         behind = np.ascontiguousarray(bg)
     # The picture behind is blended in by the rasterizer, where nothing
     # covers a sample: one pass, as drawing over a colour.
-    image, depth = _core.render(
-        v, n, t, env, mv, pr, width, height, mode, filter, colour, bool(cull), k, packed, bool(return_depth),
-        mapping, precision, out=image_out, depth_out=depth_out, behind=behind, max_anisotropy=aniso,
+    options = _core.RenderOptions(
+        modelview=mv, projection=pr, width=width, height=height, mode=mode, filter=filter, background=colour,
+        cull=bool(cull), supersample=k, material=core_material, return_depth=bool(return_depth), mapping=mapping,
+        precision=precision, max_anisotropy=aniso,
     )
+    image, depth = _core.render(v, n, t, env, options, out=image_out, depth_out=depth_out, behind=behind)
     if image_out is not None:
         image = image_out
     if depth_out is not None:

@@ -44,6 +44,10 @@ def default_sky(directions: ArrayLike) -> NDArray[np.float64]:
     if d.ndim < 1 or d.shape[-1] != 3:
         raise ValueError(f"directions must have shape (..., 3), got shape {d.shape}")
     lead = d.shape[:-1]
+    # Scaled by a power of two first (exact), so that 1e200s do not square to inf, nor 1e-200s to zero.
+    scale = np.max(np.abs(d), axis=-1, keepdims=True) if d.size else np.ones(d.shape[:-1] + (1,))
+    good = np.isfinite(scale) & (scale > 0)
+    d = np.ldexp(d, np.where(good, -np.frexp(np.where(good, scale, 1.0))[1], 0).astype(np.int32))
     x, y, z = (np.ascontiguousarray(d[..., k], dtype=np.float64).reshape(-1) for k in range(3))
     length = np.sqrt(x * x + y * y + z * z)
     length[length == 0] = 1.0
