@@ -18,8 +18,11 @@
 //!    perspective-correct attributes, the sphere-map index (per pixel in
 //!    mode pixel, through the same texgen kernel), the texture lookup and the
 //!    material.
-//! 6. `texture`: the sphere map as 8-bit texels with its disk mask, and
-//!    the nearest and bilinear lookups.
+//! 6. `texture`: the sphere map as 8-bit texels with its disk mask, its mip
+//!    pyramid (made when a mipmapped filter first asks, kept), the nearest
+//!    and bilinear lookups, and the footprint kernel and trilinear and
+//!    anisotropic taps of the mipmapped filters (footprints from the
+//!    triangles' plane derivatives, per pixel, in `shade`).
 //! 7. `resolve`: tiles into the frame, supersampled frames box-filtered
 //!    down, rows flipped so that row 0 is the top.
 //!
