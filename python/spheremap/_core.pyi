@@ -98,6 +98,7 @@ class RenderOptions:
         return_depth: bool,
         mapping: str,
         precision: str,
+        max_anisotropy: int = 16,
     ) -> "RenderOptions": ...
 
 @final
