@@ -54,7 +54,9 @@ def test_vertex_mode_fake_equals_texgen_of_mirror_normals(scene, mapping):
     assert dropped.mean() < 0.001
     both = (depth < 1) & (depth_texgen < 1)
     assert both.mean() > 0.2 and ((depth < 1) != (depth_texgen < 1)).mean() < 0.001
-    np.testing.assert_array_equal(depth[both], depth_texgen[both])
+    # Where a dropped triangle uncovers one behind it, both pictures are
+    # covered but at different depths: as rare as the drops.
+    assert (depth[both] != depth_texgen[both]).mean() < 0.001
     assert psnr(ours, via_texgen, both) > 45
 
 

@@ -5,6 +5,13 @@ topic (its notes, and ``mapping_error``), where both are importable. They
 live here, below :mod:`spheremap.texgen`, because
 ``sphere_texcoords(mapping=...)`` computes them, while ``mapping_error``
 measures them against ``sphere_texcoords``: this way imports run one way.
+
+Both are compiled (``rust/src/kernels/fakes.rs``: one body over the SIMD
+backends, threaded) and held to the numpy oracles
+:func:`spheremap.reference.normal_texcoords` and
+:func:`spheremap.reference.matcap_texcoords`: within 3e-7 for float32
+results and 1e-15 for float64 (``tests/test_fakes_compiled.py``, over
+hard cases too: zero, NaN, infinite, huge and tiny vectors).
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _arrays
+from . import _arrays, _core
 from .transforms import transform_normals, transform_points
 
 __all__ = ["normal_texcoords", "matcap_texcoords", "eye_space"]
@@ -34,9 +41,30 @@ def eye_space(positions: ArrayLike, normals: ArrayLike, modelview: Optional[Arra
     return p64, n64, dtype, lead
 
 
-def _finish(st: np.ndarray, dtype: np.dtype, lead: tuple, out: Optional[np.ndarray]) -> np.ndarray:
+def _compiled(
+    mapping: str,
+    positions: ArrayLike,
+    normals: ArrayLike,
+    modelview: Optional[ArrayLike],
+    scale: float,
+    out: Optional[np.ndarray],
+) -> np.ndarray:
+    """The compiled lookup: inputs broadcast to rows of the result dtype,
+    taken to eye space through ``modelview`` (float64, rounded once), then
+    ``_core.fake_texcoords_into``."""
+    p, n, lead, dtype = _arrays.vector_pair(("positions", "normals"), positions, normals)
+    nr = _arrays.rows(n, lead, 3, dtype)
+    # The normal-only lookup reads no position: its normals stand in.
+    pr = _arrays.rows(p, lead, 3, dtype) if mapping == "matcap" else nr
+    if modelview is not None:
+        mv = _arrays.matrix("modelview", modelview)
+        if mapping == "matcap":
+            pr = transform_points(mv, pr)
+        nr = transform_normals(mv, nr, normalize=False)
+        if mapping != "matcap":
+            pr = nr
     res, buf = _arrays.output(out, lead + (2,), dtype)
-    buf[...] = st.reshape(lead + (2,))
+    _core.fake_texcoords_into(mapping, pr, nr, buf.reshape(-1, 2), scale)
     return _arrays.finish(res, buf)
 
 
@@ -68,8 +96,9 @@ def normal_texcoords(
     Returns
     -------
     ndarray, shape (..., 2)
-        float32 for float32 input, float64 for float64 or integer input.
-        A zero normal gives the map's centre.
+        float32 for float32 input, float64 for float64 or integer input,
+        in [0, 1]. A zero normal gives the map's centre, an infinite one
+        its limiting direction's coordinates, a NaN component NaN.
 
     Examples
     --------
@@ -78,8 +107,7 @@ def normal_texcoords(
     array([[0.5, 0.5],
            [1. , 0.5]])
     """
-    _, n, dtype, lead = eye_space(positions, normals, modelview)
-    return _finish(0.5 + 0.5 * n[:, :2], dtype, lead, out)
+    return _compiled("normal", positions, normals, modelview, 0.5, out)
 
 
 def matcap_texcoords(
@@ -113,6 +141,8 @@ def matcap_texcoords(
     Returns
     -------
     ndarray, shape (..., 2)
+        As :func:`normal_texcoords`, clamped to [0, 1]; a NaN in a position
+        or a normal gives NaN.
 
     Examples
     --------
@@ -127,10 +157,4 @@ def matcap_texcoords(
     0.5
     """
     k = _arrays.positive("scale", scale)
-    p, n, dtype, lead = eye_space(positions, normals, modelview)
-    v = _arrays.unit_rows(-p, [0.0, 0.0, 1.0])
-    x = np.stack([v[:, 2], np.zeros(len(v)), -v[:, 0]], axis=-1)
-    x = _arrays.unit_rows(x, [1.0, 0.0, 0.0])
-    y = np.cross(v, x)
-    st = 0.5 + k * np.stack([(x * n).sum(axis=1), (y * n).sum(axis=1)], axis=-1)
-    return _finish(st, dtype, lead, out)
+    return _compiled("matcap", positions, normals, modelview, float(k), out)

@@ -779,8 +779,14 @@ class Environment:
         # product, whose spinning threads slowed the next stage of a frame).
         d, spacing = _core.envmap_pixel_directions(inverse, width, height, rotation)
         values = self._source.read_many(d, spacing)
-        picture = np.clip(values[:, :3], 0.0, 1.0) * 255.0 + 0.5
-        return picture.astype(np.uint8).reshape(height, width, 3)
+        del d
+        # Rounded in slabs of rows: each numpy pass over an 8192^2 picture
+        # took a few hundred milliseconds, during which Ctrl-C waited.
+        picture = np.empty((width * height, 3), np.uint8)
+        for first in range(0, width * height, _CHUNK):
+            slab = np.clip(values[first:first + _CHUNK, :3], 0.0, 1.0) * 255.0 + 0.5
+            picture[first:first + _CHUNK] = slab.astype(np.uint8)
+        return picture.reshape(height, width, 3)
 
     def sphere_map(
         self,

@@ -21,13 +21,59 @@ from typing import Sequence, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["load_image", "save_image", "save_animation", "gif_frame_rate", "check_mp4_support", "to_uint8"]
+from . import _core
+
+__all__ = [
+    "load_image",
+    "save_image",
+    "save_animation",
+    "gif_frame_rate",
+    "check_mp4_support",
+    "to_uint8",
+    "MAX_IMAGE_PIXELS",
+]
 
 PathLike = Union[str, Path]
 
 # Pillow is a dependency of the package, so this is met by any normal install;
 # it can still be missing from an environment put together by hand.
 _INSTALL_PILLOW = "pip install pillow"
+
+#: The most pixels :func:`load_image` reads by default: 178,956,970, the
+#: size at which Pillow raises ``DecompressionBombError`` (twice its
+#: ``Image.MAX_IMAGE_PIXELS``). A file whose header declares more is refused
+#: before anything is allocated (a small file can declare a huge image).
+#: Raise it per call with ``load_image(path, max_pixels=N)``, or for a whole
+#: process (the command line too) with the environment variable
+#: ``SPHEREMAP_MAX_IMAGE_PIXELS=N``.
+MAX_IMAGE_PIXELS: int = _core.MAX_IMAGE_PIXELS
+
+
+def _max_pixels(max_pixels: object) -> int:
+    import os
+
+    if max_pixels is None:
+        env = os.environ.get("SPHEREMAP_MAX_IMAGE_PIXELS")
+        if env is None:
+            return MAX_IMAGE_PIXELS
+        try:
+            value = int(env.strip())
+        except ValueError:
+            value = 0
+        if value <= 0:
+            raise ValueError(f"SPHEREMAP_MAX_IMAGE_PIXELS must be a positive integer, got {env!r}")
+        return value
+    if isinstance(max_pixels, bool) or not isinstance(max_pixels, (int, np.integer)) or max_pixels <= 0:
+        raise ValueError(f"max_pixels must be a positive integer, got {max_pixels!r}")
+    return int(max_pixels)
+
+
+def _too_many_pixels(path: Path, width: int, height: int, cap: int) -> ValueError:
+    return ValueError(
+        f"cannot read {path} as an image: it declares {width}x{height} = {width * height} pixels, more than "
+        f"max_pixels = {cap} (a decompression bomb guard, as Pillow's); to read it, pass "
+        "load_image(..., max_pixels=N) or set the environment variable SPHEREMAP_MAX_IMAGE_PIXELS=N"
+    )
 
 
 def _pillow():
@@ -74,22 +120,33 @@ def _check_image(image: ArrayLike) -> np.ndarray:
     return a
 
 
-def load_image(path: PathLike) -> np.ndarray:
+def load_image(path: PathLike, *, max_pixels: "int | None" = None) -> np.ndarray:
     """Read an image file into an (H, W, 3) or (H, W, 4) array, row 0 at the top.
 
     8-bit images come back as uint8; grey ones as RGB, palette ones as RGB
     or RGBA. 16-bit and float images (16-bit PNG or TIFF, ``.hdr``,
     ``.exr``) come back as float32: 16-bit scaled to [0, 1], HDR as stored.
 
+    ``max_pixels`` caps the image's width times height (default: the
+    environment variable ``SPHEREMAP_MAX_IMAGE_PIXELS`` if set, else
+    :data:`MAX_IMAGE_PIXELS`, Pillow's decompression-bomb threshold). A PNG
+    is checked from its header, before anything is allocated; other
+    formats from the size Pillow reads from theirs (Pillow keeps its own
+    cap, ``PIL.Image.MAX_IMAGE_PIXELS``, for the formats it decodes).
+
     Raises
     ------
     FileNotFoundError
         No such file.
     ValueError
-        The file is not an image this can read (the message says why).
+        The file is not an image this can read (the message says why), or
+        it declares more than ``max_pixels`` pixels.
+    MemoryError
+        The decoded image does not fit in memory.
     ModuleNotFoundError
         Pillow (or, for ``.exr``, imageio) is not installed.
     """
+    cap = _max_pixels(max_pixels)
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such image file: {path}")
@@ -98,12 +155,14 @@ def load_image(path: PathLike) -> np.ndarray:
         return _read_rgbe(path)
     if suffix == ".exr":
         return _read_imageio(path)
-    decoded = _read_png(path)
+    decoded = _read_png(path, cap)
     if decoded is not None:
         return decoded
     Image = _pillow()
     try:
         with Image.open(path) as img:
+            if img.size[0] * img.size[1] > cap:
+                raise _too_many_pixels(path, img.size[0], img.size[1], cap)
             img.load()
             mode = img.mode
             if mode in ("I;16", "I;16B", "I;16L", "I"):
@@ -113,6 +172,9 @@ def load_image(path: PathLike) -> np.ndarray:
                 return np.repeat(np.asarray(img, dtype=np.float32)[..., None], 3, axis=2)
             has_alpha = mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in img.info)
             return np.asarray(img.convert("RGBA" if has_alpha else "RGB"), dtype=np.uint8).copy()
+    except Image.DecompressionBombError as exc:
+        # Beyond Pillow's own cap (PIL.Image.MAX_IMAGE_PIXELS), raised or not here.
+        raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
     except (OSError, ValueError, SyntaxError) as exc:
         raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
 
@@ -170,9 +232,10 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-def _read_png(path: Path) -> "np.ndarray | None":
+def _read_png(path: Path, max_pixels: int = MAX_IMAGE_PIXELS) -> "np.ndarray | None":
     """A PNG file decoded by the compiled core, or None: not a PNG, or one
-    the core leaves to Pillow (16-bit samples, a file it cannot read)."""
+    the core leaves to Pillow (16-bit samples, a file it cannot read). A
+    header beyond ``max_pixels`` is a ValueError naming the file."""
     try:
         with open(path, "rb") as f:
             if f.read(len(_PNG_SIGNATURE)) != _PNG_SIGNATURE:
@@ -183,7 +246,10 @@ def _read_png(path: Path) -> "np.ndarray | None":
         return None  # Pillow reports it, in the usual words
     from . import _core
 
-    return _core.png_decode(data)
+    try:
+        return _core.png_decode(data, max_pixels=max_pixels)
+    except ValueError as exc:
+        raise ValueError(f"cannot read {path} as an image: {exc}") from None
 
 
 def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.0) -> Path:

@@ -41,6 +41,8 @@ __all__ = [
     "environment_equirect",
     "environment_cube",
     "default_sky",
+    "normal_texcoords",
+    "matcap_texcoords",
 ]
 
 
@@ -330,3 +332,45 @@ def environment_cube(environment: Any, size: int = 256, *, samples: int = 3) -> 
 def default_sky(directions: ArrayLike) -> np.ndarray:
     """:func:`spheremap.default_sky` in numpy: the formula the compiled sky follows step by step."""
     return sky._numpy_sky(directions)
+
+
+def _eye_space(positions: object, normals: object, modelview: object) -> "tuple[np.ndarray, np.ndarray]":
+    p = _vec3(positions, "positions")
+    n = _vec3(normals, "normals")
+    p, n = np.broadcast_arrays(p, n)
+    if modelview is not None:
+        mv = _mat4(modelview, "modelview")
+        p = transform_points(mv, p)
+        n = transform_normals(mv, n, normalize_result=False)
+    return p, n
+
+
+def normal_texcoords(positions: object, normals: object, modelview: object = None) -> np.ndarray:
+    """:func:`spheremap.normal_texcoords` in numpy: ``1/2 + n_xy / 2`` of the
+    unit eye-space normal (:func:`normalize`'s special cases: a zero normal
+    gives the centre, an infinite one its limiting direction, a NaN gives
+    NaN), clamped to [0, 1]. The positions are broadcast but not used."""
+    _, n = _eye_space(positions, normals, modelview)
+    u = normalize(n)
+    return np.clip(0.5 + 0.5 * u[..., :2], 0.0, 1.0)
+
+
+def matcap_texcoords(positions: object, normals: object, modelview: object = None, *, scale: float = 0.5) -> np.ndarray:
+    """:func:`spheremap.matcap_texcoords` in numpy: with ``v`` the unit vector
+    from the vertex to the eye (straight ahead for a vertex at the eye),
+    ``x = normalize(v_z, 0, -v_x)`` (``(1, 0, 0)`` where ``v`` is vertical),
+    ``y = v × x``, ``(s, t) = 1/2 + scale (x . n, y . n)`` for the unit normal,
+    clamped to [0, 1]; a NaN in a position or normal gives NaN."""
+    p, n = _eye_space(positions, normals, modelview)
+    has_nan = (np.isnan(p).any(axis=-1) | np.isnan(n).any(axis=-1))[..., None]
+    u = normalize(n)
+    w = normalize(np.where(np.isnan(p), 0.0, p))
+    at_eye = ~(w != 0).any(axis=-1, keepdims=True)
+    v = np.where(at_eye, np.array([0.0, 0.0, 1.0]), -w)
+    xl = np.sqrt(v[..., 2] * v[..., 2] + v[..., 0] * v[..., 0])[..., None]
+    safe = np.where(xl > 0, xl, 1.0)
+    x = np.where(xl > 0, np.stack([v[..., 2], np.zeros_like(xl[..., 0]), -v[..., 0]], axis=-1) / safe,
+                 np.array([1.0, 0.0, 0.0]))
+    y = np.cross(v, x)
+    st = 0.5 + scale * np.stack([_dot(x, u), _dot(y, u)], axis=-1)
+    return np.where(has_nan, np.nan, np.clip(st, 0.0, 1.0))

@@ -24,6 +24,8 @@
 //!   footprint (the sources, the mip pyramid, the vector coordinate pass and
 //!   the gathered panorama reads).
 //! * [`parallel`]: the crate's own thread pool and how work is split.
+//! * [`memory`]: allocations sized by user input, made fallibly (an
+//!   error, not an abort).
 //! * [`pngio`]: PNG files read and written (the `png` crate), as the
 //!   Python package's images would be through Pillow.
 //! * `python` (feature `python`): the only module that knows about Python;
@@ -42,6 +44,7 @@
 
 pub mod envmap;
 pub mod kernels;
+pub mod memory;
 pub mod parallel;
 pub mod pngio;
 pub mod raster;

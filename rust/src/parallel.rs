@@ -221,6 +221,25 @@ pub fn cancelled() -> bool {
     CANCEL.with(|c| c.borrow().as_ref().is_some_and(|f| f.load(Ordering::Relaxed)))
 }
 
+/// The cancel flag of the call the current thread runs, carried to the
+/// pool's workers (where [`cancelled`] sees none): a task that runs long
+/// looks at it between its own steps, not only between tasks.
+#[derive(Clone, Debug, Default)]
+pub struct CancelToken(Option<CancelFlag>);
+
+impl CancelToken {
+    /// This thread's cancel flag ([`with_cancel`]), or one never raised.
+    pub fn current() -> CancelToken {
+        CancelToken(current_cancel())
+    }
+
+    /// Whether the work has been told to stop.
+    #[inline]
+    pub fn raised(&self) -> bool {
+        raised(&self.0)
+    }
+}
+
 fn raised(flag: &Option<CancelFlag>) -> bool {
     flag.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
 }
@@ -394,11 +413,23 @@ pub fn map_tasks_counted<T: Send>(tasks: usize, f: impl Fn(usize) -> T + Sync + 
 pub fn map_tasks<T: Send>(tasks: usize, f: impl Fn(usize) -> T + Sync + Send) -> Result<Vec<T>, Cancelled> {
     let cancel = current_cancel();
     let task = |i| if raised(&cancel) { None } else { Some(f(i)) };
-    let done: Option<Vec<T>> = match pool_always() {
-        None => (0..tasks).map(task).collect(),
-        Some(pool) => pool.install(|| (0..tasks).into_par_iter().map(&task).collect()),
-    };
-    done.ok_or(Cancelled)
+    // The results are written into slots made before any task runs: rayon's
+    // collect allocates as its splits finish, when the tasks' own buffers
+    // may have taken the memory left, and a failed allocation there aborts.
+    let mut slots: Vec<Option<T>> = Vec::with_capacity(tasks);
+    match pool_always() {
+        None => slots.extend((0..tasks).map(task)),
+        Some(pool) => {
+            slots.resize_with(tasks, || None);
+            pool.install(|| slots.par_iter_mut().enumerate().for_each(|(i, slot)| *slot = task(i)));
+        }
+    }
+    if slots.iter().any(Option::is_none) {
+        return Err(Cancelled);
+    }
+    let mut done = Vec::with_capacity(tasks);
+    done.extend(slots.into_iter().flatten());
+    Ok(done)
 }
 
 /// Runs `f(first, chunk)` over consecutive chunks of `chunk` items of

@@ -11,6 +11,12 @@
 //! samples) and what it cannot read, and the caller then goes to Pillow,
 //! which has the final word and the error message.
 //!
+//! A file whose header declares more pixels than the caller allows
+//! ([`decode_limited`], [`MAX_PIXELS`] by default) is refused from its
+//! header, before anything is allocated: a small file can declare a huge
+//! image (a decompression bomb). Every buffer of the size the header gives
+//! is allocated fallibly ([`Decoded::OutOfMemory`]).
+//!
 //! The writer takes 8-bit RGB or RGBA rows, or float32 ones quantised as
 //! `spheremap.images.to_uint8` does (NaN as 0, clipped to [0, 1], times
 //! 255, rounded half to even).
@@ -24,20 +30,44 @@ pub enum Decoded {
     Image { width: usize, height: usize, channels: usize, data: Vec<u8> },
     /// Not an image this reader gives as Pillow would (the reason, for tests).
     Declined(String),
+    /// The header declares more than the caller's `max_pixels`.
+    TooManyPixels { width: usize, height: usize, max_pixels: u64 },
+    /// A buffer for the decoded image could not be allocated (bytes asked for).
+    OutOfMemory(usize),
 }
+
+/// The most pixels [`decode`] reads: Pillow's `DecompressionBombError`
+/// threshold (twice its `Image.MAX_IMAGE_PIXELS`, 89,478,485, a 1 GB
+/// 24-bit image / 3 = 2^30 / 4 / 3), so that a file Pillow refuses is
+/// refused here too.
+pub const MAX_PIXELS: u64 = 2 * (1024 * 1024 * 1024 / 4 / 3);
 
 /// The most memory the reader allocates for one image; larger ones are declined.
 pub const READ_LIMIT_BYTES: usize = 1 << 30;
 
-/// Read a PNG file's bytes (see the module notes for what is declined).
+/// Read a PNG file's bytes (see the module notes for what is declined), of
+/// at most [`MAX_PIXELS`] pixels.
 pub fn decode(bytes: &[u8]) -> Decoded {
-    match decode_inner(bytes) {
+    decode_limited(bytes, MAX_PIXELS)
+}
+
+/// [`decode`], refusing ([`Decoded::TooManyPixels`]) a header that declares
+/// more than `max_pixels` pixels.
+pub fn decode_limited(bytes: &[u8], max_pixels: u64) -> Decoded {
+    match decode_inner(bytes, max_pixels) {
         Ok(image) => image,
         Err(reason) => Decoded::Declined(reason),
     }
 }
 
-fn decode_inner(bytes: &[u8]) -> Result<Decoded, String> {
+fn decode_inner(bytes: &[u8], max_pixels: u64) -> Result<Decoded, String> {
+    // The header alone first: its size is checked before the decoder
+    // allocates anything for the image.
+    if let Some((width, height)) = header_size(bytes) {
+        if width as u64 * height as u64 > max_pixels {
+            return Ok(Decoded::TooManyPixels { width: width as usize, height: height as usize, max_pixels });
+        }
+    }
     let mut decoder = png::Decoder::new_with_limits(Cursor::new(bytes), png::Limits { bytes: READ_LIMIT_BYTES });
     decoder.set_transformations(png::Transformations::EXPAND);
     let mut reader = decoder.read_info().map_err(|e| e.to_string())?;
@@ -53,7 +83,7 @@ fn decode_inner(bytes: &[u8]) -> Result<Decoded, String> {
         return Ok(Decoded::Declined(format!("{depth:?} output samples")));
     }
     let size = reader.output_buffer_size().ok_or("the image is too large")?;
-    let mut buf = vec![0u8; size];
+    let Ok(mut buf) = crate::memory::filled(size, 0u8) else { return Ok(Decoded::OutOfMemory(size)) };
     let frame = reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
     let (width, height) = (frame.width as usize, frame.height as usize);
     let line = frame.line_size;
@@ -69,7 +99,9 @@ fn decode_inner(bytes: &[u8]) -> Result<Decoded, String> {
     if line < width * in_channels {
         return Err("short decoded rows".into());
     }
-    let mut data = vec![0u8; width * height * channels];
+    let Ok(mut data) = crate::memory::filled(width * height * channels, 0u8) else {
+        return Ok(Decoded::OutOfMemory(width * height * channels));
+    };
     for (row_out, row_in) in data.chunks_exact_mut(width * channels).zip(buf.chunks(line)) {
         let row_in = &row_in[..width * in_channels];
         match (in_channels, channels) {
@@ -99,6 +131,18 @@ fn decode_inner(bytes: &[u8]) -> Result<Decoded, String> {
         }
     }
     Ok(Decoded::Image { width, height, channels, data })
+}
+
+/// The (width, height) a PNG file's IHDR declares, if the file starts
+/// with the signature and an IHDR chunk.
+fn header_size(bytes: &[u8]) -> Option<(u32, u32)> {
+    const SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+    let ihdr = bytes.strip_prefix(SIGNATURE)?;
+    if ihdr.get(4..8)? != b"IHDR" {
+        return None;
+    }
+    let word = |at: usize| Some(u32::from_be_bytes(ihdr.get(at..at + 4)?.try_into().ok()?));
+    Some((word(8)?, word(12)?))
 }
 
 /// A float sample as `to_uint8` makes it: NaN as 0, clipped to [0, 1], times 255, half to even.
@@ -181,7 +225,7 @@ mod tests {
                         assert_eq!((width, height, c), (37, 11, channels));
                         assert_eq!(back, data, "level {level}");
                     }
-                    Decoded::Declined(why) => panic!("declined its own file: {why}"),
+                    other => panic!("did not read its own file: {other:?}"),
                 }
             }
         }
@@ -194,6 +238,22 @@ mod tests {
         assert!(encode(2, 2, 3, &[0; 12], 10).is_err());
         assert!(encode(0, 2, 3, &[], 1).is_err());
         assert!(encode(usize::MAX, 2, 3, &[0; 12], 1).is_err());
+    }
+
+    #[test]
+    fn a_header_beyond_the_pixel_cap_is_refused_before_decoding() {
+        let file = encode(40, 30, 3, &image(40, 30, 3), 1).unwrap();
+        assert!(matches!(
+            decode_limited(&file, 1199),
+            Decoded::TooManyPixels { width: 40, height: 30, max_pixels: 1199 }
+        ));
+        assert!(matches!(decode_limited(&file, 1200), Decoded::Image { width: 40, height: 30, .. }));
+        // A header that declares 20000x20000 over a few bytes of data.
+        let mut bomb = file.clone();
+        bomb[16..20].copy_from_slice(&20000u32.to_be_bytes());
+        bomb[20..24].copy_from_slice(&20000u32.to_be_bytes());
+        assert!(matches!(decode(&bomb), Decoded::TooManyPixels { width: 20000, height: 20000, .. }));
+        assert_eq!(MAX_PIXELS, 178_956_970);
     }
 
     #[test]

@@ -389,6 +389,7 @@ trait Kernels: numpy::Element + crate::simd::Elem {
     fn rsqrt(isa: Option<Isa>, precision: Precision, x: &[Self], out: &mut [Self]);
     fn normalize(isa: Option<Isa>, precision: Precision, v: &[Self], out: &mut [Self]);
     fn reflect(isa: Option<Isa>, i: &[Self], n: &[Self], out: &mut [Self]);
+    fn fakes(isa: Option<Isa>, mapping: Mapping, scale: f64, p: &[Self], n: &[Self], out: &mut [Self]);
 }
 
 impl Kernels for f32 {
@@ -416,6 +417,12 @@ impl Kernels for f32 {
             None => vector::reflect_f32(i, n, out),
         }
     }
+    fn fakes(isa: Option<Isa>, mapping: Mapping, scale: f64, p: &[f32], n: &[f32], out: &mut [f32]) {
+        match isa {
+            Some(isa) => crate::kernels::fakes::fake_texcoords_f32_on(isa, mapping, scale, p, n, out),
+            None => crate::kernels::fakes::fake_texcoords_f32(mapping, scale, p, n, out),
+        }
+    }
 }
 
 impl Kernels for f64 {
@@ -430,6 +437,9 @@ impl Kernels for f64 {
     }
     fn reflect(_: Option<Isa>, i: &[f64], n: &[f64], out: &mut [f64]) {
         vector::reflect_f64_slice(i, n, out)
+    }
+    fn fakes(_: Option<Isa>, mapping: Mapping, scale: f64, p: &[f64], n: &[f64], out: &mut [f64]) {
+        crate::kernels::fakes::fake_texcoords_f64(mapping, scale, p, n, out)
     }
 }
 
@@ -671,6 +681,41 @@ fn reflect_into(
     )
 }
 
+/// The normal-only or matcap lookup (`kernels::fakes`) of eye-space
+/// positions and normals, (count, 3) each, into `out` (count, 2), one
+/// float dtype for all three; `scale` is the matcap's disk radius.
+#[pyfunction]
+#[pyo3(signature = (mapping, positions, normals, out, scale=0.5, isa_name=None))]
+fn fake_texcoords_into(
+    py: Python<'_>,
+    mapping: &str,
+    positions: &Bound<'_, PyAny>,
+    normals: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    scale: f64,
+    isa_name: Option<&str>,
+) -> PyResult<()> {
+    let mapping = match Mapping::from_name(mapping) {
+        Some(m @ (Mapping::Normal | Mapping::Matcap)) => m,
+        _ => return Err(PyValueError::new_err(format!("mapping must be one of 'normal', 'matcap', got {mapping:?}"))),
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(PyValueError::new_err(format!("scale must be finite and positive, got {scale}")));
+    }
+    let isa = isa_arg(isa_name)?;
+    let isa = isa_name.map(|_| isa);
+    float_arms!(
+        (p, "positions", positions), (n, "normals", normals), "positions and normals must have the same dtype" => {
+            let lengths = |o: usize| {
+                check_len("normals", n.len(), p.len())?;
+                check_len("out", o, p.len() / 3 * 2)?;
+                check_len("positions", p.len() % 3, 0)
+            };
+            run_into(py, out, &[("positions", p), ("normals", n)], lengths, |o| Kernels::fakes(isa, mapping, scale, p, n, o))
+        }
+    )
+}
+
 /// The normal matrix of a 4x4 float64 matrix, as a nested list (row-major).
 #[pyfunction]
 fn normal_matrix(m: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
@@ -812,10 +857,17 @@ impl PyPreparedMesh {
         let t = triangles
             .extract::<PyReadonlyArrayDyn<'_, i64>>()
             .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
+        let copy = |what: &str, bytes: usize| {
+            PyMemoryError::new_err(format!(
+                "not enough memory to copy the mesh's {what} ({:.1} MB)",
+                bytes as f64 / 1e6
+            ))
+        };
+        let (pv, nv, tv) = (view("vertices", &p)?, view("normals", &n)?, view("triangles", &t)?);
         let inner = raster::PreparedMesh::new(
-            view("vertices", &p)?.to_vec(),
-            view("normals", &n)?.to_vec(),
-            view("triangles", &t)?.to_vec(),
+            crate::memory::copy(pv).map_err(|e| copy("vertices", e.bytes))?,
+            crate::memory::copy(nv).map_err(|e| copy("normals", e.bytes))?,
+            crate::memory::copy(tv).map_err(|e| copy("triangles", e.bytes))?,
         )
         .map_err(render_error)?;
         Ok(PyPreparedMesh { inner })
@@ -1105,10 +1157,18 @@ fn refine<'py>(
         .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
     let mesh =
         Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
-    let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(|e| match e {
-        RefineError::Mesh(e) => render_error(e),
-        e => PyValueError::new_err(e.to_string()),
-    })?;
+    // Interruptible by Ctrl-C unless the output is small (a uniform level's
+    // output is known; a screen target's is not, so it always polls).
+    let heavy = match &levels {
+        levels::Levels::Uniform(l) => (mesh.triangles.len() as u64 / 3).saturating_mul(u64::from(*l).pow(2)) >= 1 << 16,
+        levels::Levels::Screen(_) => true,
+    };
+    let refined =
+        detach_polling(py, heavy, || crate::refine::refine(&mesh, &levels, scheme))?.map_err(|e| match e {
+            RefineError::Mesh(e) => render_error(e),
+            RefineError::OutOfMemory(_) => PyMemoryError::new_err(e.to_string()),
+            e => PyValueError::new_err(e.to_string()),
+        })?;
     let Some(r) = refined else { return Ok(None) };
     let (k, m) = (r.positions.len() / 3, r.triangles.len() / 3);
     Ok(Some((
@@ -1250,7 +1310,8 @@ fn envmap_resample<'py>(
         }
         let n = d.len();
         let called = Python::attach(|py| -> PyResult<()> {
-            let d = PyArray1::from_vec(py, d.as_flattened().to_vec()).reshape([n, 3])?;
+            let d = crate::memory::copy(d.as_flattened()).map_err(|e| PyMemoryError::new_err(e.to_string()))?;
+            let d = PyArray1::from_vec(py, d).reshape([n, 3])?;
             let colours = read.bind(py).call1((d,))?;
             let colours: PyReadonlyArrayDyn<'_, f32> = colours
                 .extract()
@@ -1354,13 +1415,11 @@ fn default_sky<'py>(
     }
     let d = view("directions", &directions)?;
     let sky = envmap::sky::Sky { sun, sun_chord };
-    let out = py.detach(|| {
-        let mut out = Vec::new();
-        out.try_reserve_exact(d.len()).ok()?;
-        out.resize(d.len(), 0.0f64);
+    let out = detach_polling(py, d.len() >= POLL_MIN_ELEMENTS, || {
+        let mut out = crate::memory::zeroed::<f64>(d.len()).ok()?;
         sky.colours(d, &mut out);
         Some(out)
-    });
+    })?;
     let out = out.ok_or_else(|| {
         PyMemoryError::new_err(format!("not enough memory for the sky's colours of {} directions", shape[0]))
     })?;
@@ -1389,14 +1448,16 @@ fn envmap_pixel_directions<'py>(
     if width == 0 || height == 0 || width.checked_mul(height).and_then(|n| n.checked_mul(3)).is_none() {
         return Err(PyValueError::new_err(format!("width and height must be positive, got {width}x{height}")));
     }
+    let heavy = width * height * 3 >= POLL_MIN_ELEMENTS;
     let (d, step) =
-        py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(|e| {
-            if e == envmap::OUT_OF_MEMORY {
-                PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
-            } else {
-                PyValueError::new_err(e)
-            }
-        })?;
+        detach_polling(py, heavy, || envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref()))?
+            .map_err(|e| {
+                if e == envmap::OUT_OF_MEMORY {
+                    PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
+                } else {
+                    PyValueError::new_err(e)
+                }
+            })?;
     Ok((PyArray1::from_vec(py, d).reshape([width * height, 3])?.into_any(), step))
 }
 
@@ -1449,17 +1510,19 @@ fn envmap_read<'py>(
     source.check().map_err(PyValueError::new_err)?;
     let channels = source.channels();
     let level = source.level(spacing);
-    let out = py.detach(|| {
-        let mut out = Vec::new();
-        out.try_reserve_exact(shape[0] * channels).ok()?;
-        out.resize(shape[0] * channels, 0.0f32);
-        crate::parallel::zip2(d, 3, &mut out, channels, |d, out| {
+    let out = detach_polling(py, d.len() >= POLL_MIN_ELEMENTS, || {
+        let mut out = crate::memory::zeroed::<f32>(shape[0] * channels).ok()?;
+        // Tasks of READ_TASK directions, each a fraction of a millisecond, so
+        // that a raised cancel flag (Ctrl-C) stops the call at once.
+        const READ_TASK: usize = 1 << 14;
+        crate::parallel::for_each_chunk_mut(&mut out, READ_TASK * channels, |first, out| {
+            let d = &d[first / channels * 3..];
             for (d, o) in d.chunks_exact(3).zip(out.chunks_exact_mut(channels)) {
                 o.copy_from_slice(&source.read([d[0], d[1], d[2]], level)[..channels]);
             }
         });
         Some(out)
-    });
+    })?;
     let out = out.ok_or_else(|| {
         PyMemoryError::new_err(format!("not enough memory for the colours of {} directions", shape[0]))
     })?;
@@ -1558,14 +1621,27 @@ fn envmap_mip_levels<'py>(
 
 /// A PNG file's bytes decoded as `images.load_image` decodes them through
 /// Pillow, or None where the core declines (16-bit samples, an unreadable
-/// file): the caller then asks Pillow, which gives the error message.
+/// file): the caller then asks Pillow, which gives the error message. A
+/// header declaring more than `max_pixels` pixels (default
+/// `MAX_IMAGE_PIXELS`) is a `ValueError` naming its size, before anything
+/// is allocated; an image too large for memory a `MemoryError`.
 #[pyfunction]
-fn png_decode<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'py, PyAny>>> {
-    match py.detach(|| pngio::decode(data)) {
+#[pyo3(signature = (data, max_pixels=pngio::MAX_PIXELS))]
+fn png_decode<'py>(py: Python<'py>, data: &[u8], max_pixels: u64) -> PyResult<Option<Bound<'py, PyAny>>> {
+    match py.detach(|| pngio::decode_limited(data, max_pixels)) {
         pngio::Decoded::Image { width, height, channels, data } => {
             Ok(Some(PyArray1::from_vec(py, data).reshape([height, width, channels])?.into_any()))
         }
         pngio::Decoded::Declined(_) => Ok(None),
+        pngio::Decoded::TooManyPixels { width, height, max_pixels } => Err(PyValueError::new_err(format!(
+            "the PNG declares {width}x{height} = {} pixels, more than max_pixels = {max_pixels} (a decompression \
+             bomb guard, as Pillow's); to read it, pass load_image(..., max_pixels=N) or set the environment \
+             variable SPHEREMAP_MAX_IMAGE_PIXELS=N",
+            width as u64 * height as u64
+        ))),
+        pngio::Decoded::OutOfMemory(bytes) => {
+            Err(PyMemoryError::new_err(format!("not enough memory to decode the PNG ({:.1} MB)", bytes as f64 / 1e6)))
+        }
     }
 }
 
@@ -1617,6 +1693,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rsqrt_into, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_into, m)?)?;
     m.add_function(wrap_pyfunction!(reflect_into, m)?)?;
+    m.add_function(wrap_pyfunction!(fake_texcoords_into, m)?)?;
     m.add_function(wrap_pyfunction!(normal_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(transform_points_into, m)?)?;
     m.add_function(wrap_pyfunction!(transform_normals_into, m)?)?;
@@ -1633,6 +1710,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(envmap_pixel_directions, m)?)?;
     m.add_function(wrap_pyfunction!(default_sky, m)?)?;
     m.add_function(wrap_pyfunction!(png_decode, m)?)?;
+    m.add("MAX_IMAGE_PIXELS", pngio::MAX_PIXELS)?;
     m.add_function(wrap_pyfunction!(png_encode, m)?)?;
     Ok(())
 }

@@ -71,6 +71,8 @@ proptest! {
             Err(RefineError::Level(msg)) => prop_assert!(msg.contains("must")),
             Err(RefineError::Mesh(e)) => prop_assert!(!e.to_string().is_empty()),
             Err(RefineError::TooLarge(n)) => prop_assert!(n > spheremap::refine::MAX_OUTPUT_TRIANGLES),
+            // These meshes are small: an allocation failure would be a fault.
+            Err(e @ RefineError::OutOfMemory(_)) => prop_assert!(false, "{}", e),
         }
     }
 }

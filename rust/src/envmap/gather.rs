@@ -268,6 +268,18 @@ pub unsafe fn resolve_texels(
                 let mut mean = [0.0f32; 4];
                 // SAFETY: mean holds four values.
                 unsafe { _mm_storeu_ps(mean.as_mut_ptr(), _mm_div_ps(sum, _mm_set1_ps(total))) };
+                if mean[..3].iter().any(|x| !x.is_finite()) {
+                    // The float32 sum overflowed (finite colours near f32::MAX):
+                    // the same mean in float64.
+                    let (mut wide, mut total) = ([0.0f64; 3], 0.0f64);
+                    for k in first..end {
+                        for (ch, w) in wide.iter_mut().enumerate() {
+                            *w += colour[4 * k + ch] as f64;
+                        }
+                        total += weight[k] as f64;
+                    }
+                    mean[..3].iter_mut().zip(wide).for_each(|(m, w)| *m = (w / total) as f32);
+                }
                 out[at * 3..at * 3 + 3].copy_from_slice(&mean[..3]);
             }
             first = end;

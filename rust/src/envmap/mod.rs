@@ -106,6 +106,28 @@ impl Samples {
         }
     }
 
+    /// Room, allocated fallibly, for a row of `n` samples and `texels`
+    /// texels in every buffer the row's layout and read grow (eight more
+    /// for [`Samples::pad`]; the gathered read's colours, four a sample),
+    /// so that no later push or resize of the row allocates.
+    fn reserve_row(&mut self, n: usize, texels: usize) -> Result<(), String> {
+        let oom = |_| OUT_OF_MEMORY.to_string();
+        let total = n.checked_add(8).ok_or(OUT_OF_MEMORY)?;
+        for b in [&mut self.x, &mut self.y, &mut self.z, &mut self.weight, &mut self.u, &mut self.v] {
+            b.clear();
+            crate::memory::reserve(b, total).map_err(oom)?;
+        }
+        self.colour.clear();
+        crate::memory::reserve(&mut self.colour, total.saturating_mul(4)).map_err(oom)?;
+        self.texels.clear();
+        crate::memory::reserve(&mut self.texels, texels).map_err(oom)?;
+        if self.keep_f64 {
+            self.d64.clear();
+            crate::memory::reserve(&mut self.d64, total).map_err(oom)?;
+        }
+        Ok(())
+    }
+
     fn for_source(source: &Source<'_>) -> Samples {
         Samples { keep_f64: matches!(source, Source::Function { .. }), ..Samples::default() }
     }
@@ -150,9 +172,9 @@ impl Samples {
 /// Reads and averages one row's samples into `out` (the row, `channels` per
 /// texel): the weighted mean of each texel's samples of positive weight;
 /// texels without any are left as they are.
-fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) {
+fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) -> Result<(), String> {
     project_row(isa, source, s);
-    read_row(isa, source, s, out, channels, 0.0);
+    read_row(isa, source, s, out, channels, 0.0)
 }
 
 /// The image coordinates `(u, v)` of one row's world directions, for a
@@ -169,20 +191,27 @@ fn project_row(isa: Isa, source: &Source<'_>, s: &mut Samples) {
 /// [`resolve_row`]'s read, of samples whose coordinates are made: `(u, v)`
 /// for a source with a projection (`u` read moved by `shift`,
 /// `turns::shifted`), the directions for a cube map or a function.
-fn read_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize, shift: f32) {
+fn read_row(
+    isa: Isa,
+    source: &Source<'_>,
+    s: &mut Samples,
+    out: &mut [f32],
+    channels: usize,
+    shift: f32,
+) -> Result<(), String> {
     if source.projection().is_some() {
         s.pad();
         let Samples { texels, u, v, weight, colour, .. } = s;
         read_uv(isa, source, texels, shift, u, v, weight, colour, out, channels);
-        return;
+        return Ok(());
     }
     if let Source::Function { eval, channels: c } = source {
-        resolve_function_row(eval, *c, s, out, channels);
-        return;
+        return resolve_function_row(eval, *c, s, out, channels);
     }
-    average_texels(&s.texels, &s.weight, out, channels, |k, lo, frac| {
+    average_texels(&s.texels, &s.weight, out, channels, |k, lo, frac, _| {
         source.read_f32([s.x[k], s.y[k], s.z[k]], 0.0, 0.0, lo, frac)
     });
+    Ok(())
 }
 
 /// [`read_row`] for a source with a projection, from the samples' image
@@ -220,7 +249,7 @@ fn read_uv(
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (isa, colour);
-    average_texels(texels, weight, out, channels, |k, lo, frac| {
+    average_texels(texels, weight, out, channels, |k, lo, frac, _| {
         let u = if shift == 0.0 { u[k] } else { turns::shifted(u[k], shift) };
         source.read_f32([0.0; 3], u, v[k], lo, frac)
     });
@@ -228,25 +257,29 @@ fn read_uv(
 
 /// The weighted mean of each texel's samples of positive weight into its
 /// place in `out` (`channels` per texel); texels without any are left as
-/// they are. `colour(k, lo, frac)` is sample `k`'s colour, asked for the
-/// samples of positive weight only, in order.
+/// they are. `colour(k, lo, frac, nth)` is sample `k`'s colour, the
+/// `nth` of the row's samples of positive weight; it is asked for those
+/// only, in order (and again, rarely, for a texel whose float32 sum
+/// overflowed, which is then averaged in float64).
 fn average_texels(
     texels: &[(usize, usize, f32, usize)],
     weight: &[f32],
     out: &mut [f32],
     channels: usize,
-    mut colour: impl FnMut(usize, usize, f32) -> pyramid::Colour,
+    colour: impl Fn(usize, usize, f32, usize) -> pyramid::Colour,
 ) {
-    let mut first = 0;
+    let (mut first, mut nth) = (0, 0);
     for &(end, lo, frac, at) in texels {
         let mut sum = [0.0f32; 4];
         let mut total = 0.0f32;
+        let first_nth = nth;
         for k in first..end {
             let w = weight[k];
             if w <= 0.0 {
                 continue;
             }
-            let c = colour(k, lo, frac);
+            let c = colour(k, lo, frac, nth);
+            nth += 1;
             for ch in 0..4 {
                 sum[ch] += w * c[ch];
             }
@@ -257,31 +290,72 @@ fn average_texels(
             for (ch, o) in o.iter_mut().enumerate() {
                 *o = sum[ch] / total;
             }
+            if o.iter().any(|x| !x.is_finite()) {
+                // The float32 sum overflowed (finite colours near f32::MAX), or
+                // a colour is not finite: the same mean in float64.
+                mean_f64(first..end, weight, &colour, (lo, frac, first_nth), o);
+            }
         }
         first = end;
+    }
+}
+
+/// [`average_texels`]' mean of the samples `range`, formed in float64
+/// (rarely: a texel whose float32 sum overflowed).
+#[cold]
+fn mean_f64(
+    range: core::ops::Range<usize>,
+    weight: &[f32],
+    colour: &impl Fn(usize, usize, f32, usize) -> pyramid::Colour,
+    (lo, frac, mut nth): (usize, f32, usize),
+    out: &mut [f32],
+) {
+    let (mut sum, mut total) = ([0.0f64; 4], 0.0f64);
+    for k in range {
+        let w = weight[k];
+        if w <= 0.0 {
+            continue;
+        }
+        let c = colour(k, lo, frac, nth);
+        nth += 1;
+        for ch in 0..4 {
+            sum[ch] += w as f64 * c[ch] as f64;
+        }
+        total += w as f64;
+    }
+    for (ch, o) in out.iter_mut().enumerate() {
+        *o = (sum[ch] / total) as f32;
     }
 }
 
 /// [`resolve_row`] for a function source: the row's samples of positive
 /// weight evaluated in one call, then averaged per texel. Only those
 /// samples are passed: a sample outside the disk has no direction.
-fn resolve_function_row(eval: &sources::DirectionFn<'_>, c: usize, s: &mut Samples, out: &mut [f32], channels: usize) {
+fn resolve_function_row(
+    eval: &sources::DirectionFn<'_>,
+    c: usize,
+    s: &mut Samples,
+    out: &mut [f32],
+    channels: usize,
+) -> Result<(), String> {
     debug_assert_eq!(s.d64.len(), s.weight.len(), "a function source's samples are kept in float64");
-    let kept: Vec<[f64; 3]> = s.d64.iter().zip(&s.weight).filter(|(_, &w)| w > 0.0).map(|(d, _)| *d).collect();
+    let oom = |_| OUT_OF_MEMORY.to_string();
+    let mut kept: Vec<[f64; 3]> =
+        crate::memory::with_capacity(s.weight.iter().filter(|&&w| w > 0.0).count()).map_err(oom)?;
+    kept.extend(s.d64.iter().zip(&s.weight).filter(|(_, &w)| w > 0.0).map(|(d, _)| *d));
     if kept.is_empty() {
-        return;
+        return Ok(());
     }
     s.colour.clear();
-    s.colour.resize(kept.len() * c, 0.0);
+    crate::memory::resize(&mut s.colour, kept.len() * c, 0.0).map_err(oom)?;
     eval(&kept, &mut s.colour);
     let colours = &s.colour;
-    let mut packed = 0;
-    average_texels(&s.texels, &s.weight, out, channels, |_, _, _| {
+    average_texels(&s.texels, &s.weight, out, channels, |_, _, _, packed| {
         let mut colour = [0.0f32; 4];
         colour[..c].copy_from_slice(&colours[packed * c..(packed + 1) * c]);
-        packed += 1;
         colour
     });
+    Ok(())
 }
 
 fn check_samples(samples: usize) -> Result<(), String> {
@@ -308,68 +382,119 @@ pub const OUT_OF_MEMORY: &str = "not enough memory for the conversion's output";
 fn fill_chunks(
     len: usize,
     chunk_len: usize,
-    fill: impl Fn(usize, &mut [f32]) + Sync + Send,
+    fill: impl Fn(usize, &mut [f32]) -> Result<(), String> + Sync + Send,
 ) -> Result<Vec<f32>, String> {
-    let mut out = Vec::new();
-    out.try_reserve_exact(len).map_err(|_| OUT_OF_MEMORY.to_string())?;
-    out.resize(len, 0.0f32);
-    {
-        // One uncontended lock per chunk hands each task its own rows.
-        let chunks: Vec<std::sync::Mutex<&mut [f32]>> =
-            out.chunks_mut(chunk_len.max(1)).map(std::sync::Mutex::new).collect();
-        interrupted(crate::parallel::map_tasks_counted(chunks.len(), |task| {
-            let mut chunk = chunks[task].lock().unwrap_or_else(|e| e.into_inner());
-            fill(task, &mut chunk);
-        }))?;
-    }
+    let mut out = zeroed(len)?;
+    fill_chunks_of(&mut out, chunk_len, fill)?;
     Ok(out)
+}
+
+/// `len` zeros, allocated fallibly ([`OUT_OF_MEMORY`]) and without a
+/// serial pass over them (the tasks touch their own pages).
+fn zeroed(len: usize) -> Result<Vec<f32>, String> {
+    crate::memory::zeroed(len).map_err(|_| OUT_OF_MEMORY.to_string())
+}
+
+/// [`fill_chunks`] into an output already made; the first error of a
+/// task (a row's buffers that could not be allocated) is returned, and
+/// the tasks not yet started are skipped.
+fn fill_chunks_of(
+    out: &mut [f32],
+    chunk_len: usize,
+    fill: impl Fn(usize, &mut [f32]) -> Result<(), String> + Sync + Send,
+) -> Result<(), String> {
+    // One uncontended lock per chunk hands each task its own rows.
+    let chunks: Vec<std::sync::Mutex<&mut [f32]>> =
+        crate::memory::collect_n(out.len().div_ceil(chunk_len.max(1)), |_| {
+            std::sync::Mutex::new(<&mut [f32]>::default())
+        })
+        .map_err(|_| OUT_OF_MEMORY.to_string())?;
+    for (slot, chunk) in chunks.iter().zip(out.chunks_mut(chunk_len.max(1))) {
+        *slot.lock().unwrap_or_else(|e| e.into_inner()) = chunk;
+    }
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let done = interrupted(crate::parallel::map_tasks_counted(chunks.len(), |task| {
+        if failed.load(std::sync::atomic::Ordering::Relaxed) {
+            return Ok(());
+        }
+        let mut chunk = chunks[task].lock().unwrap_or_else(|e| e.into_inner());
+        let r = fill(task, &mut chunk);
+        if r.is_err() {
+            failed.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+        r
+    }))?;
+    done.into_iter().collect()
 }
 
 /// A sphere map's sample counts per texel, (radial, tangential), 0 outside
 /// the disk, and the widest sample spacing per count pair, as numpy's groups
 /// have it: the same for every source and view.
 struct DiskCounts {
-    rows: Vec<Vec<(u16, u16)>>,
+    /// `size` rows of `size` counts.
+    rows: Vec<(u16, u16)>,
+    size: usize,
     widest: Vec<f64>,
 }
+
+impl DiskCounts {
+    fn row(&self, i: usize) -> &[(u16, u16)] {
+        &self.rows[i * self.size..(i + 1) * self.size]
+    }
+}
+
+/// The most count pairs of any `samples` (16).
+const MAX_GROUPS: usize = (RIM_FACTOR * 16 + 1) * (16 + 1);
 
 /// The [`DiskCounts`] of a `size` map at `samples`, kept for the last few
 /// sizes of at most 2048 (4 bytes a texel): an orbit's maps, one per frame,
 /// would otherwise count the same texels every frame (an arcsine pair and a
 /// hypot per texel, about a sixth of a 512² map's instructions).
+///
+/// The counts are one buffer allocated fallibly (1 GiB at 16384) and
+/// filled in place by the tasks, which allocate nothing: their widest
+/// spacings sit on their stacks.
 fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, String> {
     use std::sync::{Arc, Mutex};
     static KEPT: Mutex<Vec<((usize, usize), Arc<DiskCounts>)>> = Mutex::new(Vec::new());
     const KEEP: usize = 2;
+    const ROWS_PER_TASK: usize = 16;
     let key = (size, samples);
     if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == key) {
         return Ok(Arc::clone(hit));
     }
     let delta = 2.0 / size as f64;
     let groups = (RIM_FACTOR * samples + 1) * (samples + 1);
-    let per_row = interrupted(crate::parallel::map_tasks(size, |i| {
-        let mut widest = vec![0.0f64; groups];
-        let mut row = vec![(0u16, 0u16); size];
-        let cy = 1.0 - (i as f64 + 0.5) * delta;
-        for (j, cell) in row.iter_mut().enumerate() {
-            let cx = (j as f64 + 0.5) * delta - 1.0;
-            let r = cx.hypot(cy);
-            if r <= 1.0 {
-                let (nr, nt, er, et) = counts(r, delta, samples);
-                let g = &mut widest[nr * (samples + 1) + nt];
-                *g = g.max(er / nr as f64).max(et / nt as f64);
-                *cell = (nr as u16, nt as u16);
+    debug_assert!(groups <= MAX_GROUPS);
+    let oom = |_| OUT_OF_MEMORY.to_string();
+    let mut rows = crate::memory::zeroed::<(u16, u16)>(size * size).map_err(oom)?;
+    let widest = Mutex::new(crate::memory::filled(groups, 0.0f64).map_err(oom)?);
+    crate::parallel::for_each_chunk_mut(&mut rows, ROWS_PER_TASK * size, |first, chunk| {
+        let mut local = [0.0f64; MAX_GROUPS];
+        for (r, row) in chunk.chunks_exact_mut(size).enumerate() {
+            let i = first / size + r;
+            let cy = 1.0 - (i as f64 + 0.5) * delta;
+            for (j, cell) in row.iter_mut().enumerate() {
+                let cx = (j as f64 + 0.5) * delta - 1.0;
+                let r = cx.hypot(cy);
+                if r <= 1.0 {
+                    let (nr, nt, er, et) = counts(r, delta, samples);
+                    let g = &mut local[nr * (samples + 1) + nt];
+                    *g = g.max(er / nr as f64).max(et / nt as f64);
+                    *cell = (nr as u16, nt as u16);
+                }
             }
         }
-        (row, widest)
-    }))?;
-    let mut widest = vec![0.0f64; groups];
-    for (_, w) in &per_row {
-        for (a, b) in widest.iter_mut().zip(w) {
+        let mut widest = widest.lock().unwrap_or_else(|e| e.into_inner());
+        for (a, b) in widest.iter_mut().zip(&local) {
             *a = a.max(*b);
         }
+    });
+    if crate::parallel::cancelled() {
+        return Err("the conversion was interrupted".to_string());
     }
-    let made = Arc::new(DiskCounts { rows: per_row.into_iter().map(|(row, _)| row).collect(), widest });
+    let widest = widest.into_inner().unwrap_or_else(|e| e.into_inner());
+    let made = Arc::new(DiskCounts { rows, size, widest });
     if size <= 2048 {
         let mut kept = KEPT.lock().unwrap_or_else(|e| e.into_inner());
         if kept.len() >= KEEP {
@@ -402,8 +527,10 @@ pub fn sphere_map(
     let delta = 2.0 / size as f64;
     let centre = |i: usize, j: usize| ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
 
+    // The output first: the largest allocation, and it fails at once.
+    let mut made = zeroed(size * size * channels)?;
     let counted = disk_counts(size, samples)?;
-    let (count_rows, widest) = (&counted.rows, &counted.widest);
+    let widest = &counted.widest;
     let levels: Vec<(usize, f32)> = widest.iter().map(|&w| source.split_level(w.max(1e-12))).collect();
     let levels = &levels;
     // A panorama is read through the view's canonical one and a turn about
@@ -417,7 +544,7 @@ pub fn sphere_map(
     let m = turn.eye_from_world.map(|m| m.map(|row| row.map(|x| x as f32)));
     let plan = if equirect {
         let key = turns::Key::new(size, samples, isa, turn.eye_from_world.as_ref(), levels);
-        let total = count_rows.iter().flatten().map(|&(nr, nt)| nr as usize * nt as usize).sum();
+        let total = counted.rows.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
         turns::plan(&key, total, size)
     } else {
         turns::Plan::Make
@@ -425,11 +552,12 @@ pub fn sphere_map(
     let plan = &plan;
 
     if let turns::Plan::Reuse(kept) = plan {
-        return reuse(isa, source, kept, size, channels, turn.shift);
+        reuse(isa, source, kept, size, channels, turn.shift, &mut made)?;
+        return Ok(made);
     }
     let row_len = size * channels;
     let rows_per_task = 4usize;
-    let made = fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
+    fill_chunks_of(&mut made, rows_per_task * row_len, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut s = Samples::for_source(source);
@@ -438,9 +566,9 @@ pub fn sphere_map(
             // buffers are sized once and every sample is written in place:
             // growing them texel by texel (a resize, with its fill, per
             // texel) was a third of a 512² orbit map's instructions.
-            let counts_row = &count_rows[i];
+            let counts_row = counted.row(i);
             let total: usize = counts_row.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
-            s.texels.clear();
+            s.reserve_row(total, size)?;
             for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
                 b.resize(total, 0.0);
             }
@@ -549,8 +677,9 @@ pub fn sphere_map(
                 );
                 continue;
             }
-            read_row(isa, source, &mut s, out_row, channels, turn.shift);
+            read_row(isa, source, &mut s, out_row, channels, turn.shift)?;
         }
+        Ok(())
     })?;
     if let turns::Plan::Keep(kept) = plan {
         turns::finish(Arc::clone(kept));
@@ -569,15 +698,19 @@ fn reuse(
     size: usize,
     channels: usize,
     shift: f32,
-) -> Result<Vec<f32>, String> {
+    made: &mut [f32],
+) -> Result<(), String> {
     let row_len = size * channels;
     let rows_per_task = 4usize;
-    fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
+    fill_chunks_of(made, rows_per_task * row_len, |task, out| {
         let mut colour = Vec::new();
         for (r, out_row) in out.chunks_mut(row_len).enumerate() {
             let row = kept.rows[task * rows_per_task + r].get().expect("a reused view has every row");
+            let n = row.texels.last().map_or(0, |t| t.0);
+            crate::memory::reserve(&mut colour, 4 * (n + 8)).map_err(|_| OUT_OF_MEMORY.to_string())?;
             read_uv(isa, source, &row.texels, shift, &row.u, &row.v, &row.weight, &mut colour, out_row, channels);
         }
+        Ok(())
     })
 }
 
@@ -605,7 +738,7 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
             size * size * channels
         ));
     }
-    for &(to, from) in outside_sources(size).iter() {
+    for &(to, from) in outside_sources(size)?.iter() {
         let (a, b) = (to as usize * channels, from as usize * channels);
         image.copy_within(b..b + channels, a);
     }
@@ -616,11 +749,11 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
 /// texel it takes), kept for the last two sizes of at most 2048 (an orbit
 /// fills one map a frame; finding them was a tenth of a 512² map's time
 /// on one thread, serial).
-fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
+fn outside_sources(size: usize) -> Result<std::sync::Arc<Vec<(u32, u32)>>, String> {
     use std::sync::Mutex;
     static KEPT: Mutex<Vec<(usize, Arc<Vec<(u32, u32)>>)>> = Mutex::new(Vec::new());
     if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == size) {
-        return Arc::clone(hit);
+        return Ok(Arc::clone(hit));
     }
     let delta = 2.0 / size as f64;
     // hypot, as sphere_map and numpy decide which texels are inside. Each
@@ -640,7 +773,9 @@ fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
         .collect();
     let inside = |i: usize, j: usize| runs[i].contains(&j);
     let top = (size - 1) as f64;
-    let mut pairs = Vec::new();
+    // About a fifth of the map's texels (8 bytes each): 460 MB at 16384.
+    let outside: usize = runs.iter().map(|r| size - r.len()).sum();
+    let mut pairs = crate::memory::with_capacity(outside).map_err(|_| OUT_OF_MEMORY.to_string())?;
     for row in 0..size {
         for col in (0..size).filter(|&col| !runs[row].contains(&col)) {
             let (x, y) = (centre_x(col), centre_y(row));
@@ -667,7 +802,7 @@ fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
         }
         kept.push((size, Arc::clone(&made)));
     }
-    made
+    Ok(made)
 }
 
 /// The environment as an equirectangular panorama, `height * width *
@@ -715,6 +850,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
             .collect();
         let k = n_lon(i);
         let table = &tables[k];
+        s.reserve_row(width * k * samples, width)?;
         for j in 0..width {
             for &(sin_lon, cos_lon) in &table[j * k..(j + 1) * k] {
                 for &(sin_lat, cos_lat) in &lats {
@@ -723,7 +859,7 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
             }
             s.end_texel(lo, frac, j);
         }
-        resolve_row(isa, source, &mut s, out, channels);
+        resolve_row(isa, source, &mut s, out, channels)
     })
 }
 
@@ -745,6 +881,7 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
     fill_chunks(6 * size * size * channels, size * channels, |task, out| {
         let (face, i) = (task / size, task % size);
         let mut s = Samples::for_source(source);
+        s.reserve_row(size * samples * samples, size)?;
         for j in 0..size {
             for p in 0..samples {
                 let tc = c(i) + off(p);
@@ -770,6 +907,6 @@ pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>
             }
             s.end_texel(lo, frac, j);
         }
-        resolve_row(isa, source, &mut s, out, channels);
+        resolve_row(isa, source, &mut s, out, channels)
     })
 }

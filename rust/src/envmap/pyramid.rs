@@ -101,9 +101,14 @@ pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedL
                         for c in 0..channels {
                             let v = taps.map(|t| values[t * channels + c]);
                             next[at + c] = if total > 0.0 {
-                                (k[0] * v[0] + k[1] * v[1] + k[2] * v[2] + k[3] * v[3]) / total
+                                let mean = (k[0] * v[0] + k[1] * v[1] + k[2] * v[2] + k[3] * v[3]) / total;
+                                if mean.is_finite() {
+                                    mean
+                                } else {
+                                    weighted_mean_f64(&k, &v, total)
+                                }
                             } else {
-                                (v[0] + v[1] + v[2] + v[3]) / 4.0
+                                mean4(v)
                             };
                         }
                         nw[i * w2 + j] = total / 4.0;
@@ -111,7 +116,7 @@ pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedL
                     _ => {
                         for c in 0..channels {
                             let v = taps.map(|t| values[t * channels + c]);
-                            next[at + c] = (v[0] + v[1] + v[2] + v[3]) / 4.0;
+                            next[at + c] = mean4(v);
                         }
                     }
                 }
@@ -121,6 +126,26 @@ pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedL
         (h, w) = (h2, w2);
     }
     out
+}
+
+/// The mean of four texels, `(a + b + c + d) / 4` in float32; where that
+/// sum overflows (finite texels near `f32::MAX`), the mean of their
+/// quarters, which is then finite (the same bits everywhere else).
+#[inline(always)]
+fn mean4(v: [f32; 4]) -> f32 {
+    let mean = (v[0] + v[1] + v[2] + v[3]) / 4.0;
+    if mean.is_finite() {
+        mean
+    } else {
+        v[0] * 0.25 + v[1] * 0.25 + v[2] * 0.25 + v[3] * 0.25
+    }
+}
+
+/// A weighted mean whose float32 sum overflowed, formed in float64.
+#[cold]
+fn weighted_mean_f64(k: &[f32; 4], v: &[f32; 4], total: f32) -> f32 {
+    let sum: f64 = k.iter().zip(v).map(|(&k, &v)| k as f64 * v as f64).sum();
+    (sum / total as f64) as f32
 }
 
 /// `floor(x)` of a float32 as an integer, for |x| below 2^31 (saturating

@@ -108,8 +108,12 @@ impl Sky {
     /// If the lengths differ or are not multiples of three.
     pub fn colours(&self, d: &[f64], out: &mut [f64]) {
         assert!(d.len() == out.len() && d.len() % 3 == 0, "sky colours: three values per direction, in and out");
-        crate::parallel::zip2(d, 3, out, 3, |d, out| {
-            for (d, o) in d.chunks_exact(3).zip(out.chunks_exact_mut(3)) {
+        // Tasks of TASK directions, each well under a millisecond, so that a
+        // raised cancel flag (Ctrl-C) stops the call at once (zip2's tasks
+        // are an eighth of a thread's share: 90 ms each at 30M directions).
+        const TASK: usize = 1 << 14;
+        crate::parallel::for_each_chunk_mut(out, 3 * TASK, |first, out| {
+            for (d, o) in d[first..].chunks_exact(3).zip(out.chunks_exact_mut(3)) {
                 o.copy_from_slice(&self.colour([d[0], d[1], d[2]]));
             }
         });

@@ -51,9 +51,7 @@ pub fn pixel_directions(
         [d[0] / length, d[1] / length, d[2] / length]
     };
     let len = width.checked_mul(height).and_then(|n| n.checked_mul(3)).ok_or(super::OUT_OF_MEMORY)?;
-    let mut out = Vec::new();
-    out.try_reserve_exact(len).map_err(|_| super::OUT_OF_MEMORY.to_string())?;
-    out.resize(len, 0.0f64);
+    let mut out = crate::memory::zeroed::<f64>(len).map_err(|_| super::OUT_OF_MEMORY.to_string())?;
     let row_len = width * 3;
     crate::parallel::for_each_chunk_mut(&mut out, row_len, |first, rows| {
         for (r, row) in rows.chunks_exact_mut(row_len).enumerate() {

@@ -412,7 +412,18 @@ fn index_of_length<S: Simd, const MODE: u8>(
         }
         _ => s.mul(s.mul(k.half, a), s.rsqrt_estimate(b)),
     };
-    (s.mul_add(rx, half_inv_m, k.half), s.mul_add(ry, half_inv_m, k.half))
+    let unit = |x: S::V| s.select(s.gt(x, k.one), k.one, s.max(x, k.zero));
+    (unit(s.mul_add(rx, half_inv_m, k.half)), unit(s.mul_add(ry, half_inv_m, k.half)))
+}
+
+/// `x` clamped to [0, 1], NaN kept. The index lies in [0, 1] exactly, but
+/// a precision mode's rounding can put it up to its bound outside (-4e-5 in
+/// approx mode, -6e-17 in float64), a trap for `floor(t * height)`; the
+/// vector path clamps as well ([`index_of_length`], where a NaN lane is
+/// always redone here by the scalar path).
+#[inline]
+fn unit_f64(x: f64) -> f64 {
+    x.clamp(0.0, 1.0)
 }
 
 /// How far ahead of the current block both inputs are prefetched, in
@@ -928,7 +939,7 @@ fn texcoord_f64_ordinary(p: [f64; 3], n: [f64; 3], g: &Texgen) -> [f64; 2] {
     let plus = if rz >= 0.0 { len + rz } else { rho2 / (len - rz) };
     let m = 2.0 * (2.0 * len * plus).sqrt();
     if m > 0.0 {
-        [0.5 + rx / m, 0.5 + ry / m]
+        [unit_f64(0.5 + rx / m), unit_f64(0.5 + ry / m)]
     } else {
         index_f64(r, n)
     }
@@ -958,7 +969,7 @@ pub(crate) fn index_f64(r: [f64; 3], n_view: [f64; 3]) -> [f64; 2] {
         2.0 * (2.0 * len * plus).sqrt()
     };
     if m > 0.0 {
-        return [0.5 + rx / m, 0.5 + ry / m];
+        return [unit_f64(0.5 + rx / m), unit_f64(0.5 + ry / m)];
     }
     // r points straight away from the viewer: return the rim point in the
     // direction of the eye-space normal's xy, the limit as the surface
@@ -966,7 +977,7 @@ pub(crate) fn index_f64(r: [f64; 3], n_view: [f64; 3]) -> [f64; 2] {
     let [nx, ny, _] = rescale(n_view);
     let norm = nx.hypot(ny);
     if norm > 0.0 {
-        [0.5 + 0.5 * nx / norm, 0.5 + 0.5 * ny / norm]
+        [unit_f64(0.5 + 0.5 * nx / norm), unit_f64(0.5 + 0.5 * ny / norm)]
     } else {
         [1.0, 0.5]
     }

@@ -50,7 +50,23 @@ pub enum RefineError {
     Level(String),
     /// The output would exceed [`MAX_OUTPUT_TRIANGLES`].
     TooLarge(u64),
+    /// A buffer could not be allocated (the binding raises `MemoryError`).
+    OutOfMemory(crate::memory::OutOfMemory),
 }
+
+impl From<crate::memory::OutOfMemory> for RefineError {
+    fn from(e: crate::memory::OutOfMemory) -> Self {
+        RefineError::OutOfMemory(e)
+    }
+}
+
+/// The error of a refinement stopped by its cancel flag.
+fn cancelled() -> RefineError {
+    RefineError::Mesh(crate::raster::RenderError::Cancelled)
+}
+
+/// Triangles a serial pass handles between two looks at the cancel flag.
+const CANCEL_TRIANGLES: usize = 1 << 12;
 
 impl core::fmt::Display for RefineError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -62,6 +78,7 @@ impl core::fmt::Display for RefineError {
                 "refinement would make {n} triangles, more than {MAX_OUTPUT_TRIANGLES}: lower the level or \
                  raise max_edge_pixels"
             ),
+            RefineError::OutOfMemory(e) => write!(f, "{e} of refined mesh"),
         }
     }
 }
@@ -150,8 +167,13 @@ fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
 /// A triangle with a NaN or infinite corner is passed through unrefined
 /// (the renderer drops it); the edges that touch such a corner keep level 1.
 ///
+/// Under a cancel flag ([`crate::parallel::with_cancel`]) the work stops
+/// within a few thousand input triangles (or a fraction of a millisecond
+/// of output) of the flag being raised, and returns the `Cancelled` error.
+///
 /// # Errors
-/// A [`RefineError`] saying what was wrong; never panics on user input.
+/// A [`RefineError`] saying what was wrong, [`RefineError::OutOfMemory`]
+/// when a buffer cannot be allocated; never panics or aborts on user input.
 pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Refined>, RefineError> {
     levels.check()?;
     let vertex_count = check_lengths(mesh)?;
@@ -166,7 +188,8 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     let finite = |i: usize| xyz(mesh.positions, i).iter().all(|x| x.is_finite());
 
     // 1. Levels (at most MAX_LEVEL = 64, so a byte each).
-    let mut edge_levels = vec![[1u8; 3]; triangle_count];
+    let cancel = crate::parallel::CancelToken::current();
+    let mut edge_levels = crate::memory::filled(triangle_count, [1u8; 3])?;
     let any_cut = AtomicBool::new(false);
     match levels {
         Levels::Uniform(l) => crate::parallel::for_each_chunk_mut(&mut edge_levels, 1 << 14, |first, chunk| {
@@ -190,7 +213,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
         Levels::Screen(view) => {
             let screen = Screen::new(*view);
             // Zeroed by the allocator (fresh pages): every entry is written below.
-            let mut seen: Vec<[f32; 8]> = vec![[0.0; 8]; vertex_count];
+            let mut seen: Vec<[f32; 8]> = crate::memory::filled(vertex_count, [0.0; 8])?;
             crate::parallel::for_each_chunk_mut(&mut seen, 1 << 14, |first, chunk| {
                 for (i, s) in (first..).zip(chunk.iter_mut()) {
                     *s = screen.see(xyz(mesh.positions, i)).pack();
@@ -216,6 +239,9 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
             });
         }
     }
+    if cancel.raised() {
+        return Err(cancelled());
+    }
     let bad = first_bad.load(Ordering::Relaxed);
     if bad != usize::MAX {
         let index = (0..3).map(|c| tris[3 * bad + c]).find(|&i| !(0..vertex_count as i64).contains(&i)).unwrap_or(-1);
@@ -229,7 +255,10 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
         return Ok(None);
     }
     let levels_of = |t: usize| edge_levels[t].map(u32::from);
-    let work: Vec<u64> = (0..triangle_count).map(|t| Pattern::new(levels_of(t)).grid as u64).map(|g| g * g).collect();
+    let work: Vec<u64> = crate::memory::collect_n(triangle_count, |t| {
+        let g = Pattern::new(levels_of(t)).grid as u64;
+        g * g
+    })?;
     let total: u64 = work.iter().sum();
     if total == triangle_count as u64 {
         return Ok(None);
@@ -239,12 +268,17 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     }
 
     // 2. Hard edges, over the refined triangles' cut edges only.
-    let normals: Vec<Option<DVec3>> = (0..vertex_count).map(|i| unit(xyz(mesh.normals, i))).collect();
+    let normals: Vec<Option<DVec3>> = crate::memory::collect_n(vertex_count, |i| unit(xyz(mesh.normals, i)))?;
     let mut welded: Map<[u32; 3], u32> = Map::default();
-    let mut weld_of = vec![u32::MAX; vertex_count];
+    let mut weld_of = crate::memory::filled(vertex_count, u32::MAX)?;
+    // The maps grow by doubling; each growth is asked for fallibly.
+    let room = |bytes: usize| RefineError::OutOfMemory(crate::memory::OutOfMemory { bytes });
     // Per welded edge (lower id, higher id): the normals seen at (lower, higher), and whether to keep it straight.
     let mut sides: Map<(u32, u32), ([[u64; 3]; 2], bool)> = Map::default();
     for t in 0..triangle_count {
+        if t % CANCEL_TRIANGLES == 0 && cancel.raised() {
+            return Err(cancelled());
+        }
         if work[t] == 1 {
             continue;
         }
@@ -253,6 +287,8 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
                 continue;
             }
             let (a, b) = (corner(t, e), corner(t, (e + 1) % 3));
+            welded.try_reserve(2).map_err(|_| room(2 * welded.len() * 16))?;
+            sides.try_reserve(1).map_err(|_| room(2 * sides.len() * 64))?;
             for v in [a, b] {
                 if weld_of[v] == u32::MAX {
                     let next = welded.len() as u32;
@@ -288,17 +324,20 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     bounds.push(triangle_count);
     bounds.dedup();
     let input = Input { mesh, scheme, normals: &normals, edge_levels: &edge_levels, straight: &straight };
-    // Interrupted only where the caller installed a cancel flag (a Ctrl-C
-    // during a render that refines).
-    let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]))
-        .map_err(|_| RefineError::Mesh(crate::raster::RenderError::Cancelled))?;
+    // Interrupted only where the caller installed a cancel flag (Ctrl-C in
+    // `refine` or in a render that refines), between tasks and inside them
+    // within a triangle's worth of output of the flag).
+    let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1], &cancel))
+        .map_err(|_| cancelled())?
+        .into_iter()
+        .collect::<Result<Vec<Chunk>, RefineError>>()?;
 
     let new_vertices: usize = chunks.iter().map(|c| c.positions.len() / 3).sum();
     let new_triangles: usize = chunks.iter().map(|c| c.triangles.len() / 3).sum();
     let mut out = Refined {
-        positions: Vec::with_capacity(3 * (vertex_count + new_vertices)),
-        normals: Vec::with_capacity(3 * (vertex_count + new_vertices)),
-        triangles: Vec::with_capacity(3 * new_triangles),
+        positions: crate::memory::with_capacity(3 * (vertex_count + new_vertices))?,
+        normals: crate::memory::with_capacity(3 * (vertex_count + new_vertices))?,
+        triangles: crate::memory::with_capacity(3 * new_triangles)?,
     };
     out.positions.extend_from_slice(&mesh.positions[..3 * vertex_count]);
     for (i, n) in normals.iter().enumerate() {
@@ -309,6 +348,10 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     }
     let mut base = vertex_count as i64;
     for c in &chunks {
+        // A chunk is at most an eighth of a thread's share of the output.
+        if cancel.raised() {
+            return Err(cancelled());
+        }
         out.positions.extend_from_slice(&c.positions);
         out.normals.extend_from_slice(&c.normals);
         out.triangles.extend(c.triangles.iter().map(|&i| if i < 0 { -1 - i } else { base + i }));
@@ -350,12 +393,34 @@ fn canonical_order(a: &End, b: &End) -> bool {
 }
 
 impl<S: Fn(usize, usize) -> bool + Sync> Input<'_, S> {
-    fn chunk(&self, range: core::ops::Range<usize>) -> Chunk {
-        let mut out = Chunk::default();
+    /// The triangles of `range` refined, their buffers allocated once (and
+    /// fallibly) for the exact output; `Cancelled` once `cancel` is raised.
+    fn chunk(
+        &self,
+        range: core::ops::Range<usize>,
+        cancel: &crate::parallel::CancelToken,
+    ) -> Result<Chunk, RefineError> {
+        let (mut vertices, mut indices) = (0usize, 0usize);
+        for t in range.clone() {
+            let pattern = Pattern::new(self.edge_levels[t].map(u32::from));
+            let g = pattern.grid as usize;
+            vertices +=
+                pattern.levels.iter().map(|&l| l as usize - 1).sum::<usize>() + (g - 1) * g.saturating_sub(2) / 2;
+            indices += 3 * g * g;
+        }
+        let mut out = Chunk {
+            positions: crate::memory::with_capacity(3 * vertices)?,
+            normals: crate::memory::with_capacity(3 * vertices)?,
+            triangles: crate::memory::with_capacity(indices)?,
+        };
         for t in range {
+            // A triangle makes at most 64^2 small ones: microseconds.
+            if t % 16 == 0 && cancel.raised() {
+                return Err(cancelled());
+            }
             self.triangle(t, &mut out);
         }
-        out
+        Ok(out)
     }
 
     fn triangle(&self, t: usize, out: &mut Chunk) {
