@@ -53,7 +53,8 @@ Conventions
   top (glReadPixels' rows are flipped).
 
 Public API: ``available()``, ``context()``, ``sphere_map_texcoords()``,
-``render_sphere_mapped()``, and the numpy references ``reference_sphere_map()``
+``render_sphere_mapped()`` (bilinear, trilinear, anisotropic),
+``max_anisotropy_limit()``, and the numpy references ``reference_sphere_map()``
 and ``reflection_vectors()``.
 """
 
@@ -61,6 +62,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import hashlib
 import os
 import sys
 import threading
@@ -75,12 +77,17 @@ __all__ = [
     "context",
     "sphere_map_texcoords",
     "render_sphere_mapped",
+    "max_anisotropy_limit",
     "reference_sphere_map",
     "reflection_vectors",
 ]
 
 # EGL_MESA_platform_surfaceless; PyOpenGL 3.1.10 does not name it.
 EGL_PLATFORM_SURFACELESS_MESA = 0x31DD
+
+# GL 4.6 / EXT_texture_filter_anisotropic (PyOpenGL names them only in some versions).
+GL_TEXTURE_MAX_ANISOTROPY = 0x84FE
+GL_MAX_TEXTURE_MAX_ANISOTROPY = 0x84FF
 
 # Floats per feedback record with GL_4D_COLOR_TEXTURE: token, xyzw, rgba, strq.
 _RECORD = 13
@@ -168,6 +175,7 @@ class MesaContext:
             raise MesaUnavailable(f"creating the GL context failed: {exc!r}") from exc
         self._fbo = None
         self._fbo_size = None
+        self._kept_textures: dict = {}
         atexit.register(self.close)
 
     # -- EGL plumbing --------------------------------------------------------
@@ -515,6 +523,26 @@ def sphere_map_texcoords(positions, normals, modelview=None, *, return_strq=Fals
     return out if return_strq else out[..., :2]
 
 
+def _upload_texture(ctx, GL, env, filter, max_anisotropy) -> None:
+    """Fill the bound texture with ``env`` and set its filters (``render_sphere_mapped``'s)."""
+    GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
+    GL.glTexImage2D(
+        GL.GL_TEXTURE_2D, 0, GL.GL_RGB8, env.shape[1], env.shape[0], 0,
+        GL.GL_RGB, GL.GL_UNSIGNED_BYTE, env,
+    )
+    if filter == "trilinear":
+        GL.glGenerateMipmap(GL.GL_TEXTURE_2D)
+        GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_LINEAR)
+    else:
+        GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_LINEAR)
+    if max_anisotropy > 1.0:
+        GL.glTexParameterf(GL.GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY, max_anisotropy)
+    ctx.check_error("texture filter state")
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_S, GL.GL_CLAMP_TO_EDGE)
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_T, GL.GL_CLAMP_TO_EDGE)
+
+
 def render_sphere_mapped(
     vertices,
     normals,
@@ -526,6 +554,10 @@ def render_sphere_mapped(
     *,
     envmap_origin: str = "top",
     background=(0, 0, 0),
+    filter: str = "bilinear",
+    max_anisotropy: float = 1.0,
+    keep_texture: bool = False,
+    texture_key=None,
 ) -> np.ndarray:
     """Render a sphere-mapped triangle mesh with Mesa into an FBO; (H, W, 3) uint8, row 0 on top.
 
@@ -537,11 +569,30 @@ def render_sphere_mapped(
     * ``modelview``, ``projection``: 4x4, numpy column-vector convention.
     * ``size``: (width, height) or one int for a square image.
 
+    * ``filter``: ``"bilinear"`` (GL_LINEAR min and mag filters, no
+      mipmaps) or ``"trilinear"`` (``glGenerateMipmap`` after
+      ``glTexImage2D``, GL_LINEAR_MIPMAP_LINEAR min filter, GL_LINEAR mag).
+    * ``max_anisotropy``: GL_TEXTURE_MAX_ANISOTROPY (0x84FE, core in GL 4.6,
+      EXT_texture_filter_anisotropic before), 1 (off) to
+      ``max_anisotropy_limit()`` (16 on llvmpipe).
+    * ``keep_texture``: keep the texture object (with its mip levels) in the
+      context, keyed by the map's bytes and the filter, and reuse it on the
+      next call with the same map, as a GL program that uploads once does
+      (the last eight are kept). Default: upload, and delete it afterwards.
+      ``texture_key``, if given, names the map's contents instead of a hash
+      of its bytes (hashing a 2048² map takes longer than drawing with it);
+      the caller promises that the same key means the same map.
+
     State: per-vertex GL_SPHERE_MAP texgen with GL_NORMALIZE, GL_REPLACE,
-    GL_LINEAR min and mag filters (no mipmaps), GL_CLAMP_TO_EDGE, depth test
-    GL_LESS (cleared to 1), no culling, no lighting, no blending, no
-    multisampling, background cleared to ``background``.
+    the filters above, GL_CLAMP_TO_EDGE, depth test GL_LESS (cleared to 1),
+    no culling, no lighting, no blending, no multisampling, background
+    cleared to ``background``.
     """
+    if filter not in ("bilinear", "trilinear"):
+        raise ValueError(f"filter must be 'bilinear' or 'trilinear', got {filter!r}")
+    max_anisotropy = float(max_anisotropy)
+    if not max_anisotropy >= 1.0:
+        raise ValueError(f"max_anisotropy must be at least 1, got {max_anisotropy}")
     width, height = (size, size) if np.isscalar(size) else (int(size[0]), int(size[1]))
     v = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
     n = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
@@ -569,18 +620,20 @@ def render_sphere_mapped(
 
         ctx.bind_framebuffer(width, height)
         ctx.reset_fixed_function_state()
-        tex = GL.glGenTextures(1)
+        key = None
+        if keep_texture:
+            name = hashlib.blake2b(env.tobytes(), digest_size=16).digest() if texture_key is None else texture_key
+            key = (name, env.shape, filter, max_anisotropy)
+        kept = ctx._kept_textures.get(key) if key is not None else None
+        tex = GL.glGenTextures(1) if kept is None else kept
         try:
             GL.glBindTexture(GL.GL_TEXTURE_2D, tex)
-            GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
-            GL.glTexImage2D(
-                GL.GL_TEXTURE_2D, 0, GL.GL_RGB8, env.shape[1], env.shape[0], 0,
-                GL.GL_RGB, GL.GL_UNSIGNED_BYTE, env,
-            )
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_LINEAR)
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_S, GL.GL_CLAMP_TO_EDGE)
-            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_WRAP_T, GL.GL_CLAMP_TO_EDGE)
+            if kept is None:
+                _upload_texture(ctx, GL, env, filter, max_anisotropy)
+                if key is not None:
+                    while len(ctx._kept_textures) >= 8:
+                        GL.glDeleteTextures([ctx._kept_textures.pop(next(iter(ctx._kept_textures)))])
+                    ctx._kept_textures[key] = tex
             GL.glTexEnvi(GL.GL_TEXTURE_ENV, GL.GL_TEXTURE_ENV_MODE, GL.GL_REPLACE)
             GL.glEnable(GL.GL_TEXTURE_2D)
             ctx.enable_sphere_map()
@@ -620,8 +673,16 @@ def render_sphere_mapped(
             GL.glDisable(GL.GL_TEXTURE_2D)
             GL.glDisable(GL.GL_DEPTH_TEST)
             GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
-            GL.glDeleteTextures([tex])
+            if ctx._kept_textures.get(key) != tex:  # not kept (or its upload failed)
+                GL.glDeleteTextures([tex])
     return pixels[::-1].copy()
+
+
+def max_anisotropy_limit() -> float:
+    """GL_MAX_TEXTURE_MAX_ANISOTROPY of the context (the largest ``max_anisotropy`` it takes)."""
+    ctx = context()
+    with ctx.current() as GL:
+        return float(GL.glGetFloatv(GL_MAX_TEXTURE_MAX_ANISOTROPY))
 
 
 if __name__ == "__main__":  # quick look: python tests/mesa_gl.py

@@ -6,7 +6,9 @@ import numpy as np
 from typing_extensions import final
 
 __all__ = [
+    "Material",
     "PreparedMesh",
+    "RenderOptions",
     "Texture",
     "_profile_render",
     "_render_stages",
@@ -15,6 +17,7 @@ __all__ = [
     "envmap_pixel_directions",
     "envmap_read",
     "envmap_resample",
+    "fake_texcoords_into",
     "get_num_threads",
     "isa",
     "normal_matrix",
@@ -55,6 +58,14 @@ def sphere_texcoords_plain(
 def rsqrt_into(x: np.ndarray, out: np.ndarray, precision_name: str, isa_name: Optional[str] = None) -> None: ...
 def normalize_into(v: np.ndarray, out: np.ndarray, precision_name: str, isa_name: Optional[str] = None) -> None: ...
 def reflect_into(incident: np.ndarray, normal: np.ndarray, out: np.ndarray, isa_name: Optional[str] = None) -> None: ...
+def fake_texcoords_into(
+    mapping: str,
+    positions: np.ndarray,
+    normals: np.ndarray,
+    out: np.ndarray,
+    scale: float = 0.5,
+    isa_name: Optional[str] = None,
+) -> None: ...
 def normal_matrix(m: np.ndarray) -> List[List[float]]: ...
 def transform_points_into(m: np.ndarray, p: np.ndarray, out: np.ndarray) -> None: ...
 def transform_normals_into(m: np.ndarray, n: np.ndarray, out: np.ndarray, renormalize: bool) -> None: ...
@@ -64,23 +75,37 @@ def render(
     normals: Optional[np.ndarray],
     triangles: Optional[np.ndarray],
     envmap: Union[np.ndarray, Texture],
-    modelview: np.ndarray,
-    projection: np.ndarray,
-    width: int,
-    height: int,
-    mode: str,
-    filter: str,
-    background: Tuple[int, int, int],
-    cull: bool,
-    supersample: int,
-    material: Optional[Tuple[float, ...]],
-    return_depth: bool,
-    mapping: str = "sphere",
-    precision_name: str = "exact",
+    options: RenderOptions,
     out: Optional[np.ndarray] = None,
     depth_out: Optional[np.ndarray] = None,
     behind: Optional[np.ndarray] = None,
 ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]: ...
+
+@final
+class Material:
+    def __new__(
+        cls, *, color: Tuple[float, float, float], reflectivity: float, light: Tuple[float, float, float], ambient: float
+    ) -> "Material": ...
+
+@final
+class RenderOptions:
+    def __new__(
+        cls,
+        *,
+        modelview: np.ndarray,
+        projection: np.ndarray,
+        width: int,
+        height: int,
+        mode: str,
+        filter: str,
+        background: Tuple[int, int, int],
+        cull: bool,
+        supersample: int,
+        material: Optional[Material],
+        return_depth: bool,
+        mapping: str,
+        precision: str,
+    ) -> "RenderOptions": ...
 
 @final
 class Texture:
