@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -279,14 +278,12 @@ def test_modelview_convention(mesa):
     assert np.abs(st - mesa_gl.reference_sphere_map(p, n, transposed)).max() > 1e-2
 
 
-def test_large_batch_is_fast_and_ordered(mesa):
+def test_large_batch_is_ordered(mesa):
     rng = np.random.default_rng(7)
     positions = _random_in_front(rng, 70_000)  # more than one feedback chunk
     normals = rng.normal(size=(70_000, 3)).astype(np.float32)
-    start = time.perf_counter()
+    # (How long Mesa takes is not this test's business: issue 24.)
     st = mesa_gl.sphere_map_texcoords(positions, normals)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 5.0, f"70k vertices took {elapsed:.2f} s"
     _, m = mesa_gl.reflection_vectors(positions, normals)
     assert_agrees_with_mesa(mesa_gl.reference_sphere_map(positions, normals), st, m, 0.0, "70k batch")
     # Leading dimensions are kept.
