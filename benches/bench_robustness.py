@@ -173,9 +173,7 @@ def latency_run(python: str, case: str, delay: float, threads: int) -> dict:
 
 
 def latency(args: argparse.Namespace) -> None:
-    import datetime
     import os
-    import platform
     import statistics
 
     builds = [("this build", sys.executable)] + ([("other build", args.other)] if args.other else [])
@@ -200,28 +198,22 @@ def latency(args: argparse.Namespace) -> None:
         columns += [f"{name}: median ms", "min ms", "max ms", "finished before the signal"]
     import spheremap
 
-    result = {
-        "bench": "robustness_latency",
-        "title": "Ctrl-C: milliseconds from SIGINT to KeyboardInterrupt in long calls",
-        "command": "python benches/bench_robustness.py " + " ".join(sys.argv[1:]),
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%MZ"),
-        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-                    "isa": spheremap.isa(), "python": platform.python_version()},
-        "tables": [{
-            "title": f"SIGINT {args.delay} s into the call, {threads} threads, {args.repeat} repeats per build",
-            "columns": columns, "rows": rows,
-            "notes": ["Each repeat is a fresh process per build, the builds alternating, so load from elsewhere "
-                      "hits both alike.",
-                      "A call that finished before the signal arrived has no latency; it is counted instead."],
-        }],
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import harness
+
+    table = {
+        "title": f"SIGINT {args.delay} s into the call, {threads} threads, {args.repeat} repeats per build",
+        "columns": columns,
+        "rows": rows,
+        "notes": ["Each repeat is a fresh process per build, the builds alternating, so load from elsewhere "
+                  "hits both alike.",
+                  "A call that finished before the signal arrived has no latency; it is counted instead.",
+                  "The machine was shared with other engineers' builds and tests while this ran (loaded)."],
     }
     for r in rows:
         print(" | ".join(str(x) for x in r))
-    out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, args.output), "w") as f:
-        json.dump(result, f, indent=1)
-        f.write("\n")
+    harness.write_result("robustness_latency", "Ctrl-C: milliseconds from SIGINT to KeyboardInterrupt in long calls",
+                         tables=[table], isa=spheremap.isa())
 
 
 def run(python: str, threads: int) -> dict:
@@ -234,7 +226,6 @@ def main() -> None:
     ap.add_argument("--other", help="the interpreter of the build to compare with (needed but with --latency)")
     ap.add_argument("--latency", action="store_true", help="measure Ctrl-C latency in long calls instead")
     ap.add_argument("--delay", type=float, default=1.5, help="with --latency: seconds from the call's start to SIGINT")
-    ap.add_argument("--output", default="robustness_latency.json", help="with --latency: the file in benches/results")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--threads", default="1,2")
     args = ap.parse_args()

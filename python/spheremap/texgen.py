@@ -133,7 +133,9 @@ def sphere_texcoords(
         (s, t) per vertex, computed in the dtype numpy's promotion of the
         inputs with float32 gives: float32 for float32, float16, bool and
         8- or 16-bit integers; float64 for float64 and 32- or 64-bit
-        integers.
+        integers. Each coordinate is clamped to [0, 1] (rounding at the
+        rim could step past it by up to the mode's bound); NaN input gives
+        NaN.
 
     Notes
     -----
