@@ -108,10 +108,10 @@ def sky_directions():
     d = np.random.default_rng(0).standard_normal((30_000_000, 3))
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
-def pixel_render():
+def pixel_render(**kw):
     m = builtin.sphere_mesh(stacks=128, slices=512)  # about 65k vertices
     return lambda: spheremap.render(m.vertices, m.normals, m.triangles, env, modelview=mv, projection=proj,
-                                    size=8000, mode="pixel")
+                                    size=8000, mode="pixel", **kw)
 
 def make(case):
     if case == "refine(level=60)":
@@ -132,6 +132,8 @@ def make(case):
         return lambda: spheremap.default_sky(d)
     if case == "render 8000^2 mode pixel, 65k vertices":
         return pixel_render()
+    if case == "render 8000^2 mode pixel, 65k vertices, background 'environment' (the CLI's)":
+        return pixel_render(background="environment")
     raise SystemExit(f"unknown case {case}")
 
 call = make(case)
@@ -160,6 +162,7 @@ LATENCY_CASES = (
     "render(background='environment') 8192^2",
     "default_sky 30M directions",
     "render 8000^2 mode pixel, 65k vertices",
+    "render 8000^2 mode pixel, 65k vertices, background 'environment' (the CLI's)",
 )
 
 
