@@ -327,9 +327,9 @@ def test_huge_thread_count_from_the_environment_is_capped():
     )
     assert result["ok"]
     assert 1 <= result["threads"] <= 8 * os.cpu_count()
-    # How long the capped pool takes to start is a benchmark's figure
-    # (benches/bench_robustness.py --latency), not asserted here; a hang is
-    # caught by the child's time limit.
+    # How long the capped pool takes to start is not asserted (issue 24:
+    # no wall-clock limits in tests); a hang is caught by the child's time
+    # limit.
 
 
 def test_set_num_threads_refuses_absurd_counts():
