@@ -26,6 +26,8 @@
 //! * [`color`]: the sRGB transfer function and the tone curves (exposure,
 //!   clip, Reinhard, ACES) that turn linear radiance into 8-bit pictures.
 //! * [`parallel`]: the crate's own thread pool and how work is split.
+//! * [`memory`]: allocations sized by user input, made fallibly (an
+//!   error, not an abort).
 //! * [`pngio`]: PNG files read and written (the `png` crate), as the
 //!   Python package's images would be through Pillow.
 //! * `python` (feature `python`): the only module that knows about Python;
@@ -45,6 +47,7 @@
 pub mod color;
 pub mod envmap;
 pub mod kernels;
+pub mod memory;
 pub mod parallel;
 pub mod pngio;
 pub mod raster;

@@ -15,7 +15,8 @@ kernel cannot flow into the reference meant to catch it.
 * the kernels (``_kernels``): :func:`rsqrt`, :func:`normalize`,
   :func:`reflect`, the transforms, :func:`sphere_texcoords` (the stable
   form the kernels use) and :func:`sphere_texcoords_textbook` (GL's formula
-  as written, to compare against), :func:`sphere_directions`;
+  as written, to compare against), :func:`sphere_directions`, and the two
+  fake lookups :func:`normal_texcoords` and :func:`matcap_texcoords`;
 * environment maps (``_sources``, ``_resampler``): the filtered conversions
   :func:`environment_sphere_map`, :func:`environment_equirect`,
   :func:`environment_cube` and the footprint read :func:`environment_read`,
@@ -35,7 +36,9 @@ from numpy.typing import ArrayLike
 
 from . import _resampler, _sources
 from ._kernels import (
+    matcap_texcoords,
     normal_matrix,
+    normal_texcoords,
     normalize,
     reflect,
     rsqrt,
@@ -60,6 +63,8 @@ __all__ = [
     "sphere_texcoords_textbook",
     "sphere_texcoords_object",
     "sphere_directions",
+    "normal_texcoords",
+    "matcap_texcoords",
     "environment_sphere_map",
     "environment_equirect",
     "environment_cube",

@@ -2,7 +2,7 @@
 //! maps, their mip levels and reads, the built-in sky, eye rays.
 
 use super::args::{check_len, mat3, mat4, view};
-use super::detach::detach_reporting;
+use super::detach::{detach_polling, detach_reporting, POLL_MIN_ELEMENTS};
 use crate::envmap;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
@@ -80,7 +80,8 @@ pub(super) fn envmap_resample<'py>(
         }
         let n = d.len();
         let called = Python::attach(|py| -> PyResult<()> {
-            let d = PyArray1::from_vec(py, d.as_flattened().to_vec()).reshape([n, 3])?;
+            let d = crate::memory::copy(d.as_flattened()).map_err(|e| PyMemoryError::new_err(e.to_string()))?;
+            let d = PyArray1::from_vec(py, d).reshape([n, 3])?;
             let colours = read.bind(py).call1((d,))?;
             let colours: PyReadonlyArrayDyn<'_, f32> = colours
                 .extract()
@@ -185,13 +186,11 @@ pub(super) fn default_sky<'py>(
     }
     let d = view("directions", &directions)?;
     let sky = envmap::sky::Sky { sun, sun_sigma };
-    let out = py.detach(|| {
-        let mut out = Vec::new();
-        out.try_reserve_exact(d.len()).ok()?;
-        out.resize(d.len(), 0.0f64);
+    let out = detach_polling(py, d.len() >= POLL_MIN_ELEMENTS, || {
+        let mut out = crate::memory::zeroed::<f64>(d.len()).ok()?;
         sky.colours(d, &mut out);
         Some(out)
-    });
+    })?;
     let out = out.ok_or_else(|| {
         PyMemoryError::new_err(format!("not enough memory for the sky's colours of {} directions", shape[0]))
     })?;
@@ -220,14 +219,16 @@ pub(super) fn envmap_pixel_directions<'py>(
     if width == 0 || height == 0 || width.checked_mul(height).and_then(|n| n.checked_mul(3)).is_none() {
         return Err(PyValueError::new_err(format!("width and height must be positive, got {width}x{height}")));
     }
+    let heavy = width * height * 3 >= POLL_MIN_ELEMENTS;
     let (d, step) =
-        py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(|e| {
-            if e == envmap::OUT_OF_MEMORY {
-                PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
-            } else {
-                PyValueError::new_err(e)
-            }
-        })?;
+        detach_polling(py, heavy, || envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref()))?
+            .map_err(|e| {
+                if e == envmap::OUT_OF_MEMORY {
+                    PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
+                } else {
+                    PyValueError::new_err(e)
+                }
+            })?;
     Ok((PyArray1::from_vec(py, d).reshape([width * height, 3])?.into_any(), step))
 }
 
@@ -280,17 +281,19 @@ pub(super) fn envmap_read<'py>(
     source.check().map_err(PyValueError::new_err)?;
     let channels = source.channels();
     let level = source.level(spacing);
-    let out = py.detach(|| {
-        let mut out = Vec::new();
-        out.try_reserve_exact(shape[0] * channels).ok()?;
-        out.resize(shape[0] * channels, 0.0f32);
-        crate::parallel::zip2(d, 3, &mut out, channels, |d, out| {
+    let out = detach_polling(py, d.len() >= POLL_MIN_ELEMENTS, || {
+        let mut out = crate::memory::zeroed::<f32>(shape[0] * channels).ok()?;
+        // Tasks of READ_TASK directions, each a fraction of a millisecond, so
+        // that a raised cancel flag (Ctrl-C) stops the call at once.
+        const READ_TASK: usize = 1 << 14;
+        crate::parallel::for_each_chunk_mut(&mut out, READ_TASK * channels, |first, out| {
+            let d = &d[first / channels * 3..];
             for (d, o) in d.chunks_exact(3).zip(out.chunks_exact_mut(channels)) {
                 o.copy_from_slice(&source.read([d[0], d[1], d[2]], level)[..channels]);
             }
         });
         Some(out)
-    });
+    })?;
     let out = out.ok_or_else(|| {
         PyMemoryError::new_err(format!("not enough memory for the colours of {} directions", shape[0]))
     })?;

@@ -3,6 +3,7 @@
 
 use super::args::{check_len, float_array, isa_arg, mat3, mat4, matrix_error, out_view, precision, view, Float};
 use super::detach::{detach_polling, POLL_MIN_ELEMENTS};
+use crate::kernels::fakes::{self, Mapping};
 use crate::kernels::texgen::{Precision, Texgen};
 use crate::kernels::{rsqrt, texgen, transform, vector};
 use crate::simd::Isa;
@@ -18,6 +19,7 @@ trait Kernels: numpy::Element + crate::simd::Elem {
     fn rsqrt(isa: Option<Isa>, precision: Precision, x: &[Self], out: &mut [Self]);
     fn normalize(isa: Option<Isa>, precision: Precision, v: &[Self], out: &mut [Self]);
     fn reflect(isa: Option<Isa>, i: &[Self], n: &[Self], out: &mut [Self]);
+    fn fakes(isa: Option<Isa>, mapping: Mapping, scale: f64, p: &[Self], n: &[Self], out: &mut [Self]);
 }
 
 impl Kernels for f32 {
@@ -45,6 +47,12 @@ impl Kernels for f32 {
             None => vector::reflect_f32(i, n, out),
         }
     }
+    fn fakes(isa: Option<Isa>, mapping: Mapping, scale: f64, p: &[f32], n: &[f32], out: &mut [f32]) {
+        match isa {
+            Some(isa) => fakes::fake_texcoords_f32_on(isa, mapping, scale, p, n, out),
+            None => fakes::fake_texcoords_f32(mapping, scale, p, n, out),
+        }
+    }
 }
 
 impl Kernels for f64 {
@@ -59,6 +67,9 @@ impl Kernels for f64 {
     }
     fn reflect(_: Option<Isa>, i: &[f64], n: &[f64], out: &mut [f64]) {
         vector::reflect_f64_slice(i, n, out)
+    }
+    fn fakes(_: Option<Isa>, mapping: Mapping, scale: f64, p: &[f64], n: &[f64], out: &mut [f64]) {
+        fakes::fake_texcoords_f64(mapping, scale, p, n, out)
     }
 }
 
@@ -351,4 +362,39 @@ pub(super) fn sphere_directions_into(py: Python<'_>, st: &Bound<'_, PyAny>, out:
         };
         run_into(py, out, &[("st", st)], lengths, |o| transform::sphere_directions(st, o))
     })
+}
+
+/// The normal-only or matcap lookup (`kernels::fakes`) of eye-space
+/// positions and normals, (count, 3) each, into `out` (count, 2), one
+/// float dtype for all three; `scale` is the matcap's disk radius.
+#[pyfunction]
+#[pyo3(signature = (mapping, positions, normals, out, scale=0.5, isa_name=None))]
+pub(super) fn fake_texcoords_into(
+    py: Python<'_>,
+    mapping: &str,
+    positions: &Bound<'_, PyAny>,
+    normals: &Bound<'_, PyAny>,
+    out: &Bound<'_, PyAny>,
+    scale: f64,
+    isa_name: Option<&str>,
+) -> PyResult<()> {
+    let mapping = match Mapping::from_name(mapping) {
+        Some(m @ (Mapping::Normal | Mapping::Matcap)) => m,
+        _ => return Err(PyValueError::new_err(format!("mapping must be one of 'normal', 'matcap', got {mapping:?}"))),
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(PyValueError::new_err(format!("scale must be finite and positive, got {scale}")));
+    }
+    let isa = isa_arg(isa_name)?;
+    let isa = isa_name.map(|_| isa);
+    float_arms!(
+        (p, "positions", positions), (n, "normals", normals), "positions and normals must have the same dtype" => {
+            let lengths = |o: usize| {
+                check_len("normals", n.len(), p.len())?;
+                check_len("out", o, p.len() / 3 * 2)?;
+                check_len("positions", p.len() % 3, 0)
+            };
+            run_into(py, out, &[("positions", p), ("normals", n)], lengths, |o| Kernels::fakes(isa, mapping, scale, p, n, o))
+        }
+    )
 }

@@ -42,6 +42,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kernels::rsqrt_into, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::normalize_into, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::reflect_into, m)?)?;
+    m.add_function(wrap_pyfunction!(kernels::fake_texcoords_into, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::normal_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::transform_points_into, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::transform_normals_into, m)?)?;
@@ -62,6 +63,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(png::png_decode, m)?)?;
     m.add_function(wrap_pyfunction!(color::tonemap_into, m)?)?;
     m.add_function(wrap_pyfunction!(color::srgb_transfer_into, m)?)?;
+    m.add("MAX_IMAGE_PIXELS", crate::pngio::MAX_PIXELS)?;
     m.add_function(wrap_pyfunction!(png::png_encode, m)?)?;
     Ok(())
 }

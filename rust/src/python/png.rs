@@ -3,19 +3,32 @@
 use super::args::view;
 use crate::pngio;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 /// A PNG file's bytes decoded as `images.load_image` decodes them through
 /// Pillow, or None where the core declines (16-bit samples, an unreadable
-/// file): the caller then asks Pillow, which gives the error message.
+/// file): the caller then asks Pillow, which gives the error message. A
+/// header declaring more than `max_pixels` pixels (default
+/// `MAX_IMAGE_PIXELS`) is a `ValueError` naming its size, before anything
+/// is allocated; an image too large for memory a `MemoryError`.
 #[pyfunction]
-pub(super) fn png_decode<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'py, PyAny>>> {
-    match py.detach(|| pngio::decode(data)) {
+#[pyo3(signature = (data, max_pixels=pngio::MAX_PIXELS))]
+pub(super) fn png_decode<'py>(py: Python<'py>, data: &[u8], max_pixels: u64) -> PyResult<Option<Bound<'py, PyAny>>> {
+    match py.detach(|| pngio::decode_limited(data, max_pixels)) {
         pngio::Decoded::Image { width, height, channels, data } => {
             Ok(Some(PyArray1::from_vec(py, data).reshape([height, width, channels])?.into_any()))
         }
         pngio::Decoded::Declined(_) => Ok(None),
+        pngio::Decoded::TooManyPixels { width, height, max_pixels } => Err(PyValueError::new_err(format!(
+            "the PNG declares {width}x{height} = {} pixels, more than max_pixels = {max_pixels} (a decompression \
+             bomb guard, as Pillow's); to read it, pass load_image(..., max_pixels=N) or set the environment \
+             variable SPHEREMAP_MAX_IMAGE_PIXELS=N",
+            width as u64 * height as u64
+        ))),
+        pngio::Decoded::OutOfMemory(bytes) => {
+            Err(PyMemoryError::new_err(format!("not enough memory to decode the PNG ({:.1} MB)", bytes as f64 / 1e6)))
+        }
     }
 }
 

@@ -1,10 +1,11 @@
 //! Curved refinement of a mesh.
 
 use super::args::{f32_array, mat4, view};
+use super::detach::detach_polling;
 use super::render::render_error;
 use crate::raster::Mesh;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 /// A refined mesh, or None when every edge keeps level 1: (vertices (K, 3)
@@ -53,10 +54,18 @@ pub(super) fn refine<'py>(
         .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
     let mesh =
         Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
-    let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(|e| match e {
-        RefineError::Mesh(e) => render_error(e),
-        e => PyValueError::new_err(e.to_string()),
-    })?;
+    // Interruptible by Ctrl-C unless the output is small (a uniform level's
+    // output is known; a screen target's is not, so it always polls).
+    let heavy = match &levels {
+        levels::Levels::Uniform(l) => (mesh.triangles.len() as u64 / 3).saturating_mul(u64::from(*l).pow(2)) >= 1 << 16,
+        levels::Levels::Screen(_) => true,
+    };
+    let refined =
+        detach_polling(py, heavy, || crate::refine::refine(&mesh, &levels, scheme))?.map_err(|e| match e {
+            RefineError::Mesh(e) => render_error(e),
+            RefineError::OutOfMemory(_) => PyMemoryError::new_err(e.to_string()),
+            e => PyValueError::new_err(e.to_string()),
+        })?;
     let Some(r) = refined else { return Ok(None) };
     let (k, m) = (r.positions.len() / 3, r.triangles.len() / 3);
     Ok(Some((

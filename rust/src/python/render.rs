@@ -92,10 +92,17 @@ impl PyPreparedMesh {
         let t = triangles
             .extract::<PyReadonlyArrayDyn<'_, i64>>()
             .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
+        let copy = |what: &str, bytes: usize| {
+            PyMemoryError::new_err(format!(
+                "not enough memory to copy the mesh's {what} ({:.1} MB)",
+                bytes as f64 / 1e6
+            ))
+        };
+        let (pv, nv, tv) = (view("vertices", &p)?, view("normals", &n)?, view("triangles", &t)?);
         let inner = raster::PreparedMesh::new(
-            view("vertices", &p)?.to_vec(),
-            view("normals", &n)?.to_vec(),
-            view("triangles", &t)?.to_vec(),
+            crate::memory::copy(pv).map_err(|e| copy("vertices", e.bytes))?,
+            crate::memory::copy(nv).map_err(|e| copy("normals", e.bytes))?,
+            crate::memory::copy(tv).map_err(|e| copy("triangles", e.bytes))?,
         )
         .map_err(render_error)?;
         Ok(PyPreparedMesh { inner })
