@@ -42,6 +42,29 @@ def test_uint8_images_are_written_as_fractions(tmp_path):
     np.testing.assert_array_equal(got, image.astype(np.float32) / np.float32(255))
 
 
+def test_bright_radiance_is_not_mistaken_for_0_255_values(tmp_path):
+    # An overcast-to-sunny sky: every value above 1, none above 255. For an
+    # 8-bit format such floats look like a 0..255 image; .exr and .hdr store
+    # radiance, so they are written as they are.
+    image = np.random.default_rng(7).uniform(1.5, 200.0, size=(6, 8, 3)).astype(np.float32)
+    np.testing.assert_array_equal(load_image(save_image(tmp_path / "sky.exr", image)), image)
+    # RGBE: 8 bits of mantissa under the pixel's largest channel's exponent.
+    rgbe = load_image(save_image(tmp_path / "sky.hdr", image))
+    assert (np.abs(rgbe - image) <= image.max(axis=2, keepdims=True) / 128).all()
+    with pytest.raises(ValueError, match="looks like 0..255"):
+        save_image(tmp_path / "sky.png", image)
+
+
+def test_16_bit_images_are_written_as_fractions_and_other_integers_refused(tmp_path):
+    image = (np.arange(2 * 3 * 3, dtype=np.uint16).reshape(2, 3, 3) * 3000)
+    got = load_image(save_image(tmp_path / "w.exr", image))
+    np.testing.assert_array_equal(got, image.astype(np.float32) / np.float32(65535))
+    for dtype in (np.int64, np.int32, np.uint32):
+        with pytest.raises(TypeError, match="uint8, uint16 or float"):
+            save_image(tmp_path / "i.exr", image.astype(dtype))
+    assert not (tmp_path / "i.exr").exists()
+
+
 def test_reads_a_file_written_by_openexr_itself(tmp_path):
     # Another tool's file: openexr's own API, interleaved RGBA in one group,
     # half pixels, PIZ compression, bottom-to-top line order.

@@ -32,6 +32,9 @@ __all__ = ["load_image", "save_image", "save_animation", "gif_frame_rate", "chec
 
 PathLike = Union[str, Path]
 
+# The formats that store float values as they are (HDR radiance, not clipped).
+_FLOAT_FORMATS = (".hdr", ".pic", ".rgbe", ".exr")
+
 # Pillow is a dependency of the package, so this is met by any normal install;
 # it can still be missing from an environment put together by hand.
 _INSTALL_PILLOW = "pip install pillow"
@@ -84,7 +87,7 @@ def _check_image(image: ArrayLike, *, hdr: bool = False) -> np.ndarray:
     """
     _arrays.not_a_path("image", image, "an image array")
     a = np.asarray(image)
-    if a.dtype.kind not in "uif" or a.dtype == np.bool_:
+    if a.dtype.kind != "f" and a.dtype not in (np.uint8, np.uint16):
         raise TypeError(f"image must be uint8, uint16 or float, got dtype {a.dtype}")
     if a.ndim == 2:
         a = a[..., None]
@@ -175,7 +178,7 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
 
     uint8 images are written as they are; float ones are clipped to [0, 1]
     for 8-bit formats and written as stored to ``.hdr`` and ``.exr`` (uint8
-    ones there as ``c / 255``). An ``.exr`` gets half channels from a
+    ones there as ``c / 255``, uint16 ones as ``c / 65535``). An ``.exr`` gets half channels from a
     float16 image, float channels otherwise, R, G, B (and A), ZIP-compressed
     (needs ``openexr``: ``pip install 'spheremap[exr]'``). The folder must
     exist. Returns the path written.
@@ -191,11 +194,10 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     if isinstance(png_compression, bool) or not isinstance(png_compression, (int, np.integer)) or not 0 <= png_compression <= 9:
         raise ValueError(f"png_compression must be an integer in 0..9, got {png_compression!r}")
     suffix = path.suffix.lower()
-    a = _check_image(image, hdr=suffix in (".hdr", ".pic", ".rgbe"))
+    a = _check_image(image, hdr=suffix in _FLOAT_FORMATS)
     check_writable(path)
     if suffix in (".hdr", ".pic", ".rgbe"):
-        values = a.astype(np.float32) / (255.0 if a.dtype == np.uint8 else 1.0)
-        _write_rgbe(path, values[..., :3])
+        _write_rgbe(path, _as_fractions(a)[..., :3])
         return path
     if suffix == ".exr":
         _write_exr(path, a)
@@ -333,14 +335,18 @@ def _read_exr(path: Path) -> np.ndarray:
     return np.stack([channels[n].astype(np.float32) for n in names], axis=2)
 
 
+def _as_fractions(image: np.ndarray) -> np.ndarray:
+    """A checked image as the floats a float format stores: uint8 as ``c / 255``, uint16 as ``c / 65535``."""
+    if image.dtype == np.uint8:
+        return image.astype(np.float32) / np.float32(255.0)
+    if image.dtype == np.uint16:
+        return image.astype(np.float32) / np.float32(65535.0)
+    return image.astype(np.float32)
+
+
 def _write_exr(path: Path, image: np.ndarray) -> None:
     OpenEXR = _openexr()
-    if image.dtype == np.float16:
-        values = image
-    elif image.dtype == np.uint8:
-        values = image.astype(np.float32) / np.float32(255.0)
-    else:
-        values = image.astype(np.float32)
+    values = image if image.dtype == np.float16 else _as_fractions(image)
     names = "RGBA"[: values.shape[2]]
     channels = {n: np.ascontiguousarray(values[..., k]) for k, n in enumerate(names)}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
