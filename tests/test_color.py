@@ -1,5 +1,7 @@
 """Exposure, tone curves and the sRGB transfer function, held to reference's float64 formulas."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -78,6 +80,11 @@ def test_any_leading_shape_and_dtype():
     assert tonemap(x).shape == (2, 3, 5, 3)
     np.testing.assert_array_equal(tonemap(x), tonemap(x.astype(np.float32)))
     assert tonemap(np.zeros((2, 3), np.uint16)).tolist() == [[0, 0, 0], [0, 0, 0]]
+    # float64 beyond float32's range is +inf (code 255), without a numpy warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert tonemap([[1e300, 0.0, 1e-300]], tone="clip").tolist() == [[255, 0, 0]]
+        assert linear_to_srgb([1e300, -1e300]).tolist() == [np.inf, -np.inf]
 
 
 def test_nan_and_negative_radiance_are_refused_by_pixel():
@@ -109,6 +116,8 @@ def test_bad_arguments_say_what_was_expected():
         tonemap(np.ones((4, 2)))
     with pytest.raises(TypeError, match="radiance must be a float array"):
         tonemap(np.array([["a", "b", "c"]]))
+    with pytest.raises(TypeError, match="uint8.*srgb_to_linear"):
+        tonemap(np.full((2, 2, 3), 128, np.uint8))  # an 8-bit picture, which would come out all white
     with pytest.raises(TypeError):
         tonemap(np.ones((1, 3)), 1.0)  # keyword-only
 

@@ -69,8 +69,9 @@ def tonemap(radiance: ArrayLike, *, exposure: float = 0.0, tone: str = "aces") -
     Parameters
     ----------
     radiance : array_like, shape (..., 3) or (..., 4)
-        Linear RGB radiance (float; computed in float32), any non-negative
-        range; a fourth channel is alpha in [0, 1], written ``round(255 a)``
+        Linear RGB radiance (float; computed in float32, values beyond its
+        range as ``+inf``), any non-negative range; uint8 is refused (an
+        8-bit picture holds sRGB codes: :func:`srgb_to_linear` decodes it); a fourth channel is alpha in [0, 1], written ``round(255 a)``
         with no exposure, curve or encode (values outside [0, 1] are clipped).
     exposure : float, keyword-only
         Stops: the radiance is multiplied by ``2**exposure`` first. At most
@@ -113,9 +114,14 @@ def tonemap(radiance: ArrayLike, *, exposure: float = 0.0, tone: str = "aces") -
     a = np.asarray(radiance)
     if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
         raise TypeError(f"radiance must be a float array, got dtype {a.dtype}")
+    if a.dtype == np.uint8:
+        # An 8-bit picture's codes read as radiance 0..255 would all be white.
+        raise TypeError("radiance must be a float array, got dtype uint8 (an 8-bit picture is sRGB codes, not "
+                        "radiance: srgb_to_linear(image) gives its linear light)")
     if a.ndim < 1 or a.shape[-1] not in (3, 4):
         raise ValueError(f"radiance must have shape (..., 3) or (..., 4), got shape {a.shape}")
-    x = np.ascontiguousarray(a, dtype=np.float32)
+    with np.errstate(over="ignore"):  # float64 beyond float32's range is +inf: code 255, as documented
+        x = np.ascontiguousarray(a, dtype=np.float32)
     out = np.empty(x.shape, dtype=np.uint8)
     _core.tonemap_into(x.reshape(-1), out.reshape(-1), int(x.shape[-1]), float(scale), name)
     return out
@@ -125,7 +131,8 @@ def _float32(x: ArrayLike, name: str) -> np.ndarray:
     a = np.asarray(x)
     if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
         raise TypeError(f"{name} must be a float array (or uint8 for srgb_to_linear), got dtype {a.dtype}")
-    return np.asarray(a, dtype=np.float32, order="C")
+    with np.errstate(over="ignore"):  # beyond float32's range: infinity, which the transfer keeps
+        return np.asarray(a, dtype=np.float32, order="C")
 
 
 def linear_to_srgb(linear: ArrayLike) -> NDArray[np.float32]:
