@@ -69,3 +69,10 @@ def test_environment_preview_is_its_sphere_map():
     # Centre of the map looks straight back at the eye (+z): blue high.
     centre = shown[PREVIEW_SIZE // 2, PREVIEW_SIZE // 2]
     assert centre[2] > 240 and 100 < centre[0] < 160
+
+
+def test_a_bright_hdr_environments_preview_is_clipped_not_refused():
+    # Radiance above 1 everywhere and under 255: not an image scaled 0..255.
+    env = spheremap.Environment.from_function(lambda d: 2.0 + 30.0 * np.abs(d))
+    shown = decode(formatted(env)["image/png"])
+    assert shown.shape == (PREVIEW_SIZE, PREVIEW_SIZE, 3) and (shown == 255).all()

@@ -555,7 +555,9 @@ class Environment:
         """
         from .display import PREVIEW_SIZE, png_bytes
 
-        return png_bytes(self.sphere_map(PREVIEW_SIZE, samples=2))
+        # Clipped here: an environment holds radiance, which png_bytes's check
+        # would take for 0..255 values when it is bright all over.
+        return png_bytes(np.clip(self.sphere_map(PREVIEW_SIZE, samples=2), 0.0, 1.0))
 
     @property
     def channels(self) -> int:
