@@ -176,11 +176,11 @@ BRUTE_RMS_BOUND = 1.0
 
 
 def _accepted(name: str) -> bool:
-    try:
-        draw("sphere", filter=name, mode="vertex")
-    except ValueError:
-        return False
-    return True
+    # The names render() documents, not "render raised ValueError": a filter
+    # that breaks must fail its bound, not be skipped as not there yet.
+    from spheremap.render import FILTERS
+
+    return name in FILTERS
 
 
 @pytest.mark.parametrize("key", sorted(BOUNDS), ids=lambda k: "-".join(map(str, k)))
