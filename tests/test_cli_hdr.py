@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
+from optional import need
+
 import spheremap
 from spheremap import cli
 
-pytest.importorskip("OpenEXR")
+need("OpenEXR")
 
 
 def _pano(tmp_path):

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-IPython = pytest.importorskip("IPython")
+from optional import need
+
+IPython = need("IPython")
 from IPython.core.formatters import DisplayFormatter  # noqa: E402
 
 import spheremap  # noqa: E402

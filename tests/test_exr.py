@@ -5,9 +5,11 @@ import sys
 import numpy as np
 import pytest
 
+from optional import need
+
 from spheremap import load_image, save_image
 
-OpenEXR = pytest.importorskip("OpenEXR")
+OpenEXR = need("OpenEXR")
 
 
 def _hdr_image(shape, rng):
