@@ -689,7 +689,8 @@ def _exposure_option(text: str) -> float:
     return value
 
 
-def _add_tone_options(p: argparse.ArgumentParser, what: str) -> None:
+def _add_tone_options(p: "argparse._ActionsContainer", what: str) -> None:
+    # A parser or one of its argument groups (render's environment group).
     p.add_argument("--exposure", type=_exposure_option, default=0.0, metavar="STOPS",
                    help=f"for PNG/JPEG output: multiply {what} by 2^STOPS before the tone curve (default: 0)")
     p.add_argument("--tone", type=_tone_option, default="auto", metavar="CURVE",
