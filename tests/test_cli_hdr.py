@@ -86,3 +86,14 @@ def test_render_tone_maps_an_hdr_map_before_filtering(tmp_path):
     assert cli._displayed(codes, plain) is codes
     brighter = cli._displayed(codes, cli._parser().parse_args(["render", "--exposure", "1"]))
     np.testing.assert_array_equal(brighter, spheremap.tonemap(2 * spheremap.srgb_to_linear(codes), tone="clip"))
+
+
+def test_a_negative_value_in_an_env_map_names_the_file(tmp_path, capsys):
+    d = spheremap.equirect_directions(64, 32)
+    pano = (0.3 + 0.2 * np.maximum(d[..., 1:2], 0)) * np.ones(3, np.float32)
+    pano[5, 7, 0] = -1e-3
+    path = spheremap.save_image(tmp_path / "neg.exr", pano.astype(np.float32))
+    assert cli.main(["render", "--env", str(path), "--size", "16", "--envmap-size", "16", "-q",
+                     "-o", str(tmp_path / "r.png")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "neg.exr" in err and "pixel 327 channel 0 is negative" in err, err

@@ -287,10 +287,10 @@ def _load_env(args: argparse.Namespace):
     if len(files) == 6:
         if kind not in ("auto", "cube"):
             raise UsageError(f"six --env files make a cube map, not --env-kind {kind}")
-        return Environment.from_cube([_displayed(images.load_image(f), args) for f in files])
+        return Environment.from_cube([_displayed(images.load_image(f), args, f) for f in files])
     if len(files) != 1:
         raise UsageError(f"--env takes one file or six (a cube map), got {len(files)}")
-    image = _displayed(images.load_image(files[0]), args)
+    image = _displayed(images.load_image(files[0]), args, files[0])
     kind = _map_kind(image, files[0], kind, "--env-kind")
     if kind == "equirect":
         return Environment.from_equirect(image)
@@ -299,7 +299,7 @@ def _load_env(args: argparse.Namespace):
     return image
 
 
-def _displayed(image: np.ndarray, args: argparse.Namespace) -> np.ndarray:
+def _displayed(image: np.ndarray, args: argparse.Namespace, name: str = "the map") -> np.ndarray:
     """A map as the 8-bit texture the rasterizer reads, through --exposure and --tone.
 
     Until the rasterizer reads float texels, the map is tone-mapped before it
@@ -319,7 +319,10 @@ def _displayed(image: np.ndarray, args: argparse.Namespace) -> np.ndarray:
         radiance = image
     else:
         radiance = np.concatenate([srgb_to_linear(image[..., :3]), image[..., 3:] / np.float32(255)], axis=2)
-    return tonemap(radiance, exposure=args.exposure, tone=tone)
+    try:
+        return tonemap(radiance, exposure=args.exposure, tone=tone)
+    except ValueError as exc:  # a NaN or negative radiance: say which file holds it
+        raise ValueError(f"--env {name}: {exc}") from None
 
 
 def _map_kind(image: np.ndarray, name: str, kind: str, option: str) -> str:
