@@ -91,3 +91,35 @@ def test_material_fields_are_named():
         _core.Material(colour=(1.0, 1.0, 1.0), reflectivity=0.5, light=(0.0, 0.0, 1.0), ambient=0.2)
     with pytest.raises(TypeError):
         _core.RenderOptions(**options(material=(1.0, 1.0, 1.0, 0.5, 0.0, 0.0, 1.0, 0.2)))  # the old packing
+
+
+def test_the_package_reads_names_and_limits_from_the_core():
+    """One source: the public constants are the compiled core's own objects, and the core enforces them."""
+    import importlib
+
+    from spheremap import _arrays, cli, scene
+
+    render_module = importlib.import_module("spheremap.render")
+
+    assert render_module.MODES is _core.MODES and render_module.FILTERS is _core.FILTERS
+    assert render_module.MAX_REFINE_LEVEL == _core.MAX_REFINE_LEVEL
+    assert scene.MAPPINGS is _core.MAPPINGS and _arrays.PRECISIONS is _core.PRECISIONS
+    assert (cli._MAX_SIDE, cli._MAX_SAMPLES) == (_core.MAX_SIDE, _core.MAX_SAMPLES)
+    for name in _core.MODES:
+        _core.RenderOptions(**options(mode=name))
+    for name in _core.FILTERS:
+        _core.RenderOptions(**options(filter=name))
+    for name in _core.MAPPINGS:
+        _core.RenderOptions(**options(mapping=name))
+    for name in _core.PRECISIONS:
+        _core.RenderOptions(**options(precision=name))
+    k = _core.MAX_SUPERSAMPLE
+    _core.render(VERTS, NORMS, TRIS, ENV, _core.RenderOptions(**options(width=2, height=2, supersample=k)))
+    with pytest.raises(ValueError, match=f"supersample must be in 1..={k}"):
+        _core.render(VERTS, NORMS, TRIS, ENV, _core.RenderOptions(**options(supersample=k + 1)))
+    with pytest.raises(ValueError, match=f"at most {_core.MAX_SIDE} samples a side"):
+        _core.render(VERTS, NORMS, TRIS, ENV, _core.RenderOptions(**options(width=_core.MAX_SIDE + 1, height=1)))
+    for scheme in _core.REFINE_SCHEMES:
+        assert _core.refine(VERTS, NORMS, TRIS, level=2, scheme=scheme) is not None
+    with pytest.raises(ValueError, match="level"):
+        _core.refine(VERTS, NORMS, TRIS, level=_core.MAX_REFINE_LEVEL + 1)

@@ -15,7 +15,9 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
-PRECISIONS = ("exact", "fast", "approx")
+from . import _core
+
+PRECISIONS = _core.PRECISIONS
 
 
 def check_precision(precision: object) -> str:
@@ -239,7 +241,7 @@ def image_size(size: Any) -> Tuple[int, int]:
     if width <= 0 or height <= 0:
         raise ValueError(f"size must be positive, got {width}x{height}")
     if width > 1 << 20 or height > 1 << 20:
-        raise ValueError(f"size {width}x{height} is too large (at most 16384 samples a side)")
+        raise ValueError(f"size {width}x{height} is too large (at most {_core.MAX_SIDE} samples a side)")
     return width, height
 
 

@@ -6,7 +6,22 @@ import numpy as np
 from typing_extensions import final
 
 __all__ = [
+    "ENVMAP_KINDS",
+    "ENVMAP_MAX_SAMPLES",
+    "ENVMAP_MAX_SIZE",
+    "ENVMAP_TARGETS",
+    "FILTERS",
+    "MAPPINGS",
+    "MAX_REFINE_LEVEL",
+    "MAX_REFINE_TRIANGLES",
+    "MAX_SAMPLES",
+    "MAX_SIDE",
+    "MAX_SUPERSAMPLE",
+    "MAX_TRIANGLES",
+    "MODES",
     "Material",
+    "PRECISIONS",
+    "REFINE_SCHEMES",
     "PreparedMesh",
     "RenderOptions",
     "Texture",
@@ -37,6 +52,23 @@ __all__ = [
     "transform_normals_into",
     "transform_points_into",
 ]
+
+# The option names and the limits the core enforces (rust/src/python/info.rs).
+MODES: Tuple[str, ...]
+FILTERS: Tuple[str, ...]
+MAPPINGS: Tuple[str, ...]
+PRECISIONS: Tuple[str, ...]
+REFINE_SCHEMES: Tuple[str, ...]
+ENVMAP_KINDS: Tuple[str, ...]
+ENVMAP_TARGETS: Tuple[str, ...]
+MAX_SIDE: int
+MAX_SAMPLES: int
+MAX_SUPERSAMPLE: int
+MAX_TRIANGLES: int
+MAX_REFINE_LEVEL: int
+MAX_REFINE_TRIANGLES: int
+ENVMAP_MAX_SIZE: int
+ENVMAP_MAX_SAMPLES: int
 
 def isa() -> str: ...
 def supported_isas() -> List[str]: ...

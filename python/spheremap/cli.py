@@ -22,14 +22,16 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, NoReturn, Optional, Sequence, Tuple, Union
 
+from . import _core
+
 import numpy as np
 
 __all__ = ["main"]
 
 _MESHES = ("knot", "sphere", "torus")
-# The rasterizer's limits (rust/src/raster/mod.rs: MAX_SIDE, MAX_SAMPLES), in samples.
-_MAX_SIDE = 16384
-_MAX_SAMPLES = 1 << 26
+# The rasterizer's limits (rust/src/raster/mod.rs: MAX_SIDE, MAX_SAMPLES), in samples, as the core exports them.
+_MAX_SIDE = _core.MAX_SIDE
+_MAX_SAMPLES = _core.MAX_SAMPLES
 _ENV_KINDS = ("auto", "equirect", "sphere", "cube")
 
 
@@ -184,12 +186,12 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
                    help="orthographic view this many units tall (no value: fitted), instead of perspective")
     r = p.add_argument_group("rendering")
     r.add_argument("--size", type=_size, default=size, metavar="WxH", help=f"image size (default: {size[0]}x{size[1]})")
-    r.add_argument("--mode", choices=("vertex", "pixel"), default="vertex",
+    r.add_argument("--mode", choices=_core.MODES, default="vertex",
                    help="texture coordinates per vertex, as GL, or reflections per pixel (default: vertex)")
-    r.add_argument("--mapping", choices=("sphere", "normal", "matcap"), default="sphere",
+    r.add_argument("--mapping", choices=_core.MAPPINGS, default="sphere",
                    help="GL_SPHERE_MAP, or a cheaper fake: normal-only or matcap (default: sphere)")
     r.add_argument("--filter", choices=("bilinear", "nearest"), default="bilinear", help="texture filter (default: bilinear)")
-    r.add_argument("--supersample", type=_int_range(1, 16), metavar="K",
+    r.add_argument("--supersample", type=_int_range(1, _core.MAX_SUPERSAMPLE), metavar="K",
                    help="K x K samples per pixel (default: 2, or 1 where 2 would exceed the "
                         f"rasterizer's {_MAX_SIDE} samples a side or {_MAX_SAMPLES} in all)")
     r.add_argument("--background", type=_background_option, default="environment", metavar="COLOUR",
@@ -197,7 +199,7 @@ def _add_scene_options(p: argparse.ArgumentParser, size: Tuple[int, int]) -> Non
                         "the model reflects, as a viewer draws it)")
     r.add_argument("--refine", type=_refine_option, default=None, metavar="auto|N",
                    help="draw the mesh's curved refinement (PN triangles): 'auto' cuts edges to a few pixels "
-                        "on screen, N cuts every edge into N pieces (1..64); default: the mesh as it is")
+                        f"on screen, N cuts every edge into N pieces (1..{_core.MAX_REFINE_LEVEL}); default: the mesh as it is")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
@@ -725,11 +727,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("output", metavar="OUTPUT", help="the file to write (.png, .hdr, ...); a cube map is a 6:1 strip")
     p.add_argument("--from", dest="source", choices=_ENV_KINDS, default="auto",
                    help="what INPUT is (default: auto, from its aspect ratio)")
-    p.add_argument("--to", choices=("sphere", "equirect", "cube"),
+    p.add_argument("--to", choices=_core.ENVMAP_TARGETS,
                    help="what to make (default: sphere, or equirect from a sphere map)")
-    p.add_argument("--size", type=_int_range(2, 16384), metavar="N",
+    p.add_argument("--size", type=_int_range(2, _core.ENVMAP_MAX_SIZE), metavar="N",
                    help="output size: sphere-map side (512), panorama width (1024), cube face (256)")
-    p.add_argument("--samples", type=_int_range(1, 16), default=4, metavar="K",
+    p.add_argument("--samples", type=_int_range(1, _core.ENVMAP_MAX_SAMPLES), default=4, metavar="K",
                    help="samples per output texel side (default: 4)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_cmd_envmap)

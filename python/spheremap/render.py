@@ -22,13 +22,14 @@ _size = _arrays.image_size
 
 __all__ = ["render", "Material"]
 
-MODES = ("vertex", "pixel")
+# The names and limits are the core's (one source: rust/src/python/info.rs exports them).
+MODES = _core.MODES
 #: The longest a refined edge is on screen with ``refine="auto"``, in pixels
 #: (chosen by measurement: BENCHMARKS.md, "Curved refinement").
 AUTO_EDGE_PIXELS = 4.0
 #: The most pieces refinement cuts an edge into.
-MAX_REFINE_LEVEL = 64
-FILTERS = ("nearest", "bilinear")
+MAX_REFINE_LEVEL = _core.MAX_REFINE_LEVEL
+FILTERS = _core.FILTERS
 
 
 @dataclass(frozen=True)
@@ -338,12 +339,12 @@ def render(
     pr = _arrays.matrix("projection", projection)
     bg = _background(background, width, height)
     k = _arrays.index("supersample", supersample)
-    if not 1 <= k <= 16:
-        raise ValueError(f"supersample must be in 1..16, got {k}")
+    if not 1 <= k <= _core.MAX_SUPERSAMPLE:
+        raise ValueError(f"supersample must be in 1..{_core.MAX_SUPERSAMPLE}, got {k}")
     if material is not None and not isinstance(material, Material):
         raise TypeError(f"material must be a spheremap.Material, got {type(material).__name__}")
     core_material = None if material is None else material._struct()
-    if not isinstance(mapping, str) or mapping not in ("sphere", "normal", "matcap"):
+    if not isinstance(mapping, str) or mapping not in _core.MAPPINGS:
         raise ValueError(f"mapping must be one of 'sphere', 'normal', 'matcap', got {mapping!r}")
     if precision == "auto":
         precision = _auto_precision(map_size)

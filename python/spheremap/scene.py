@@ -39,7 +39,7 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _arrays
+from . import _arrays, _core
 # look_at, frustum and ortho: importable from here, as before camera.py had them.
 from .camera import Camera, Transform, frustum, look_at, ortho  # noqa: F401
 from .envmap import Environment
@@ -64,7 +64,7 @@ __all__ = [
 ]
 
 #: Ways to turn a vertex into sphere-map coordinates: GL's, and the two fakes.
-MAPPINGS = ("sphere", "normal", "matcap")
+MAPPINGS = _core.MAPPINGS
 
 #: What :meth:`Scene.render` draws with: ``spheremap.render``, or a
 #: recording fake a test puts here.

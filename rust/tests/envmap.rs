@@ -62,16 +62,16 @@ fn the_centre_of_the_map_shows_what_is_behind_the_viewer() {
 fn bad_arguments_are_errors_not_panics() {
     let pano = constant(4, 2, [0.0; 3]);
     let good = || Source::Equirect(single_level(&pano, 4, 2, true));
-    assert!(sphere_map(&good(), 1, 2, None).unwrap_err().contains("size"));
-    assert!(sphere_map(&good(), 8, 0, None).unwrap_err().contains("samples"));
-    assert!(sphere_map(&good(), 8, 17, None).unwrap_err().contains("samples"));
+    assert!(sphere_map(&good(), 1, 2, None).unwrap_err().to_string().contains("size"));
+    assert!(sphere_map(&good(), 8, 0, None).unwrap_err().to_string().contains("samples"));
+    assert!(sphere_map(&good(), 8, 17, None).unwrap_err().to_string().contains("samples"));
     let short = [0.0f32; 5];
     let broken = Source::Equirect(single_level(&short, 4, 2, true));
-    assert!(sphere_map(&broken, 8, 2, None).unwrap_err().contains("level 0"));
+    assert!(sphere_map(&broken, 8, 2, None).unwrap_err().to_string().contains("level 0"));
     let none = Source::Equirect(Pyramid { levels: vec![], channels: 3, wrap_x: true });
     assert!(sphere_map(&none, 8, 2, None).is_err());
     let five = Source::Cube(Vec::new());
-    assert!(sphere_map(&five, 8, 2, None).unwrap_err().contains("six"));
+    assert!(sphere_map(&five, 8, 2, None).unwrap_err().to_string().contains("six"));
 }
 
 #[test]
@@ -92,9 +92,9 @@ fn the_other_targets_of_a_constant_source_are_constant() {
             }
         }
     }
-    assert!(equirect(&sources[0], 1, 1, 2).unwrap_err().contains("wide"));
-    assert!(cube(&sources[0], 0, 2).unwrap_err().contains("size"));
-    assert!(cube(&sources[0], 4, 0).unwrap_err().contains("samples"));
+    assert!(equirect(&sources[0], 1, 1, 2).unwrap_err().to_string().contains("wide"));
+    assert!(cube(&sources[0], 0, 2).unwrap_err().to_string().contains("size"));
+    assert!(cube(&sources[0], 4, 0).unwrap_err().to_string().contains("samples"));
 }
 
 #[test]

@@ -284,24 +284,58 @@ fn resolve_function_row(eval: &sources::DirectionFn<'_>, c: usize, s: &mut Sampl
     });
 }
 
+/// The largest side of a target, in texels (a panorama's width, a sphere
+/// map's or a cube face's size).
+pub const MAX_SIZE: usize = 16384;
+
+/// The most samples per texel side a conversion takes.
+pub const MAX_SAMPLES: usize = 16;
+
 fn check_samples(samples: usize) -> Result<(), String> {
-    if !(1..=16).contains(&samples) {
-        return Err(format!("samples must be in 1..16, got {samples}"));
+    if !(1..=MAX_SAMPLES).contains(&samples) {
+        return Err(format!("samples must be in 1..{MAX_SAMPLES}, got {samples}"));
     }
     Ok(())
 }
 
-fn interrupted<T>(r: Result<T, crate::parallel::Cancelled>) -> Result<T, String> {
+fn interrupted<T>(r: Result<T, crate::parallel::Cancelled>) -> Result<T, Error> {
     // Interrupted only where the caller installed a cancel flag.
-    r.map_err(|_| "the conversion was interrupted".to_string())
+    r.map_err(|_| Error::Cancelled)
 }
 
-/// The error of a target too large for memory (the binding raises
-/// `MemoryError` for it).
-pub const OUT_OF_MEMORY: &str = "not enough memory for the conversion's output";
+/// Why a conversion failed. The binding maps each variant to its Python
+/// exception in one place (`python/errors.rs`), by variant, not by message.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Error {
+    /// An argument was refused; the message says which and why.
+    Invalid(String),
+    /// A target (or the eye rays) too large for memory: `MemoryError`, not
+    /// an abort.
+    OutOfMemory,
+    /// Stopped by the cancel flag of [`crate::parallel`] (Ctrl-C).
+    Cancelled,
+}
+
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Error::Invalid(s) => f.write_str(s),
+            Error::OutOfMemory => f.write_str("not enough memory for the conversion's output"),
+            Error::Cancelled => f.write_str("the conversion was interrupted"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+impl From<String> for Error {
+    fn from(s: String) -> Error {
+        Error::Invalid(s)
+    }
+}
 
 /// A zeroed output of `len` floats, allocated fallibly (a target too large
-/// for memory is [`OUT_OF_MEMORY`], not an abort), filled chunk by chunk:
+/// for memory is [`Error::OutOfMemory`], not an abort), filled chunk by chunk:
 /// `fill(task, chunk)` for consecutive chunks of `chunk_len` floats (the
 /// last one shorter), as counted tasks on the pool. Each chunk is written in
 /// place, so the output is the only allocation of its size.
@@ -309,9 +343,9 @@ fn fill_chunks(
     len: usize,
     chunk_len: usize,
     fill: impl Fn(usize, &mut [f32]) + Sync + Send,
-) -> Result<Vec<f32>, String> {
+) -> Result<Vec<f32>, Error> {
     let mut out = Vec::new();
-    out.try_reserve_exact(len).map_err(|_| OUT_OF_MEMORY.to_string())?;
+    out.try_reserve_exact(len).map_err(|_| Error::OutOfMemory)?;
     out.resize(len, 0.0f32);
     {
         // One uncontended lock per chunk hands each task its own rows.
@@ -337,7 +371,7 @@ struct DiskCounts {
 /// sizes of at most 2048 (4 bytes a texel): an orbit's maps, one per frame,
 /// would otherwise count the same texels every frame (an arcsine pair and a
 /// hypot per texel, about a sixth of a 512² map's instructions).
-fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, String> {
+fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, Error> {
     use std::sync::{Arc, Mutex};
     static KEPT: Mutex<Vec<((usize, usize), Arc<DiskCounts>)>> = Mutex::new(Vec::new());
     const KEEP: usize = 2;
@@ -391,10 +425,10 @@ pub fn sphere_map(
     size: usize,
     samples: usize,
     eye_from_world: Option<Mat3>,
-) -> Result<Vec<f32>, String> {
+) -> Result<Vec<f32>, Error> {
     source.check()?;
-    if !(2..=16384).contains(&size) {
-        return Err(format!("size must be in 2..16384, got {size}"));
+    if !(2..=MAX_SIZE).contains(&size) {
+        return Err(format!("size must be in 2..{MAX_SIZE}, got {size}").into());
     }
     check_samples(samples)?;
     let channels = source.channels();
@@ -569,7 +603,7 @@ fn reuse(
     size: usize,
     channels: usize,
     shift: f32,
-) -> Result<Vec<f32>, String> {
+) -> Result<Vec<f32>, Error> {
     let row_len = size * channels;
     let rows_per_task = 4usize;
     fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
@@ -598,12 +632,13 @@ fn disk_to_world_f64(s: f64, t: f64, eye_from_world: Option<&Mat3>) -> [f64; 3] 
 /// Gives each texel of a sphere map (`size * size * channels`) whose centre
 /// lies outside the disk the value of the nearest inside texel along its
 /// radius (`_numpy_resampler.fill_outside`, the same steps).
-pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
-    if !(1..=16384).contains(&size) || image.len() != size * size * channels {
+pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), Error> {
+    if !(1..=MAX_SIZE).contains(&size) || image.len() != size * size * channels {
         return Err(format!(
-            "a sphere map of {size}x{size}x{channels} (size 1..16384) has {} values",
+            "a sphere map of {size}x{size}x{channels} (size 1..{MAX_SIZE}) has {} values",
             size * size * channels
-        ));
+        )
+        .into());
     }
     for &(to, from) in outside_sources(size).iter() {
         let (a, b) = (to as usize * channels, from as usize * channels);
@@ -673,11 +708,13 @@ fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
 /// The environment as an equirectangular panorama, `height * width *
 /// channels` values (`envmap._equirect`'s samples: `samples` steps of equal
 /// solid angle in latitude per pixel, fewer in longitude toward the poles).
-pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize) -> Result<Vec<f32>, String> {
+pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize) -> Result<Vec<f32>, Error> {
     use core::f64::consts::PI;
     source.check()?;
-    if !(2..=16384).contains(&width) || !(1..=16384).contains(&height) {
-        return Err(format!("a panorama must be 2..16384 wide and 1..16384 high, got {width}x{height}"));
+    if !(2..=MAX_SIZE).contains(&width) || !(1..=MAX_SIZE).contains(&height) {
+        return Err(
+            format!("a panorama must be 2..{MAX_SIZE} wide and 1..{MAX_SIZE} high, got {width}x{height}").into()
+        );
     }
     check_samples(samples)?;
     let channels = source.channels();
@@ -730,10 +767,10 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
 /// The environment as the six faces of a cube map, `6 * size * size *
 /// channels` values in OpenGL's face order (`envmap._cube`'s samples:
 /// `samples^2` per texel, weighted by the solid angle of their patch).
-pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>, String> {
+pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>, Error> {
     source.check()?;
-    if !(1..=16384).contains(&size) {
-        return Err(format!("size must be in 1..16384, got {size}"));
+    if !(1..=MAX_SIZE).contains(&size) {
+        return Err(format!("size must be in 1..{MAX_SIZE}, got {size}").into());
     }
     check_samples(samples)?;
     let channels = source.channels();

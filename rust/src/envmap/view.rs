@@ -26,13 +26,13 @@ pub type Mat4 = [[f64; 4]; 4];
 /// are farthest apart there, so it picks one mip level for every pixel.
 ///
 /// # Errors
-/// [`super::OUT_OF_MEMORY`] when the directions cannot be allocated.
+/// [`super::Error::OutOfMemory`] when the directions cannot be allocated.
 pub fn pixel_directions(
     inverse: &Mat4,
     width: usize,
     height: usize,
     eye_from_world: Option<&[[f64; 3]; 3]>,
-) -> Result<(Vec<f64>, f64), String> {
+) -> Result<(Vec<f64>, f64), super::Error> {
     let (dx, dy) = (2.0 / width as f64, 2.0 / height as f64);
     // One ray: numpy's operations in numpy's order (the length's squares
     // summed left to right, where numpy's einsum took another order: the
@@ -50,9 +50,9 @@ pub fn pixel_directions(
         let length = if length > 0.0 { length } else { 1.0 };
         [d[0] / length, d[1] / length, d[2] / length]
     };
-    let len = width.checked_mul(height).and_then(|n| n.checked_mul(3)).ok_or(super::OUT_OF_MEMORY)?;
+    let len = width.checked_mul(height).and_then(|n| n.checked_mul(3)).ok_or(super::Error::OutOfMemory)?;
     let mut out = Vec::new();
-    out.try_reserve_exact(len).map_err(|_| super::OUT_OF_MEMORY.to_string())?;
+    out.try_reserve_exact(len).map_err(|_| super::Error::OutOfMemory)?;
     out.resize(len, 0.0f64);
     let row_len = width * 3;
     crate::parallel::for_each_chunk_mut(&mut out, row_len, |first, rows| {

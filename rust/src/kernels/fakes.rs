@@ -22,14 +22,15 @@ pub enum Mapping {
 }
 
 impl Mapping {
+    /// Every variant by the name the Python side and the CLI use: the one
+    /// spelling of each, parsed by [`Mapping::from_name`] and exported by the
+    /// binding.
+    pub const NAMES: [(&'static str, Mapping); 3] =
+        [("sphere", Mapping::Sphere), ("normal", Mapping::Normal), ("matcap", Mapping::Matcap)];
+
     /// Parses `"sphere"`, `"normal"` or `"matcap"`.
     pub fn from_name(name: &str) -> Option<Mapping> {
-        match name {
-            "sphere" => Some(Mapping::Sphere),
-            "normal" => Some(Mapping::Normal),
-            "matcap" => Some(Mapping::Matcap),
-            _ => None,
-        }
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 }
 

@@ -19,14 +19,15 @@ pub enum Precision {
 }
 
 impl Precision {
+    /// Every variant by the name the Python side and the CLI use: the one
+    /// spelling of each, parsed by [`Precision::from_name`] and exported by the
+    /// binding.
+    pub const NAMES: [(&'static str, Precision); 3] =
+        [("exact", Precision::Exact), ("fast", Precision::Fast), ("approx", Precision::Approx)];
+
     /// Parses `"exact"`, `"fast"` or `"approx"`.
     pub fn from_name(name: &str) -> Option<Precision> {
-        match name {
-            "exact" => Some(Precision::Exact),
-            "fast" => Some(Precision::Fast),
-            "approx" => Some(Precision::Approx),
-            _ => None,
-        }
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 }
 

@@ -8,10 +8,23 @@ use numpy::{PyArrayMethods, PyReadonlyArrayDyn, PyReadwriteArrayDyn, PyUntypedAr
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
+/// `'a', 'b', 'c'`: the names of a core enum's table, as the messages list them.
+pub(super) fn one_of<T>(names: &[(&str, T)]) -> String {
+    names.iter().map(|(n, _)| format!("'{n}'")).collect::<Vec<_>>().join(", ")
+}
+
+/// The variant of `names` (a core enum's `NAMES`) called `value`, or a
+/// `ValueError` saying that argument `what` must be one of them.
+pub(super) fn named<T: Copy>(what: &str, names: &[(&str, T)], value: &str) -> PyResult<T> {
+    names
+        .iter()
+        .find(|(n, _)| *n == value)
+        .map(|&(_, v)| v)
+        .ok_or_else(|| PyValueError::new_err(format!("{what} must be one of {}, got {value:?}", one_of(names))))
+}
+
 pub(super) fn precision(name: &str) -> PyResult<Precision> {
-    Precision::from_name(name).ok_or_else(|| {
-        PyValueError::new_err(format!("precision must be one of 'exact', 'fast', 'approx', got {name:?}"))
-    })
+    named("precision", &Precision::NAMES, name)
 }
 
 pub(super) fn isa_arg(name: Option<&str>) -> PyResult<Isa> {
@@ -52,10 +65,6 @@ pub(super) fn mat3(name: &str, m: &Bound<'_, PyAny>) -> PyResult<texgen::Mat3> {
         return Err(PyValueError::new_err(format!("{name} has a NaN or infinite entry")));
     }
     Ok(core::array::from_fn(|i| core::array::from_fn(|j| v[[i, j]])))
-}
-
-pub(super) fn matrix_error(name: &str, e: transform::MatrixError) -> PyErr {
-    PyValueError::new_err(format!("{name} {e}"))
 }
 
 /// Read-only C-contiguous view of an array, or a `ValueError` naming it.

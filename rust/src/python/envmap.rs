@@ -3,6 +3,7 @@
 
 use super::args::{check_len, mat3, mat4, view};
 use super::detach::detach_reporting;
+use super::errors::envmap_error;
 use crate::envmap;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
@@ -58,9 +59,10 @@ pub(super) fn envmap_resample<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let rotation = eye_from_world.map(|m| mat3("eye_from_world", m)).transpose()?;
     let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
-    let wrap_x = match (kind, images.len(), &function) {
-        ("equirect", 1, None) => true,
-        ("sphere", 1, None) | ("cube", 6, None) | ("function", 0, Some(_)) => false,
+    // The image kind, or None for a function source.
+    let (image_kind, wrap_x) = match (SourceKind::from_name(kind), images.len(), &function) {
+        (Some(SourceKind::Images(k)), n, None) if n == k.images() => (Some(k), k.wraps_x()),
+        (Some(SourceKind::Function), 0, Some(_)) => (None, false),
         _ => {
             return Err(PyValueError::new_err(format!(
                 "kind must be 'equirect' or 'sphere' with one image, 'cube' with six or 'function' with none and \
@@ -98,11 +100,11 @@ pub(super) fn envmap_resample<'py>(
             *failure = Some(e);
         }
     };
-    if !["sphere", "equirect", "cube"].contains(&target) {
+    let Some(&(target_name, target)) = Target::NAMES.iter().find(|(n, _)| *n == target) else {
         return Err(PyValueError::new_err(format!("target must be 'sphere', 'equirect' or 'cube', got {target:?}")));
-    }
-    if target != "equirect" && width != height {
-        return Err(PyValueError::new_err(format!("a {target} target is square, got {width}x{height}")));
+    };
+    if target != Target::Equirect && width != height {
+        return Err(PyValueError::new_err(format!("a {target_name} target is square, got {width}x{height}")));
     }
     let bases = images.iter().map(base_level).collect::<PyResult<Vec<_>>>()?;
     // Coarser levels made earlier by `envmap_mip_levels` and kept by the
@@ -115,7 +117,7 @@ pub(super) fn envmap_resample<'py>(
     // Interruptible by Ctrl-C and reporting progress when the target is
     // large (a 256^2 sphere map at the default quality takes milliseconds).
     let heavy = width * height >= 1 << 16;
-    let out = detach_reporting(py, heavy, progress, || -> Result<(Vec<f32>, usize), String> {
+    let out = detach_reporting(py, heavy, progress, || -> Result<(Vec<f32>, usize), envmap::Error> {
         // Check the finest levels before making the coarser ones from them.
         let singles: Vec<envmap::pyramid::Pyramid<'_>> =
             bases.iter().map(|(l, c)| envmap::pyramid::Pyramid { levels: vec![*l], channels: *c, wrap_x }).collect();
@@ -140,31 +142,30 @@ pub(super) fn envmap_resample<'py>(
         for p in &pyramids {
             p.check()?;
         }
-        let source = match &function {
-            Some((_, channels)) => envmap::Source::Function { channels: *channels, eval: &eval },
-            None => image_source(kind, pyramids, source_rotation),
+        let source = match image_kind {
+            Some(k) => image_source(k, pyramids, source_rotation),
+            None => envmap::Source::Function { channels: function.as_ref().map_or(0, |f| f.1), eval: &eval },
         };
         let channels = source.channels();
         let out = match target {
-            "sphere" => {
+            Target::Sphere => {
                 let mut out = envmap::sphere_map(&source, width, samples, rotation)?;
                 envmap::fill_outside(&mut out, width, channels)?;
                 out
             }
-            "equirect" => envmap::equirect(&source, width, height, samples)?,
-            _ => envmap::cube(&source, width, samples)?,
+            Target::Equirect => envmap::equirect(&source, width, height, samples)?,
+            Target::Cube => envmap::cube(&source, width, samples)?,
         };
         Ok((out, channels))
     })?;
     if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
-    let (out, channels) =
-        out.map_err(|e| if e == envmap::OUT_OF_MEMORY { PyMemoryError::new_err(e) } else { PyValueError::new_err(e) })?;
+    let (out, channels) = out.map_err(envmap_error)?;
     let array = PyArray1::from_vec(py, out);
     Ok(match target {
-        "cube" => array.reshape([6, width, width, channels])?.into_any(),
-        _ => array.reshape([height, width, channels])?.into_any(),
+        Target::Cube => array.reshape([6, width, width, channels])?.into_any(),
+        Target::Sphere | Target::Equirect => array.reshape([height, width, channels])?.into_any(),
     })
 }
 
@@ -219,14 +220,14 @@ pub(super) fn envmap_pixel_directions<'py>(
     if width == 0 || height == 0 || width.checked_mul(height).and_then(|n| n.checked_mul(3)).is_none() {
         return Err(PyValueError::new_err(format!("width and height must be positive, got {width}x{height}")));
     }
-    let (d, step) =
-        py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(|e| {
-            if e == envmap::OUT_OF_MEMORY {
+    let (d, step) = py.detach(|| envmap::view::pixel_directions(&inverse, width, height, rotation.as_ref())).map_err(
+        |e| match e {
+            envmap::Error::OutOfMemory => {
                 PyMemoryError::new_err(format!("not enough memory for the eye rays of a {width}x{height} picture"))
-            } else {
-                PyValueError::new_err(e)
             }
-        })?;
+            e => envmap_error(e),
+        },
+    )?;
     Ok((PyArray1::from_vec(py, d).reshape([width * height, 3])?.into_any(), step))
 }
 
@@ -247,9 +248,8 @@ pub(super) fn envmap_read<'py>(
     source_eye_from_world: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let source_rotation = source_eye_from_world.map(|m| mat3("source_eye_from_world", m)).transpose()?;
-    let wrap_x = match (kind, images.len()) {
-        ("equirect", 1) => true,
-        ("sphere", 1) | ("cube", 6) => false,
+    let (image_kind, wrap_x) = match (SourceKind::from_name(kind), images.len()) {
+        (Some(SourceKind::Images(k)), n) if n == k.images() => (k, k.wraps_x()),
         _ => {
             return Err(PyValueError::new_err(format!(
                 "kind must be 'equirect' or 'sphere' with one image or 'cube' with six, got {kind:?} with {}",
@@ -275,7 +275,7 @@ pub(super) fn envmap_read<'py>(
         p.check().map_err(PyValueError::new_err)?;
         pyramids.push(p);
     }
-    let source = image_source(kind, pyramids, source_rotation);
+    let source = image_source(image_kind, pyramids, source_rotation);
     source.check().map_err(PyValueError::new_err)?;
     let channels = source.channels();
     let level = source.level(spacing);
@@ -300,15 +300,76 @@ pub(super) fn envmap_read<'py>(
 /// and "sphere" one each (the sphere map made for `eye_from_world`), a cube
 /// map its six.
 fn image_source<'a>(
-    kind: &str,
+    kind: ImageKind,
     mut pyramids: Vec<envmap::pyramid::Pyramid<'a>>,
     eye_from_world: Option<envmap::Mat3>,
 ) -> envmap::Source<'a> {
     match kind {
-        "equirect" => envmap::Source::Equirect(pyramids.pop().expect("one image")),
-        "sphere" => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world },
-        _ => envmap::Source::Cube(pyramids),
+        ImageKind::Equirect => envmap::Source::Equirect(pyramids.pop().expect("one image")),
+        ImageKind::Sphere => envmap::Source::SphereMap { pyramid: pyramids.pop().expect("one image"), eye_from_world },
+        ImageKind::Cube => envmap::Source::Cube(pyramids),
     }
+}
+
+/// The images a source is made of, by the name `envmap.py` gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum ImageKind {
+    /// One panorama.
+    Equirect,
+    /// One sphere map (with coverage).
+    Sphere,
+    /// Six cube faces.
+    Cube,
+}
+
+impl ImageKind {
+    pub(super) const NAMES: [(&'static str, ImageKind); 3] =
+        [("equirect", ImageKind::Equirect), ("sphere", ImageKind::Sphere), ("cube", ImageKind::Cube)];
+
+    /// How many images the kind takes.
+    fn images(self) -> usize {
+        match self {
+            ImageKind::Equirect | ImageKind::Sphere => 1,
+            ImageKind::Cube => 6,
+        }
+    }
+
+    /// Whether its levels wrap around in x (a panorama's do).
+    fn wraps_x(self) -> bool {
+        self == ImageKind::Equirect
+    }
+}
+
+/// A source `kind`: images, or a function of direction (no images).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum SourceKind {
+    Images(ImageKind),
+    Function,
+}
+
+impl SourceKind {
+    fn from_name(name: &str) -> Option<SourceKind> {
+        match name {
+            "function" => Some(SourceKind::Function),
+            _ => ImageKind::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, k)| SourceKind::Images(k)),
+        }
+    }
+}
+
+/// What `envmap_resample` makes, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Target {
+    /// A sphere map, size x size, the outside texels filled.
+    Sphere,
+    /// A panorama, width x height.
+    Equirect,
+    /// Six faces of size x size.
+    Cube,
+}
+
+impl Target {
+    pub(super) const NAMES: [(&'static str, Target); 3] =
+        [("sphere", Target::Sphere), ("equirect", Target::Equirect), ("cube", Target::Cube)];
 }
 
 /// The coarser levels given for each image (`levels=`, made earlier by

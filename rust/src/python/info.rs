@@ -65,3 +65,31 @@ pub(super) fn set_num_threads(n: i64) -> PyResult<()> {
 pub(super) fn get_num_threads() -> usize {
     crate::parallel::num_threads()
 }
+
+/// The names the options take and the limits the core enforces, as module
+/// constants: the Python package and the CLI read them from here rather
+/// than writing them out again.
+pub(super) fn add_names_and_limits(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    fn names<T>(table: &[(&'static str, T)]) -> Vec<&'static str> {
+        table.iter().map(|&(n, _)| n).collect()
+    }
+    use pyo3::types::PyTuple;
+    let py = m.py();
+    let tuple = |table: Vec<&'static str>| PyTuple::new(py, table);
+    m.add("MODES", tuple(names(&super::render::render_modes()))?)?;
+    m.add("FILTERS", tuple(names(&raster::Filter::NAMES))?)?;
+    m.add("MAPPINGS", tuple(names(&crate::kernels::fakes::Mapping::NAMES))?)?;
+    m.add("PRECISIONS", tuple(names(&crate::kernels::texgen::Precision::NAMES))?)?;
+    m.add("REFINE_SCHEMES", tuple(names(&crate::refine::pn::Scheme::NAMES))?)?;
+    m.add("ENVMAP_KINDS", tuple(names(&super::envmap::ImageKind::NAMES))?)?;
+    m.add("ENVMAP_TARGETS", tuple(names(&super::envmap::Target::NAMES))?)?;
+    m.add("MAX_SIDE", raster::MAX_SIDE)?;
+    m.add("MAX_SAMPLES", raster::MAX_SAMPLES)?;
+    m.add("MAX_SUPERSAMPLE", raster::MAX_SUPERSAMPLE)?;
+    m.add("MAX_TRIANGLES", raster::MAX_TRIANGLES)?;
+    m.add("MAX_REFINE_LEVEL", crate::refine::levels::MAX_LEVEL)?;
+    m.add("MAX_REFINE_TRIANGLES", crate::refine::MAX_OUTPUT_TRIANGLES)?;
+    m.add("ENVMAP_MAX_SIZE", crate::envmap::MAX_SIZE)?;
+    m.add("ENVMAP_MAX_SAMPLES", crate::envmap::MAX_SAMPLES)?;
+    Ok(())
+}

@@ -1,8 +1,9 @@
 //! The batch kernels: sphere-map coordinates, rsqrt, normalisation,
 //! reflection and the matrix helpers, for float32 and float64 arrays.
 
-use super::args::{check_len, float_array, isa_arg, mat3, mat4, matrix_error, out_view, precision, view, Float};
+use super::args::{check_len, float_array, isa_arg, mat3, mat4, out_view, precision, view, Float};
 use super::detach::{detach_polling, POLL_MIN_ELEMENTS};
+use super::errors::matrix_error;
 use crate::kernels::texgen::{Precision, Texgen};
 use crate::kernels::{rsqrt, texgen, transform, vector};
 use crate::simd::Isa;

@@ -21,6 +21,7 @@ use pyo3::prelude::*;
 mod args;
 mod detach;
 mod envmap;
+mod errors;
 mod info;
 mod kernels;
 mod png;
@@ -59,5 +60,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(envmap::default_sky, m)?)?;
     m.add_function(wrap_pyfunction!(png::png_decode, m)?)?;
     m.add_function(wrap_pyfunction!(png::png_encode, m)?)?;
+    info::add_names_and_limits(m)?;
     Ok(())
 }

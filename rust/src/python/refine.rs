@@ -1,7 +1,7 @@
 //! Curved refinement of a mesh.
 
-use super::args::{f32_array, mat4, view};
-use super::render::render_error;
+use super::args::{f32_array, mat4, named, view};
+use super::errors::refine_error;
 use crate::raster::Mesh;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -26,10 +26,8 @@ pub(super) fn refine<'py>(
     max_level: u32,
     scheme: &str,
 ) -> PyResult<Option<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
-    use crate::refine::{levels, pn::Scheme, RefineError};
-    let scheme = Scheme::from_name(scheme).ok_or_else(|| {
-        PyValueError::new_err(format!("scheme must be one of 'pn', 'pn-published', 'phong', got {scheme:?}"))
-    })?;
+    use crate::refine::{levels, pn::Scheme};
+    let scheme = named("scheme", &Scheme::NAMES, scheme)?;
     let levels = match (level, max_edge_pixels, modelview, projection) {
         (Some(l), None, None, None) => levels::Levels::Uniform(l),
         (None, Some(target), Some(m), Some(p)) => levels::Levels::Screen(levels::View {
@@ -53,10 +51,7 @@ pub(super) fn refine<'py>(
         .map_err(|_| PyTypeError::new_err("triangles must be an int64 numpy array"))?;
     let mesh =
         Mesh { positions: view("vertices", &p)?, normals: view("normals", &n)?, triangles: view("triangles", &t)? };
-    let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(|e| match e {
-        RefineError::Mesh(e) => render_error(e),
-        e => PyValueError::new_err(e.to_string()),
-    })?;
+    let refined = py.detach(|| crate::refine::refine(&mesh, &levels, scheme)).map_err(refine_error)?;
     let Some(r) = refined else { return Ok(None) };
     let (k, m) = (r.positions.len() / 3, r.triangles.len() / 3);
     Ok(Some((

@@ -3,20 +3,13 @@
 
 use super::args::{self, check_len, f32_array, mat4, out_view_spans, span, view};
 use super::detach::{detach_polling, POLL_MIN_ELEMENTS};
+use super::errors::render_error;
 use crate::kernels::fakes::Mapping;
 use crate::kernels::texgen::Precision;
-use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, RenderError, Texels};
+use crate::raster::{self, EnvMap, Filter, Material, Mesh, Mode, Texels};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyIndexError, PyMemoryError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-
-pub(super) fn render_error(e: RenderError) -> PyErr {
-    match e {
-        RenderError::IndexOutOfRange { .. } => PyIndexError::new_err(e.to_string()),
-        RenderError::OutOfMemory { .. } => PyMemoryError::new_err(e.to_string()),
-        _ => PyValueError::new_err(e.to_string()),
-    }
-}
 
 /// The sphere map: a (height, width, channels) uint8 or float32 array.
 enum Texture<'py> {
@@ -180,13 +173,8 @@ impl PyRenderOptions {
         mapping: &str,
         precision: &str,
     ) -> PyResult<Self> {
-        let mode = match Mode::from_name(mode) {
-            Some(m @ (Mode::Vertex | Mode::Pixel)) => m,
-            _ => return Err(PyValueError::new_err(format!("mode must be one of 'vertex', 'pixel', got {mode:?}"))),
-        };
-        let mapping = Mapping::from_name(mapping).ok_or_else(|| {
-            PyValueError::new_err(format!("mapping must be one of 'sphere', 'normal', 'matcap', got {mapping:?}"))
-        })?;
+        let mode = args::named("mode", &render_modes(), mode)?;
+        let mapping = args::named("mapping", &Mapping::NAMES, mapping)?;
         let filter = filter_arg(filter)?;
         let inner = raster::Options {
             modelview: mat4("modelview", modelview)?,
@@ -208,8 +196,12 @@ impl PyRenderOptions {
 }
 
 fn filter_arg(filter: &str) -> PyResult<Filter> {
-    Filter::from_name(filter)
-        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of 'nearest', 'bilinear', got {filter:?}")))
+    args::named("filter", &Filter::NAMES, filter)
+}
+
+/// The modes `render` draws, by name (`Mode::Coverage` is `render_coverage`'s).
+pub(super) fn render_modes() -> Vec<(&'static str, Mode)> {
+    Mode::NAMES.into_iter().filter(|&(_, m)| m != Mode::Coverage).collect()
 }
 
 fn render_frame<'py>(

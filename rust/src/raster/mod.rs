@@ -141,13 +141,14 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// Every variant by the name the Python side and the CLI use: the one
+    /// spelling of each, parsed by [`Mode::from_name`] and exported by the
+    /// binding.
+    pub const NAMES: [(&'static str, Mode); 3] =
+        [("vertex", Mode::Vertex), ("pixel", Mode::Pixel), ("coverage", Mode::Coverage)];
+
     pub fn from_name(name: &str) -> Option<Mode> {
-        match name {
-            "vertex" => Some(Mode::Vertex),
-            "pixel" => Some(Mode::Pixel),
-            "coverage" => Some(Mode::Coverage),
-            _ => None,
-        }
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 }
 
@@ -162,12 +163,13 @@ pub enum Filter {
 }
 
 impl Filter {
+    /// Every variant by the name the Python side and the CLI use: the one
+    /// spelling of each, parsed by [`Filter::from_name`] and exported by the
+    /// binding.
+    pub const NAMES: [(&'static str, Filter); 2] = [("nearest", Filter::Nearest), ("bilinear", Filter::Bilinear)];
+
     pub fn from_name(name: &str) -> Option<Filter> {
-        match name {
-            "nearest" => Some(Filter::Nearest),
-            "bilinear" => Some(Filter::Bilinear),
-            _ => None,
-        }
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 }
 

@@ -65,13 +65,14 @@ pub enum Scheme {
 }
 
 impl Scheme {
+    /// Every variant by the name the Python side and the CLI use: the one
+    /// spelling of each, parsed by [`Scheme::from_name`] and exported by the
+    /// binding.
+    pub const NAMES: [(&'static str, Scheme); 3] =
+        [("pn", Scheme::Pn), ("pn-published", Scheme::PnPublished), ("phong", Scheme::Phong)];
+
     pub fn from_name(name: &str) -> Option<Scheme> {
-        match name {
-            "pn" => Some(Scheme::Pn),
-            "pn-published" => Some(Scheme::PnPublished),
-            "phong" => Some(Scheme::Phong),
-            _ => None,
-        }
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 }
 
