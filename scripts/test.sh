@@ -45,7 +45,9 @@ export SPHEREMAP_TEST_VENV=$VENV
 PY=${PYTHON:-python3}
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q "${BOOTSTRAP[@]}"
-"$VENV/bin/python" -m pip install -q "${PIN[@]}" -e ".[test]"
+# The extension in Cargo.toml's [profile.ci] (release without fat LTO): the
+# tests check results; the wheels below are built as a release is.
+MATURIN_PEP517_ARGS="--profile ci" "$VENV/bin/python" -m pip install -q "${PIN[@]}" -e ".[test]"
 echo "test environment ($VENV, ${SPHEREMAP_DEPS:-locked}):" \
     "$("$VENV/bin/python" -m pip freeze | grep -i -E '^(numpy|pillow|pyopengl|pytest|hypothesis|trimesh|mypy)==' | tr '\n' ' ')"
 
@@ -56,20 +58,28 @@ if cargo fmt --version >/dev/null 2>&1; then
 else
     echo "cargo fmt --check skipped: this toolchain has no rustfmt (rustup component add rustfmt)"
 fi
-cargo test --release --locked --quiet
+# Clippy with warnings as errors, with and without the bindings: the lint
+# policy of rust/src/lib.rs (every unsafe block's SAFETY comment) enforced.
+# Its incompatible_msrv lint reads Cargo.toml's rust-version and refuses any
+# standard-library item stabilised after it: the honest check of that claim
+# available offline (it does not cover language features; no older
+# toolchain is installed to compile with).
+cargo clippy --locked --quiet --all-targets -- -D warnings
+cargo clippy --locked --quiet --all-targets --features python -- -D warnings
+# Optimised once, in [profile.ci], for the tests and the benchmarks run as tests.
+cargo test --profile ci --locked --quiet
 # The Criterion benchmarks once each, as tests (benches/rust/criterion.rs).
-cargo test --release --locked --quiet --bench criterion
+cargo test --profile ci --locked --quiet --bench criterion
 # aarch64 (NEON and the portable path): the Rust tests cross-compiled and
 # run under qemu's user-mode emulation (Debian's qemu-user,
-# gcc-aarch64-linux-gnu and the arm64 libc). Optimised without LTO: these
-# check results, not speed.
+# gcc-aarch64-linux-gnu and the arm64 libc). In [profile.ci]: these check
+# results, not speed.
 need_debs "the aarch64 cross toolchain and emulator" qemu-user gcc-aarch64-linux-gnu libc6-dev-arm64-cross
 rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu \
     || rustup target add aarch64-unknown-linux-gnu
 CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc \
 CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -L /usr/aarch64-linux-gnu" \
-CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
-    cargo test --release --locked --quiet --target aarch64-unknown-linux-gnu
+    cargo test --profile ci --locked --quiet --target aarch64-unknown-linux-gnu
 echo "aarch64: the Rust tests passed under qemu-aarch64"
 # The rasterizer's property tests once more in a debug build: integer
 # overflow checks and debug assertions on (its fixed-point arithmetic).

@@ -93,7 +93,8 @@ fn kernels(c: &mut Criterion) {
 }
 
 /// The stages timed, each with its seconds out of a render's stage clocks.
-const STAGES: [(&str, fn(&Stages) -> f64); 7] = [
+type Stage = (&'static str, fn(&Stages) -> f64);
+const STAGES: [Stage; 7] = [
     ("total", |s| s.total),
     ("check", |s| s.check),
     ("texture", |s| s.texture),
@@ -111,7 +112,7 @@ fn raster_stages(c: &mut Criterion) {
     let sphere_mesh = Mesh { positions: &sp, normals: &sn, triangles: &st };
     let (fp, fn_, ft, floor_vertex) = floor(1024, Mode::Vertex);
     let floor_mesh = Mesh { positions: &fp, normals: &fn_, triangles: &ft };
-    let floor_pixel = Options { mode: Mode::Pixel, ..floor_vertex.clone() };
+    let floor_pixel = Options { mode: Mode::Pixel, ..floor_vertex };
     let scenes: [(&str, &Mesh, Options); 4] = [
         ("sphere-64x32-512-vertex", &sphere_mesh, Options { precision: Precision::Fast, ..options(512) }),
         (

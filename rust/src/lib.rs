@@ -39,6 +39,11 @@
 // token (`simd::x86::Avx2`, ...), never by comparing instruction sets.
 #![deny(unsafe_op_in_unsafe_fn)]
 #![deny(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
+// Clippy runs in CI with `-D warnings` (scripts/test.sh). One style lint is
+// off: the kernels and stages index several arrays in lock-step by one
+// counter (`for k in 0..LANES`), which reads as the maths does and which
+// the zipped-iterator form clippy suggests would not make clearer.
+#![allow(clippy::needless_range_loop)]
 
 pub mod envmap;
 pub mod kernels;

@@ -23,7 +23,7 @@ use core::f32::consts::{FRAC_1_PI, FRAC_PI_2, PI};
 /// `atan t / t` as a polynomial in `t^2`, constant term first.
 const ATAN: [f32; 8] = [
     0.999_999_46,
-    -0.333_301_01,
+    -0.333_301,
     0.199_484_63,
     -0.139_156_36,
     0.096_559_22,

@@ -373,7 +373,8 @@ struct DiskCounts {
 /// hypot per texel, about a sixth of a 512² map's instructions).
 fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, Error> {
     use std::sync::{Arc, Mutex};
-    static KEPT: Mutex<Vec<((usize, usize), Arc<DiskCounts>)>> = Mutex::new(Vec::new());
+    type Kept = Mutex<Vec<((usize, usize), Arc<DiskCounts>)>>;
+    static KEPT: Kept = Mutex::new(Vec::new());
     const KEEP: usize = 2;
     let key = (size, samples);
     if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == key) {
@@ -653,7 +654,8 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
 /// on one thread, serial).
 fn outside_sources(size: usize) -> std::sync::Arc<Vec<(u32, u32)>> {
     use std::sync::Mutex;
-    static KEPT: Mutex<Vec<(usize, Arc<Vec<(u32, u32)>>)>> = Mutex::new(Vec::new());
+    type Kept = Mutex<Vec<(usize, Arc<Vec<(u32, u32)>>)>>;
+    static KEPT: Kept = Mutex::new(Vec::new());
     if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == size) {
         return Arc::clone(hit);
     }

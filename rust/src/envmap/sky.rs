@@ -107,7 +107,10 @@ impl Sky {
     /// # Panics
     /// If the lengths differ or are not multiples of three.
     pub fn colours(&self, d: &[f64], out: &mut [f64]) {
-        assert!(d.len() == out.len() && d.len() % 3 == 0, "sky colours: three values per direction, in and out");
+        assert!(
+            d.len() == out.len() && d.len().is_multiple_of(3),
+            "sky colours: three values per direction, in and out"
+        );
         crate::parallel::zip2(d, 3, out, 3, |d, out| {
             for (d, o) in d.chunks_exact(3).zip(out.chunks_exact_mut(3)) {
                 o.copy_from_slice(&self.colour([d[0], d[1], d[2]]));

@@ -128,12 +128,12 @@ impl Limits for f32 {
 }
 
 impl Limits for f64 {
-    const SQ_MIN: f64 = 3.8735877171680485e-121; // 2^-400
+    const SQ_MIN: f64 = 3.873_587_717_168_048e-121; // 2^-400
     const SQ_MAX: f64 = 2.5822498780869086e+120; // 2^400
 
     // float64 has no wider type to fall back to; only lanes at (or within
     // underflow of) the singularity leave the fast path.
-    const RIM_MIN: f64 = 2.4099198651028841e-181; // 2^-600
+    const RIM_MIN: f64 = 2.409_919_865_102_884e-181; // 2^-600
     const CHECK_NORMAL: bool = true;
     const NARROW_REFLECTION: bool = false;
 }
@@ -356,8 +356,8 @@ where
 }
 
 /// A vector whose lanes have the sign bit set where `x` lies outside
-/// `[SQ_MIN, SQ_MAX]` or is NaN: `(bits(x) - bits(SQ_MIN)) | (bits(SQ_MAX)
-/// - bits(x))` as integers. Positive floats order as their bit patterns, so
+/// `[SQ_MIN, SQ_MAX]` or is NaN: `(bits(x) - bits(SQ_MIN)) |
+/// (bits(SQ_MAX) - bits(x))` as integers. Positive floats order as their bit patterns, so
 /// for positive x one difference is negative exactly when x is out of range;
 /// +inf and positive NaNs lie above SQ_MAX's pattern. For x with the sign
 /// bit set (negative numbers, -0, negative NaNs) the pattern is negative as
@@ -485,7 +485,7 @@ fn run<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
     let pair = 2 * core::mem::size_of::<S::E>();
     // Output too large to stay in cache: store it with non-temporal stores
     // (no read for ownership), from the first 64-byte aligned vertex on.
-    let stream = S::STREAMS && stream && addr % pair == 0;
+    let stream = S::STREAMS && stream && addr.is_multiple_of(pair);
     let head = if stream { ((64 - addr % 64) % 64 / pair).min(count) } else { 0 };
     let (out_head, out_rest) = out.split_at_mut(2 * head);
     // One call site, so the body is inlined (and compiled) once.
@@ -804,7 +804,7 @@ pub fn sphere_texcoords_f64_serial(g: &Texgen, p: &[f64], n: &[f64], out: &mut [
 
 fn check_lengths(p: usize, n: usize, out: usize) {
     assert!(
-        out % 2 == 0 && p == out / 2 * 3 && n == p,
+        out.is_multiple_of(2) && p == out / 2 * 3 && n == p,
         "sphere_texcoords: {p} position and {n} normal elements for {out} output elements"
     );
 }

@@ -68,7 +68,8 @@ pub fn normal_matrix(m: &Mat4) -> Result<Mat3, MatrixError> {
     let scaled = a * scale;
     let det = scaled.determinant();
     let rows_len = scaled.row(0).length() * scaled.row(1).length() * scaled.row(2).length();
-    if !(det.abs() > 1e-14 * rows_len) {
+    // Not "greater", so that a NaN determinant is singular too.
+    if det.abs().partial_cmp(&(1e-14 * rows_len)) != Some(core::cmp::Ordering::Greater) {
         return Err(MatrixError::Singular);
     }
     let n = scaled.inverse().transpose() * scale;
@@ -132,7 +133,7 @@ pub fn eye_from_object(m: &Mat4) -> Result<EyeFromObject, MatrixError> {
 /// # Panics
 /// If `p` and `out` differ in length or are not multiples of 3.
 pub fn transform_points<E: Elem>(xf: &Affine, p: &[E], out: &mut [E]) {
-    assert!(p.len() == out.len() && p.len() % 3 == 0, "transform_points: lengths differ");
+    assert!(p.len() == out.len() && p.len().is_multiple_of(3), "transform_points: lengths differ");
     crate::parallel::zip2(p, 3, out, 3, |p, out| {
         for (p, o) in p.chunks_exact(3).zip(out.chunks_exact_mut(3)) {
             let q = apply(&xf.linear, [p[0].to_f64(), p[1].to_f64(), p[2].to_f64()]);
@@ -149,7 +150,7 @@ pub fn transform_points<E: Elem>(xf: &Affine, p: &[E], out: &mut [E]) {
 /// # Panics
 /// If `n` and `out` differ in length or are not multiples of 3.
 pub fn transform_normals<E: Elem>(normal: &Mat3, renormalize: bool, n: &[E], out: &mut [E]) {
-    assert!(n.len() == out.len() && n.len() % 3 == 0, "transform_normals: lengths differ");
+    assert!(n.len() == out.len() && n.len().is_multiple_of(3), "transform_normals: lengths differ");
     crate::parallel::zip2(n, 3, out, 3, |n, out| {
         for (n, o) in n.chunks_exact(3).zip(out.chunks_exact_mut(3)) {
             let mut q = apply(normal, [n[0].to_f64(), n[1].to_f64(), n[2].to_f64()]);
@@ -172,7 +173,7 @@ pub fn transform_normals<E: Elem>(normal: &Mat3, renormalize: bool, n: &[E], out
 /// # Panics
 /// If `st.len() / 2 * 3 != out.len()` or `st.len()` is odd.
 pub fn sphere_directions<E: Elem>(st: &[E], out: &mut [E]) {
-    assert!(st.len() % 2 == 0 && st.len() / 2 * 3 == out.len(), "sphere_directions: lengths differ");
+    assert!(st.len().is_multiple_of(2) && st.len() / 2 * 3 == out.len(), "sphere_directions: lengths differ");
     crate::parallel::zip2(st, 2, out, 3, |st, out| {
         for (st, o) in st.chunks_exact(2).zip(out.chunks_exact_mut(3)) {
             let x = 2.0 * st[0].to_f64() - 1.0;

@@ -187,7 +187,7 @@ impl<S: Simd> Block<S, 2, 1> for ReflectBlock<S> {
 }
 
 fn check3(what: &str, a: usize, out: usize) {
-    assert!(a == out && out % 3 == 0, "{what}: {a} input and {out} output elements");
+    assert!(a == out && out.is_multiple_of(3), "{what}: {a} input and {out} output elements");
 }
 
 /// Unit vectors of float32 xyz triples on one thread and the given instruction set.

@@ -168,7 +168,7 @@ pub(super) fn out_view_spans<'a, 'py, T: numpy::Element>(
             ))
         }
     })?;
-    if !typed.is_c_contiguous() || (typed.data() as usize) % core::mem::align_of::<T>() != 0 {
+    if !typed.is_c_contiguous() || !(typed.data() as usize).is_multiple_of(core::mem::align_of::<T>()) {
         return Err(layout_error(what, typed.is_c_contiguous()));
     }
     let range = {

@@ -9,6 +9,9 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods}
 use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
+/// A mip level as it is handed back: values (h, w, c) and an optional coverage (h, w).
+type LevelArrays<'py> = (Bound<'py, PyAny>, Option<Bound<'py, PyAny>>);
+
 /// A source image as the Python side lends it: values (h, w, c) and an optional coverage (h, w).
 type ImageArrays<'py> = (PyReadonlyArrayDyn<'py, f32>, Option<PyReadonlyArrayDyn<'py, f32>>);
 
@@ -428,7 +431,7 @@ pub(super) fn envmap_mip_levels<'py>(
     py: Python<'py>,
     image: ImageArrays<'py>,
     wrap_x: bool,
-) -> PyResult<Vec<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)>> {
+) -> PyResult<Vec<LevelArrays<'py>>> {
     let (base, channels) = base_level(&image)?;
     let single = envmap::pyramid::Pyramid { levels: vec![base], channels, wrap_x };
     single.check().map_err(PyValueError::new_err)?;

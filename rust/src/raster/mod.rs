@@ -354,7 +354,7 @@ fn check_options(o: &Options) -> Result<(), RenderError> {
 ///
 /// Returns the number of vertices.
 fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
-    if mesh.positions.len() % 3 != 0 {
+    if !mesh.positions.len().is_multiple_of(3) {
         return Err(RenderError::Length {
             what: "positions",
             got: mesh.positions.len(),
@@ -365,7 +365,7 @@ fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
     if mode != Mode::Coverage && mesh.normals.len() != mesh.positions.len() {
         return Err(RenderError::Length { what: "normals", got: mesh.normals.len(), expected: mesh.positions.len() });
     }
-    if mesh.triangles.len() % 3 != 0 {
+    if !mesh.triangles.len().is_multiple_of(3) {
         return Err(RenderError::Length {
             what: "triangles",
             got: mesh.triangles.len(),

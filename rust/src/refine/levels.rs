@@ -29,6 +29,9 @@ use glam::{DMat4, DVec3, DVec4, Mat4 as Mat4f, Vec4};
 pub const MAX_LEVEL: u32 = 64;
 
 /// How the levels are chosen.
+// Made once per call and passed by reference: boxing the view would only
+// add an allocation.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 pub enum Levels {
     /// Every edge cut into this many pieces.

@@ -243,7 +243,8 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     let mut welded: Map<[u32; 3], u32> = Map::default();
     let mut weld_of = vec![u32::MAX; vertex_count];
     // Per welded edge (lower id, higher id): the normals seen at (lower, higher), and whether to keep it straight.
-    let mut sides: Map<(u32, u32), ([[u64; 3]; 2], bool)> = Map::default();
+    type Sides = ([[u64; 3]; 2], bool);
+    let mut sides: Map<(u32, u32), Sides> = Map::default();
     for t in 0..triangle_count {
         if work[t] == 1 {
             continue;

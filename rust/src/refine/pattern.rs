@@ -134,7 +134,7 @@ mod tests {
                 for l2 in 1..=12 {
                     let p = Pattern::new([l0, l1, l2]);
                     let mut total = 0.0;
-                    let mut boundary = vec![0usize; 3];
+                    let mut boundary = [0usize; 3];
                     p.for_each_triangle(|t| {
                         let [a, b, c] = t.map(|q| place(&p, q));
                         let area = 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]));

@@ -712,7 +712,7 @@ impl Simd for Avx512 {
     #[inline(always)]
     fn store_st_stream(self, dst: &mut [f32], s: __m512, t: __m512) {
         let dst = &mut dst[..32];
-        if dst.as_ptr() as usize % 64 != 0 {
+        if !(dst.as_ptr() as usize).is_multiple_of(64) {
             return self.store_st(dst, s, t);
         }
         // SAFETY: an `Avx512` token exists only where the CPU has AVX-512F;
