@@ -22,7 +22,7 @@
 //! * [`envmap`]: panoramas, cube maps and sphere maps resampled into sphere
 //!   maps, panoramas and cube maps, each output texel averaged over its
 //!   footprint (the sources, the mip pyramid, the vector coordinate pass and
-//!   the gathered panorama reads).
+//!   the AVX2 read of three-channel panoramas).
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * [`pngio`]: PNG files read and written (the `png` crate), as the
 //!   Python package's images would be through Pillow.

@@ -20,8 +20,9 @@
 //! target lays out its samples (disk points or directions, float64 where
 //! they cancel, stored as float32) and weights; a vector pass
 //! ([`coords`]) turns them into world directions and the source's image
-//! coordinates; a read pass averages per texel (AVX2 gathers for
-//! three-channel panoramas, [`gather`], else scalar float32). The
+//! coordinates; a read pass averages per texel (AVX2, each texel's three
+//! channels in one load, for three-channel panoramas, `panorama_read`,
+//! else scalar float32). The
 //! same driver serves the three targets: sphere maps ([`sphere_map`]),
 //! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
 //! layout of `reference/_resampler.py`'s `sphere_map`, `equirect` and `cube`.
@@ -33,12 +34,12 @@
 //!
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
 //! cube map, sphere map by direction), [`coords`] (the vector pass),
-//! `gather` (the gathered panorama read), [`view`] (a picture's eye rays,
+//! `panorama_read` (the AVX2 read of three-channel panoramas), [`view`] (a picture's eye rays,
 //! for the environment behind a model), [`turns`] (views turned about a
 //! panorama's pole), [`sky`] (the built-in sky).
 
 pub mod coords;
-mod gather;
+mod panorama_read;
 pub mod pyramid;
 pub mod sky;
 pub mod sources;
@@ -205,7 +206,7 @@ fn read_uv(
     #[cfg(target_arch = "x86_64")]
     if let Source::Equirect(p) = source {
         // The token proves AVX2 and FMA (a chosen Isa alone does not).
-        if let (Some(avx2), true) = (isa.avx2(), gather::applies(p)) {
+        if let (Some(avx2), true) = (isa.avx2(), panorama_read::applies(p)) {
             let n = texels.last().map_or(0, |t| t.0);
             // Grown, never shrunk: every value read is written first.
             if colour.len() < 4 * (n + 8) {
@@ -214,7 +215,7 @@ fn read_uv(
             // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
             // pyramid passed `applies` and `check`; the levels come from its
             // own `split_level`.
-            unsafe { gather::resolve_texels(avx2, p, texels, shift, u, v, weight, colour, out) };
+            unsafe { panorama_read::resolve_texels(avx2, p, texels, shift, u, v, weight, colour, out) };
             return;
         }
     }
@@ -435,7 +436,6 @@ pub fn sphere_map(
     let channels = source.channels();
     let isa = Isa::active();
     let delta = 2.0 / size as f64;
-    let centre = |i: usize, j: usize| ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
 
     let counted = disk_counts(size, samples)?;
     let (count_rows, widest) = (&counted.rows, &counted.widest);
@@ -464,91 +464,13 @@ pub fn sphere_map(
     }
     let row_len = size * channels;
     let rows_per_task = 4usize;
+    let grid = Grid { samples, delta, levels, eye_from_world: eye_from_world.as_ref() };
     let made = fill_chunks(size * size * channels, rows_per_task * row_len, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut s = Samples::for_source(source);
         for i in first..last {
-            // The row's sample count is known from its texels' counts, so its
-            // buffers are sized once and every sample is written in place:
-            // growing them texel by texel (a resize, with its fill, per
-            // texel) was a third of a 512² orbit map's instructions.
-            let counts_row = &count_rows[i];
-            let total: usize = counts_row.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
-            s.texels.clear();
-            for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
-                b.resize(total, 0.0);
-            }
-            if s.keep_f64 {
-                s.d64.resize(total, [0.0; 3]);
-            }
-            let mut at = 0;
-            for (j, &(nr, nt)) in counts_row.iter().enumerate() {
-                if nr == 0 {
-                    continue;
-                }
-                let (nr, nt) = (nr as usize, nt as usize);
-                let (cx, cy) = centre(i, j);
-                let r = (cx * cx + cy * cy).sqrt();
-                let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-                let len = at + nr * nt;
-                // The tangential offsets and their squares once per texel.
-                let (mut offsets, mut squares) = ([0.0f64; 16], [0.0f64; 16]);
-                for ib in 0..nt {
-                    let o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
-                    (offsets[ib], squares[ib]) = (o, o * o);
-                }
-                let (offsets, squares) = (&offsets[..nt], &squares[..nt]);
-                if s.keep_f64 {
-                    // A function is evaluated at numpy's own sample points,
-                    // formed in numpy's order: a function with edges (a
-                    // horizon at y = 0, tiles) has sample points exactly on
-                    // them in an unrotated map, where the last bit decides
-                    // the side.
-                    let r = cx.hypot(cy);
-                    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-                    for ia in 0..nr {
-                        let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
-                        for (ib, &b) in offsets.iter().enumerate() {
-                            let k = at + ia * nt + ib;
-                            let (px, py) = (cx + a * ex - b * ey, cy + a * ey + b * ex);
-                            let inside = px * px + py * py <= 1.0;
-                            s.weight[k] = if inside { 1.0 } else { 0.0 };
-                            if inside {
-                                s.d64[k] =
-                                    disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
-                            }
-                        }
-                    }
-                } else {
-                    // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
-                    // (2 ia + 1 - nr) half-steps: one multiply, not a division.
-                    let half_step = delta / (2 * nr) as f64;
-                    for ia in 0..nr {
-                        // The samples of one radial step lie at radius r + a along
-                        // e = c / r and b across it, so 1 - |p|^2, which cancels
-                        // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
-                        // formed in float64, without the cancellation of
-                        // 1 - px^2 - py^2.
-                        let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
-                        let across = (1.0 - ra) * (1.0 + ra);
-                        let (ax, ay) = (ra * ex, ra * ey);
-                        let k = at + ia * nt;
-                        let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
-                        let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
-                        for ib in 0..nt {
-                            let (b, q) = (offsets[ib], across - squares[ib]);
-                            xs[ib] = (ax - b * ey) as f32;
-                            ys[ib] = (ay + b * ex) as f32;
-                            ws[ib] = q as f32;
-                            ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
-                        }
-                    }
-                }
-                at = len;
-                let (lo, frac) = levels[nr * (samples + 1) + nt];
-                s.texels.push((len, lo, frac, j));
-            }
+            row_samples(&grid, &mut s, i, &count_rows[i]);
             if !s.keep_f64 {
                 let Samples { x, y, z, .. } = &mut s;
                 coords::disk_to_world(isa, x, y, z, m);
@@ -558,39 +480,166 @@ pub fn sphere_map(
                 s.drop_unweighted();
             }
             let out_row = &mut out[(i - first) * row_len..(i - first + 1) * row_len];
-            if let turns::Plan::Keep(kept) = plan {
-                // The row's buffers move into the kept row, padded as read_row
-                // pads them, and are read from there (no copy).
-                s.pad();
-                use std::mem::take;
-                let row = turns::KeptRow {
-                    u: take(&mut s.u),
-                    v: take(&mut s.v),
-                    weight: take(&mut s.weight),
-                    texels: take(&mut s.texels),
-                };
-                let row = kept.rows[i].get_or_init(|| row);
-                read_uv(
-                    isa,
-                    source,
-                    &row.texels,
-                    turn.shift,
-                    &row.u,
-                    &row.v,
-                    &row.weight,
-                    &mut s.colour,
-                    out_row,
-                    channels,
-                );
-                continue;
-            }
-            read_row(isa, source, &mut s, out_row, channels, turn.shift);
+            read_or_keep_row(isa, source, &mut s, out_row, channels, plan, turn.shift, i);
         }
     })?;
     if let turns::Plan::Keep(kept) = plan {
         turns::finish(Arc::clone(kept));
     }
     Ok(made)
+}
+
+/// A sphere map's texel grid as [`sphere_map`] samples it: texels of side
+/// `delta`, up to `samples` steps per texel side, the mip level and blend
+/// of each (radial, tangential) step count, the view.
+struct Grid<'a> {
+    samples: usize,
+    delta: f64,
+    levels: &'a [(usize, f32)],
+    eye_from_world: Option<&'a Mat3>,
+}
+
+impl Grid<'_> {
+    /// The disk coordinates of texel (row `i`, column `j`)'s centre.
+    fn centre(&self, i: usize, j: usize) -> (f64, f64) {
+        ((j as f64 + 0.5) * self.delta - 1.0, 1.0 - (i as f64 + 0.5) * self.delta)
+    }
+}
+
+/// Row `i`'s samples into `s`, texel by texel: `counts_row` holds each
+/// texel's (radial, tangential) sample counts (0 radial: outside the disk).
+/// The row's sample count is known from them, so its buffers are sized once
+/// and every sample is written in place: growing them texel by texel (a
+/// resize, with its fill, per texel) was a third of a 512² orbit map's
+/// instructions.
+fn row_samples(g: &Grid<'_>, s: &mut Samples, i: usize, counts_row: &[(u16, u16)]) {
+    let total: usize = counts_row.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
+    s.texels.clear();
+    for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
+        b.resize(total, 0.0);
+    }
+    if s.keep_f64 {
+        s.d64.resize(total, [0.0; 3]);
+    }
+    let mut at = 0;
+    for (j, &(nr, nt)) in counts_row.iter().enumerate() {
+        if nr == 0 {
+            continue;
+        }
+        let (nr, nt) = (nr as usize, nt as usize);
+        let len = at + nr * nt;
+        // The tangential offsets and their squares once per texel.
+        let (mut offsets, mut squares) = ([0.0f64; 16], [0.0f64; 16]);
+        for ib in 0..nt {
+            let o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * g.delta;
+            (offsets[ib], squares[ib]) = (o, o * o);
+        }
+        let (offsets, squares) = (&offsets[..nt], &squares[..nt]);
+        let centre = g.centre(i, j);
+        if s.keep_f64 {
+            texel_samples_f64(g, s, at, nr, offsets, centre);
+        } else {
+            texel_samples_disk(g, s, at, nr, offsets, squares, centre);
+        }
+        at = len;
+        let (lo, frac) = g.levels[nr * (g.samples + 1) + nt];
+        s.texels.push((len, lo, frac, j));
+    }
+}
+
+/// A texel's samples as world directions in float64, for a function
+/// source, from `at` on: `nr` radial steps of `offsets.len()` tangential
+/// ones about the centre `(cx, cy)`. A function is evaluated at numpy's own
+/// sample points, formed in numpy's order: a function with edges (a horizon
+/// at y = 0, tiles) has sample points exactly on them in an unrotated map,
+/// where the last bit decides the side.
+fn texel_samples_f64(g: &Grid<'_>, s: &mut Samples, at: usize, nr: usize, offsets: &[f64], (cx, cy): (f64, f64)) {
+    let nt = offsets.len();
+    let r = cx.hypot(cy);
+    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
+    for ia in 0..nr {
+        let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * g.delta;
+        for (ib, &b) in offsets.iter().enumerate() {
+            let k = at + ia * nt + ib;
+            let (px, py) = (cx + a * ex - b * ey, cy + a * ey + b * ex);
+            let inside = px * px + py * py <= 1.0;
+            s.weight[k] = if inside { 1.0 } else { 0.0 };
+            if inside {
+                s.d64[k] = disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, g.eye_from_world);
+            }
+        }
+    }
+}
+
+/// A texel's samples as float32 disk points (x, y) and `1 - |p|^2` (in z),
+/// for the vector pass to turn into directions, from `at` on: `nr` radial
+/// steps of `offsets.len()` tangential ones (`squares` theirs squared)
+/// about the centre `(cx, cy)`.
+fn texel_samples_disk(
+    g: &Grid<'_>,
+    s: &mut Samples,
+    at: usize,
+    nr: usize,
+    offsets: &[f64],
+    squares: &[f64],
+    (cx, cy): (f64, f64),
+) {
+    let (nt, delta) = (offsets.len(), g.delta);
+    let r = (cx * cx + cy * cy).sqrt();
+    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
+    // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
+    // (2 ia + 1 - nr) half-steps: one multiply, not a division.
+    let half_step = delta / (2 * nr) as f64;
+    for ia in 0..nr {
+        // The samples of one radial step lie at radius r + a along
+        // e = c / r and b across it, so 1 - |p|^2, which cancels
+        // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
+        // formed in float64, without the cancellation of
+        // 1 - px^2 - py^2.
+        let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
+        let across = (1.0 - ra) * (1.0 + ra);
+        let (ax, ay) = (ra * ex, ra * ey);
+        let k = at + ia * nt;
+        let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
+        let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
+        for ib in 0..nt {
+            let (b, q) = (offsets[ib], across - squares[ib]);
+            xs[ib] = (ax - b * ey) as f32;
+            ys[ib] = (ay + b * ex) as f32;
+            ws[ib] = q as f32;
+            ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
+        }
+    }
+}
+
+/// Row `i`'s projected samples read into `out_row`; when the plan keeps
+/// the orbit's rows, the row's buffers move into the kept row first, padded
+/// as `read_row` pads them, and are read from there (no copy).
+#[allow(clippy::too_many_arguments)]
+fn read_or_keep_row(
+    isa: Isa,
+    source: &Source<'_>,
+    s: &mut Samples,
+    out_row: &mut [f32],
+    channels: usize,
+    plan: &turns::Plan,
+    shift: f32,
+    i: usize,
+) {
+    let turns::Plan::Keep(kept) = plan else {
+        read_row(isa, source, s, out_row, channels, shift);
+        return;
+    };
+    s.pad();
+    use std::mem::take;
+    let row = turns::KeptRow {
+        u: take(&mut s.u),
+        v: take(&mut s.v),
+        weight: take(&mut s.weight),
+        texels: take(&mut s.texels),
+    };
+    let row = kept.rows[i].get_or_init(|| row);
+    read_uv(isa, source, &row.texels, shift, &row.u, &row.v, &row.weight, &mut s.colour, out_row, channels);
 }
 
 /// A sphere map read from kept sample coordinates (`turns`), `u` moved by

@@ -74,7 +74,7 @@ pub fn about_pole(eye_from_world: Option<&Mat3>) -> PoleTurn {
 
 /// A panorama coordinate `u` (0..1) moved by `shift` (0..1, not 0),
 /// wrapped into 0..1 as the longitude wraps. The read pass moves each
-/// sample's `u` so as it reads it (`gather.rs` in eight lanes).
+/// sample's `u` so as it reads it (`panorama_read.rs` in eight lanes).
 #[inline(always)]
 #[must_use]
 pub fn shifted(u: f32, shift: f32) -> f32 {
