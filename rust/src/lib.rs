@@ -16,6 +16,10 @@
 //!   file per pipeline stage (vertex, clip, tiles, setup, shade, texture,
 //!   resolve) behind its entry points; it calls the texgen kernel for its
 //!   texture coordinates.
+//! * [`mesh`]: the triangle mesh the rasterizer and refinement both take,
+//!   its size limit and its errors.
+//! * [`mesh`]: the triangle mesh the rasterizer and refinement both take,
+//!   its size limit and its errors.
 //! * [`refine`]: curved refinement of coarse meshes (PN triangles), to a
 //!   uniform level or by edge length on screen, watertight across shared and
 //!   hard edges; the renderer's `refine` option runs it before drawing.
@@ -47,6 +51,7 @@
 
 pub mod envmap;
 pub mod kernels;
+pub mod mesh;
 pub mod parallel;
 pub mod pngio;
 pub mod raster;

@@ -71,6 +71,7 @@ proptest! {
             Err(RefineError::Level(msg)) => prop_assert!(msg.contains("must")),
             Err(RefineError::Mesh(e)) => prop_assert!(!e.to_string().is_empty()),
             Err(RefineError::TooLarge(n)) => prop_assert!(n > spheremap::refine::MAX_OUTPUT_TRIANGLES),
+            Err(RefineError::Cancelled) => prop_assert!(false, "no cancel flag was set"),
         }
     }
 }

@@ -4,6 +4,7 @@
 
 use crate::envmap;
 use crate::kernels::transform::MatrixError;
+use crate::mesh::MeshError;
 use crate::raster::RenderError;
 use crate::refine::RefineError;
 use pyo3::exceptions::{PyIndexError, PyMemoryError, PyValueError};
@@ -31,8 +32,17 @@ pub(super) fn render_error(e: RenderError) -> PyErr {
 
 pub(super) fn refine_error(e: RefineError) -> PyErr {
     match e {
-        RefineError::Mesh(e) => render_error(e),
+        RefineError::Mesh(e) => mesh_error(e),
         RefineError::Level(_) | RefineError::TooLarge(_) => PyValueError::new_err(e.to_string()),
+        // As `RenderError::Cancelled`: the interrupt's own exception wins.
+        RefineError::Cancelled => PyValueError::new_err(e.to_string()),
+    }
+}
+
+pub(super) fn mesh_error(e: MeshError) -> PyErr {
+    match e {
+        MeshError::IndexOutOfRange { .. } => PyIndexError::new_err(e.to_string()),
+        MeshError::Length { .. } => PyValueError::new_err(e.to_string()),
     }
 }
 

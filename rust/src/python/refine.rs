@@ -2,7 +2,7 @@
 
 use super::args::{f32_array, mat4, named, view};
 use super::errors::refine_error;
-use crate::raster::Mesh;
+use crate::mesh::Mesh;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;

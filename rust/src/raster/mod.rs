@@ -188,14 +188,9 @@ pub struct Material {
     pub ambient: f32,
 }
 
-/// A triangle mesh: float32 xyz triples and triangles of vertex indices.
-#[derive(Clone, Copy, Debug)]
-pub struct Mesh<'a> {
-    pub positions: &'a [f32],
-    pub normals: &'a [f32],
-    /// Three indices per triangle; each must be in `0..vertex count`.
-    pub triangles: &'a [i64],
-}
+/// The mesh (and its size limit) lives below the rasterizer, in
+/// [`crate::mesh`], shared with refinement.
+pub use crate::mesh::{Mesh, MAX_TRIANGLES};
 
 /// The texels of a sphere map, row-major, row 0 at the top of the image
 /// (t = 1), `channels` per texel (3 or 4; a fourth channel is ignored).
@@ -264,8 +259,6 @@ pub const MAX_SIDE: usize = 16384;
 pub const MAX_SAMPLES: usize = 1 << 26;
 /// Largest supersampling factor.
 pub const MAX_SUPERSAMPLE: usize = 16;
-/// Triangle ids carry a tag bit (`tiles::CLIPPED`), so fewer than 2^31.
-pub const MAX_TRIANGLES: usize = (1 << 31) - 1;
 
 /// Why a render was refused. Nothing is drawn when one is returned.
 #[derive(Clone, Debug, PartialEq)]
@@ -286,6 +279,18 @@ pub enum RenderError {
     OutOfMemory { bytes: usize, what: &'static str },
     /// The render was interrupted (the cancel flag of [`crate::parallel`]).
     Cancelled,
+}
+
+impl From<crate::mesh::MeshError> for RenderError {
+    fn from(e: crate::mesh::MeshError) -> RenderError {
+        use crate::mesh::MeshError;
+        match e {
+            MeshError::IndexOutOfRange { triangle, index, vertices } => {
+                RenderError::IndexOutOfRange { triangle, index, vertices }
+            }
+            MeshError::Length { what, got, expected } => RenderError::Length { what, got, expected },
+        }
+    }
 }
 
 impl core::fmt::Display for RenderError {

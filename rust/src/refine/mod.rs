@@ -29,7 +29,7 @@ pub mod pattern;
 pub mod phong;
 pub mod pn;
 
-use crate::raster::Mesh;
+use crate::mesh::{Mesh, MeshError, MAX_TRIANGLES};
 use glam::DVec3;
 use levels::{Levels, Screen, Seen};
 use pattern::{Pattern, Point};
@@ -45,11 +45,13 @@ pub const MAX_OUTPUT_TRIANGLES: u64 = 1 << 26;
 #[derive(Clone, Debug, PartialEq)]
 pub enum RefineError {
     /// The mesh's arrays disagree, or an index is out of range.
-    Mesh(crate::raster::RenderError),
+    Mesh(MeshError),
     /// A level, target length, view or size was refused.
     Level(String),
     /// The output would exceed [`MAX_OUTPUT_TRIANGLES`].
     TooLarge(u64),
+    /// Stopped by the cancel flag of [`crate::parallel`] (Ctrl-C).
+    Cancelled,
 }
 
 impl core::fmt::Display for RefineError {
@@ -57,6 +59,7 @@ impl core::fmt::Display for RefineError {
         match self {
             RefineError::Mesh(e) => e.fmt(f),
             RefineError::Level(s) => f.write_str(s),
+            RefineError::Cancelled => f.write_str("the refinement was interrupted"),
             RefineError::TooLarge(n) => write!(
                 f,
                 "refinement would make {n} triangles, more than {MAX_OUTPUT_TRIANGLES}: lower the level or \
@@ -121,7 +124,7 @@ fn unit(n: [f32; 3]) -> Option<DVec3> {
 
 /// Checks that the arrays' lengths agree; returns the number of vertices.
 fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
-    use crate::raster::RenderError::Length;
+    use MeshError::Length;
     let (p, n, t) = (mesh.positions.len(), mesh.normals.len(), mesh.triangles.len());
     if p % 3 != 0 {
         return Err(RefineError::Mesh(Length { what: "positions", got: p, expected: p / 3 * 3 }));
@@ -132,12 +135,8 @@ fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
     if t % 3 != 0 {
         return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: t / 3 * 3 }));
     }
-    if t / 3 > crate::raster::MAX_TRIANGLES {
-        return Err(RefineError::Mesh(Length {
-            what: "triangles",
-            got: t,
-            expected: 3 * crate::raster::MAX_TRIANGLES,
-        }));
+    if t / 3 > MAX_TRIANGLES {
+        return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: 3 * MAX_TRIANGLES }));
     }
     Ok(p / 3)
 }
@@ -219,11 +218,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     let bad = first_bad.load(Ordering::Relaxed);
     if bad != usize::MAX {
         let index = (0..3).map(|c| tris[3 * bad + c]).find(|&i| !(0..vertex_count as i64).contains(&i)).unwrap_or(-1);
-        return Err(RefineError::Mesh(crate::raster::RenderError::IndexOutOfRange {
-            triangle: bad,
-            index,
-            vertices: vertex_count,
-        }));
+        return Err(RefineError::Mesh(MeshError::IndexOutOfRange { triangle: bad, index, vertices: vertex_count }));
     }
     if !any_cut.load(Ordering::Relaxed) {
         return Ok(None);
@@ -292,7 +287,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     // Interrupted only where the caller installed a cancel flag (a Ctrl-C
     // during a render that refines).
     let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1]))
-        .map_err(|_| RefineError::Mesh(crate::raster::RenderError::Cancelled))?;
+        .map_err(|_| RefineError::Cancelled)?;
 
     let new_vertices: usize = chunks.iter().map(|c| c.positions.len() / 3).sum();
     let new_triangles: usize = chunks.iter().map(|c| c.triangles.len() / 3).sum();
