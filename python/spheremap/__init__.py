@@ -23,6 +23,8 @@ Thin topic modules over the compiled core ``spheremap._core``:
 * :mod:`spheremap.sky`: ``default_sky``, ``default_environment``
 * :mod:`spheremap.builtin`: ``sphere_mesh``, ``torus_mesh``, ``knot_mesh``,
   ``default_scene`` (and the sky)
+* :mod:`spheremap.color`: ``tonemap`` (exposure and tone curves to 8-bit sRGB),
+  ``linear_to_srgb``, ``srgb_to_linear``
 * :mod:`spheremap.images`: ``load_image``, ``save_image``, ``save_animation``
 * :mod:`spheremap.display`: ``show`` (a picture in a notebook), ``Picture``
 
@@ -58,6 +60,7 @@ from .scene import Scene
 from .sky import SUN_DIRECTION, default_environment, default_sky
 from .builtin import default_scene, knot_mesh, sphere_mesh, torus_mesh
 from .images import load_image, save_animation, save_image
+from .color import linear_to_srgb, srgb_to_linear, tonemap
 from .display import Picture, show
 
 # The version is defined once, in Cargo.toml: maturin writes it into the
@@ -121,6 +124,9 @@ __all__ = [
     "load_image",
     "save_image",
     "save_animation",
+    "tonemap",
+    "linear_to_srgb",
+    "srgb_to_linear",
     "show",
     "Picture",
 ]

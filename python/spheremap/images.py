@@ -5,7 +5,10 @@ the ``png`` crate), which gives the same pixels as Pillow and needs neither
 Pillow's import nor its encoder; it leaves 16-bit PNGs, and any file it
 cannot read, to Pillow, whose message then names the fault. JPEG, BMP,
 TIFF, WebP and the rest go through Pillow; Radiance HDR (``.hdr``, RGBE) is
-read and written here, so HDR panoramas need nothing more; OpenEXR goes through imageio when it has a plugin that can. MP4
+read and written here, so HDR panoramas need nothing more; OpenEXR (``.exr``)
+is read and written through the ASWF's ``openexr`` package, the extra
+``spheremap[exr]`` (``pip install openexr``), half and float channels
+alike. MP4
 animations need imageio with imageio-ffmpeg. Every failure is a built-in
 exception (FileNotFoundError, ValueError, ModuleNotFoundError) whose message
 is one line naming the file and what was wrong.
@@ -14,12 +17,16 @@ is one line naming the file and what was wrong.
 from __future__ import annotations
 
 import importlib.util
+import os
 import re
+import tempfile
 from pathlib import Path
 from typing import Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from . import _arrays
 
 __all__ = ["load_image", "save_image", "save_animation", "gif_frame_rate", "check_mp4_support", "to_uint8"]
 
@@ -28,6 +35,10 @@ PathLike = Union[str, Path]
 # Pillow is a dependency of the package, so this is met by any normal install;
 # it can still be missing from an environment put together by hand.
 _INSTALL_PILLOW = "pip install pillow"
+# The ASWF's OpenEXR bindings: wheels for Linux, macOS and Windows, unlike
+# imageio's EXR routes (FreeImage is downloaded at run time; OpenCV reads EXR
+# only when an environment variable is set before it is imported).
+_INSTALL_OPENEXR = "pip install 'spheremap[exr]' (or: pip install openexr)"
 
 
 def _pillow():
@@ -63,12 +74,28 @@ def to_uint8(image: ArrayLike) -> NDArray[np.uint8]:
         return np.round(np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def _check_image(image: ArrayLike) -> np.ndarray:
+def _check_image(image: ArrayLike, *, hdr: bool = False) -> np.ndarray:
+    """The image to write as (H, W, 3|4), or the error render and Texture give for the same values.
+
+    A float image may not hold NaN or infinity, nor look like 8-bit values
+    scaled 0..255 (the mistake ``env * 255`` makes, which would be written
+    all white); for an 8-bit format it may hold HDR values above 1, which
+    are clipped, as documented. ``hdr``: the format stores floats as they are.
+    """
+    _arrays.not_a_path("image", image, "an image array")
     a = np.asarray(image)
+    if a.dtype.kind not in "uif" or a.dtype == np.bool_:
+        raise TypeError(f"image must be uint8, uint16 or float, got dtype {a.dtype}")
     if a.ndim == 2:
         a = a[..., None]
     if a.ndim != 3 or a.shape[2] not in (1, 3, 4) or a.shape[0] == 0 or a.shape[1] == 0:
         raise ValueError(f"image must have shape (H, W), (H, W, 3) or (H, W, 4), got shape {np.shape(image)}")
+    if a.dtype.kind == "f":
+        if not np.isfinite(a).all():
+            raise ValueError("image has a NaN or infinite value")
+        if not hdr and _arrays.looks_like_255(a):
+            raise ValueError(f"image as a float image must be in [0, 1] (HDR values above 1 are clipped), got "
+                             f"values {float(a.min()):g}..{float(a.max()):g}: {_arrays.LOOKS_LIKE_255}")
     if a.shape[2] == 1:
         a = np.repeat(a, 3, axis=2)
     return a
@@ -88,7 +115,8 @@ def load_image(path: PathLike) -> np.ndarray:
     ValueError
         The file is not an image this can read (the message says why).
     ModuleNotFoundError
-        Pillow (or, for ``.exr``, imageio) is not installed.
+        Pillow (or, for ``.exr``, openexr) is not installed; the message
+        names the command that installs it.
     """
     path = Path(path)
     if not path.is_file():
@@ -97,7 +125,7 @@ def load_image(path: PathLike) -> np.ndarray:
     if suffix in (".hdr", ".pic", ".rgbe"):
         return _read_rgbe(path)
     if suffix == ".exr":
-        return _read_imageio(path)
+        return _read_exr(path)
     decoded = _read_png(path)
     if decoded is not None:
         return decoded
@@ -117,11 +145,39 @@ def load_image(path: PathLike) -> np.ndarray:
         raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
 
 
+def check_writable(path: PathLike) -> Path:
+    """``path`` if a file can be written there, else the error writing it would give, raised now.
+
+    The folder must exist (else FileNotFoundError) and be writable, and
+    ``path`` must not be a folder or a file this user cannot overwrite (else
+    ValueError, as for any other failure to write). Commands call it before any
+    work starts, so that a long render does not fail at its last step.
+    """
+    path = Path(path)
+    folder = path.parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: no such folder {folder}")
+    if path.is_dir():
+        raise ValueError(f"cannot write {path}: it is a folder; give a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"cannot write {path}: the file is read-only")
+    try:  # the one test that holds for every reason (permissions, a read-only mount, quotas): try it
+        handle, probe = tempfile.mkstemp(prefix=".spheremap-probe-", dir=folder)
+    except OSError as exc:
+        raise ValueError(f"cannot write {path}: the folder {folder} is not writable ({_reason(exc)})") from None
+    os.close(handle)
+    os.unlink(probe)
+    return path
+
+
 def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) -> Path:
     """Write an (H, W[, 3|4]) image; the file name's extension picks the format.
 
     uint8 images are written as they are; float ones are clipped to [0, 1]
-    for 8-bit formats and written as stored to ``.hdr``. The folder must
+    for 8-bit formats and written as stored to ``.hdr`` and ``.exr`` (uint8
+    ones there as ``c / 255``). An ``.exr`` gets half channels from a
+    float16 image, float channels otherwise, R, G, B (and A), ZIP-compressed
+    (needs ``openexr``: ``pip install 'spheremap[exr]'``). The folder must
     exist. Returns the path written.
 
     ``png_compression`` is the PNG's compression level, 0 (stored) to 9,
@@ -134,13 +190,15 @@ def save_image(path: PathLike, image: ArrayLike, *, png_compression: int = 1) ->
     path = Path(path)
     if isinstance(png_compression, bool) or not isinstance(png_compression, (int, np.integer)) or not 0 <= png_compression <= 9:
         raise ValueError(f"png_compression must be an integer in 0..9, got {png_compression!r}")
-    a = _check_image(image)
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"cannot write {path}: no such folder {path.parent}")
     suffix = path.suffix.lower()
+    a = _check_image(image, hdr=suffix in (".hdr", ".pic", ".rgbe"))
+    check_writable(path)
     if suffix in (".hdr", ".pic", ".rgbe"):
         values = a.astype(np.float32) / (255.0 if a.dtype == np.uint8 else 1.0)
         _write_rgbe(path, values[..., :3])
+        return path
+    if suffix == ".exr":
+        _write_exr(path, a)
         return path
     if suffix == ".png":
         from . import _core
@@ -197,8 +255,7 @@ def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ValueError(f"cannot write {path}: an animation must be .gif or .mp4")
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"cannot write {path}: no such folder {path.parent}")
+    check_writable(path)
     if not frames:
         raise ValueError("no frames to write")
     if suffix == ".mp4":
@@ -223,7 +280,7 @@ def save_animation(path: PathLike, frames: Sequence[ArrayLike], fps: float = 24.
 
 
 def _gif_centiseconds(fps: float) -> int:
-    rate = float(fps)
+    rate = _arrays.number("fps", fps)
     if not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"fps must be positive and finite, got {fps!r}")
     # GIF stores frame delays in 1/100 s; browsers show delays under 2/100 s as 10/100 s.
@@ -248,17 +305,50 @@ def check_mp4_support() -> None:
         raise ModuleNotFoundError("writing MP4 needs imageio and imageio-ffmpeg: pip install imageio imageio-ffmpeg")
 
 
-def _read_imageio(path: Path) -> np.ndarray:
+def _openexr():
     try:
-        import imageio.v3 as iio
+        import OpenEXR  # type: ignore[import-not-found, unused-ignore]
     except ImportError:
-        raise ModuleNotFoundError(f"reading {path.suffix} files needs imageio: pip install imageio") from None
+        raise ModuleNotFoundError(f"reading and writing .exr files needs openexr: {_INSTALL_OPENEXR}") from None
+    return OpenEXR
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    OpenEXR = _openexr()
+    bad = f"cannot read {path} as an image: "
     try:
-        a = np.asarray(iio.imread(path))
+        with OpenEXR.File(str(path), separate_channels=True) as f:
+            channels = {name: np.asarray(c.pixels) for name, c in f.channels().items()}
+    except Exception as exc:  # the bindings raise RuntimeError with the library's text
+        raise ValueError(bad + _reason(exc)) from None
+    if all(k in channels for k in "RGB"):
+        names = ["R", "G", "B"] + (["A"] if "A" in channels else [])
+    elif "Y" in channels:
+        names = ["Y", "Y", "Y"] + (["A"] if "A" in channels else [])
+    else:
+        raise ValueError(bad + f"no R, G, B or Y channels (it has {', '.join(sorted(channels)) or 'none'})")
+    shapes = {channels[n].shape for n in names}
+    if len(shapes) != 1 or len(next(iter(shapes))) != 2:
+        raise ValueError(bad + "its colour channels are subsampled or differ in size, which is not supported")
+    return np.stack([channels[n].astype(np.float32) for n in names], axis=2)
+
+
+def _write_exr(path: Path, image: np.ndarray) -> None:
+    OpenEXR = _openexr()
+    if image.dtype == np.float16:
+        values = image
+    elif image.dtype == np.uint8:
+        values = image.astype(np.float32) / np.float32(255.0)
+    else:
+        values = image.astype(np.float32)
+    names = "RGBA"[: values.shape[2]]
+    channels = {n: np.ascontiguousarray(values[..., k]) for k, n in enumerate(names)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    try:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(path))
     except Exception as exc:
-        raise ValueError(f"cannot read {path} as an image: {_reason(exc)}") from None
-    a = _check_image(a)
-    return a.astype(np.float32) if a.dtype.kind == "f" else a
+        raise ValueError(f"cannot write {path}: {_reason(exc)}") from None
 
 
 # ---------------------------------------------------------------------------

@@ -27,6 +27,8 @@
 //!   maps, panoramas and cube maps, each output texel averaged over its
 //!   footprint (the sources, the mip pyramid, the vector coordinate pass and
 //!   the AVX2 read of three-channel panoramas).
+//! * [`color`]: the sRGB transfer function and the tone curves (exposure,
+//!   clip, Reinhard, ACES) that turn linear radiance into 8-bit pictures.
 //! * [`parallel`]: the crate's own thread pool and how work is split.
 //! * [`pngio`]: PNG files read and written (the `png` crate), as the
 //!   Python package's images would be through Pillow.
@@ -43,12 +45,16 @@
 // token (`simd::x86::Avx2`, ...), never by comparing instruction sets.
 #![deny(unsafe_op_in_unsafe_fn)]
 #![deny(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
-// Clippy runs in CI with `-D warnings` (scripts/test.sh). One style lint is
-// off: the kernels and stages index several arrays in lock-step by one
+// Clippy runs in CI with `-D warnings` (scripts/test.sh). Three style lints
+// are off. The kernels and stages index several arrays in lock-step by one
 // counter (`for k in 0..LANES`), which reads as the maths does and which
 // the zipped-iterator form clippy suggests would not make clearer.
 #![allow(clippy::needless_range_loop)]
+// `!(a > b)` is written on purpose where a NaN must take the refusing
+// branch; `x % n == 0` is kept where it reads as the arithmetic around it.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::manual_is_multiple_of)]
 
+pub mod color;
 pub mod envmap;
 pub mod kernels;
 pub mod mesh;

@@ -77,7 +77,7 @@ pub(super) fn add_names_and_limits(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let tuple = |table: Vec<&'static str>| PyTuple::new(py, table);
     m.add("MODES", tuple(names(&super::render::render_modes()))?)?;
-    m.add("FILTERS", tuple(names(&raster::Filter::NAMES))?)?;
+    m.add("FILTERS", tuple(raster::FILTER_NAMES.to_vec())?)?;
     m.add("MAPPINGS", tuple(names(&crate::kernels::fakes::Mapping::NAMES))?)?;
     m.add("PRECISIONS", tuple(names(&crate::kernels::texgen::Precision::NAMES))?)?;
     m.add("REFINE_SCHEMES", tuple(names(&crate::refine::pn::Scheme::NAMES))?)?;

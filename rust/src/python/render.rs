@@ -156,7 +156,7 @@ impl PyRenderOptions {
     /// is a `TypeError` naming it, so two options cannot trade places
     /// unnoticed.
     #[new]
-    #[pyo3(signature = (*, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping, precision))]
+    #[pyo3(signature = (*, modelview, projection, width, height, mode, filter, background, cull, supersample, material, return_depth, mapping, precision, max_anisotropy=raster::DEFAULT_MAX_ANISOTROPY as usize))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         modelview: &Bound<'_, PyAny>,
@@ -172,10 +172,11 @@ impl PyRenderOptions {
         return_depth: bool,
         mapping: &str,
         precision: &str,
+        max_anisotropy: usize,
     ) -> PyResult<Self> {
         let mode = args::named("mode", &render_modes(), mode)?;
         let mapping = args::named("mapping", &Mapping::NAMES, mapping)?;
-        let filter = filter_arg(filter)?;
+        let filter = filter_arg(filter, max_anisotropy)?;
         let inner = raster::Options {
             modelview: mat4("modelview", modelview)?,
             projection: mat4("projection", projection)?,
@@ -195,8 +196,18 @@ impl PyRenderOptions {
     }
 }
 
-fn filter_arg(filter: &str) -> PyResult<Filter> {
-    args::named("filter", &Filter::NAMES, filter)
+/// The filter called `name`, anisotropic with at most `max_anisotropy` taps (1..=64).
+fn filter_arg(name: &str, max_anisotropy: usize) -> PyResult<Filter> {
+    let names = raster::FILTER_NAMES.map(|n| format!("'{n}'")).join(", ");
+    let filter = Filter::from_name(name)
+        .ok_or_else(|| PyValueError::new_err(format!("filter must be one of {names}, got {name:?}")))?;
+    if !(1..=64).contains(&max_anisotropy) {
+        return Err(PyValueError::new_err(format!("max_anisotropy must be in 1..=64, got {max_anisotropy}")));
+    }
+    Ok(match filter {
+        Filter::Anisotropic { .. } => Filter::Anisotropic { max: max_anisotropy as u8 },
+        f => f,
+    })
 }
 
 /// The modes `render` draws, by name (`Mode::Coverage` is `render_coverage`'s).
@@ -387,7 +398,12 @@ pub(super) fn sample_envmap<'py>(
     st: &Bound<'py, PyAny>,
     filter: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let filter = filter_arg(filter)?;
+    let filter = match filter_arg(filter, 1)? {
+        f @ (Filter::Nearest | Filter::Bilinear) => f,
+        _ => {
+            return Err(PyValueError::new_err("sample_envmap takes 'nearest' or 'bilinear' (a point has no footprint)"))
+        }
+    };
     let tex = texture_array(envmap)?;
     let st = f32_array("st", st)?;
     let stv = view("st", &st)?;
