@@ -16,13 +16,17 @@
 //!   file per pipeline stage (vertex, clip, tiles, setup, shade, texture,
 //!   resolve) behind its entry points; it calls the texgen kernel for its
 //!   texture coordinates.
+//! * [`mesh`]: the triangle mesh the rasterizer and refinement both take,
+//!   its size limit and its errors.
+//! * [`mesh`]: the triangle mesh the rasterizer and refinement both take,
+//!   its size limit and its errors.
 //! * [`refine`]: curved refinement of coarse meshes (PN triangles), to a
 //!   uniform level or by edge length on screen, watertight across shared and
 //!   hard edges; the renderer's `refine` option runs it before drawing.
 //! * [`envmap`]: panoramas, cube maps and sphere maps resampled into sphere
 //!   maps, panoramas and cube maps, each output texel averaged over its
 //!   footprint (the sources, the mip pyramid, the vector coordinate pass and
-//!   the gathered panorama reads).
+//!   the AVX2 read of three-channel panoramas).
 //! * [`color`]: the sRGB transfer function and the tone curves (exposure,
 //!   clip, Reinhard, ACES) that turn linear radiance into 8-bit pictures.
 //! * [`parallel`]: the crate's own thread pool and how work is split.
@@ -43,11 +47,20 @@
 // token (`simd::x86::Avx2`, ...), never by comparing instruction sets.
 #![deny(unsafe_op_in_unsafe_fn)]
 #![deny(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
+// Clippy runs in CI with `-D warnings` (scripts/test.sh). Three style lints
+// are off. The kernels and stages index several arrays in lock-step by one
+// counter (`for k in 0..LANES`), which reads as the maths does and which
+// the zipped-iterator form clippy suggests would not make clearer.
+#![allow(clippy::needless_range_loop)]
+// `!(a > b)` is written on purpose where a NaN must take the refusing
+// branch; `x % n == 0` is kept where it reads as the arithmetic around it.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::manual_is_multiple_of)]
 
 pub mod color;
 pub mod envmap;
 pub mod kernels;
 pub mod memory;
+pub mod mesh;
 pub mod parallel;
 pub mod pngio;
 pub mod raster;

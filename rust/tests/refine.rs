@@ -73,6 +73,7 @@ proptest! {
             Err(RefineError::TooLarge(n)) => prop_assert!(n > spheremap::refine::MAX_OUTPUT_TRIANGLES),
             // These meshes are small: an allocation failure would be a fault.
             Err(e @ RefineError::OutOfMemory(_)) => prop_assert!(false, "{}", e),
+            Err(RefineError::Cancelled) => prop_assert!(false, "no cancel flag was set"),
         }
     }
 }

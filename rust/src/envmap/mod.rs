@@ -20,8 +20,9 @@
 //! target lays out its samples (disk points or directions, float64 where
 //! they cancel, stored as float32) and weights; a vector pass
 //! ([`coords`]) turns them into world directions and the source's image
-//! coordinates; a read pass averages per texel (AVX2 gathers for
-//! three-channel panoramas, [`gather`], else scalar float32). The
+//! coordinates; a read pass averages per texel (AVX2, each texel's three
+//! channels in one load, for three-channel panoramas, `panorama_read`,
+//! else scalar float32). The
 //! same driver serves the three targets: sphere maps ([`sphere_map`]),
 //! panoramas ([`equirect`]) and cube maps ([`cube`]), each the sample
 //! layout of `reference/_resampler.py`'s `sphere_map`, `equirect` and `cube`.
@@ -33,12 +34,12 @@
 //!
 //! Files: [`pyramid`] (mip levels and their reads), [`sources`] (panorama,
 //! cube map, sphere map by direction), [`coords`] (the vector pass),
-//! `gather` (the gathered panorama read), [`view`] (a picture's eye rays,
+//! `panorama_read` (the AVX2 read of three-channel panoramas), [`view`] (a picture's eye rays,
 //! for the environment behind a model), [`turns`] (views turned about a
 //! panorama's pole), [`sky`] (the built-in sky).
 
 pub mod coords;
-mod gather;
+mod panorama_read;
 pub mod pyramid;
 pub mod sky;
 pub mod sources;
@@ -110,9 +111,9 @@ impl Samples {
     /// texels in every buffer the row's layout and read grow (eight more
     /// for [`Samples::pad`]; the gathered read's colours, four a sample),
     /// so that no later push or resize of the row allocates.
-    fn reserve_row(&mut self, n: usize, texels: usize) -> Result<(), String> {
-        let oom = |_| OUT_OF_MEMORY.to_string();
-        let total = n.checked_add(8).ok_or(OUT_OF_MEMORY)?;
+    fn reserve_row(&mut self, n: usize, texels: usize) -> Result<(), Error> {
+        let oom = |_| Error::OutOfMemory;
+        let total = n.checked_add(8).ok_or(Error::OutOfMemory)?;
         for b in [&mut self.x, &mut self.y, &mut self.z, &mut self.weight, &mut self.u, &mut self.v] {
             b.clear();
             crate::memory::reserve(b, total).map_err(oom)?;
@@ -172,7 +173,7 @@ impl Samples {
 /// Reads and averages one row's samples into `out` (the row, `channels` per
 /// texel): the weighted mean of each texel's samples of positive weight;
 /// texels without any are left as they are.
-fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) -> Result<(), String> {
+fn resolve_row(isa: Isa, source: &Source<'_>, s: &mut Samples, out: &mut [f32], channels: usize) -> Result<(), Error> {
     project_row(isa, source, s);
     read_row(isa, source, s, out, channels, 0.0)
 }
@@ -198,7 +199,7 @@ fn read_row(
     out: &mut [f32],
     channels: usize,
     shift: f32,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     if source.projection().is_some() {
         s.pad();
         let Samples { texels, u, v, weight, colour, .. } = s;
@@ -234,7 +235,7 @@ fn read_uv(
     #[cfg(target_arch = "x86_64")]
     if let Source::Equirect(p) = source {
         // The token proves AVX2 and FMA (a chosen Isa alone does not).
-        if let (Some(avx2), true) = (isa.avx2(), gather::applies(p)) {
+        if let (Some(avx2), true) = (isa.avx2(), panorama_read::applies(p)) {
             let n = texels.last().map_or(0, |t| t.0);
             // Grown, never shrunk: every value read is written first.
             if colour.len() < 4 * (n + 8) {
@@ -243,7 +244,7 @@ fn read_uv(
             // SAFETY: the token exists, so the CPU has AVX2 and FMA; the
             // pyramid passed `applies` and `check`; the levels come from its
             // own `split_level`.
-            unsafe { gather::resolve_texels(avx2, p, texels, shift, u, v, weight, colour, out) };
+            unsafe { panorama_read::resolve_texels(avx2, p, texels, shift, u, v, weight, colour, out) };
             return;
         }
     }
@@ -337,9 +338,9 @@ fn resolve_function_row(
     s: &mut Samples,
     out: &mut [f32],
     channels: usize,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     debug_assert_eq!(s.d64.len(), s.weight.len(), "a function source's samples are kept in float64");
-    let oom = |_| OUT_OF_MEMORY.to_string();
+    let oom = |_| Error::OutOfMemory;
     let mut kept: Vec<[f64; 3]> =
         crate::memory::with_capacity(s.weight.iter().filter(|&&w| w > 0.0).count()).map_err(oom)?;
     kept.extend(s.d64.iter().zip(&s.weight).filter(|(_, &w)| w > 0.0).map(|(d, _)| *d));
@@ -358,41 +359,75 @@ fn resolve_function_row(
     Ok(())
 }
 
+/// The largest side of a target, in texels (a panorama's width, a sphere
+/// map's or a cube face's size).
+pub const MAX_SIZE: usize = 16384;
+
+/// The most samples per texel side a conversion takes.
+pub const MAX_SAMPLES: usize = 16;
+
 fn check_samples(samples: usize) -> Result<(), String> {
-    if !(1..=16).contains(&samples) {
-        return Err(format!("samples must be in 1..16, got {samples}"));
+    if !(1..=MAX_SAMPLES).contains(&samples) {
+        return Err(format!("samples must be in 1..{MAX_SAMPLES}, got {samples}"));
     }
     Ok(())
 }
 
-fn interrupted<T>(r: Result<T, crate::parallel::Cancelled>) -> Result<T, String> {
+fn interrupted<T>(r: Result<T, crate::parallel::Cancelled>) -> Result<T, Error> {
     // Interrupted only where the caller installed a cancel flag.
-    r.map_err(|_| "the conversion was interrupted".to_string())
+    r.map_err(|_| Error::Cancelled)
 }
 
-/// The error of a target too large for memory (the binding raises
-/// `MemoryError` for it).
-pub const OUT_OF_MEMORY: &str = "not enough memory for the conversion's output";
+/// Why a conversion failed. The binding maps each variant to its Python
+/// exception in one place (`python/errors.rs`), by variant, not by message.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Error {
+    /// An argument was refused; the message says which and why.
+    Invalid(String),
+    /// A target (or the eye rays) too large for memory: `MemoryError`, not
+    /// an abort.
+    OutOfMemory,
+    /// Stopped by the cancel flag of [`crate::parallel`] (Ctrl-C).
+    Cancelled,
+}
+
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Error::Invalid(s) => f.write_str(s),
+            Error::OutOfMemory => f.write_str("not enough memory for the conversion's output"),
+            Error::Cancelled => f.write_str("the conversion was interrupted"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+impl From<String> for Error {
+    fn from(s: String) -> Error {
+        Error::Invalid(s)
+    }
+}
 
 /// A zeroed output of `len` floats, allocated fallibly (a target too large
-/// for memory is [`OUT_OF_MEMORY`], not an abort), filled chunk by chunk:
+/// for memory is [`Error::OutOfMemory`], not an abort), filled chunk by chunk:
 /// `fill(task, chunk)` for consecutive chunks of `chunk_len` floats (the
 /// last one shorter), as counted tasks on the pool. Each chunk is written in
 /// place, so the output is the only allocation of its size.
 fn fill_chunks(
     len: usize,
     chunk_len: usize,
-    fill: impl Fn(usize, &mut [f32]) -> Result<(), String> + Sync + Send,
-) -> Result<Vec<f32>, String> {
+    fill: impl Fn(usize, &mut [f32]) -> Result<(), Error> + Sync + Send,
+) -> Result<Vec<f32>, Error> {
     let mut out = zeroed(len)?;
     fill_chunks_of(&mut out, chunk_len, fill)?;
     Ok(out)
 }
 
-/// `len` zeros, allocated fallibly ([`OUT_OF_MEMORY`]) and without a
+/// `len` zeros, allocated fallibly ([`Error::OutOfMemory`]) and without a
 /// serial pass over them (the tasks touch their own pages).
-fn zeroed(len: usize) -> Result<Vec<f32>, String> {
-    crate::memory::zeroed(len).map_err(|_| OUT_OF_MEMORY.to_string())
+fn zeroed(len: usize) -> Result<Vec<f32>, Error> {
+    crate::memory::zeroed(len).map_err(|_| Error::OutOfMemory)
 }
 
 /// [`fill_chunks`] into an output already made; the first error of a
@@ -401,14 +436,14 @@ fn zeroed(len: usize) -> Result<Vec<f32>, String> {
 fn fill_chunks_of(
     out: &mut [f32],
     chunk_len: usize,
-    fill: impl Fn(usize, &mut [f32]) -> Result<(), String> + Sync + Send,
-) -> Result<(), String> {
+    fill: impl Fn(usize, &mut [f32]) -> Result<(), Error> + Sync + Send,
+) -> Result<(), Error> {
     // One uncontended lock per chunk hands each task its own rows.
     let chunks: Vec<std::sync::Mutex<&mut [f32]>> =
         crate::memory::collect_n(out.len().div_ceil(chunk_len.max(1)), |_| {
             std::sync::Mutex::new(<&mut [f32]>::default())
         })
-        .map_err(|_| OUT_OF_MEMORY.to_string())?;
+        .map_err(|_| Error::OutOfMemory)?;
     for (slot, chunk) in chunks.iter().zip(out.chunks_mut(chunk_len.max(1))) {
         *slot.lock().unwrap_or_else(|e| e.into_inner()) = chunk;
     }
@@ -454,9 +489,10 @@ const MAX_GROUPS: usize = (RIM_FACTOR * 16 + 1) * (16 + 1);
 /// The counts are one buffer allocated fallibly (1 GiB at 16384) and
 /// filled in place by the tasks, which allocate nothing: their widest
 /// spacings sit on their stacks.
-fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, String> {
+fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>, Error> {
     use std::sync::{Arc, Mutex};
-    static KEPT: Mutex<Vec<((usize, usize), Arc<DiskCounts>)>> = Mutex::new(Vec::new());
+    type Kept = Mutex<Vec<((usize, usize), Arc<DiskCounts>)>>;
+    static KEPT: Kept = Mutex::new(Vec::new());
     const KEEP: usize = 2;
     const ROWS_PER_TASK: usize = 16;
     let key = (size, samples);
@@ -466,7 +502,7 @@ fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>
     let delta = 2.0 / size as f64;
     let groups = (RIM_FACTOR * samples + 1) * (samples + 1);
     debug_assert!(groups <= MAX_GROUPS);
-    let oom = |_| OUT_OF_MEMORY.to_string();
+    let oom = |_| Error::OutOfMemory;
     let mut rows = crate::memory::zeroed::<(u16, u16)>(size * size).map_err(oom)?;
     let widest = Mutex::new(crate::memory::filled(groups, 0.0f64).map_err(oom)?);
     crate::parallel::for_each_chunk_mut(&mut rows, ROWS_PER_TASK * size, |first, chunk| {
@@ -491,7 +527,7 @@ fn disk_counts(size: usize, samples: usize) -> Result<std::sync::Arc<DiskCounts>
         }
     });
     if crate::parallel::cancelled() {
-        return Err("the conversion was interrupted".to_string());
+        return Err(Error::Cancelled);
     }
     let widest = widest.into_inner().unwrap_or_else(|e| e.into_inner());
     let made = Arc::new(DiskCounts { rows, size, widest });
@@ -516,16 +552,15 @@ pub fn sphere_map(
     size: usize,
     samples: usize,
     eye_from_world: Option<Mat3>,
-) -> Result<Vec<f32>, String> {
+) -> Result<Vec<f32>, Error> {
     source.check()?;
-    if !(2..=16384).contains(&size) {
-        return Err(format!("size must be in 2..16384, got {size}"));
+    if !(2..=MAX_SIZE).contains(&size) {
+        return Err(format!("size must be in 2..{MAX_SIZE}, got {size}").into());
     }
     check_samples(samples)?;
     let channels = source.channels();
     let isa = Isa::active();
     let delta = 2.0 / size as f64;
-    let centre = |i: usize, j: usize| ((j as f64 + 0.5) * delta - 1.0, 1.0 - (i as f64 + 0.5) * delta);
 
     // The output first: the largest allocation, and it fails at once.
     let mut made = zeroed(size * size * channels)?;
@@ -557,91 +592,13 @@ pub fn sphere_map(
     }
     let row_len = size * channels;
     let rows_per_task = 4usize;
+    let grid = Grid { samples, delta, levels, eye_from_world: eye_from_world.as_ref() };
     fill_chunks_of(&mut made, rows_per_task * row_len, |task, out| {
         let first = task * rows_per_task;
         let last = (first + rows_per_task).min(size);
         let mut s = Samples::for_source(source);
         for i in first..last {
-            // The row's sample count is known from its texels' counts, so its
-            // buffers are sized once and every sample is written in place:
-            // growing them texel by texel (a resize, with its fill, per
-            // texel) was a third of a 512² orbit map's instructions.
-            let counts_row = counted.row(i);
-            let total: usize = counts_row.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
-            s.reserve_row(total, size)?;
-            for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
-                b.resize(total, 0.0);
-            }
-            if s.keep_f64 {
-                s.d64.resize(total, [0.0; 3]);
-            }
-            let mut at = 0;
-            for (j, &(nr, nt)) in counts_row.iter().enumerate() {
-                if nr == 0 {
-                    continue;
-                }
-                let (nr, nt) = (nr as usize, nt as usize);
-                let (cx, cy) = centre(i, j);
-                let r = (cx * cx + cy * cy).sqrt();
-                let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-                let len = at + nr * nt;
-                // The tangential offsets and their squares once per texel.
-                let (mut offsets, mut squares) = ([0.0f64; 16], [0.0f64; 16]);
-                for ib in 0..nt {
-                    let o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * delta;
-                    (offsets[ib], squares[ib]) = (o, o * o);
-                }
-                let (offsets, squares) = (&offsets[..nt], &squares[..nt]);
-                if s.keep_f64 {
-                    // A function is evaluated at numpy's own sample points,
-                    // formed in numpy's order: a function with edges (a
-                    // horizon at y = 0, tiles) has sample points exactly on
-                    // them in an unrotated map, where the last bit decides
-                    // the side.
-                    let r = cx.hypot(cy);
-                    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-                    for ia in 0..nr {
-                        let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * delta;
-                        for (ib, &b) in offsets.iter().enumerate() {
-                            let k = at + ia * nt + ib;
-                            let (px, py) = (cx + a * ex - b * ey, cy + a * ey + b * ex);
-                            let inside = px * px + py * py <= 1.0;
-                            s.weight[k] = if inside { 1.0 } else { 0.0 };
-                            if inside {
-                                s.d64[k] =
-                                    disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, eye_from_world.as_ref());
-                            }
-                        }
-                    }
-                } else {
-                    // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
-                    // (2 ia + 1 - nr) half-steps: one multiply, not a division.
-                    let half_step = delta / (2 * nr) as f64;
-                    for ia in 0..nr {
-                        // The samples of one radial step lie at radius r + a along
-                        // e = c / r and b across it, so 1 - |p|^2, which cancels
-                        // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
-                        // formed in float64, without the cancellation of
-                        // 1 - px^2 - py^2.
-                        let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
-                        let across = (1.0 - ra) * (1.0 + ra);
-                        let (ax, ay) = (ra * ex, ra * ey);
-                        let k = at + ia * nt;
-                        let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
-                        let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
-                        for ib in 0..nt {
-                            let (b, q) = (offsets[ib], across - squares[ib]);
-                            xs[ib] = (ax - b * ey) as f32;
-                            ys[ib] = (ay + b * ex) as f32;
-                            ws[ib] = q as f32;
-                            ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
-                        }
-                    }
-                }
-                at = len;
-                let (lo, frac) = levels[nr * (samples + 1) + nt];
-                s.texels.push((len, lo, frac, j));
-            }
+            row_samples(&grid, &mut s, i, counted.row(i))?;
             if !s.keep_f64 {
                 let Samples { x, y, z, .. } = &mut s;
                 coords::disk_to_world(isa, x, y, z, m);
@@ -651,33 +608,7 @@ pub fn sphere_map(
                 s.drop_unweighted();
             }
             let out_row = &mut out[(i - first) * row_len..(i - first + 1) * row_len];
-            if let turns::Plan::Keep(kept) = plan {
-                // The row's buffers move into the kept row, padded as read_row
-                // pads them, and are read from there (no copy).
-                s.pad();
-                use std::mem::take;
-                let row = turns::KeptRow {
-                    u: take(&mut s.u),
-                    v: take(&mut s.v),
-                    weight: take(&mut s.weight),
-                    texels: take(&mut s.texels),
-                };
-                let row = kept.rows[i].get_or_init(|| row);
-                read_uv(
-                    isa,
-                    source,
-                    &row.texels,
-                    turn.shift,
-                    &row.u,
-                    &row.v,
-                    &row.weight,
-                    &mut s.colour,
-                    out_row,
-                    channels,
-                );
-                continue;
-            }
-            read_row(isa, source, &mut s, out_row, channels, turn.shift)?;
+            read_or_keep_row(isa, source, &mut s, out_row, channels, plan, turn.shift, i)?;
         }
         Ok(())
     })?;
@@ -685,6 +616,160 @@ pub fn sphere_map(
         turns::finish(Arc::clone(kept));
     }
     Ok(made)
+}
+
+/// A sphere map's texel grid as [`sphere_map`] samples it: texels of side
+/// `delta`, up to `samples` steps per texel side, the mip level and blend
+/// of each (radial, tangential) step count, the view.
+struct Grid<'a> {
+    samples: usize,
+    delta: f64,
+    levels: &'a [(usize, f32)],
+    eye_from_world: Option<&'a Mat3>,
+}
+
+impl Grid<'_> {
+    /// The disk coordinates of texel (row `i`, column `j`)'s centre.
+    fn centre(&self, i: usize, j: usize) -> (f64, f64) {
+        ((j as f64 + 0.5) * self.delta - 1.0, 1.0 - (i as f64 + 0.5) * self.delta)
+    }
+}
+
+/// Row `i`'s samples into `s`, texel by texel: `counts_row` holds each
+/// texel's (radial, tangential) sample counts (0 radial: outside the disk).
+/// The row's sample count is known from them, so its buffers are sized once
+/// and every sample is written in place: growing them texel by texel (a
+/// resize, with its fill, per texel) was a third of a 512² orbit map's
+/// instructions.
+fn row_samples(g: &Grid<'_>, s: &mut Samples, i: usize, counts_row: &[(u16, u16)]) -> Result<(), Error> {
+    let total: usize = counts_row.iter().map(|&(nr, nt)| nr as usize * nt as usize).sum();
+    s.reserve_row(total, counts_row.len())?;
+    for b in [&mut s.x, &mut s.y, &mut s.z, &mut s.weight] {
+        b.resize(total, 0.0);
+    }
+    if s.keep_f64 {
+        s.d64.resize(total, [0.0; 3]);
+    }
+    let mut at = 0;
+    for (j, &(nr, nt)) in counts_row.iter().enumerate() {
+        if nr == 0 {
+            continue;
+        }
+        let (nr, nt) = (nr as usize, nt as usize);
+        let len = at + nr * nt;
+        // The tangential offsets and their squares once per texel.
+        let (mut offsets, mut squares) = ([0.0f64; 16], [0.0f64; 16]);
+        for ib in 0..nt {
+            let o = ((ib as f64 + 0.5) / nt as f64 - 0.5) * g.delta;
+            (offsets[ib], squares[ib]) = (o, o * o);
+        }
+        let (offsets, squares) = (&offsets[..nt], &squares[..nt]);
+        let centre = g.centre(i, j);
+        if s.keep_f64 {
+            texel_samples_f64(g, s, at, nr, offsets, centre);
+        } else {
+            texel_samples_disk(g, s, at, nr, offsets, squares, centre);
+        }
+        at = len;
+        let (lo, frac) = g.levels[nr * (g.samples + 1) + nt];
+        s.texels.push((len, lo, frac, j));
+    }
+    Ok(())
+}
+
+/// A texel's samples as world directions in float64, for a function
+/// source, from `at` on: `nr` radial steps of `offsets.len()` tangential
+/// ones about the centre `(cx, cy)`. A function is evaluated at numpy's own
+/// sample points, formed in numpy's order: a function with edges (a horizon
+/// at y = 0, tiles) has sample points exactly on them in an unrotated map,
+/// where the last bit decides the side.
+fn texel_samples_f64(g: &Grid<'_>, s: &mut Samples, at: usize, nr: usize, offsets: &[f64], (cx, cy): (f64, f64)) {
+    let nt = offsets.len();
+    let r = cx.hypot(cy);
+    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
+    for ia in 0..nr {
+        let a = ((ia as f64 + 0.5) / nr as f64 - 0.5) * g.delta;
+        for (ib, &b) in offsets.iter().enumerate() {
+            let k = at + ia * nt + ib;
+            let (px, py) = (cx + a * ex - b * ey, cy + a * ey + b * ex);
+            let inside = px * px + py * py <= 1.0;
+            s.weight[k] = if inside { 1.0 } else { 0.0 };
+            if inside {
+                s.d64[k] = disk_to_world_f64((px + 1.0) / 2.0, (py + 1.0) / 2.0, g.eye_from_world);
+            }
+        }
+    }
+}
+
+/// A texel's samples as float32 disk points (x, y) and `1 - |p|^2` (in z),
+/// for the vector pass to turn into directions, from `at` on: `nr` radial
+/// steps of `offsets.len()` tangential ones (`squares` theirs squared)
+/// about the centre `(cx, cy)`.
+fn texel_samples_disk(
+    g: &Grid<'_>,
+    s: &mut Samples,
+    at: usize,
+    nr: usize,
+    offsets: &[f64],
+    squares: &[f64],
+    (cx, cy): (f64, f64),
+) {
+    let (nt, delta) = (offsets.len(), g.delta);
+    let r = (cx * cx + cy * cy).sqrt();
+    let (ex, ey) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
+    // Radial step ia lies (ia + 1/2) / nr - 1/2 of a texel out,
+    // (2 ia + 1 - nr) half-steps: one multiply, not a division.
+    let half_step = delta / (2 * nr) as f64;
+    for ia in 0..nr {
+        // The samples of one radial step lie at radius r + a along
+        // e = c / r and b across it, so 1 - |p|^2, which cancels
+        // toward the rim, is (1 - (r + a)) (1 + (r + a)) - b^2:
+        // formed in float64, without the cancellation of
+        // 1 - px^2 - py^2.
+        let ra = r + (2 * ia + 1) as f64 * half_step - delta / 2.0;
+        let across = (1.0 - ra) * (1.0 + ra);
+        let (ax, ay) = (ra * ex, ra * ey);
+        let k = at + ia * nt;
+        let (xs, ys) = (&mut s.x[k..k + nt], &mut s.y[k..k + nt]);
+        let (ws, ks) = (&mut s.z[k..k + nt], &mut s.weight[k..k + nt]);
+        for ib in 0..nt {
+            let (b, q) = (offsets[ib], across - squares[ib]);
+            xs[ib] = (ax - b * ey) as f32;
+            ys[ib] = (ay + b * ex) as f32;
+            ws[ib] = q as f32;
+            ks[ib] = if q >= 0.0 { 1.0 } else { 0.0 };
+        }
+    }
+}
+
+/// Row `i`'s projected samples read into `out_row`; when the plan keeps
+/// the orbit's rows, the row's buffers move into the kept row first, padded
+/// as `read_row` pads them, and are read from there (no copy).
+#[allow(clippy::too_many_arguments)]
+fn read_or_keep_row(
+    isa: Isa,
+    source: &Source<'_>,
+    s: &mut Samples,
+    out_row: &mut [f32],
+    channels: usize,
+    plan: &turns::Plan,
+    shift: f32,
+    i: usize,
+) -> Result<(), Error> {
+    let turns::Plan::Keep(kept) = plan else {
+        return read_row(isa, source, s, out_row, channels, shift);
+    };
+    s.pad();
+    use std::mem::take;
+    let row = turns::KeptRow {
+        u: take(&mut s.u),
+        v: take(&mut s.v),
+        weight: take(&mut s.weight),
+        texels: take(&mut s.texels),
+    };
+    let row = kept.rows[i].get_or_init(|| row);
+    read_uv(isa, source, &row.texels, shift, &row.u, &row.v, &row.weight, &mut s.colour, out_row, channels);
+    Ok(())
 }
 
 /// A sphere map read from kept sample coordinates (`turns`), `u` moved by
@@ -699,7 +784,7 @@ fn reuse(
     channels: usize,
     shift: f32,
     made: &mut [f32],
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let row_len = size * channels;
     let rows_per_task = 4usize;
     fill_chunks_of(made, rows_per_task * row_len, |task, out| {
@@ -707,7 +792,7 @@ fn reuse(
         for (r, out_row) in out.chunks_mut(row_len).enumerate() {
             let row = kept.rows[task * rows_per_task + r].get().expect("a reused view has every row");
             let n = row.texels.last().map_or(0, |t| t.0);
-            crate::memory::reserve(&mut colour, 4 * (n + 8)).map_err(|_| OUT_OF_MEMORY.to_string())?;
+            crate::memory::reserve(&mut colour, 4 * (n + 8)).map_err(|_| Error::OutOfMemory)?;
             read_uv(isa, source, &row.texels, shift, &row.u, &row.v, &row.weight, &mut colour, out_row, channels);
         }
         Ok(())
@@ -731,12 +816,13 @@ fn disk_to_world_f64(s: f64, t: f64, eye_from_world: Option<&Mat3>) -> [f64; 3] 
 /// Gives each texel of a sphere map (`size * size * channels`) whose centre
 /// lies outside the disk the value of the nearest inside texel along its
 /// radius (`reference._resampler.fill_outside`, the same steps).
-pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), String> {
-    if !(1..=16384).contains(&size) || image.len() != size * size * channels {
+pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(), Error> {
+    if !(1..=MAX_SIZE).contains(&size) || image.len() != size * size * channels {
         return Err(format!(
-            "a sphere map of {size}x{size}x{channels} (size 1..16384) has {} values",
+            "a sphere map of {size}x{size}x{channels} (size 1..{MAX_SIZE}) has {} values",
             size * size * channels
-        ));
+        )
+        .into());
     }
     for &(to, from) in outside_sources(size)?.iter() {
         let (a, b) = (to as usize * channels, from as usize * channels);
@@ -749,9 +835,10 @@ pub fn fill_outside(image: &mut [f32], size: usize, channels: usize) -> Result<(
 /// texel it takes), kept for the last two sizes of at most 2048 (an orbit
 /// fills one map a frame; finding them was a tenth of a 512² map's time
 /// on one thread, serial).
-fn outside_sources(size: usize) -> Result<std::sync::Arc<Vec<(u32, u32)>>, String> {
+fn outside_sources(size: usize) -> Result<std::sync::Arc<Vec<(u32, u32)>>, Error> {
     use std::sync::Mutex;
-    static KEPT: Mutex<Vec<(usize, Arc<Vec<(u32, u32)>>)>> = Mutex::new(Vec::new());
+    type Kept = Mutex<Vec<(usize, Arc<Vec<(u32, u32)>>)>>;
+    static KEPT: Kept = Mutex::new(Vec::new());
     if let Some((_, hit)) = KEPT.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == size) {
         return Ok(Arc::clone(hit));
     }
@@ -775,7 +862,7 @@ fn outside_sources(size: usize) -> Result<std::sync::Arc<Vec<(u32, u32)>>, Strin
     let top = (size - 1) as f64;
     // About a fifth of the map's texels (8 bytes each): 460 MB at 16384.
     let outside: usize = runs.iter().map(|r| size - r.len()).sum();
-    let mut pairs = crate::memory::with_capacity(outside).map_err(|_| OUT_OF_MEMORY.to_string())?;
+    let mut pairs = crate::memory::with_capacity(outside).map_err(|_| Error::OutOfMemory)?;
     for row in 0..size {
         for col in (0..size).filter(|&col| !runs[row].contains(&col)) {
             let (x, y) = (centre_x(col), centre_y(row));
@@ -808,11 +895,13 @@ fn outside_sources(size: usize) -> Result<std::sync::Arc<Vec<(u32, u32)>>, Strin
 /// The environment as an equirectangular panorama, `height * width *
 /// channels` values (`reference._resampler.equirect`'s samples: `samples` steps of equal
 /// solid angle in latitude per pixel, fewer in longitude toward the poles).
-pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize) -> Result<Vec<f32>, String> {
+pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize) -> Result<Vec<f32>, Error> {
     use core::f64::consts::PI;
     source.check()?;
-    if !(2..=16384).contains(&width) || !(1..=16384).contains(&height) {
-        return Err(format!("a panorama must be 2..16384 wide and 1..16384 high, got {width}x{height}"));
+    if !(2..=MAX_SIZE).contains(&width) || !(1..=MAX_SIZE).contains(&height) {
+        return Err(
+            format!("a panorama must be 2..{MAX_SIZE} wide and 1..{MAX_SIZE} high, got {width}x{height}").into()
+        );
     }
     check_samples(samples)?;
     let channels = source.channels();
@@ -866,10 +955,10 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
 /// The environment as the six faces of a cube map, `6 * size * size *
 /// channels` values in OpenGL's face order (`reference._resampler.cube`'s samples:
 /// `samples^2` per texel, weighted by the solid angle of their patch).
-pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>, String> {
+pub fn cube(source: &Source<'_>, size: usize, samples: usize) -> Result<Vec<f32>, Error> {
     source.check()?;
-    if !(1..=16384).contains(&size) {
-        return Err(format!("size must be in 1..16384, got {size}"));
+    if !(1..=MAX_SIZE).contains(&size) {
+        return Err(format!("size must be in 1..{MAX_SIZE}, got {size}").into());
     }
     check_samples(samples)?;
     let channels = source.channels();

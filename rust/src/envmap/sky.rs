@@ -108,7 +108,10 @@ impl Sky {
     /// # Panics
     /// If the lengths differ or are not multiples of three.
     pub fn colours(&self, d: &[f64], out: &mut [f64]) {
-        assert!(d.len() == out.len() && d.len() % 3 == 0, "sky colours: three values per direction, in and out");
+        assert!(
+            d.len() == out.len() && d.len().is_multiple_of(3),
+            "sky colours: three values per direction, in and out"
+        );
         // Tasks of TASK directions, each well under a millisecond, so that a
         // raised cancel flag (Ctrl-C) stops the call at once (zip2's tasks
         // are an eighth of a thread's share: 90 ms each at 30M directions).

@@ -23,6 +23,7 @@ mod args;
 mod color;
 mod detach;
 mod envmap;
+mod errors;
 mod info;
 mod kernels;
 mod png;
@@ -65,5 +66,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(color::srgb_transfer_into, m)?)?;
     m.add("MAX_IMAGE_PIXELS", crate::pngio::MAX_PIXELS)?;
     m.add_function(wrap_pyfunction!(png::png_encode, m)?)?;
+    info::add_names_and_limits(m)?;
     Ok(())
 }

@@ -1,11 +1,11 @@
 //! Curved refinement of a mesh.
 
-use super::args::{f32_array, mat4, view};
+use super::args::{f32_array, mat4, named, view};
 use super::detach::detach_polling;
-use super::render::render_error;
-use crate::raster::Mesh;
+use super::errors::refine_error;
+use crate::mesh::Mesh;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn};
-use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 /// A refined mesh, or None when every edge keeps level 1: (vertices (K, 3)
@@ -27,10 +27,8 @@ pub(super) fn refine<'py>(
     max_level: u32,
     scheme: &str,
 ) -> PyResult<Option<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
-    use crate::refine::{levels, pn::Scheme, RefineError};
-    let scheme = Scheme::from_name(scheme).ok_or_else(|| {
-        PyValueError::new_err(format!("scheme must be one of 'pn', 'pn-published', 'phong', got {scheme:?}"))
-    })?;
+    use crate::refine::{levels, pn::Scheme};
+    let scheme = named("scheme", &Scheme::NAMES, scheme)?;
     let levels = match (level, max_edge_pixels, modelview, projection) {
         (Some(l), None, None, None) => levels::Levels::Uniform(l),
         (None, Some(target), Some(m), Some(p)) => levels::Levels::Screen(levels::View {
@@ -60,12 +58,7 @@ pub(super) fn refine<'py>(
         levels::Levels::Uniform(l) => (mesh.triangles.len() as u64 / 3).saturating_mul(u64::from(*l).pow(2)) >= 1 << 16,
         levels::Levels::Screen(_) => true,
     };
-    let refined =
-        detach_polling(py, heavy, || crate::refine::refine(&mesh, &levels, scheme))?.map_err(|e| match e {
-            RefineError::Mesh(e) => render_error(e),
-            RefineError::OutOfMemory(_) => PyMemoryError::new_err(e.to_string()),
-            e => PyValueError::new_err(e.to_string()),
-        })?;
+    let refined = detach_polling(py, heavy, || crate::refine::refine(&mesh, &levels, scheme))?.map_err(refine_error)?;
     let Some(r) = refined else { return Ok(None) };
     let (k, m) = (r.positions.len() / 3, r.triangles.len() / 3);
     Ok(Some((

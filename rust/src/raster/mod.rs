@@ -144,13 +144,14 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// Every variant by the name the Python side and the CLI use: the one
+    /// spelling of each, parsed by [`Mode::from_name`] and exported by the
+    /// binding.
+    pub const NAMES: [(&'static str, Mode); 3] =
+        [("vertex", Mode::Vertex), ("pixel", Mode::Pixel), ("coverage", Mode::Coverage)];
+
     pub fn from_name(name: &str) -> Option<Mode> {
-        match name {
-            "vertex" => Some(Mode::Vertex),
-            "pixel" => Some(Mode::Pixel),
-            "coverage" => Some(Mode::Coverage),
-            _ => None,
-        }
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 }
 
@@ -210,14 +211,9 @@ pub struct Material {
     pub ambient: f32,
 }
 
-/// A triangle mesh: float32 xyz triples and triangles of vertex indices.
-#[derive(Clone, Copy, Debug)]
-pub struct Mesh<'a> {
-    pub positions: &'a [f32],
-    pub normals: &'a [f32],
-    /// Three indices per triangle; each must be in `0..vertex count`.
-    pub triangles: &'a [i64],
-}
+/// The mesh (and its size limit) lives below the rasterizer, in
+/// [`crate::mesh`], shared with refinement.
+pub use crate::mesh::{Mesh, MAX_TRIANGLES};
 
 /// The texels of a sphere map, row-major, row 0 at the top of the image
 /// (t = 1), `channels` per texel (3 or 4; a fourth channel is ignored).
@@ -286,8 +282,6 @@ pub const MAX_SIDE: usize = 16384;
 pub const MAX_SAMPLES: usize = 1 << 26;
 /// Largest supersampling factor.
 pub const MAX_SUPERSAMPLE: usize = 16;
-/// Triangle ids carry a tag bit (`tiles::CLIPPED`), so fewer than 2^31.
-pub const MAX_TRIANGLES: usize = (1 << 31) - 1;
 
 /// Why a render was refused. Nothing is drawn when one is returned.
 #[derive(Clone, Debug, PartialEq)]
@@ -308,6 +302,18 @@ pub enum RenderError {
     OutOfMemory { bytes: usize, what: &'static str },
     /// The render was interrupted (the cancel flag of [`crate::parallel`]).
     Cancelled,
+}
+
+impl From<crate::mesh::MeshError> for RenderError {
+    fn from(e: crate::mesh::MeshError) -> RenderError {
+        use crate::mesh::MeshError;
+        match e {
+            MeshError::IndexOutOfRange { triangle, index, vertices } => {
+                RenderError::IndexOutOfRange { triangle, index, vertices }
+            }
+            MeshError::Length { what, got, expected } => RenderError::Length { what, got, expected },
+        }
+    }
 }
 
 impl core::fmt::Display for RenderError {
@@ -376,7 +382,7 @@ fn check_options(o: &Options) -> Result<(), RenderError> {
 ///
 /// Returns the number of vertices.
 fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
-    if mesh.positions.len() % 3 != 0 {
+    if !mesh.positions.len().is_multiple_of(3) {
         return Err(RenderError::Length {
             what: "positions",
             got: mesh.positions.len(),
@@ -387,7 +393,7 @@ fn check_mesh(mesh: &Mesh, mode: Mode) -> Result<usize, RenderError> {
     if mode != Mode::Coverage && mesh.normals.len() != mesh.positions.len() {
         return Err(RenderError::Length { what: "normals", got: mesh.normals.len(), expected: mesh.positions.len() });
     }
-    if mesh.triangles.len() % 3 != 0 {
+    if !mesh.triangles.len().is_multiple_of(3) {
         return Err(RenderError::Length {
             what: "triangles",
             got: mesh.triangles.len(),

@@ -29,7 +29,7 @@ pub mod pattern;
 pub mod phong;
 pub mod pn;
 
-use crate::raster::Mesh;
+use crate::mesh::{Mesh, MeshError, MAX_TRIANGLES};
 use glam::DVec3;
 use levels::{Levels, Screen, Seen};
 use pattern::{Pattern, Point};
@@ -45,24 +45,21 @@ pub const MAX_OUTPUT_TRIANGLES: u64 = 1 << 26;
 #[derive(Clone, Debug, PartialEq)]
 pub enum RefineError {
     /// The mesh's arrays disagree, or an index is out of range.
-    Mesh(crate::raster::RenderError),
+    Mesh(MeshError),
     /// A level, target length, view or size was refused.
     Level(String),
     /// The output would exceed [`MAX_OUTPUT_TRIANGLES`].
     TooLarge(u64),
     /// A buffer could not be allocated (the binding raises `MemoryError`).
     OutOfMemory(crate::memory::OutOfMemory),
+    /// Stopped by the cancel flag of [`crate::parallel`] (Ctrl-C).
+    Cancelled,
 }
 
 impl From<crate::memory::OutOfMemory> for RefineError {
     fn from(e: crate::memory::OutOfMemory) -> Self {
         RefineError::OutOfMemory(e)
     }
-}
-
-/// The error of a refinement stopped by its cancel flag.
-fn cancelled() -> RefineError {
-    RefineError::Mesh(crate::raster::RenderError::Cancelled)
 }
 
 /// Triangles a serial pass handles between two looks at the cancel flag.
@@ -73,6 +70,7 @@ impl core::fmt::Display for RefineError {
         match self {
             RefineError::Mesh(e) => e.fmt(f),
             RefineError::Level(s) => f.write_str(s),
+            RefineError::Cancelled => f.write_str("the refinement was interrupted"),
             RefineError::TooLarge(n) => write!(
                 f,
                 "refinement would make {n} triangles, more than {MAX_OUTPUT_TRIANGLES}: lower the level or \
@@ -138,7 +136,7 @@ fn unit(n: [f32; 3]) -> Option<DVec3> {
 
 /// Checks that the arrays' lengths agree; returns the number of vertices.
 fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
-    use crate::raster::RenderError::Length;
+    use MeshError::Length;
     let (p, n, t) = (mesh.positions.len(), mesh.normals.len(), mesh.triangles.len());
     if p % 3 != 0 {
         return Err(RefineError::Mesh(Length { what: "positions", got: p, expected: p / 3 * 3 }));
@@ -149,12 +147,8 @@ fn check_lengths(mesh: &Mesh) -> Result<usize, RefineError> {
     if t % 3 != 0 {
         return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: t / 3 * 3 }));
     }
-    if t / 3 > crate::raster::MAX_TRIANGLES {
-        return Err(RefineError::Mesh(Length {
-            what: "triangles",
-            got: t,
-            expected: 3 * crate::raster::MAX_TRIANGLES,
-        }));
+    if t / 3 > MAX_TRIANGLES {
+        return Err(RefineError::Mesh(Length { what: "triangles", got: t, expected: 3 * MAX_TRIANGLES }));
     }
     Ok(p / 3)
 }
@@ -240,16 +234,12 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
         }
     }
     if cancel.raised() {
-        return Err(cancelled());
+        return Err(RefineError::Cancelled);
     }
     let bad = first_bad.load(Ordering::Relaxed);
     if bad != usize::MAX {
         let index = (0..3).map(|c| tris[3 * bad + c]).find(|&i| !(0..vertex_count as i64).contains(&i)).unwrap_or(-1);
-        return Err(RefineError::Mesh(crate::raster::RenderError::IndexOutOfRange {
-            triangle: bad,
-            index,
-            vertices: vertex_count,
-        }));
+        return Err(RefineError::Mesh(MeshError::IndexOutOfRange { triangle: bad, index, vertices: vertex_count }));
     }
     if !any_cut.load(Ordering::Relaxed) {
         return Ok(None);
@@ -274,10 +264,11 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     // The maps grow by doubling; each growth is asked for fallibly.
     let room = |bytes: usize| RefineError::OutOfMemory(crate::memory::OutOfMemory { bytes });
     // Per welded edge (lower id, higher id): the normals seen at (lower, higher), and whether to keep it straight.
-    let mut sides: Map<(u32, u32), ([[u64; 3]; 2], bool)> = Map::default();
+    type Sides = ([[u64; 3]; 2], bool);
+    let mut sides: Map<(u32, u32), Sides> = Map::default();
     for t in 0..triangle_count {
         if t % CANCEL_TRIANGLES == 0 && cancel.raised() {
-            return Err(cancelled());
+            return Err(RefineError::Cancelled);
         }
         if work[t] == 1 {
             continue;
@@ -328,7 +319,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     // `refine` or in a render that refines), between tasks and inside them
     // within a triangle's worth of output of the flag).
     let chunks = crate::parallel::map_tasks(bounds.len() - 1, |i| input.chunk(bounds[i]..bounds[i + 1], &cancel))
-        .map_err(|_| cancelled())?
+        .map_err(|_| RefineError::Cancelled)?
         .into_iter()
         .collect::<Result<Vec<Chunk>, RefineError>>()?;
 
@@ -350,7 +341,7 @@ pub fn refine(mesh: &Mesh, levels: &Levels, scheme: Scheme) -> Result<Option<Ref
     for c in &chunks {
         // A chunk is at most an eighth of a thread's share of the output.
         if cancel.raised() {
-            return Err(cancelled());
+            return Err(RefineError::Cancelled);
         }
         out.positions.extend_from_slice(&c.positions);
         out.normals.extend_from_slice(&c.normals);
@@ -416,7 +407,7 @@ impl<S: Fn(usize, usize) -> bool + Sync> Input<'_, S> {
         for t in range {
             // A triangle makes at most 64^2 small ones: microseconds.
             if t % 16 == 0 && cancel.raised() {
-                return Err(cancelled());
+                return Err(RefineError::Cancelled);
             }
             self.triangle(t, &mut out);
         }
