@@ -261,10 +261,19 @@ def _rescaled(v: np.ndarray) -> np.ndarray:
     """
     if v.size == 0:
         return v
+    if v.ndim >= 2 and v.shape[0] > _RESCALE_ROWS:
+        # Leading rows a block at a time, so that Ctrl-C is seen between
+        # blocks: numpy looks at signals only between operations, and six
+        # passes over tens of millions of rows took seconds (issue 27).
+        return np.concatenate([_rescaled(v[i : i + _RESCALE_ROWS]) for i in range(0, v.shape[0], _RESCALE_ROWS)])
     scale = np.max(np.abs(v), axis=-1, keepdims=True)
     good = np.isfinite(scale) & (scale > 0)
     _, exponent = np.frexp(np.where(good, scale, 1.0))
     return np.ldexp(v, np.where(good, -exponent, 0).astype(np.int32))
+
+
+# Rows :func:`_rescaled` takes at once (a few milliseconds of numpy).
+_RESCALE_ROWS = 1 << 16
 
 
 def rescaled_rows(v: ArrayLike) -> np.ndarray:

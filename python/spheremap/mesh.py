@@ -401,7 +401,10 @@ class Mesh:
             n = None if stored is None else transform_normals(matrix, np.asarray(stored, dtype=np.float64))
             parts.append((v, n, np.asarray(geometry.faces, dtype=np.int64)))
         if not parts:
-            raise ValueError(f"cannot read {path} as a mesh: it holds no triangles")
+            raise ValueError(
+                f"cannot read {path} as a mesh: read as {_kind(path)}, it holds no triangles "
+                "(a truncated or empty file?)"
+            )
         if up_axis != "y":
             axes = UP_AXES[up_axis]  # a rotation: normals turn with the positions
             parts = [(v @ axes.T, None if n is None else n @ axes.T, t) for v, n, t in parts]
