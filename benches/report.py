@@ -42,9 +42,9 @@ OUTPUT = HERE.parent / "BENCHMARKS.md"
 
 #: The order of the benchmarks known today; others follow by name.
 ORDER = [
-    "texcoords", "kernel_ab", "criterion", "pareto",
-    "render", "frames", "scene", "refine",
-    "envmap", "orbit", "dask", "robustness", "fuzz",
+    "texcoords", "kernel_ab", "fakes", "criterion", "pareto",
+    "render", "filter", "frames", "scene", "refine",
+    "envmap", "orbit", "dask", "robustness", "robustness_latency", "fuzz",
 ]
 
 _TOP = {"bench": str, "title": str, "command": str, "date": str, "machine": dict, "tables": list, "notes": list}
