@@ -185,7 +185,8 @@ fn a_vertex_gets_the_same_bits_wherever_it_lies() {
     // The fast mode runs four vectors side by side on AVX2 (lanes 8-31 from
     // the other three), then single vectors where a window ends on a count
     // that is not a multiple of four, and queues the lanes near the
-    // singular direction for a float64 redo. A vertex computed in a whole
+    // singular direction for a float64 redo; the exact mode's float64 path
+    // runs four side by side too, then single vectors. A vertex computed in a whole
     // array must still get the bits it gets alone (through the padded
     // tail). The counts end their last 16-vector window on three single
     // vectors, and on one group of four and two single vectors, each with a tail.

@@ -397,10 +397,17 @@ fn index_of_length<S: Simd, const MODE: u8>(
     let front = s.ge(rz, k.zero);
     let len_minus_rz = s.sub(len, rz);
     let a = s.select(front, k.one, len_minus_rz);
-    let half_b = s.mul(len, s.select(front, s.add(len, rz), s.mul(rho2, len_minus_rz)));
+    let plus = s.select(front, s.add(len, rz), s.mul(rho2, len_minus_rz));
+    let half_b = s.mul(len, plus);
     let b = s.add(half_b, half_b);
     let half_inv_m = match MODE {
-        EXACT => s.mul(k.half, s.div(a, s.sqrt(b))),
+        // `(a / sqrt(b)) / 2` with the factors of two moved off the chain
+        // from |r|^2 to the result: `(2 len) plus` and `(a / 2) / sqrt(..)`.
+        // Scaling by a power of two commutes with rounding while nothing is
+        // subnormal, and inside the vector path's ranges `half_b >= 2^-126`,
+        // `a / 2 >= 2^-24` and the quotient is at least `2^-31`, so the bits
+        // are those of the form written out above.
+        EXACT => s.div(s.mul(k.half, a), s.sqrt(s.mul(s.add(len, len), plus))),
         FAST => {
             // (a / 2) rsqrt(b) with one Newton step, written as y + y e / 2
             // with the residual e = 1 - b y^2: the products with the
@@ -459,6 +466,17 @@ fn prefetch<E>(p: &[E], n: &[E], at: usize, len: usize) {
 /// side by side"): one vector 0.93x at 1e4 vertices, two 1.03-1.04x, four
 /// 1.17-1.20x; at 1e7, two 1.08x and four 1.17x. The results are the same
 /// bits. Not measured on the other backends, which keep one vector.
+///
+/// The float64 path ([`block`]: exact mode, and the other modes with a
+/// modelview or a frame) runs four vectors side by side on the same
+/// backend, for the same reason: one vector is a chain of about 115 cycles
+/// (two float32 square roots and a division after the float64 reflection)
+/// in 121 instructions, so the window held about two chains. Exact mode
+/// against the GL_NORMALIZE C loop (`benches/c/textbook.c`), one thread,
+/// AMD EPYC on a loaded machine, interleaved: 0.95x -> 1.20x at 1e4
+/// vertices (median of 200 rounds; two vectors measured 1.01x), best rate
+/// 309 -> 396 Mvert/s at 1e6, 109 -> 209 at 1e7. The spills of four chains
+/// in sixteen registers cost 7% more instructions (callgrind). Same bits.
 const SIDE_BY_SIDE_LANES: usize = 8;
 
 /// Four vectors of a backend side by side: two pairs.
@@ -642,22 +660,34 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         // thousand: one plain loop, a block's rare failing lanes redone
         // where they are. (Approx measured 4-13% slower at 1e4 vertices in
         // the queued loop below, which it hardly ever uses; BENCHMARKS.md.)
-        for (b, ((pb, nb), ob)) in p[..3 * full]
-            .chunks_exact(3 * lanes)
-            .zip(n[..3 * full].chunks_exact(3 * lanes))
-            .zip(out[..2 * full].chunks_exact_mut(2 * lanes))
-            .enumerate()
-        {
-            prefetch(p, n, 3 * lanes * b + PREFETCH_AHEAD, 3 * lanes);
-            if narrow {
-                let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
-                if again != 0 {
-                    redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
-                }
-            } else {
-                let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
-                if bad.0 != 0 {
-                    fix(g, pb, nb, ob, bad);
+        // The float64 path runs four vectors side by side where that
+        // measured faster ([`SIDE_BY_SIDE_LANES`]), then single vectors.
+        let quad = !narrow && S::LANES == SIDE_BY_SIDE_LANES;
+        let kq = Consts::<Quad<S>>::new(Pair(Pair(s)), g);
+        let step = if quad { 4 * lanes } else { lanes };
+        let mid = full / step * step;
+        for (first, last, step) in [(0, mid, step), (mid, full, lanes)] {
+            for (b, ((pb, nb), ob)) in p[3 * first..3 * last]
+                .chunks_exact(3 * step)
+                .zip(n[3 * first..3 * last].chunks_exact(3 * step))
+                .zip(out[2 * first..2 * last].chunks_exact_mut(2 * step))
+                .enumerate()
+            {
+                prefetch(p, n, 3 * (first + step * b) + PREFETCH_AHEAD, 3 * step);
+                if narrow {
+                    let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+                    if again != 0 {
+                        redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
+                    }
+                } else {
+                    let bad = if step == lanes {
+                        block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream)
+                    } else {
+                        block::<Quad<S>, MODE, XF, FRAME>(Pair(Pair(s)), &kq, pb, nb, ob, stream)
+                    };
+                    if bad.0 != 0 {
+                        fix(g, pb, nb, ob, bad);
+                    }
                 }
             }
         }

@@ -190,6 +190,24 @@ impl<S: Simd> Simd for Pair<S> {
         [[ax, bx], [ay, by], [az, bz]]
     }
     #[inline(always)]
+    fn load_xyz_wide(self, src: &[Self::E]) -> [[Self::W; 3]; 2] {
+        let l = 3 * S::LANES;
+        let [a_lo, a_hi] = self.0.load_xyz_wide(&src[..l]);
+        let [b_lo, b_hi] = self.0.load_xyz_wide(&src[l..2 * l]);
+        if S::PARTS == 2 {
+            // As [`Pair::widen`]: part 0 holds the first vector's lanes, part 1 the second's.
+            [
+                [[a_lo[0], a_hi[0]], [a_lo[1], a_hi[1]], [a_lo[2], a_hi[2]]],
+                [[b_lo[0], b_hi[0]], [b_lo[1], b_hi[1]], [b_lo[2], b_hi[2]]],
+            ]
+        } else {
+            [
+                [[a_lo[0], b_lo[0]], [a_lo[1], b_lo[1]], [a_lo[2], b_lo[2]]],
+                [[a_hi[0], b_hi[0]], [a_hi[1], b_hi[1]], [a_hi[2], b_hi[2]]],
+            ]
+        }
+    }
+    #[inline(always)]
     fn store_xyz(self, dst: &mut [Self::E], v: [Self::V; 3]) {
         let l = 3 * S::LANES;
         let (lo, hi) = dst[..2 * l].split_at_mut(l);
