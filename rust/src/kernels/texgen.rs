@@ -662,32 +662,41 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         // the queued loop below, which it hardly ever uses; BENCHMARKS.md.)
         // The float64 path runs four vectors side by side where that
         // measured faster ([`SIDE_BY_SIDE_LANES`]), then single vectors.
-        let quad = !narrow && S::LANES == SIDE_BY_SIDE_LANES;
-        let kq = Consts::<Quad<S>>::new(Pair(Pair(s)), g);
-        let step = if quad { 4 * lanes } else { lanes };
-        let mid = full / step * step;
-        for (first, last, step) in [(0, mid, step), (mid, full, lanes)] {
-            for (b, ((pb, nb), ob)) in p[3 * first..3 * last]
+        // (Two loops with constant steps: one loop whose step is chosen at
+        // run time cost approx mode 24% more instructions on AVX2.)
+        let quads = if !narrow && S::LANES == SIDE_BY_SIDE_LANES { full / (4 * lanes) * (4 * lanes) } else { 0 };
+        if quads > 0 {
+            let kq = Consts::<Quad<S>>::new(Pair(Pair(s)), g);
+            let step = 4 * lanes;
+            for (b, ((pb, nb), ob)) in p[..3 * quads]
                 .chunks_exact(3 * step)
-                .zip(n[3 * first..3 * last].chunks_exact(3 * step))
-                .zip(out[2 * first..2 * last].chunks_exact_mut(2 * step))
+                .zip(n[..3 * quads].chunks_exact(3 * step))
+                .zip(out[..2 * quads].chunks_exact_mut(2 * step))
                 .enumerate()
             {
-                prefetch(p, n, 3 * (first + step * b) + PREFETCH_AHEAD, 3 * step);
-                if narrow {
-                    let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
-                    if again != 0 {
-                        redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
-                    }
-                } else {
-                    let bad = if step == lanes {
-                        block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream)
-                    } else {
-                        block::<Quad<S>, MODE, XF, FRAME>(Pair(Pair(s)), &kq, pb, nb, ob, stream)
-                    };
-                    if bad.0 != 0 {
-                        fix(g, pb, nb, ob, bad);
-                    }
+                prefetch(p, n, 3 * step * b + PREFETCH_AHEAD, 3 * step);
+                let bad = block::<Quad<S>, MODE, XF, FRAME>(Pair(Pair(s)), &kq, pb, nb, ob, stream);
+                if bad.0 != 0 {
+                    fix(g, pb, nb, ob, bad);
+                }
+            }
+        }
+        for (b, ((pb, nb), ob)) in p[3 * quads..3 * full]
+            .chunks_exact(3 * lanes)
+            .zip(n[3 * quads..3 * full].chunks_exact(3 * lanes))
+            .zip(out[2 * quads..2 * full].chunks_exact_mut(2 * lanes))
+            .enumerate()
+        {
+            prefetch(p, n, 3 * (quads + lanes * b) + PREFETCH_AHEAD, 3 * lanes);
+            if narrow {
+                let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+                if again != 0 {
+                    redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
+                }
+            } else {
+                let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
+                if bad.0 != 0 {
+                    fix(g, pb, nb, ob, bad);
                 }
             }
         }
