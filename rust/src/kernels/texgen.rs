@@ -661,42 +661,51 @@ fn run_span<S: Simd, const MODE: u8, const XF: bool, const FRAME: bool>(
         // where they are. (Approx measured 4-13% slower at 1e4 vertices in
         // the queued loop below, which it hardly ever uses; BENCHMARKS.md.)
         // The float64 path runs four vectors side by side where that
-        // measured faster ([`SIDE_BY_SIDE_LANES`]), then single vectors.
-        // (Two loops with constant steps: one loop whose step is chosen at
-        // run time cost approx mode 24% more instructions on AVX2.)
-        let quads = if !narrow && S::LANES == SIDE_BY_SIDE_LANES { full / (4 * lanes) * (4 * lanes) } else { 0 };
-        if quads > 0 {
+        // measured faster ([`SIDE_BY_SIDE_LANES`]), then single vectors, in
+        // one loop whose step is chosen per span. (Two loops with constant
+        // steps made fewer instructions but measured 1.11x the C loop
+        // against 1.18x at 1e4 vertices; the one loop on every backend cost
+        // approx 24% and SSE2 exact 10% more instructions, so the others
+        // keep the plain loop.)
+        if !narrow && S::LANES == SIDE_BY_SIDE_LANES {
             let kq = Consts::<Quad<S>>::new(Pair(Pair(s)), g);
-            let step = 4 * lanes;
-            for (b, ((pb, nb), ob)) in p[..3 * quads]
-                .chunks_exact(3 * step)
-                .zip(n[..3 * quads].chunks_exact(3 * step))
-                .zip(out[..2 * quads].chunks_exact_mut(2 * step))
-                .enumerate()
-            {
-                prefetch(p, n, 3 * step * b + PREFETCH_AHEAD, 3 * step);
-                let bad = block::<Quad<S>, MODE, XF, FRAME>(Pair(Pair(s)), &kq, pb, nb, ob, stream);
-                if bad.0 != 0 {
-                    fix(g, pb, nb, ob, bad);
+            let mid = full / (4 * lanes) * (4 * lanes);
+            for (first, last, step) in [(0, mid, 4 * lanes), (mid, full, lanes)] {
+                for (b, ((pb, nb), ob)) in p[3 * first..3 * last]
+                    .chunks_exact(3 * step)
+                    .zip(n[3 * first..3 * last].chunks_exact(3 * step))
+                    .zip(out[2 * first..2 * last].chunks_exact_mut(2 * step))
+                    .enumerate()
+                {
+                    prefetch(p, n, 3 * (first + step * b) + PREFETCH_AHEAD, 3 * step);
+                    let bad = if step == lanes {
+                        block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream)
+                    } else {
+                        block::<Quad<S>, MODE, XF, FRAME>(Pair(Pair(s)), &kq, pb, nb, ob, stream)
+                    };
+                    if bad.0 != 0 {
+                        fix(g, pb, nb, ob, bad);
+                    }
                 }
             }
-        }
-        for (b, ((pb, nb), ob)) in p[3 * quads..3 * full]
-            .chunks_exact(3 * lanes)
-            .zip(n[3 * quads..3 * full].chunks_exact(3 * lanes))
-            .zip(out[2 * quads..2 * full].chunks_exact_mut(2 * lanes))
-            .enumerate()
-        {
-            prefetch(p, n, 3 * (quads + lanes * b) + PREFETCH_AHEAD, 3 * lanes);
-            if narrow {
-                let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
-                if again != 0 {
-                    redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
-                }
-            } else {
-                let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
-                if bad.0 != 0 {
-                    fix(g, pb, nb, ob, bad);
+        } else {
+            for (b, ((pb, nb), ob)) in p[..3 * full]
+                .chunks_exact(3 * lanes)
+                .zip(n[..3 * full].chunks_exact(3 * lanes))
+                .zip(out[..2 * full].chunks_exact_mut(2 * lanes))
+                .enumerate()
+            {
+                prefetch(p, n, 3 * lanes * b + PREFETCH_AHEAD, 3 * lanes);
+                if narrow {
+                    let again = block_narrow::<S, MODE>(s, k, pb, nb, ob, stream);
+                    if again != 0 {
+                        redo_in_place::<S, MODE, XF, FRAME>(s, k, g, pb, nb, ob, again);
+                    }
+                } else {
+                    let bad = block::<S, MODE, XF, FRAME>(s, k, pb, nb, ob, stream);
+                    if bad.0 != 0 {
+                        fix(g, pb, nb, ob, bad);
+                    }
                 }
             }
         }
