@@ -42,7 +42,7 @@ OUTPUT = HERE.parent / "BENCHMARKS.md"
 
 #: The order of the benchmarks known today; others follow by name.
 ORDER = [
-    "texcoords", "kernel_ab", "fakes", "criterion", "pareto",
+    "texcoords", "texcoords_exact", "kernel_ab", "fakes", "criterion", "pareto",
     "render", "filter", "frames", "scene", "refine",
     "envmap", "orbit", "dask", "robustness", "robustness_latency", "fuzz",
 ]
