@@ -237,3 +237,122 @@ def test_pixel_cap_applies_to_files_pillow_reads(tmp_path):
     with pytest.raises(ValueError, match="40x30 = 1200 pixels"):
         spheremap.load_image(path, max_pixels=1000)
     assert spheremap.load_image(path).shape == (30, 40, 3)
+
+
+# Issue 27, item 17's neighbours: the paths that aborted (or panicked)
+# after the first round. Each case makes its input from zeroed pages
+# (address space, not memory) and leaves the limit little room above it.
+
+
+def test_mip_levels_that_cannot_be_allocated_raise_memory_error():
+    """An 8192x16384 float32 panorama's first mip level is 400 MB: under
+    200 MB more, making the levels (`envmap_mip_levels`, and
+    `envmap_resample` without kept levels) is a MemoryError naming them;
+    the levels were made by a helper that panicked."""
+    result = run_child(
+        """
+        from spheremap import _core
+        pano = np.zeros((8192, 16384, 3), np.float32)
+        small = np.full((8, 16, 3), 0.5, np.float32)
+        limit_to(200 * MB)
+        outcomes = [
+            attempt(lambda: _core.envmap_mip_levels((pano, None), True)),
+            attempt(lambda: _core.envmap_resample("equirect", [(pano, None)], "sphere", 16, 16, 1)),
+        ]
+        levels = _core.envmap_mip_levels((small, None), True)
+        unlimit()
+        done(outcomes=outcomes, usable=[l[0].shape for l in levels] == [(4, 8, 3), (2, 4, 3), (1, 2, 3)])
+        """
+    )
+    assert result["usable"]
+    assert all(o.startswith("MemoryError") and "mip levels" in o for o in result["outcomes"]), result
+
+
+def test_sample_envmap_whose_output_cannot_be_allocated_raises_memory_error():
+    """100M (s, t) pairs make 1.2 GB of colours: under 600 MB more it is a
+    MemoryError before any sample is read (the colours were collected into
+    a growing vector, whose failed growth aborted)."""
+    result = run_child(
+        """
+        from spheremap import _core
+        env = np.full((4, 4, 3), 200, np.uint8)
+        st = np.zeros((100_000_000, 2), np.float32)
+        limit_to(600 * MB)
+        outcome = attempt(lambda: _core.sample_envmap(env, st, "nearest"))
+        ok = _core.sample_envmap(env, st[:2], "bilinear").shape == (2, 3)
+        done(outcome=outcome, usable=bool(ok))
+        """
+    )
+    assert result["usable"]
+    assert result["outcome"].startswith("MemoryError") and "(s, t) pairs" in result["outcome"], result
+
+
+@pytest.mark.parametrize("dtype", ["uint8", "float32"])
+def test_png_encode_whose_buffers_cannot_be_allocated_raises_memory_error(dtype):
+    """A stored (level 0) PNG of a 10000x10000 RGB image is 300 MB; under
+    100 MB more it is a MemoryError, from the file's growth (uint8) or the
+    quantised copy of a float32 image (300 MB), and `save_image` of the
+    uint8 image raises it too (of the float32 one, numpy's own checks fail
+    first). (The png crate compressed the whole image into a vector of its
+    own, and the quantised copy was a `vec!`: both aborted.)"""
+    result = run_child(
+        f"""
+        import os, tempfile
+        from spheremap import _core
+        image = np.zeros((10000, 10000, 3), np.{dtype})
+        path = os.path.join(tempfile.mkdtemp(), "big.png")
+        limit_to(100 * MB)
+        outcomes = [attempt(lambda: _core.png_encode(image, 0))]
+        if image.dtype == np.uint8:
+            outcomes.append(attempt(lambda: spheremap.save_image(path, image, png_compression=0)))
+        small = _core.png_encode(np.ascontiguousarray(image[:2, :3]), 0)
+        unlimit()
+        done(outcomes=outcomes, usable=small.startswith(b"\\x89PNG"), written=os.path.exists(path))
+        """
+    )
+    assert result["usable"]
+    assert not result["written"], "no partial file is left"
+    assert all(o.startswith("MemoryError") and "PNG" in o for o in result["outcomes"]), result
+
+
+def test_equirect_whose_angle_tables_cannot_be_allocated_raises_memory_error():
+    """A 16384x8192 panorama at 16 samples makes sin/cos tables of up to
+    16384 * 16 longitudes per sample count (36 MB in all) before its 1.6 GB
+    output: under 20 MB more, the tables fail first and it is a MemoryError
+    (they were collected infallibly, an abort)."""
+    result = run_child(
+        """
+        spheremap.set_num_threads(2)
+        env = spheremap.Environment.from_function(lambda d: (0.5 + 0.5 * d).astype(np.float32))
+        small = env.equirect((64, 32), samples=16)
+        limit_to(20 * MB)
+        outcome = attempt(lambda: env.equirect((16384, 8192), samples=16))
+        again = env.equirect((64, 32), samples=16)
+        unlimit()
+        done(outcome=outcome, usable=bool(np.array_equal(small, again)))
+        """
+    )
+    assert result["usable"]
+    assert result["outcome"].startswith("MemoryError"), result
+
+
+def test_prepared_mesh_arrays_that_cannot_be_copied_raise_memory_error():
+    """`PreparedMesh.arrays()` copies 8M vertices (96 MB of positions):
+    under 50 MB more it is a MemoryError naming the copy (numpy's failed
+    allocation was a panic in `PyArray::from_slice`)."""
+    result = run_child(
+        """
+        count = 8_000_000
+        v = np.zeros((count, 3), np.float32)
+        t = np.zeros((1, 3), np.int64)
+        mesh = spheremap.PreparedMesh(v, v, t)
+        del v
+        limit_to(50 * MB)
+        outcome = attempt(mesh.arrays)
+        unlimit()
+        ok = [a.shape for a in mesh.arrays()] == [(count, 3), (count, 3), (1, 3)]
+        done(outcome=outcome, usable=bool(ok))
+        """
+    )
+    assert result["usable"]
+    assert result["outcome"].startswith("MemoryError") and "prepared mesh" in result["outcome"], result

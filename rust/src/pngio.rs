@@ -165,34 +165,103 @@ pub fn quantize_into(values: &[f32], out: &mut [u8]) {
     }
 }
 
+/// Why [`encode`] wrote no file.
+#[derive(Debug, PartialEq, Eq)]
+pub enum EncodeError {
+    /// The arguments do not describe an image a PNG holds (the reason).
+    Invalid(String),
+    /// A buffer of the file (or a row of it) could not be allocated.
+    OutOfMemory(crate::memory::OutOfMemory),
+}
+
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            EncodeError::Invalid(reason) => f.write_str(reason),
+            EncodeError::OutOfMemory(e) => write!(f, "{e} to encode the PNG"),
+        }
+    }
+}
+
+/// The bytes of one IDAT chunk, and of the encoder's buffer for it: the
+/// file grows by this much at a time.
+const IDAT_BYTES: usize = 1 << 20;
+
+/// The file's bytes, grown fallibly: `Vec<u8>`'s own `Write` aborts the
+/// process when it cannot grow. The first failure is kept (the encoder
+/// sees an `io::Error`, and its own message is dropped for this one).
+struct Sink {
+    bytes: Vec<u8>,
+    failed: Option<crate::memory::OutOfMemory>,
+}
+
+impl std::io::Write for Sink {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        if self.bytes.capacity() - self.bytes.len() < data.len() {
+            // Doubling, as `Vec` grows, so that a file costs amortised O(1) a byte.
+            let want = data.len().max(self.bytes.len());
+            if let Err(e) = crate::memory::reserve(&mut self.bytes, want) {
+                self.failed = Some(e);
+                return Err(std::io::Error::new(std::io::ErrorKind::OutOfMemory, e));
+            }
+        }
+        self.bytes.extend_from_slice(data);
+        Ok(data.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 /// A PNG file of `height` rows of `width` pixels of `channels` (3 or 4)
 /// bytes. `level` is zlib's scale: 0 stores, 1 is the fastest compressor
 /// (fdeflate), 2 to 9 zlib's levels; every row's filter is chosen
 /// adaptively but at 0.
-pub fn encode(width: usize, height: usize, channels: usize, data: &[u8], level: u8) -> Result<Vec<u8>, String> {
+///
+/// The image is streamed through the encoder a row at a time into IDAT
+/// chunks of at most [`IDAT_BYTES`], and the file grows fallibly, so that
+/// no buffer of the image's size is made besides the file itself; a
+/// failed allocation is [`EncodeError::OutOfMemory`], never an abort. (The
+/// png crate's `write_image_data` compresses the whole image into a vector
+/// of its own first.) The encoder's row buffers, three rows, are checked
+/// for memory before it makes them.
+pub fn encode(width: usize, height: usize, channels: usize, data: &[u8], level: u8) -> Result<Vec<u8>, EncodeError> {
+    use std::io::Write;
+    let invalid = |reason: String| Err(EncodeError::Invalid(reason));
     let color = match channels {
         3 => png::ColorType::Rgb,
         4 => png::ColorType::Rgba,
-        _ => return Err(format!("a PNG is written from 3 or 4 channels, got {channels}")),
+        _ => return invalid(format!("a PNG is written from 3 or 4 channels, got {channels}")),
     };
     if level > 9 {
-        return Err(format!("the compression level must be 0..9, got {level}"));
+        return invalid(format!("the compression level must be 0..9, got {level}"));
     }
     let expected = width.checked_mul(height).and_then(|n| n.checked_mul(channels));
     if expected != Some(data.len()) {
-        return Err(format!("{} bytes given for {width}x{height}x{channels}", data.len()));
+        return invalid(format!("{} bytes given for {width}x{height}x{channels}", data.len()));
     }
     let (w, h) = match (u32::try_from(width), u32::try_from(height)) {
         (Ok(w), Ok(h)) if w > 0 && h > 0 => (w, h),
-        _ => return Err(format!("a PNG's sides are 1..2^32-1 pixels, got {width}x{height}")),
+        _ => return invalid(format!("a PNG's sides are 1..2^32-1 pixels, got {width}x{height}")),
     };
-    let mut out = Vec::with_capacity(data.len() / 4 + 1024);
-    {
-        let mut encoder = png::Encoder::new(&mut out, w, h);
+    let row = width * channels;
+    // The stream writer's three rows, made with `vec!`: asked for (and
+    // given back) here first, so that a row too wide for memory fails here.
+    drop(crate::memory::with_capacity::<u8>(row.saturating_mul(3)).map_err(EncodeError::OutOfMemory)?);
+    let mut sink = Sink {
+        bytes: crate::memory::with_capacity(IDAT_BYTES.min(data.len() / 4) + 1024).map_err(EncodeError::OutOfMemory)?,
+        failed: None,
+    };
+    let written = (|| -> Result<(), String> {
+        let mut encoder = png::Encoder::new(&mut sink, w, h);
         encoder.set_color(color);
         encoder.set_depth(png::BitDepth::Eight);
         match level {
-            0 => encoder.set_compression(png::Compression::NoCompression),
+            0 => {
+                encoder.set_compression(png::Compression::NoCompression);
+                encoder.set_filter(png::Filter::NoFilter);
+            }
             1 => encoder.set_compression(png::Compression::Fast),
             n => {
                 encoder.set_deflate_compression(png::DeflateCompression::Level(n));
@@ -200,10 +269,18 @@ pub fn encode(width: usize, height: usize, channels: usize, data: &[u8], level: 
             }
         }
         let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
-        writer.write_image_data(data).map_err(|e| e.to_string())?;
-        writer.finish().map_err(|e| e.to_string())?;
+        let mut stream = writer.stream_writer_with_size(IDAT_BYTES.min(data.len() + 64)).map_err(|e| e.to_string())?;
+        for line in data.chunks(row) {
+            stream.write_all(line).map_err(|e| e.to_string())?;
+        }
+        stream.finish().map_err(|e| e.to_string())?;
+        writer.finish().map_err(|e| e.to_string())
+    })();
+    match (written, sink.failed) {
+        (_, Some(e)) => Err(EncodeError::OutOfMemory(e)),
+        (Err(reason), None) => Err(EncodeError::Invalid(reason)),
+        (Ok(()), None) => Ok(sink.bytes),
     }
-    Ok(out)
 }
 
 #[cfg(test)]

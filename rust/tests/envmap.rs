@@ -1,6 +1,6 @@
 //! Cargo tests of the sphere-map resampler, without an interpreter.
 
-use spheremap::envmap::pyramid::{mip_levels, Level, Pyramid};
+use spheremap::envmap::pyramid::{try_mip_levels, Level, Pyramid};
 use spheremap::envmap::{cube, equirect, fill_outside, sphere_map, Source};
 
 fn constant(width: usize, height: usize, colour: [f32; 3]) -> Vec<f32> {
@@ -103,7 +103,7 @@ fn mip_levels_halve_to_one_texel_and_keep_the_mean() {
     let (w, h) = (7usize, 5usize);
     let values: Vec<f32> = (0..w * h).flat_map(|k| [k as f32, 1.0, 2.0]).collect();
     let base = Level { values: &values, weights: None, width: w, height: h };
-    let levels = mip_levels(&base, 3, true);
+    let levels = try_mip_levels(&base, 3, true).unwrap();
     let sizes: Vec<(usize, usize)> = levels.iter().map(|l| (l.width, l.height)).collect();
     assert_eq!(sizes, [(4, 3), (2, 2), (1, 1)]);
     // The first texel of level 1 averages texels 0, 1, 7 and 8.
@@ -114,7 +114,7 @@ fn mip_levels_halve_to_one_texel_and_keep_the_mean() {
     // Coverage: an uncovered texel never contributes, and the coverage is averaged.
     let cover: Vec<f32> = (0..w * h).map(|k| if k == 0 { 0.0 } else { 1.0 }).collect();
     let base = Level { values: &values, weights: Some(&cover), width: w, height: h };
-    let levels = mip_levels(&base, 3, false);
+    let levels = try_mip_levels(&base, 3, false).unwrap();
     assert_eq!(levels[0].values[0], (1.0 + 7.0 + 8.0) / 3.0);
     assert_eq!(levels[0].weights.as_ref().unwrap()[0], 0.75);
 }

@@ -825,15 +825,19 @@ pub fn equirect(source: &Source<'_>, width: usize, height: usize, samples: usize
         let widest = if bottom < 0.0 && 0.0 < top { 0.0 } else { top.abs().min(bottom.abs()) };
         ((samples as f64 * dlon * widest.cos() / dlat - 1e-9).ceil()).clamp(1.0, samples as f64) as usize
     };
-    // sin and cos of every column's longitude samples, per longitude count in use.
+    // sin and cos of every column's longitude samples, per longitude count
+    // in use (up to `16 * width` pairs each: allocated fallibly).
     let mut tables: Vec<Vec<(f64, f64)>> = vec![Vec::new(); samples + 1];
     for i in 0..height {
         let k = n_lon(i);
         if tables[k].is_empty() {
-            tables[k] = (0..width)
-                .flat_map(|j| (0..k).map(move |m| j as f64 * dlon - PI + (m as f64 + 0.5) / k as f64 * dlon))
-                .map(|lon| lon.sin_cos())
-                .collect();
+            let mut table = crate::memory::with_capacity(width.saturating_mul(k)).map_err(|_| OUT_OF_MEMORY)?;
+            table.extend(
+                (0..width)
+                    .flat_map(|j| (0..k).map(move |m| j as f64 * dlon - PI + (m as f64 + 0.5) / k as f64 * dlon))
+                    .map(|lon| lon.sin_cos()),
+            );
+            tables[k] = table;
         }
     }
     let tables = &tables;

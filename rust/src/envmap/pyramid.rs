@@ -1,6 +1,6 @@
 //! Mip pyramids of an image and their bilinear and trilinear reads.
 //!
-//! The coarser levels are made here ([`mip_levels`]) as `reference._sources.Pyramid`
+//! The coarser levels are made here ([`try_mip_levels`]) as `reference._sources.Pyramid`
 //! makes them for the numpy path: box 2x2 averages, weighted by coverage for
 //! sphere maps. Building them in numpy took 0.99 s of a 2048x1024 panorama's
 //! conversion (perf, one thread; numpy's `mean(axis=(1, 3))` over a reshaped
@@ -44,7 +44,7 @@ pub(crate) fn floor(x: f64) -> f64 {
     }
 }
 
-/// A level made by [`mip_levels`], owning its values.
+/// A level made by [`try_mip_levels`], owning its values.
 pub struct OwnedLevel {
     pub values: Vec<f32>,
     pub weights: Option<Vec<f32>>,
@@ -58,6 +58,14 @@ impl OwnedLevel {
     }
 }
 
+/// `n` zeros, or the allocation's failure.
+fn try_zeros(n: usize) -> Result<Vec<f32>, std::collections::TryReserveError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n)?;
+    v.resize(n, 0.0);
+    Ok(v)
+}
+
 /// The levels below `base` (finest first, `base` itself excluded), each the
 /// 2x2 box average of the one before until a side is 1 (`reference._sources.Pyramid._halve`):
 /// an odd row count is padded with its last row, an odd column count with
@@ -67,22 +75,8 @@ impl OwnedLevel {
 ///
 /// `base` must have been checked ([`Pyramid::check`] of a one-level pyramid).
 ///
-/// # Panics
-/// If memory for the levels runs out ([`try_mip_levels`] returns that as an error).
-#[must_use]
-pub fn mip_levels(base: &Level<'_>, channels: usize, wrap_x: bool) -> Vec<OwnedLevel> {
-    try_mip_levels(base, channels, wrap_x).unwrap_or_else(|e| panic!("mip levels: {e}"))
-}
-
-/// `n` zeros, or the allocation's failure.
-fn try_zeros(n: usize) -> Result<Vec<f32>, std::collections::TryReserveError> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(n)?;
-    v.resize(n, 0.0);
-    Ok(v)
-}
-
-/// [`mip_levels`], with a failed allocation returned instead of aborting.
+/// Every level is allocated fallibly: an image's levels are a third of its
+/// size, and the callers (the bindings) raise `MemoryError` for a failure.
 ///
 /// # Errors
 /// When memory for a level cannot be allocated.

@@ -29,6 +29,10 @@ fn base_level<'a>(image: &'a ImageArrays<'a>) -> PyResult<(envmap::pyramid::Leve
     Ok((level, shape[2]))
 }
 
+/// The error of source images whose mip levels do not fit in memory
+/// (raised as `MemoryError`).
+const MIP_OUT_OF_MEMORY: &str = "not enough memory for the source's mip levels";
+
 /// A source image resampled into a sphere map ("sphere", size x size, the
 /// outside texels filled), a panorama ("equirect", width x height) or a cube
 /// map ("cube", 6 x size x size). The source is a panorama ("equirect", one
@@ -132,7 +136,11 @@ pub(super) fn envmap_resample<'py>(
                 }
             }
             None => {
-                owned = bases.iter().map(|(l, c)| envmap::pyramid::mip_levels(l, *c, wrap_x)).collect();
+                owned = bases
+                    .iter()
+                    .map(|(l, c)| envmap::pyramid::try_mip_levels(l, *c, wrap_x))
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| MIP_OUT_OF_MEMORY.to_string())?;
                 for (p, extra) in pyramids.iter_mut().zip(&owned) {
                     p.levels.extend(extra.iter().map(|l| l.as_level()));
                 }
@@ -160,8 +168,13 @@ pub(super) fn envmap_resample<'py>(
     if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
-    let (out, channels) =
-        out.map_err(|e| if e == envmap::OUT_OF_MEMORY { PyMemoryError::new_err(e) } else { PyValueError::new_err(e) })?;
+    let (out, channels) = out.map_err(|e| {
+        if e == envmap::OUT_OF_MEMORY || e == MIP_OUT_OF_MEMORY {
+            PyMemoryError::new_err(e)
+        } else {
+            PyValueError::new_err(e)
+        }
+    })?;
     let array = PyArray1::from_vec(py, out);
     Ok(match target {
         "cube" => array.reshape([6, width, width, channels])?.into_any(),
@@ -350,7 +363,7 @@ fn mip_chains<'a>(
     Ok(chains)
 }
 
-/// The number of mip levels below a `height x width` image (`mip_levels`
+/// The number of mip levels below a `height x width` image (`try_mip_levels`
 /// halves, rounding up, until a side is 1).
 fn mip_count(mut h: usize, mut w: usize) -> usize {
     let mut n = 0;
@@ -375,7 +388,12 @@ pub(super) fn envmap_mip_levels<'py>(
     let (base, channels) = base_level(&image)?;
     let single = envmap::pyramid::Pyramid { levels: vec![base], channels, wrap_x };
     single.check().map_err(PyValueError::new_err)?;
-    let levels = py.detach(|| envmap::pyramid::mip_levels(&base, channels, wrap_x));
+    let levels = py.detach(|| envmap::pyramid::try_mip_levels(&base, channels, wrap_x)).map_err(|_| {
+        PyMemoryError::new_err(format!(
+            "not enough memory for the mip levels of a {}x{} image",
+            base.width, base.height
+        ))
+    })?;
     levels
         .into_iter()
         .map(|l| {

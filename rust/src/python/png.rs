@@ -33,7 +33,8 @@ pub(super) fn png_decode<'py>(py: Python<'py>, data: &[u8], max_pixels: u64) -> 
 }
 
 /// The PNG file of an (h, w, 3|4) C-contiguous uint8 or float32 image
-/// (floats quantised as `images.to_uint8` does) at zlib level `level`.
+/// (floats quantised as `images.to_uint8` does) at zlib level `level`;
+/// a file too large for memory is a `MemoryError`.
 #[pyfunction]
 pub(super) fn png_encode<'py>(
     py: Python<'py>,
@@ -56,13 +57,21 @@ pub(super) fn png_encode<'py>(
         }
         let values = view("image", &a)?;
         py.detach(|| {
-            let mut bytes = vec![0u8; values.len()];
+            let mut bytes = crate::memory::zeroed::<u8>(values.len()).map_err(pngio::EncodeError::OutOfMemory)?;
             pngio::quantize_into(values, &mut bytes);
             pngio::encode(shape[1], shape[0], shape[2], &bytes, level)
         })
     } else {
         return Err(PyTypeError::new_err("image must be a uint8 or float32 array"));
     };
-    let file = file.map_err(PyValueError::new_err)?;
-    Ok(pyo3::types::PyBytes::new(py, &file))
+    let file = file.map_err(|e| match e {
+        pngio::EncodeError::OutOfMemory(_) => PyMemoryError::new_err(e.to_string()),
+        pngio::EncodeError::Invalid(_) => PyValueError::new_err(e.to_string()),
+    })?;
+    // `PyBytes::new` panics where Python cannot allocate the object; this
+    // form returns Python's MemoryError.
+    pyo3::types::PyBytes::new_with(py, file.len(), |b| {
+        b.copy_from_slice(&file);
+        Ok(())
+    })
 }

@@ -109,15 +109,24 @@ impl PyPreparedMesh {
     }
 
     /// Copies of the arrays: (vertices (N, 3) float32, normals (N, 3)
-    /// float32, triangles (M, 3) int64).
+    /// float32, triangles (M, 3) int64); a copy too large for memory is a
+    /// `MemoryError` naming it. (The copies are made fallibly here and
+    /// handed to numpy: `PyArray::from_slice` panics where numpy cannot
+    /// allocate.)
     #[allow(clippy::type_complexity)]
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let m = self.inner.mesh();
         let (k, t) = (m.positions.len() / 3, m.triangles.len() / 3);
+        let copy = |what: &str, e: crate::memory::OutOfMemory| {
+            PyMemoryError::new_err(format!("{e} to copy the prepared mesh's {what}"))
+        };
+        let positions = crate::memory::copy(m.positions).map_err(|e| copy("vertices", e))?;
+        let normals = crate::memory::copy(m.normals).map_err(|e| copy("normals", e))?;
+        let triangles = crate::memory::copy(m.triangles).map_err(|e| copy("triangles", e))?;
         Ok((
-            PyArray1::from_slice(py, m.positions).reshape([k, 3])?.into_any(),
-            PyArray1::from_slice(py, m.normals).reshape([k, 3])?.into_any(),
-            PyArray1::from_slice(py, m.triangles).reshape([t, 3])?.into_any(),
+            PyArray1::from_vec(py, positions).reshape([k, 3])?.into_any(),
+            PyArray1::from_vec(py, normals).reshape([k, 3])?.into_any(),
+            PyArray1::from_vec(py, triangles).reshape([t, 3])?.into_any(),
         ))
     }
 
@@ -423,6 +432,11 @@ pub(super) fn sample_envmap<'py>(
     let stv = view("st", &st)?;
     check_len("st", stv.len() % 2, 0)?;
     let texture = raster::SphereTexture::new(&tex.env_map()?, filter).map_err(render_error)?;
-    let out: Vec<f32> = stv.chunks_exact(2).flat_map(|p| texture.sample(p[0], p[1])).collect();
-    Ok(PyArray1::from_vec(py, out).reshape([stv.len() / 2, 3])?.into_any())
+    let n = stv.len() / 2;
+    let mut out = crate::memory::zeroed::<f32>(n.saturating_mul(3))
+        .map_err(|e| PyMemoryError::new_err(format!("not enough memory for the colours of {n} (s, t) pairs ({e})")))?;
+    for (o, p) in out.chunks_exact_mut(3).zip(stv.chunks_exact(2)) {
+        o.copy_from_slice(&texture.sample(p[0], p[1]));
+    }
+    Ok(PyArray1::from_vec(py, out).reshape([n, 3])?.into_any())
 }
