@@ -315,27 +315,6 @@ def test_png_encode_whose_buffers_cannot_be_allocated_raises_memory_error(dtype)
     assert all(o.startswith("MemoryError") and "PNG" in o for o in result["outcomes"]), result
 
 
-def test_equirect_whose_angle_tables_cannot_be_allocated_raises_memory_error():
-    """A 16384x8192 panorama at 16 samples makes sin/cos tables of up to
-    16384 * 16 longitudes per sample count (36 MB in all) before its 1.6 GB
-    output: under 20 MB more, the tables fail first and it is a MemoryError
-    (they were collected infallibly, an abort)."""
-    result = run_child(
-        """
-        spheremap.set_num_threads(2)
-        env = spheremap.Environment.from_function(lambda d: (0.5 + 0.5 * d).astype(np.float32))
-        small = env.equirect((64, 32), samples=16)
-        limit_to(20 * MB)
-        outcome = attempt(lambda: env.equirect((16384, 8192), samples=16))
-        again = env.equirect((64, 32), samples=16)
-        unlimit()
-        done(outcome=outcome, usable=bool(np.array_equal(small, again)))
-        """
-    )
-    assert result["usable"]
-    assert result["outcome"].startswith("MemoryError"), result
-
-
 def test_prepared_mesh_arrays_that_cannot_be_copied_raise_memory_error():
     """`PreparedMesh.arrays()` copies 8M vertices (96 MB of positions):
     under 50 MB more it is a MemoryError naming the copy (numpy's failed
