@@ -12,6 +12,7 @@ __all__ = [
     "ENVMAP_TARGETS",
     "FILTERS",
     "MAPPINGS",
+    "MAX_IMAGE_PIXELS",
     "MAX_REFINE_LEVEL",
     "MAX_REFINE_TRIANGLES",
     "MAX_SAMPLES",
@@ -139,7 +140,7 @@ class RenderOptions:
         return_depth: bool,
         mapping: str,
         precision: str,
-        max_anisotropy: int = 16,
+        max_anisotropy: int = ...,  # raster::DEFAULT_MAX_ANISOTROPY (16); the runtime signature shows no value
     ) -> "RenderOptions": ...
 
 @final

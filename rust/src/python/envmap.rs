@@ -33,6 +33,10 @@ fn base_level<'a>(image: &'a ImageArrays<'a>) -> PyResult<(envmap::pyramid::Leve
     Ok((level, shape[2]))
 }
 
+/// The error of source images whose mip levels do not fit in memory
+/// (raised as `MemoryError`).
+const MIP_OUT_OF_MEMORY: &str = "not enough memory for the source's mip levels";
+
 /// A source image resampled into a sphere map ("sphere", size x size, the
 /// outside texels filled), a panorama ("equirect", width x height) or a cube
 /// map ("cube", 6 x size x size). The source is a panorama ("equirect", one
@@ -74,8 +78,8 @@ pub(super) fn envmap_resample<'py>(
             )))
         }
     };
-    // A function source's first error, raised after the conversion; later
-    // rows skip the call.
+    // A function source's first error (or the mip levels' MemoryError),
+    // raised after the conversion; later rows skip the call.
     let failed: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
     let eval = |d: &[[f64; 3]], out: &mut [f32]| {
         let Some((read, channels)) = &function else { return };
@@ -137,7 +141,17 @@ pub(super) fn envmap_resample<'py>(
                 }
             }
             None => {
-                owned = bases.iter().map(|(l, c)| envmap::pyramid::mip_levels(l, *c, wrap_x)).collect();
+                owned = bases
+                    .iter()
+                    .map(|(l, c)| envmap::pyramid::try_mip_levels(l, *c, wrap_x))
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| {
+                        // Raised instead of the conversion's own message
+                        // (`failed` is looked at first).
+                        *failed.lock().unwrap_or_else(|e| e.into_inner()) =
+                            Some(PyMemoryError::new_err(MIP_OUT_OF_MEMORY));
+                        envmap::Error::OutOfMemory
+                    })?;
                 for (p, extra) in pyramids.iter_mut().zip(&owned) {
                     p.levels.extend(extra.iter().map(|l| l.as_level()));
                 }
@@ -413,7 +427,7 @@ fn mip_chains<'a>(
     Ok(chains)
 }
 
-/// The number of mip levels below a `height x width` image (`mip_levels`
+/// The number of mip levels below a `height x width` image (`try_mip_levels`
 /// halves, rounding up, until a side is 1).
 fn mip_count(mut h: usize, mut w: usize) -> usize {
     let mut n = 0;
@@ -438,7 +452,12 @@ pub(super) fn envmap_mip_levels<'py>(
     let (base, channels) = base_level(&image)?;
     let single = envmap::pyramid::Pyramid { levels: vec![base], channels, wrap_x };
     single.check().map_err(PyValueError::new_err)?;
-    let levels = py.detach(|| envmap::pyramid::mip_levels(&base, channels, wrap_x));
+    let levels = py.detach(|| envmap::pyramid::try_mip_levels(&base, channels, wrap_x)).map_err(|_| {
+        PyMemoryError::new_err(format!(
+            "not enough memory for the mip levels of a {}x{} image",
+            base.width, base.height
+        ))
+    })?;
     levels
         .into_iter()
         .map(|l| {
