@@ -89,10 +89,13 @@ CASES = {
         part = lambda: spheremap.default_sky(d[: 1 << 20])
         whole = lambda: spheremap.default_sky(d)
         """,
+    # The command line's render of issue 27's item 6: pixel mode with the
+    # environment behind (alone, the pixel render of this mesh finishes in
+    # about 1.5 s on an idle machine, too short to tell an interrupt apart).
     "render(mode='pixel') 8000^2": """
         m = builtin.sphere_mesh(stacks=128, slices=512)
         r = lambda size: spheremap.render(m.vertices, m.normals, m.triangles, env, modelview=mv, projection=proj,
-                                          size=size, mode="pixel")
+                                          size=size, mode="pixel", background="environment")
         part = lambda: r(2000)
         whole = lambda: r(8000)
         """,
