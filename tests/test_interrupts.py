@@ -65,7 +65,7 @@ CASES = {
         whole = lambda: spheremap.refine(v, n, t, **kw)
         """,
     "render(refine=40)": """
-        m = builtin.sphere_mesh(stacks=64, slices=128)
+        m = builtin.sphere_mesh(stacks=96, slices=192)
         v, n, t = m.vertices, m.normals, m.triangles
         part = lambda: spheremap.render(v, n, t[: len(t) // 16], env, modelview=mv, projection=proj, size=256,
                                         refine=40)
@@ -84,9 +84,9 @@ CASES = {
         whole = lambda: r(8192)
         """,
     "default_sky": """
-        d = np.random.default_rng(0).standard_normal((16 << 20, 3))
+        d = np.random.default_rng(0).standard_normal((24 << 20, 3))
         d /= np.linalg.norm(d, axis=1, keepdims=True)
-        part = lambda: spheremap.default_sky(d[: 1 << 20])
+        part = lambda: spheremap.default_sky(d[: 3 << 19])
         whole = lambda: spheremap.default_sky(d)
         """,
     # The command line's render of issue 27's item 6: pixel mode with the
