@@ -47,9 +47,9 @@ def tone_curve(v: ArrayLike, tone: str) -> NDArray[np.float64]:
 
 
 def tonemap(radiance: ArrayLike, *, exposure: float = 0.0, tone: str = "aces") -> NDArray[np.float64]:
-    """``spheremap.tonemap`` before rounding: ``255 * srgb(curve(2**exposure * x))`` in float64.
+    """What :func:`spheremap.tonemap` computes, in float64 and before rounding.
 
-    The fourth channel, if any, is alpha: ``255 * clip(a, 0, 1)``. Returns
+    Each colour channel is ``255 * srgb(curve(2**exposure * x))``. The fourth channel, if any, is alpha: ``255 * clip(a, 0, 1)``. Returns
     float64 codes (the compiled result is these rounded, within 0.5 + 1e-3).
     """
     x = np.asarray(radiance, dtype=np.float64)

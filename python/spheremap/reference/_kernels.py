@@ -303,9 +303,10 @@ def normal_texcoords(positions: object, normals: object, modelview: object = Non
 
 
 def matcap_texcoords(positions: object, normals: object, modelview: object = None, *, scale: float = 0.5) -> np.ndarray:
-    """:func:`spheremap.matcap_texcoords` in numpy: with ``v`` the unit vector
-    from the vertex to the eye (straight ahead for a vertex at the eye),
-    ``x = normalize(v_z, 0, -v_x)`` (``(1, 0, 0)`` where ``v`` is vertical),
+    """:func:`spheremap.matcap_texcoords` in numpy.
+
+    With ``v`` the unit vector from the vertex to the eye (straight ahead
+    for a vertex at the eye), ``x = normalize(v_z, 0, -v_x)`` (``(1, 0, 0)`` where ``v`` is vertical),
     ``y = v × x``, ``(s, t) = 1/2 + scale (x . n, y . n)`` for the unit normal,
     clamped to [0, 1]; a NaN in a position or normal gives NaN."""
     p, n = _eye_space(positions, normals, modelview)
