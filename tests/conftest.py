@@ -29,10 +29,16 @@ import fuzzing
 
 _SLOW = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
 
-settings.register_profile("dev", deadline=None)
-settings.register_profile("ci", derandomize=True, database=None, deadline=None, print_blob=True,
+# Each profile starts from Hypothesis's own defaults: a profile registered
+# without a parent inherits whatever is loaded, and Hypothesis loads its
+# built-in "ci" profile (derandomized, no database) where CI is set, which
+# would make the nightly run derandomized too.
+_DEFAULTS = settings.get_profile("default")
+settings.register_profile("dev", parent=_DEFAULTS, deadline=None)
+settings.register_profile("ci", parent=_DEFAULTS, derandomize=True, database=None, deadline=None, print_blob=True,
                           max_examples=fuzzing.CI_EXAMPLES)
-settings.register_profile("long", deadline=None, max_examples=fuzzing.LONG_EXAMPLES, suppress_health_check=_SLOW)
+settings.register_profile("long", parent=_DEFAULTS, deadline=None, max_examples=fuzzing.LONG_EXAMPLES,
+                          suppress_health_check=_SLOW)
 
 _profile = os.environ.get("HYPOTHESIS_PROFILE", "dev")
 if _profile not in ("dev", "ci", "long"):
