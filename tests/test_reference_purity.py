@@ -110,7 +110,17 @@ BLOCKED_RUN = textwrap.dedent(
 
     import numpy as np
     import spheremap.reference as ref
-    import spheremap.envmap as envmap  # to build Environments; it imports the core only when it computes
+    # Environments as the reference reads them, by duck typing (kind, and the
+    # source's image, faces, eye frame or function): spheremap.envmap itself
+    # needs the core (its argument checks read the core's names and limits).
+    from types import SimpleNamespace as ns
+
+    class Environment:
+        def __init__(self, kind, **source):
+            self.kind, self._source = kind, ns(**source)
+
+    def image(a):
+        return ns(image=np.asarray(a, np.float32))
 
     p = np.array([[0.0, 0.0, -5.0], [1.0, 2.0, -3.0]])
     n = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -122,12 +132,12 @@ BLOCKED_RUN = textwrap.dedent(
 
     pano = np.random.default_rng(1).random((16, 32, 3)).astype(np.float32)
     views = {
-        "function": envmap.Environment.from_function(lambda d: 0.5 + 0.5 * d),
-        "equirect": envmap.Environment.from_equirect(pano),
-        "cube": envmap.Environment.from_cube(np.random.default_rng(2).random((6, 8, 8, 3))),
+        "function": Environment("function", fn=lambda d: 0.5 + 0.5 * d, channels=3),
+        "equirect": Environment("equirect", pyramid=image(pano)),
+        "cube": Environment("cube", pyramids=[image(f) for f in np.random.default_rng(2).random((6, 8, 8, 3))]),
     }
     sphere = ref.environment_sphere_map(views["equirect"], 16, samples=2)
-    views["sphere map"] = envmap.Environment.from_sphere_map(sphere, eye_from_world=np.eye(3))
+    views["sphere map"] = Environment("sphere map", pyramid=image(sphere), rotation=np.eye(3))
     for kind, env in views.items():
         assert ref.environment_sphere_map(env, 12, samples=2).shape == (12, 12, 3), kind
         assert ref.environment_equirect(env, 16, samples=1).shape == (8, 16, 3), kind
